@@ -1,0 +1,100 @@
+"""Offline batch engine: many scenarios (frequencies x phases x controllers) simulated at once,
+vectorised over a leading scenario axis, with the same plant and controller objects the nodes use."""
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass
+from typing import Iterable, Sequence
+
+import numpy as np
+
+from .control import ControllerRuntime
+from .evaluation import SIGNALS, transmissibilities_from_sums
+from .params import ControllerParams, ModelParams
+from .plant import PlantSimulator
+from .road import BumpTrain
+
+PHASES = ("in", "anti")
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """One sweep point: a controller configuration, a phase and a bump frequency."""
+    controller: ControllerParams
+    phase: str
+    frequency_hz: float
+
+    def __post_init__(self) -> None:
+        if self.phase not in PHASES:
+            raise ValueError(f"phase must be one of {PHASES}, not {self.phase!r}")
+
+
+@dataclass
+class BatchResult:
+    scenarios: list[Scenario]
+    T: dict[str, np.ndarray]              # transmissibility name -> (N,)
+    clipped: np.ndarray                   # commands the plant had to clip, per scenario
+    traces: dict[str, np.ndarray]         # recorded truth field -> (n_samples, N)
+    dt: float
+
+
+def sweep_scenarios(controllers: Sequence[ControllerParams], phases: Iterable[str],
+                    freqs: Iterable[float]) -> list[Scenario]:
+    return [Scenario(c, p, float(f)) for c in controllers for p in phases for f in freqs]
+
+
+def run_batch(scenarios: Sequence[Scenario], mp: ModelParams, dwell: float = 8.0,
+              eval_window: float = 4.0, record: Sequence[str] = (), progress: bool = False,
+              desc: str = "sweep") -> BatchResult:
+    """Simulate every scenario from rest for `dwell` s and evaluate eq. 20-23 over the last
+    `eval_window` s. Scenarios sharing a controller configuration share one controller object."""
+    if not scenarios:
+        raise ValueError("no scenarios")
+    if not 0 < eval_window <= dwell:
+        raise ValueError("need 0 < eval_window <= dwell")
+    dt = mp.timing.dt
+    n_samples = int(round(dwell / dt))
+    k_eval = n_samples - int(round(eval_window / dt))
+    # contiguous groups per controller configuration, so each group works on views
+    order = sorted(range(len(scenarios)), key=lambda j: repr(scenarios[j].controller))
+    ordered = [scenarios[j] for j in order]
+    road = BumpTrain([s.frequency_hz for s in ordered], [s.phase == "anti" for s in ordered],
+                     mp.road.amplitude)
+    plant = PlantSimulator(mp, road, scenario_ids=np.array(order))
+    groups: list[tuple[slice, ControllerRuntime]] = []
+    start = 0
+    for j in range(1, len(ordered) + 1):
+        if j == len(ordered) or ordered[j].controller != ordered[start].controller:
+            groups.append((slice(start, j), ControllerRuntime(ordered[start].controller, mp, j - start)))
+            start = j
+    sums = {name: np.zeros(len(ordered)) for name in SIGNALS}
+    traces = {name: np.empty((n_samples, len(ordered))) for name in record}
+    currents = np.zeros((len(ordered), 2))
+    bar = _progress(n_samples, desc) if progress else None
+    for k in range(n_samples):
+        readings, truth = plant.sample()
+        for name in record:
+            traces[name][k] = getattr(truth, name)
+        if k >= k_eval:
+            for name in SIGNALS:
+                sums[name] += np.square(getattr(truth, name))
+        for sl, runtime in groups:
+            out = runtime.on_sample(k, readings.take(sl), truth.take(sl))
+            if out is not None:
+                currents[sl] = out
+        plant.apply_currents(currents)
+        plant.advance()
+        if bar is not None and (k + 1) % 100 == 0:
+            bar.update(100)
+    if bar is not None:
+        bar.close()
+    inverse = np.argsort(order)           # back to the caller's order
+    T = {name: val[inverse] for name, val in transmissibilities_from_sums(sums).items()}
+    return BatchResult(list(scenarios), T, plant.clipped[inverse],
+                       {name: tr[:, inverse] for name, tr in traces.items()}, dt)
+
+
+def _progress(total: int, desc: str):
+    from tqdm import tqdm
+    return tqdm(total=total, desc=desc, unit="ms", unit_scale=False, leave=False)

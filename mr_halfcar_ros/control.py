@@ -1,0 +1,156 @@
+"""Semi-active control laws of Section 3 behind one small interface, and the controller runtime
+that the controller node and the batch engine share.
+
+Every law turns Estimates (one entry per scenario) into desired axial damper forces F_alg and then
+currents through the inverse tanh model (eq. 7). All of them work on N scenarios at once.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from .damper import average_damping_coefficient, inverse_tanh_current
+from .fxlms import FxLMS, StateSpaceFilter, rear_secondary_path
+from .lq import skyhook2d_gains
+from .params import ALGORITHMS, ControllerParams, ModelParams
+from .signals import Estimates, GroundTruth, SensorReadings
+from .estimator import VelocityEstimator
+
+
+class Controller:
+    """Estimates in, two currents (N, 2) out; `reset` forgets adaptive state."""
+    name = "base"
+
+    def __init__(self, cp: ControllerParams, mp: ModelParams, n: int) -> None:
+        self.cp, self.mp, self.n = cp, mp, n
+        self.i_max = mp.bouc_wen.i_max
+
+    def desired_forces(self, est: Estimates) -> tuple[np.ndarray, np.ndarray]:
+        raise NotImplementedError
+
+    def step(self, est: Estimates) -> np.ndarray:
+        F_f, F_r = self.desired_forces(est)
+        th = self.mp.tanh
+        return np.stack([inverse_tanh_current(F_f, est.z_mr_f, est.v_mr_f, th, self.i_max),
+                         inverse_tanh_current(F_r, est.z_mr_r, est.v_mr_r, th, self.i_max)], axis=-1)
+
+    def reset(self, mask: np.ndarray | None = None) -> None:
+        pass
+
+
+class Passive(Controller):
+    """Constant current on both dampers (0 A: the soft reference of eq. 24-27)."""
+    name = "passive"
+
+    def step(self, est: Estimates) -> np.ndarray:
+        return np.full((self.n, 2), self.cp.passive_current)
+
+
+class Skyhook(Controller):
+    """Quarter-car Skyhook, eq. 8: F_alg = -g_vs v_s at each body point."""
+    name = "skyhook"
+
+    def desired_forces(self, est: Estimates) -> tuple[np.ndarray, np.ndarray]:
+        return -self.cp.g_f * est.v_sf, -self.cp.g_r * est.v_sr
+
+
+class Skyhook2D(Controller):
+    """2-D Skyhook (clipped LQ), eq. 18: F_alg = -g_vs v_s - g_ws w_s, gains from eq. 9-17."""
+
+    def __init__(self, cp: ControllerParams, mp: ModelParams, n: int, variant: str) -> None:
+        super().__init__(cp, mp, n)
+        self.name = f"skyhook2d_{variant}"
+        self.gains = skyhook2d_gains(mp.vehicle, variant, cp.s_vs, cp.s_ws, cp.s_F)
+
+    def desired_forces(self, est: Estimates) -> tuple[np.ndarray, np.ndarray]:
+        (g_vs_f, g_ws_f), (g_vs_r, g_ws_r) = self.gains
+        return (-g_vs_f * est.v_s - g_ws_f * est.w_s, -g_vs_r * est.v_s - g_ws_r * est.w_s)
+
+
+def c_avg_of(cp: ControllerParams, mp: ModelParams) -> float:
+    """The fictitious rear damper: the parameter, or (c_avg < 0) the tanh-model average."""
+    if cp.c_avg >= 0.0:
+        return cp.c_avg
+    return average_damping_coefficient(mp.tanh, mp.bouc_wen.i_max, cp.c_avg_v_ref)
+
+
+class MixedFxLMS(Controller):
+    """Section 3.3: front quarter-car Skyhook; rear F_alg,r = h' v_uf + F_avg with the FIR h
+    adapted by FxLMS (eq. 19) on the pitch rate w_s, F_avg = -c_avg v_mr,r."""
+    name = "mixed_fxlms"
+
+    def __init__(self, cp: ControllerParams, mp: ModelParams, n: int) -> None:
+        super().__init__(cp, mp, n)
+        self.c_avg = c_avg_of(cp, mp)
+        T = 1.0 / mp.timing.control_rate_hz
+        path = StateSpaceFilter(*rear_secondary_path(mp.vehicle, self.c_avg, T), n=n)
+        self.fxlms = FxLMS(n, cp.fxlms_taps, cp.fxlms_mu, cp.fxlms_leakage, cp.fxlms_zeta, path)
+
+    def desired_forces(self, est: Estimates) -> tuple[np.ndarray, np.ndarray]:
+        F_f = -self.cp.g_f * est.v_sf
+        F_r = self.fxlms.output(est.v_uf) - self.c_avg * est.v_mr_r
+        self.fxlms.update(est.w_s)
+        return F_f, F_r
+
+    def reset(self, mask: np.ndarray | None = None) -> None:
+        self.fxlms.reset(mask)
+
+    def adopt(self, old: "MixedFxLMS") -> None:
+        """Keep the learnt filter across a gain change when its length and path are unchanged."""
+        if old.fxlms.taps == self.fxlms.taps and old.c_avg == self.c_avg and old.n == self.n:
+            self.fxlms.h, self.fxlms.u, self.fxlms.r = old.fxlms.h, old.fxlms.u, old.fxlms.r
+            self.fxlms.path.x = old.fxlms.path.x
+
+
+def make_controller(cp: ControllerParams, mp: ModelParams, n: int,
+                    previous: Controller | None = None) -> Controller:
+    """The controller for `cp.algorithm`. With `previous` of the same algorithm, learnt state
+    (the FxLMS filter) carries over; any other switch starts that state from zero."""
+    if cp.algorithm not in ALGORITHMS:
+        raise ValueError(f"unknown algorithm {cp.algorithm!r}; allowed: {', '.join(ALGORITHMS)}")
+    if cp.algorithm == "passive":
+        ctrl: Controller = Passive(cp, mp, n)
+    elif cp.algorithm == "skyhook":
+        ctrl = Skyhook(cp, mp, n)
+    elif cp.algorithm.startswith("skyhook2d_"):
+        ctrl = Skyhook2D(cp, mp, n, cp.algorithm.removeprefix("skyhook2d_"))
+    else:
+        ctrl = MixedFxLMS(cp, mp, n)
+        if isinstance(previous, MixedFxLMS):
+            ctrl.adopt(previous)
+    return ctrl
+
+
+class ControllerRuntime:
+    """The embedded controller's loop: at every plant sample it updates the velocity estimator;
+    at every control instant (each `control_every`-th sample) it runs the control law."""
+
+    def __init__(self, cp: ControllerParams, mp: ModelParams, n: int) -> None:
+        self.mp, self.n = mp, n
+        self.control_every = mp.timing.control_every
+        self.estimator = VelocityEstimator(mp, cp, n)
+        self.cp = cp
+        self.controller = make_controller(cp, mp, n)
+
+    def set_params(self, cp: ControllerParams) -> None:
+        """Takes effect at the next control instant (see make_controller for adaptive state)."""
+        self.estimator.set_bandwidths(cp)
+        self.controller = make_controller(cp, self.mp, self.n, previous=self.controller)
+        self.cp = cp
+
+    def reset(self) -> None:
+        """A new segment: estimator and adaptive state from rest."""
+        self.estimator.reset()
+        self.controller.reset()
+
+    def on_sample(self, k: int, readings: SensorReadings | None,
+                  truth: GroundTruth | None = None) -> np.ndarray | None:
+        """Sample k of the segment; returns currents (N, 2) at control instants, else None."""
+        if self.cp.ideal_sensing:
+            if truth is None:
+                raise ValueError("ideal_sensing needs the ground truth")
+        else:
+            self.estimator.update(readings)
+        if k % self.control_every:
+            return None
+        est = Estimates.from_truth(truth) if self.cp.ideal_sensing else self.estimator.estimates
+        return self.controller.step(est)

@@ -1,0 +1,82 @@
+"""Filtered-x LMS of Section 3.3 (eq. 19) and the secondary-path model it filters through."""
+from __future__ import annotations
+
+import numpy as np
+from scipy.signal import cont2discrete
+
+from .halfcar import LQ_V_S, LQ_W_S, linear_model
+from .params import VehicleParams
+
+
+class StateSpaceFilter:
+    """A discrete SISO state-space filter run on N independent channels."""
+
+    def __init__(self, A: np.ndarray, B: np.ndarray, C: np.ndarray, D: float, n: int) -> None:
+        self.A, self.B = np.asarray(A, float), np.asarray(B, float).ravel()
+        self.C, self.D = np.asarray(C, float).ravel(), float(np.asarray(D).ravel()[0])
+        self.n = n
+        self.reset()
+
+    def reset(self, mask: np.ndarray | None = None) -> None:
+        if mask is None:
+            self.x = np.zeros((self.n, self.A.shape[0]))
+        else:
+            self.x[mask] = 0.0
+
+    def step(self, u: np.ndarray) -> np.ndarray:
+        y = self.x @ self.C + self.D * u
+        self.x = self.x @ self.A.T + u[:, None] * self.B
+        return y
+
+    @classmethod
+    def identity(cls, n: int) -> "StateSpaceFilter":
+        return cls(np.zeros((1, 1)), np.zeros(1), np.zeros(1), 1.0, n)
+
+
+def rear_secondary_path(vehicle: VehicleParams, c_avg: float, T: float) -> tuple[np.ndarray, ...]:
+    """T_hat(z^-1): rear damper axial force -> pitch rate w_s of the linear model (eq. 12-15)
+    with the fictitious damper c_avg added at the rear, zero-order-hold discretised at T."""
+    A, B_F, _ = linear_model(vehicle)
+    # F_avg = -c_avg v_mr,r, v_mr,r = sin(alpha_r) (v_s + L_r w_s - v_ur); state 3 is v_ur
+    v_mr_r = np.zeros(8)
+    v_mr_r[LQ_V_S], v_mr_r[LQ_W_S], v_mr_r[3] = vehicle.sin_r, vehicle.sin_r * vehicle.L_r, -vehicle.sin_r
+    A_avg = A - c_avg * np.outer(B_F[:, 1], v_mr_r)
+    C = np.zeros((1, 8))
+    C[0, LQ_W_S] = 1.0
+    Ad, Bd, Cd, Dd, _ = cont2discrete((A_avg, B_F[:, [1]], C, np.zeros((1, 1))), T, method="zoh")
+    return Ad, Bd, Cd, Dd
+
+
+class FxLMS:
+    """Adaptive FIR y(n) = h(n)' u(n) on the reference u, updated by eq. 19:
+    h(n+1) = gamma h(n) - mu e(n) r(n) / (r(n)' r(n) + zeta), r = T_hat * u."""
+
+    def __init__(self, n: int, taps: int, mu: float, leakage: float, zeta: float,
+                 secondary_path: StateSpaceFilter) -> None:
+        self.n, self.taps = n, taps
+        self.mu, self.leakage, self.zeta = mu, leakage, zeta
+        self.path = secondary_path
+        self.reset()
+
+    def reset(self, mask: np.ndarray | None = None) -> None:
+        if mask is None:
+            self.h = np.zeros((self.n, self.taps))
+            self.u = np.zeros((self.n, self.taps))     # newest sample first
+            self.r = np.zeros((self.n, self.taps))
+        else:
+            for a in (self.h, self.u, self.r):
+                a[mask] = 0.0
+        self.path.reset(mask)
+
+    def output(self, u: np.ndarray) -> np.ndarray:
+        """Shift in the reference sample u(n) and return y(n) = h(n)' u(n)."""
+        self.u[:, 1:] = self.u[:, :-1]
+        self.u[:, 0] = u
+        self.r[:, 1:] = self.r[:, :-1]
+        self.r[:, 0] = self.path.step(u)
+        return np.einsum("ij,ij->i", self.h, self.u)
+
+    def update(self, e: np.ndarray) -> None:
+        """Adapt with the error e(n) measured at this instant."""
+        norm = np.einsum("ij,ij->i", self.r, self.r) + self.zeta
+        self.h = self.leakage * self.h - (self.mu * e / norm)[:, None] * self.r

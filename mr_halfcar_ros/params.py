@@ -1,0 +1,270 @@
+"""Typed, validated parameters. The defaults live in `msg_configs/model.yaml` and
+`msg_configs/controller.yaml` (the paper's values); a user file overrides any subset of them."""
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass, field, fields
+from pathlib import Path
+from typing import Any, Mapping
+
+import yaml
+
+from .config import config_path
+
+
+class ParameterError(ValueError):
+    """A parameter value is missing, unknown, of the wrong type or out of range."""
+
+
+def _spec(lo: float | None = None, hi: float | None = None, *, lo_open: bool = False,
+          doc: str = "", choices: tuple[str, ...] | None = None) -> Any:
+    return field(metadata={"lo": lo, "hi": hi, "lo_open": lo_open, "doc": doc, "choices": choices})
+
+
+def _check(section: str, f: dataclasses.Field, value: Any) -> Any:
+    name = f"{section}.{f.name}" if section else f.name
+    meta = f.metadata
+    if f.type in ("float", float):
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise ParameterError(f"{name} = {value!r}: must be a number")
+        value = float(value)
+        if not math.isfinite(value):
+            raise ParameterError(f"{name} = {value!r}: must be finite")
+    elif f.type in ("int", int):
+        if isinstance(value, bool) or not (isinstance(value, int) or
+                                           (isinstance(value, float) and value.is_integer())):
+            raise ParameterError(f"{name} = {value!r}: must be an integer")
+        value = int(value)
+    elif f.type in ("bool", bool):
+        if not isinstance(value, bool):
+            raise ParameterError(f"{name} = {value!r}: must be true or false")
+    elif f.type in ("str", str):
+        if not isinstance(value, str):
+            raise ParameterError(f"{name} = {value!r}: must be a string")
+    elif f.type in ("tuple[float, ...]",):
+        if not isinstance(value, (list, tuple)) or len(value) != 4 or not all(
+                isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
+                for v in value):
+            raise ParameterError(f"{name} = {value!r}: must be a list of 4 finite numbers")
+        value = tuple(float(v) for v in value)
+    if meta.get("choices") and value not in meta["choices"]:
+        raise ParameterError(f"{name} = {value!r}: must be one of {', '.join(meta['choices'])}")
+    lo, hi = meta.get("lo"), meta.get("hi")
+    if lo is not None and (value < lo or (meta.get("lo_open") and value == lo)):
+        raise ParameterError(f"{name} = {value!r}: must be {'>' if meta.get('lo_open') else '>='} {lo}")
+    if hi is not None and value > hi:
+        raise ParameterError(f"{name} = {value!r}: must be <= {hi}")
+    return value
+
+
+def build(cls: type, values: Mapping[str, Any], section: str = "") -> Any:
+    """Construct dataclass `cls` from a mapping, rejecting unknown, missing and bad entries."""
+    if not isinstance(values, Mapping):
+        raise ParameterError(f"{section or cls.__name__}: expected a mapping, got {values!r}")
+    names = {f.name for f in fields(cls)}
+    unknown = sorted(set(values) - names)
+    if unknown:
+        raise ParameterError(f"{section or cls.__name__}: unknown parameter(s) {', '.join(unknown)}; "
+                             f"known: {', '.join(sorted(names))}")
+    missing = sorted(names - set(values))
+    if missing:
+        raise ParameterError(f"{section or cls.__name__}: missing parameter(s) {', '.join(missing)}")
+    return cls(**{f.name: _check(section, f, values[f.name]) for f in fields(cls)})
+
+
+def describe(cls: type) -> dict[str, dict[str, Any]]:
+    """Ranges and descriptions of every field, e.g. for ROS parameter descriptors."""
+    return {f.name: dict(f.metadata) | {"type": f.type} for f in fields(cls)}
+
+
+POS = dict(lo=0.0, lo_open=True)
+
+
+@dataclass(frozen=True)
+class VehicleParams:
+    """Half-car model, eq. 1-2."""
+    L_f: float = _spec(**POS, doc="CG to front axle, m")
+    L_r: float = _spec(**POS, doc="CG to rear axle, m")
+    m_s: float = _spec(**POS, doc="sprung mass, kg")
+    I_sL: float = _spec(**POS, doc="pitch inertia, kg m^2")
+    k_sf: float = _spec(0.0, doc="front suspension stiffness, N/m")
+    k_sr: float = _spec(0.0, doc="rear suspension stiffness, N/m")
+    c_sf: float = _spec(0.0, doc="front suspension damping, N s/m")
+    c_sr: float = _spec(0.0, doc="rear suspension damping, N s/m")
+    m_uf: float = _spec(**POS, doc="front unsprung mass, kg")
+    m_ur: float = _spec(**POS, doc="rear unsprung mass, kg")
+    k_uf: float = _spec(**POS, doc="front tyre stiffness, N/m")
+    k_ur: float = _spec(**POS, doc="rear tyre stiffness, N/m")
+    c_uf: float = _spec(0.0, doc="front tyre damping, N s/m")
+    c_ur: float = _spec(0.0, doc="rear tyre damping, N s/m")
+    alpha_mr_f_deg: float = _spec(0.0, 90.0, lo_open=True, doc="front damper inclination, deg")
+    alpha_mr_r_deg: float = _spec(0.0, 90.0, lo_open=True, doc="rear damper inclination, deg")
+    g: float = _spec(0.0, doc="gravity for the accelerometers, m/s^2")
+
+    @property
+    def sin_f(self) -> float:
+        return math.sin(math.radians(self.alpha_mr_f_deg))
+
+    @property
+    def sin_r(self) -> float:
+        return math.sin(math.radians(self.alpha_mr_r_deg))
+
+
+@dataclass(frozen=True)
+class BoucWenParams:
+    """Bouc-Wen MR damper, eq. 3-5, with the response lag t_mr."""
+    i_max: float = _spec(**POS, doc="largest current, A")
+    t_mr: float = _spec(**POS, doc="force lag time constant, s")
+    n: float = _spec(1.0, doc="Bouc-Wen exponent")
+    k_bw: float = _spec(0.0, doc="stiffness, N/m")
+    x_bw: float = _spec(doc="stiffness offset, m")
+    alpha_poly: tuple[float, ...] = _spec(doc="alpha_bw(i) cubic coefficients, j = 0..3")
+    c_poly: tuple[float, ...] = _spec(doc="c_bw(i) cubic coefficients, j = 0..3")
+    gamma: float = _spec(0.0)
+    beta: float = _spec(0.0)
+    A: float = _spec(**POS)
+
+    def __post_init__(self) -> None:
+        if self.beta + self.gamma <= 0.0:
+            raise ParameterError("bouc_wen: beta + gamma must be > 0 for a bounded hysteresis")
+
+
+@dataclass(frozen=True)
+class TanhParams:
+    """Controller-side tanh damper model, eq. 6."""
+    alpha0: float = _spec()
+    alpha1: float = _spec(**POS)
+    beta: float = _spec(**POS)
+    gamma: float = _spec(0.0)
+    c: float = _spec(0.0)
+    k: float = _spec(0.0)
+
+
+@dataclass(frozen=True)
+class TimingParams:
+    plant_rate_hz: float = _spec(**POS)
+    control_rate_hz: float = _spec(**POS)
+    substeps: int = _spec(1, 1000)
+
+    def __post_init__(self) -> None:
+        ratio = self.plant_rate_hz / self.control_rate_hz
+        if abs(ratio - round(ratio)) > 1e-9 or round(ratio) < 1:
+            raise ParameterError("timing: plant_rate_hz must be a whole multiple of control_rate_hz")
+
+    @property
+    def dt(self) -> float:
+        return 1.0 / self.plant_rate_hz
+
+    @property
+    def control_every(self) -> int:
+        """Plant periods per control period."""
+        return round(self.plant_rate_hz / self.control_rate_hz)
+
+
+@dataclass(frozen=True)
+class RoadParams:
+    amplitude: float = _spec(**POS, doc="velocity amplitude A of the bumps, m/s")
+
+
+@dataclass(frozen=True)
+class SensorParams:
+    """Seeded white noise and constant bias added by the plant's sensors."""
+    seed: int = _spec(0)
+    accel_noise_std: float = _spec(0.0, doc="m/s^2")
+    accel_bias: float = _spec(doc="m/s^2")
+    gyro_noise_std: float = _spec(0.0, doc="rad/s")
+    gyro_bias: float = _spec(doc="rad/s")
+    stroke_noise_std: float = _spec(0.0, doc="m")
+    stroke_bias: float = _spec(doc="m")
+
+
+@dataclass(frozen=True)
+class ModelParams:
+    vehicle: VehicleParams
+    bouc_wen: BoucWenParams
+    tanh: TanhParams
+    timing: TimingParams
+    road: RoadParams
+    sensors: SensorParams
+
+
+_SECTIONS = {"vehicle": VehicleParams, "bouc_wen": BoucWenParams, "tanh": TanhParams,
+             "timing": TimingParams, "road": RoadParams, "sensors": SensorParams}
+
+ALGORITHMS = ("passive", "skyhook", "skyhook2d_heave", "skyhook2d_pitch", "mixed_fxlms")
+
+
+@dataclass(frozen=True)
+class ControllerParams:
+    """Controller selection, gains and constants (Section 3); each is a ROS parameter."""
+    algorithm: str = _spec(choices=ALGORITHMS, doc="control algorithm")
+    passive_current: float = _spec(0.0, 1.33, doc="current of the passive controller, A")
+    ideal_sensing: bool = _spec(doc="read true states instead of estimating them from sensors")
+    g_f: float = _spec(0.0, 1e5, doc="front Skyhook gain g_vs,f (eq. 8), N s/m")
+    g_r: float = _spec(0.0, 1e5, doc="rear Skyhook gain g_vs,r (eq. 8), N s/m")
+    s_vs: float = _spec(1e-6, 1e3, doc="Bryson limit on v_s for 2-D Skyhook heave (eq. 10), m/s")
+    s_ws: float = _spec(1e-6, 1e3, doc="Bryson limit on w_s for 2-D Skyhook pitch (eq. 10), rad/s")
+    s_F: float = _spec(1e-3, 1e6, doc="Bryson limit on the damper forces (eq. 10), N")
+    fxlms_taps: int = _spec(1, 4096, doc="FIR length M (eq. 19)")
+    fxlms_mu: float = _spec(0.0, 2.0, doc="FxLMS step mu (eq. 19)")
+    fxlms_leakage: float = _spec(0.0, 1.0, doc="FxLMS leakage gamma (eq. 19)")
+    fxlms_zeta: float = _spec(0.0, 1.0, doc="FxLMS regulariser zeta (eq. 19)")
+    c_avg: float = _spec(-1.0, 1e5, doc="fictitious rear damper, N s/m; < 0: from the tanh model")
+    c_avg_v_ref: float = _spec(1e-3, 10.0, doc="velocity range of the c_avg average, m/s")
+    estimator_f_hp: float = _spec(1e-3, 50.0, doc="leaky-integrator corner of the estimator, Hz")
+    estimator_f_obs: float = _spec(0.1, 200.0, doc="stroke observer bandwidth, Hz")
+
+    def replace(self, **changes: Any) -> "ControllerParams":
+        """A copy with `changes`, validated like a file."""
+        return build(ControllerParams, dataclasses.asdict(self) | changes)
+
+
+def _read_yaml(path: Path) -> dict:
+    try:
+        data = yaml.safe_load(path.read_text())
+    except FileNotFoundError:
+        raise ParameterError(f"parameter file not found: {path}") from None
+    except yaml.YAMLError as exc:
+        raise ParameterError(f"{path}: not valid YAML: {exc}") from None
+    if data is None:
+        return {}
+    if not isinstance(data, dict):
+        raise ParameterError(f"{path}: expected a mapping at the top level")
+    return data
+
+
+def _merge(base: dict, override: Mapping, where: str) -> dict:
+    out = dict(base)
+    for key, value in override.items():
+        if key not in base:
+            raise ParameterError(f"{where}: unknown parameter {key!r}; known: {', '.join(sorted(base))}")
+        if isinstance(base[key], dict):
+            if not isinstance(value, Mapping):
+                raise ParameterError(f"{where}.{key}: expected a mapping")
+            out[key] = _merge(base[key], value, f"{where}.{key}" if where else key)
+        else:
+            out[key] = value
+    return out
+
+
+def load_model_params(path: str | Path | None = None,
+                      overrides: Mapping[str, Any] | None = None) -> ModelParams:
+    """The paper's model (msg_configs/model.yaml), with a user file and/or a mapping on top."""
+    data = _read_yaml(config_path("model.yaml"))
+    if path is not None:
+        data = _merge(data, _read_yaml(Path(path)), "")
+    if overrides:
+        data = _merge(data, overrides, "")
+    return ModelParams(**{name: build(cls, data[name], name) for name, cls in _SECTIONS.items()})
+
+
+def load_controller_params(path: str | Path | None = None,
+                           overrides: Mapping[str, Any] | None = None) -> ControllerParams:
+    """Controller defaults (msg_configs/controller.yaml), with a user file and/or mapping on top."""
+    data = _read_yaml(config_path("controller.yaml"))
+    if path is not None:
+        data = _merge(data, _read_yaml(Path(path)), "")
+    if overrides:
+        data = _merge(data, overrides, "")
+    return build(ControllerParams, data)

@@ -1,0 +1,70 @@
+"""One plant period at a time for N scenarios: the loop body shared by the plant node and the
+batch engine, so that both run the very same arithmetic in the very same order."""
+from __future__ import annotations
+
+import numpy as np
+
+from .halfcar import FS_F, FS_R, N_STATE, PHI_S, V_S, V_UF, V_UR, W_S, Z_S, HalfCarModel
+from .params import ModelParams
+from .road import BumpTrain
+from .sensors import SensorModel
+from .signals import GroundTruth, SensorReadings
+
+
+class PlantSimulator:
+    """Half car + road + sensors. Per plant period k (t = k dt since the segment started):
+    `sample()` gives the sensors' readings and the truth at t, `apply_currents()` sets the
+    zero-order-held command, `advance()` integrates to t + dt."""
+
+    def __init__(self, params: ModelParams, road: BumpTrain, scenario_ids: np.ndarray | None = None) -> None:
+        self.params = params
+        self.model = HalfCarModel(params)
+        self.n = road.frequency_hz.size
+        self.sensors = SensorModel(params, self.n, scenario_ids)
+        self.dt = params.timing.dt
+        self.substeps = params.timing.substeps
+        self.i_max = params.bouc_wen.i_max
+        self.clipped = np.zeros(self.n, dtype=np.int64)     # commands outside [0, i_max] or NaN
+        self.reset(road)
+
+    def reset(self, road: BumpTrain | None = None) -> None:
+        """Back to rest at the start of a (new) segment."""
+        if road is not None:
+            if road.frequency_hz.size != self.n:
+                raise ValueError("the number of scenarios cannot change on reset")
+            self.road = road
+        self.k = 0
+        self.x = np.zeros((self.n, N_STATE))
+        self.currents = np.zeros((self.n, 2))
+        self.sensors.reset()
+
+    @property
+    def t(self) -> float:
+        return self.k * self.dt
+
+    def sample(self) -> tuple[SensorReadings, GroundTruth]:
+        x, t = self.x, self.t
+        kin = self.model.kinematics(x, t, self.road, self.currents)
+        r = self.road.profile(t)
+        truth = GroundTruth(x[:, Z_S], x[:, PHI_S], x[:, V_S], x[:, W_S], kin.a_s, kin.eps_s,
+                            kin.v_sf, kin.v_sr, x[:, V_UF], x[:, V_UR], kin.z_mr_f, kin.z_mr_r,
+                            kin.v_mr_f, kin.v_mr_r, r.z_rf, r.v_rf, r.a_rf, r.z_rr, r.v_rr, r.a_rr,
+                            self.currents[:, 0], self.currents[:, 1], x[:, FS_F], x[:, FS_R])
+        return self.sensors.read(kin, x[:, W_S]), truth
+
+    def apply_currents(self, currents: np.ndarray) -> int:
+        """Hold `currents` (N, 2), A, from now on; NaN keeps the previous command, values
+        outside [0, i_max] are clipped. Returns how many entries were not usable as given."""
+        currents = np.asarray(currents, dtype=float)
+        bad_nan = ~np.isfinite(currents)
+        out_of_range = ~bad_nan & ((currents < 0.0) | (currents > self.i_max))
+        n_bad = int(bad_nan.sum() + out_of_range.sum())
+        if n_bad:
+            self.clipped += (bad_nan | out_of_range).sum(axis=1)
+            currents = np.where(bad_nan, self.currents, np.clip(currents, 0.0, self.i_max))
+        self.currents = currents.copy()
+        return n_bad
+
+    def advance(self) -> None:
+        self.x = self.model.step(self.x, self.t, self.dt, self.substeps, self.road, self.currents)
+        self.k += 1
