@@ -1,0 +1,67 @@
+"""The topic contract of msg_configs/topics.yaml, as plain data (no rclpy here)."""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from functools import lru_cache
+from pathlib import Path
+
+import yaml
+
+from .config import config_path
+
+
+@dataclass(frozen=True)
+class QosSpec:
+    reliability: str
+    history: str
+    depth: int
+    durability: str = "volatile"
+
+
+@dataclass(frozen=True)
+class Topic:
+    key: str                      # the contract's name for it, e.g. "truth"
+    name: str                     # the ROS topic name
+    type: str                     # e.g. "sensor_msgs/msg/Imu"
+    qos: QosSpec
+    qos_name: str
+    rate_hz: float
+    publisher: str
+    frame_id: str = ""
+    names: tuple[str, ...] = ()   # JointState name order of a stamped named vector
+    fields: dict = field(default_factory=dict, compare=False, hash=False)
+
+
+@dataclass(frozen=True)
+class Contract:
+    topics: dict[str, Topic]
+
+    def __getitem__(self, key: str) -> Topic:
+        try:
+            return self.topics[key]
+        except KeyError:
+            raise KeyError(f"no topic {key!r} in the contract; known: {', '.join(self.topics)}") from None
+
+    def published_by(self, node: str) -> list[Topic]:
+        return [t for t in self.topics.values() if node in [p.strip() for p in t.publisher.split(",")]]
+
+
+SENSOR_TOPICS = ("imu_body_front", "imu_body_rear", "accel_axle_front", "accel_axle_rear", "damper_stroke")
+
+
+@lru_cache(maxsize=4)
+def load_contract(path: str | None = None) -> Contract:
+    data = yaml.safe_load(Path(path or config_path("topics.yaml")).read_text())
+    profiles = {k: QosSpec(**v) for k, v in data["qos_profiles"].items()}
+    topics = {}
+    for key, t in data["topics"].items():
+        if t["qos"] not in profiles:
+            raise ValueError(f"topic {key}: unknown QoS profile {t['qos']!r}")
+        topics[key] = Topic(key=key, name=t["name"], type=t["type"], qos=profiles[t["qos"]],
+                            qos_name=t["qos"], rate_hz=float(t["rate_hz"]), publisher=t["publisher"],
+                            frame_id=t.get("frame_id", ""), names=tuple(t.get("names", ())),
+                            fields=t.get("fields", {}))
+    names = [t.name for t in topics.values()]
+    if len(set(names)) != len(names):
+        raise ValueError("topic names in the contract must be unique")
+    return Contract(topics)

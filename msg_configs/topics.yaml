@@ -1,0 +1,113 @@
+# The topic contract: every topic of the graph, read by the nodes, the recorder and the analysis.
+# Units SI, frames per REP-103 (x forward, y left, z up; pitch positive nose-down = about +y).
+# Every message's header.stamp is the time of the plant sample it belongs to.
+# JointState topics marked `vector: true` are stamped named vectors: name[j] labels position[j]
+# (velocity and effort are empty); their `names` list below is the exact order.
+qos_profiles:
+  sensor_data: {reliability: best_effort, history: keep_last, depth: 5}     # rclpy qos_profile_sensor_data
+  reliable: {reliability: reliable, history: keep_last, depth: 100}
+  latched: {reliability: reliable, history: keep_last, depth: 1, durability: transient_local}
+  clock: {reliability: best_effort, history: keep_last, depth: 1}
+
+topics:
+  imu_body_front:
+    name: /halfcar/sensors/imu_body_front
+    type: sensor_msgs/msg/Imu
+    qos: sensor_data
+    rate_hz: 1000.0
+    publisher: plant
+    frame_id: body_front
+    fields:
+      linear_acceleration.z: "acc_body_f: specific force at the body above the front axle, m/s^2, +g at rest"
+      angular_velocity.y: "gyro_pitch: body pitch rate omega_s, rad/s, positive nose-down"
+      other: "orientation_covariance[0] = -1 (no orientation); x, y components 0"
+  imu_body_rear:
+    name: /halfcar/sensors/imu_body_rear
+    type: sensor_msgs/msg/Imu
+    qos: sensor_data
+    rate_hz: 1000.0
+    publisher: plant
+    frame_id: body_rear
+    fields:
+      linear_acceleration.z: "acc_body_r: specific force at the body above the rear axle, m/s^2"
+      other: "orientation_covariance[0] = -1, angular_velocity_covariance[0] = -1 (accelerometer only)"
+  accel_axle_front:
+    name: /halfcar/sensors/accel_axle_front
+    type: sensor_msgs/msg/Imu
+    qos: sensor_data
+    rate_hz: 1000.0
+    publisher: plant
+    frame_id: axle_front
+    fields:
+      linear_acceleration.z: "acc_axle_f: specific force at the front wheel carrier, m/s^2"
+      other: "orientation_covariance[0] = -1, angular_velocity_covariance[0] = -1"
+  accel_axle_rear:
+    name: /halfcar/sensors/accel_axle_rear
+    type: sensor_msgs/msg/Imu
+    qos: sensor_data
+    rate_hz: 1000.0
+    publisher: plant
+    frame_id: axle_rear
+    fields:
+      linear_acceleration.z: "acc_axle_r: specific force at the rear wheel carrier, m/s^2"
+      other: "orientation_covariance[0] = -1, angular_velocity_covariance[0] = -1"
+  damper_stroke:
+    name: /halfcar/sensors/damper_stroke
+    type: sensor_msgs/msg/JointState
+    qos: sensor_data
+    rate_hz: 1000.0
+    publisher: plant
+    fields:
+      name: "[mr_front, mr_rear]"
+      position: "z_mr: piston stroke along the damper axis from equilibrium, m, + = extension"
+  current_cmd:
+    name: /halfcar/damper_current_cmd
+    type: sensor_msgs/msg/JointState
+    qos: reliable
+    rate_hz: 500.0
+    publisher: controller
+    vector: true
+    names: [i_f, i_r]
+    fields:
+      position: "MR damper coil current command, A, in [0, 1.33]; stamp = the sensor sample it was computed from"
+  truth:
+    name: /halfcar/ground_truth
+    type: sensor_msgs/msg/JointState
+    qos: reliable
+    rate_hz: 1000.0
+    publisher: plant
+    vector: true
+    # = mr_halfcar_ros.signals.GroundTruth field order (checked by a test)
+    names: [z_s, phi_s, v_s, w_s, a_s, eps_s, v_sf, v_sr, v_uf, v_ur, z_mr_f, z_mr_r, v_mr_f, v_mr_r,
+            z_rf, v_rf, a_rf, z_rr, v_rr, a_rr, i_f, i_r, F_f, F_r]
+    fields:
+      position: "simulator truth: body heave z_s m, pitch phi_s rad, v_s m/s, w_s rad/s, a_s m/s^2,
+        eps_s rad/s^2, body-point and wheel velocities m/s, damper strokes/velocities (axial), road
+        z/v/a front (rf) and rear (rr), applied currents A, lagged axial damper forces F* N"
+  segment:
+    name: /halfcar/excitation_segment
+    type: sensor_msgs/msg/JointState
+    qos: latched
+    rate_hz: 0.0            # on each segment start
+    publisher: plant
+    vector: true
+    names: [index, frequency_hz, antiphase, amplitude, dwell_s, eval_s]
+    fields:
+      position: "segment that starts at header.stamp: index (0, 1, ...), bump frequency Hz,
+        antiphase 1 / in phase 0, velocity amplitude m/s, dwell s, evaluation window s"
+  clock:
+    name: /clock
+    type: rosgraph_msgs/msg/Clock
+    qos: clock
+    rate_hz: 1000.0
+    publisher: plant
+    fields:
+      clock: "simulation time (lockstep mode only)"
+  diagnostics:
+    name: /diagnostics
+    type: diagnostic_msgs/msg/DiagnosticArray
+    qos: reliable
+    rate_hz: 1.0
+    publisher: "plant, controller"
+    fields:
+      status: "one DiagnosticStatus per node: rates, period jitter, latency, missed periods, clipped commands"
