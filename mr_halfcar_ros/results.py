@@ -1,0 +1,249 @@
+"""Result tables: transmissibility curves (eq. 20-23) and quality indices (eq. 24-27) as CSV.
+
+Pure Python + numpy, independent of the batch engine, so the sweep command and the bag-analysis
+command write exactly the same files.
+
+Files
+-----
+``transmissibility.csv``: ``controller,phase,frequency_hz,T_vs,T_ws,T_as,T_es``, one row per
+(controller, phase, frequency); ``phase`` is ``in`` (heave) or ``anti`` (pitch).
+
+``indices.csv``: ``controller,phase,J_vs,J_ws,J_as,J_es``, one row per (controller, phase); each
+J divides a curve's integral by that of the passive 0 A reference curve *of the same phase*.
+
+Controller labels
+-----------------
+A table row names its controller by :func:`controller_label`: the algorithm name
+(``skyhook``, ``skyhook2d_heave``, ``skyhook2d_pitch``, ``mixed_fxlms``), except that a
+``passive`` controller always carries its constant current, ``passive_<current>A``
+(``passive_0A``, ``passive_0.5A``, ``passive_1.33A``). So the soft 0 A reference of eq. 24-27
+is always ``passive_0A`` (:data:`REFERENCE_LABEL`) and can never be confused with a passive
+run at another current.
+
+Floats are written with ``repr`` so that reading a file back gives the same numbers bit for bit.
+Writes are atomic: a temporary file in the target directory, then ``os.replace``.
+"""
+from __future__ import annotations
+
+import csv
+import io
+import math
+import os
+import tempfile
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Iterable, Sequence
+
+import numpy as np
+
+from .evaluation import INDICES, TRANSMISSIBILITIES, quality_index
+
+PHASES = ("in", "anti")
+PHASE_TITLES = {"in": "in phase (heave)", "anti": "antiphase (pitch)"}
+T_NAMES = tuple(TRANSMISSIBILITIES)                    # T_vs, T_ws, T_as, T_es
+J_NAMES = tuple(INDICES)                               # J_vs, J_ws, J_as, J_es
+T_COLUMNS = ("controller", "phase", "frequency_hz") + T_NAMES
+J_COLUMNS = ("controller", "phase") + J_NAMES
+REFERENCE_LABEL = "passive_0A"
+
+
+def controller_label(algorithm: str, passive_current: float = 0.0) -> str:
+    """The name a table uses for a controller configuration (see the module docstring)."""
+    if algorithm == "passive":
+        return f"passive_{float(passive_current):g}A"
+    return algorithm
+
+
+@dataclass(frozen=True)
+class TransmissibilityRow:
+    controller: str
+    phase: str
+    frequency_hz: float
+    T_vs: float
+    T_ws: float
+    T_as: float
+    T_es: float
+
+    def T(self, name: str) -> float:
+        return float(getattr(self, name))
+
+
+@dataclass(frozen=True)
+class IndexRow:
+    controller: str
+    phase: str
+    J_vs: float
+    J_ws: float
+    J_as: float
+    J_es: float
+
+    def J(self, name: str) -> float:
+        return float(getattr(self, name))
+
+
+TransmissibilityTable = list[TransmissibilityRow]
+
+
+def _check_phase(phase: str, where: str) -> None:
+    if phase not in PHASES:
+        raise ValueError(f"{where}: phase must be one of {', '.join(PHASES)}, not {phase!r}")
+
+
+def _fmt(x: float) -> str:
+    return repr(float(x))
+
+
+def _atomic_write_text(path: str | Path, text: str) -> Path:
+    path = Path(path)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    try:
+        with os.fdopen(fd, "w", newline="") as fh:
+            fh.write(text)
+            fh.flush()
+            os.fsync(fh.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        try:
+            os.unlink(tmp)
+        except FileNotFoundError:
+            pass
+        raise
+    return path
+
+
+def _csv_text(columns: Sequence[str], rows: Iterable[Sequence[str]]) -> str:
+    buf = io.StringIO()
+    w = csv.writer(buf, lineterminator="\n")
+    w.writerow(columns)
+    w.writerows(rows)
+    return buf.getvalue()
+
+
+def _read_rows(path: str | Path, columns: Sequence[str]) -> list[dict[str, str]]:
+    path = Path(path)
+    with path.open(newline="") as fh:
+        reader = csv.DictReader(fh)
+        if tuple(reader.fieldnames or ()) != tuple(columns):
+            raise ValueError(f"{path}: expected columns {','.join(columns)}, "
+                             f"got {','.join(reader.fieldnames or ())}")
+        return list(reader)
+
+
+def _float(value: str, where: str) -> float:
+    try:
+        x = float(value)
+    except (TypeError, ValueError):
+        raise ValueError(f"{where}: not a number: {value!r}") from None
+    return x
+
+
+# --- transmissibility.csv -------------------------------------------------------------------
+
+def write_transmissibility_csv(path: str | Path, rows: Iterable[TransmissibilityRow]) -> Path:
+    """Write ``transmissibility.csv`` (columns :data:`T_COLUMNS`) atomically."""
+    out = []
+    for r in rows:
+        _check_phase(r.phase, "transmissibility row")
+        out.append([r.controller, r.phase, _fmt(r.frequency_hz)] + [_fmt(r.T(n)) for n in T_NAMES])
+    return _atomic_write_text(path, _csv_text(T_COLUMNS, out))
+
+
+def read_transmissibility_csv(path: str | Path) -> TransmissibilityTable:
+    """Read a file written by :func:`write_transmissibility_csv`; checks the header and phases."""
+    rows = []
+    for i, d in enumerate(_read_rows(path, T_COLUMNS), start=2):
+        where = f"{path}:{i}"
+        _check_phase(d["phase"], where)
+        rows.append(TransmissibilityRow(d["controller"], d["phase"], _float(d["frequency_hz"], where),
+                                        *(_float(d[n], where) for n in T_NAMES)))
+    return rows
+
+
+def curve(table: Sequence[TransmissibilityRow], controller: str, phase: str
+          ) -> tuple[np.ndarray, dict[str, np.ndarray]]:
+    """(frequencies, {T name: values}) of one controller and phase, sorted by frequency."""
+    sel = sorted((r for r in table if r.controller == controller and r.phase == phase),
+                 key=lambda r: r.frequency_hz)
+    f = np.array([r.frequency_hz for r in sel], dtype=float)
+    return f, {n: np.array([r.T(n) for r in sel], dtype=float) for n in T_NAMES}
+
+
+def _unique(items: Iterable[str]) -> list[str]:
+    return list(dict.fromkeys(items))
+
+
+def controllers_of(table: Iterable[TransmissibilityRow | IndexRow]) -> list[str]:
+    """Controller labels in order of first appearance."""
+    return _unique(r.controller for r in table)
+
+
+def phases_of(table: Iterable[TransmissibilityRow | IndexRow]) -> list[str]:
+    """Phases present, in the canonical order in, anti."""
+    present = {r.phase for r in table}
+    return [p for p in PHASES if p in present]
+
+
+# --- indices.csv ----------------------------------------------------------------------------
+
+def compute_indices(table: Sequence[TransmissibilityRow], reference: str = REFERENCE_LABEL,
+                    df: float = 0.1, f_lo: float = 1.0, f_hi: float = 10.0) -> list[IndexRow]:
+    """J (eq. 24-27) of every (controller, phase) in `table` against the `reference` curve of the
+    same phase, via :func:`evaluation.quality_index` (0.1 Hz grid, 1-10 Hz). The reference's own
+    rows are included and are exactly 1.0. A controller must have been run at the reference's
+    frequencies of that phase (the sweep and the bag analysis both guarantee that)."""
+    rows = []
+    for phase in phases_of(table):
+        f0, T0 = curve(table, reference, phase)
+        if f0.size == 0:
+            raise ValueError(f"no reference {reference!r} rows for phase {phase!r}: "
+                             f"the indices need the passive 0 A curve of each phase")
+        for ctrl in controllers_of(table):
+            f, T = curve(table, ctrl, phase)
+            if f.size == 0:
+                continue
+            if f.shape != f0.shape or not np.allclose(f, f0, rtol=0.0, atol=1e-6):
+                raise ValueError(f"{ctrl!r} ({phase}) was run at other frequencies than the "
+                                 f"reference {reference!r}")
+            rows.append(IndexRow(ctrl, phase, *(quality_index(f0, T[t], T0[t], df, f_lo, f_hi)
+                                                for t in INDICES.values())))
+    return rows
+
+
+def write_indices_csv(path: str | Path, rows: Iterable[IndexRow]) -> Path:
+    """Write ``indices.csv`` (columns :data:`J_COLUMNS`) atomically."""
+    out = []
+    for r in rows:
+        _check_phase(r.phase, "index row")
+        out.append([r.controller, r.phase] + [_fmt(r.J(n)) for n in J_NAMES])
+    return _atomic_write_text(path, _csv_text(J_COLUMNS, out))
+
+
+def read_indices_csv(path: str | Path) -> list[IndexRow]:
+    rows = []
+    for i, d in enumerate(_read_rows(path, J_COLUMNS), start=2):
+        where = f"{path}:{i}"
+        _check_phase(d["phase"], where)
+        rows.append(IndexRow(d["controller"], d["phase"], *(_float(d[n], where) for n in J_NAMES)))
+    return rows
+
+
+def format_index_table(rows: Sequence[IndexRow], digits: int = 3) -> str:
+    """A fixed-width table that reads in a terminal and is also a Markdown (pipe) table.
+    J < 1 is better than the passive 0 A reference. Heave indices (J_vs, J_as) are the paper's
+    for `in`, pitch indices (J_ws, J_es) for `anti`; all four are shown for both phases."""
+    header = list(J_COLUMNS)
+    body = [[r.controller, r.phase] + [_fmt_j(r.J(n), digits) for n in J_NAMES] for r in rows]
+    widths = [max(len(c), *(len(b[i]) for b in body)) if body else len(c)
+              for i, c in enumerate(header)]
+
+    def line(cells: Sequence[str]) -> str:
+        return "| " + " | ".join(c.ljust(w) if i < 2 else c.rjust(w)
+                                 for i, (c, w) in enumerate(zip(cells, widths))) + " |"
+
+    sep = "|" + "|".join("-" * (w + 1) + (":" if i >= 2 else "-")
+                         for i, w in enumerate(widths)) + "|"
+    return "\n".join([line(header), sep] + [line(b) for b in body])
+
+
+def _fmt_j(x: float, digits: int) -> str:
+    return f"{x:.{digits}f}" if math.isfinite(x) else str(x)
