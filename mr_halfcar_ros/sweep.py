@@ -1,0 +1,222 @@
+"""`mr-halfcar-sweep`: the paper's frequency sweep (Section 4) offline, with the batch engine.
+
+All controllers x phases x frequencies run as ONE vectorised `run_batch`; the passive 0 A
+reference (label `passive_0A`) is always added for the quality indices. Writes
+transmissibility.csv, indices.csv, transmissibility_in.png, transmissibility_anti.png and
+indices.png into --out, and prints the J table and the throughput.
+"""
+from __future__ import annotations
+
+import argparse
+import math
+import sys
+import time
+from pathlib import Path
+from typing import Sequence
+
+import yaml
+
+from .batch import PHASES, BatchResult, run_batch, sweep_scenarios
+from .params import (ALGORITHMS, ControllerParams, ParameterError, load_controller_params,
+                     load_model_params)
+from .results import (REFERENCE_LABEL, TransmissibilityRow, compute_indices, controller_label,
+                      format_index_table, write_indices_csv, write_transmissibility_csv)
+
+MAX_POINTS = 100_000
+
+
+class UsageError(Exception):
+    """Bad command-line input: reported as one `error: ...` line, exit code 2."""
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message: str):  # type: ignore[override]
+        raise UsageError(message)
+
+
+def parse_freqs(text: str) -> list[float]:
+    """`START:STOP:STEP` -> the inclusive grid, each point rounded to 9 decimals so that
+    1.0:10.0:0.1 gives exactly 91 points 1.0, 1.1, ..., 10.0 (floating-point safe)."""
+    parts = text.split(":")
+    if len(parts) != 3:
+        raise UsageError(f"--freqs {text!r}: expected START:STOP:STEP, e.g. 1.0:10.0:0.1")
+    try:
+        start, stop, step = (float(p) for p in parts)
+    except ValueError:
+        raise UsageError(f"--freqs {text!r}: START, STOP and STEP must be numbers") from None
+    if not all(math.isfinite(v) for v in (start, stop, step)):
+        raise UsageError(f"--freqs {text!r}: values must be finite")
+    if start <= 0.0:
+        raise UsageError(f"--freqs {text!r}: START must be > 0 Hz")
+    if step <= 0.0:
+        raise UsageError(f"--freqs {text!r}: STEP must be > 0")
+    if stop < start:
+        raise UsageError(f"--freqs {text!r}: STOP must be >= START")
+    n = math.floor((stop - start) / step + 1e-6) + 1
+    if n > MAX_POINTS:
+        raise UsageError(f"--freqs {text!r}: {n} points is too many (at most {MAX_POINTS})")
+    return [round(start + k * step, 9) for k in range(n)]
+
+
+def _parse_list(text: str, allowed: Sequence[str], option: str) -> list[str]:
+    items = list(dict.fromkeys(s.strip() for s in text.split(",") if s.strip()))
+    if not items:
+        raise UsageError(f"{option}: empty list")
+    bad = [s for s in items if s not in allowed]
+    if bad:
+        raise UsageError(f"{option}: unknown {', '.join(bad)}; choose from {', '.join(allowed)}")
+    return items
+
+
+def _parse_set(items: Sequence[str]) -> dict[str, object]:
+    out: dict[str, object] = {}
+    for item in items:
+        key, sep, value = item.partition("=")
+        key = key.strip()
+        if not sep or not key:
+            raise UsageError(f"--set {item!r}: expected KEY=VALUE, e.g. g_f=1500")
+        try:
+            out[key] = yaml.safe_load(value) if value.strip() else None
+        except yaml.YAMLError:
+            raise UsageError(f"--set {item!r}: VALUE is not a YAML scalar") from None
+    return out
+
+
+def _positive(text: str) -> float:
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
+    if not (math.isfinite(v) and v > 0.0):
+        raise argparse.ArgumentTypeError(f"must be a finite number > 0, not {text!r}")
+    return v
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = _Parser(prog="mr-halfcar-sweep",
+                description="Frequency sweep of the half-car with MR dampers (paper Section 4): "
+                            "transmissibilities (eq. 20-23) and quality indices J (eq. 24-27, "
+                            "relative to the passive 0 A reference, label passive_0A).")
+    p.add_argument("--out", required=True, metavar="DIR", help="output directory (created)")
+    p.add_argument("--controllers", default=",".join(ALGORITHMS), metavar="LIST",
+                   help=f"comma list from {','.join(ALGORITHMS)} (default: all); the passive 0 A "
+                        f"reference is always run too")
+    p.add_argument("--phases", default=",".join(PHASES), metavar="LIST",
+                   help="comma list from in,anti (default: in,anti)")
+    p.add_argument("--freqs", default="1.0:10.0:0.1", metavar="START:STOP:STEP",
+                   help="bump frequencies in Hz, inclusive (default 1.0:10.0:0.1 = 91 points)")
+    p.add_argument("--dwell", type=_positive, default=8.0, metavar="S",
+                   help="simulated seconds per point, from rest (default 8.0)")
+    p.add_argument("--eval-window", type=_positive, default=4.0, metavar="S",
+                   help="evaluate over the last S seconds of the dwell (default 4.0)")
+    p.add_argument("--ideal-sensing", action="store_true",
+                   help="controllers read the true states (the paper's simulation) instead of "
+                        "estimating them from the sensors")
+    p.add_argument("--params-file", metavar="YAML",
+                   help="controller parameter overrides (subset of msg_configs/controller.yaml)")
+    p.add_argument("--model-params", metavar="YAML",
+                   help="model parameter overrides (subset of msg_configs/model.yaml)")
+    p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", dest="sets",
+                   help="controller parameter override, VALUE a YAML scalar (repeatable), "
+                        "e.g. --set g_f=1500; applied after --params-file, to every controller "
+                        "(the algorithm itself comes from --controllers)")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    return p
+
+
+def _configs(algorithms: Sequence[str], base: ControllerParams, ideal: bool
+             ) -> list[tuple[str, ControllerParams]]:
+    """(label, params) per controller, the passive 0 A reference first, no duplicates."""
+    changes = {"ideal_sensing": True} if ideal else {}
+    ref = base.replace(algorithm="passive", passive_current=0.0, **changes)
+    out = {REFERENCE_LABEL: ref}
+    for a in algorithms:
+        cp = base.replace(algorithm=a, **changes)
+        out.setdefault(controller_label(cp.algorithm, cp.passive_current), cp)
+    return list(out.items())
+
+
+def table_from_batch(labels: Sequence[str], result: BatchResult) -> list[TransmissibilityRow]:
+    """Rows of transmissibility.csv; `labels[j]` names `result.scenarios[j]`'s controller."""
+    return [TransmissibilityRow(label, s.phase, s.frequency_hz,
+                                *(float(result.T[n][j]) for n in ("T_vs", "T_ws", "T_as", "T_es")))
+            for j, (label, s) in enumerate(zip(labels, result.scenarios))]
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    try:
+        try:
+            args = build_parser().parse_args(argv)
+        except SystemExit as exc:          # --help
+            return int(exc.code or 0)
+        algorithms = _parse_list(args.controllers, ALGORITHMS, "--controllers")
+        phases = _parse_list(args.phases, PHASES, "--phases")
+        freqs = parse_freqs(args.freqs)
+        if not any(1.0 - 1e-9 <= f <= 10.0 + 1e-9 for f in freqs):
+            raise UsageError(f"--freqs {args.freqs!r}: no point inside 1-10 Hz, the range of J")
+        if args.eval_window > args.dwell:
+            raise UsageError(f"--eval-window {args.eval_window:g} must be <= --dwell {args.dwell:g}")
+        sets = _parse_set(args.sets)
+        mp = load_model_params(args.model_params)
+        if args.eval_window < mp.timing.dt or args.dwell < mp.timing.dt:
+            raise UsageError(f"--dwell and --eval-window must be at least one plant period "
+                             f"({mp.timing.dt:g} s)")
+        base = load_controller_params(args.params_file, overrides=sets)
+        configs = _configs(algorithms, base, args.ideal_sensing)
+        out = Path(args.out)
+        if out.exists() and not out.is_dir():
+            raise UsageError(f"--out {out}: exists and is not a directory")
+    except (UsageError, ParameterError) as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    except OSError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+
+    labels: list[str] = []
+    scenarios = []
+    for label, cp in configs:
+        sc = sweep_scenarios([cp], phases, freqs)
+        scenarios += sc
+        labels += [label] * len(sc)
+    n_points = len(scenarios)
+    if not args.quiet:
+        print(f"mr-halfcar-sweep: {len(configs)} controllers ({', '.join(l for l, _ in configs)}) x "
+              f"{len(phases)} phases x {len(freqs)} frequencies = {n_points} scenarios, "
+              f"{args.dwell:g} s each", file=sys.stderr)
+    t0 = time.perf_counter()
+    try:
+        result = run_batch(scenarios, mp, dwell=args.dwell, eval_window=args.eval_window,
+                           progress=not args.quiet, desc="sweep")
+    except ParameterError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    wall = time.perf_counter() - t0
+
+    table = table_from_batch(labels, result)
+    rows = compute_indices(table, reference=REFERENCE_LABEL)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        written = [write_transmissibility_csv(out / "transmissibility.csv", table),
+                   write_indices_csv(out / "indices.csv", rows)]
+        from .plots import plot_indices, plot_transmissibilities
+        written += plot_transmissibilities(table, out)
+        written.append(plot_indices(rows, out))
+    except OSError as exc:
+        print(f"error: writing results to {out}: {exc}", file=sys.stderr)
+        return 2
+
+    print(format_index_table(rows))
+    print(f"J < 1: better than passive 0 A. Heave: J_vs, J_as (in); pitch: J_ws, J_es (anti).")
+    clipped = int(result.clipped.sum())
+    if clipped:
+        print(f"current commands clipped to [0, i_max]: {clipped}")
+    sim = n_points * args.dwell
+    print(f"wall time {wall:.2f} s for {n_points} scenarios x {args.dwell:g} s = {sim:g} "
+          f"scenario-s: {sim / wall:.1f} scenario-s per wall-s")
+    print("wrote " + ", ".join(str(p) for p in written))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
