@@ -19,24 +19,26 @@ def bouc_wen_coefficients(i_mr: np.ndarray, bw: BoucWenParams) -> tuple[np.ndarr
     return alpha, c
 
 
-def bouc_wen_force(v_mr: np.ndarray, z_mr: np.ndarray, p: np.ndarray, alpha_bw: np.ndarray,
-                   c_bw: np.ndarray, bw: BoucWenParams) -> np.ndarray:
+def bouc_wen_force(v_mr, z_mr, p, alpha_bw, c_bw, k_bw: float):
     """Eq. 3 about static equilibrium: F = -(c_bw v + k_bw z + alpha_bw p).
 
     The paper's term k_bw (z - x_bw) adds the constant k_bw x_bw, a static preload that the
     equilibrium carries (0.0015 N with the paper's values); the model is written about
-    equilibrium (SPEC.md), so only its deviation k_bw z acts here."""
-    return -(c_bw * v_mr + bw.k_bw * z_mr + alpha_bw * p)
+    equilibrium (SPEC.md), so only its deviation k_bw z acts here. Plain arithmetic: works on
+    scalars (inside the compiled plant kernel) and on arrays alike."""
+    return -(c_bw * v_mr + k_bw * z_mr + alpha_bw * p)
 
 
-def bouc_wen_hysteresis_rate(v_mr: np.ndarray, p: np.ndarray, bw: BoucWenParams) -> np.ndarray:
-    """Eq. 4: p' = -gamma |v| p |p|^(n-1) - beta v |p|^n + A v."""
+def bouc_wen_hysteresis_rate(v_mr, p, gamma: float, beta: float, A: float, n: float):
+    """Eq. 4: p' = -gamma |v| p |p|^(n-1) - beta v |p|^n + A v (scalars or arrays)."""
     abs_p = np.abs(p)
-    if bw.n == 2:
-        p_abs_n1, abs_pn = abs_p, abs_p * abs_p
+    if n == 2.0:
+        p_abs_n1 = abs_p
+        abs_pn = abs_p * abs_p
     else:
-        p_abs_n1, abs_pn = abs_p ** (bw.n - 1.0), abs_p ** bw.n
-    return -bw.gamma * np.abs(v_mr) * p * p_abs_n1 - bw.beta * v_mr * abs_pn + bw.A * v_mr
+        p_abs_n1 = abs_p ** (n - 1.0)
+        abs_pn = abs_p ** n
+    return -gamma * np.abs(v_mr) * p * p_abs_n1 - beta * v_mr * abs_pn + A * v_mr
 
 
 def hysteresis_bound(bw: BoucWenParams) -> float:

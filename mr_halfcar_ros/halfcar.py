@@ -3,12 +3,13 @@ linear model of the clipped-LQ design (eq. 12-15). Pitch phi_s is positive nose-
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 
 from .damper import bouc_wen_coefficients, bouc_wen_force, bouc_wen_hysteresis_rate
 from .params import ModelParams, VehicleParams
-from .road import BumpTrain
+from .road import BumpTrain, road_inputs
 
 # Plant state, one row per scenario: displacements, velocities, Bouc-Wen p, lagged forces F*.
 STATE_NAMES = ("z_s", "phi_s", "z_uf", "z_ur", "v_s", "w_s", "v_uf", "v_ur",
@@ -17,11 +18,88 @@ STATE_NAMES = ("z_s", "phi_s", "z_uf", "z_ur", "v_s", "w_s", "v_uf", "v_ur",
 N_STATE = len(STATE_NAMES)
 
 
+class PlantConstants(NamedTuple):
+    """The model's constants as plain floats, for the equations below and the compiled kernel."""
+    L_f: float
+    L_r: float
+    m_s: float
+    I_sL: float
+    k_sf: float
+    k_sr: float
+    c_sf: float
+    c_sr: float
+    m_uf: float
+    m_ur: float
+    k_uf: float
+    k_ur: float
+    c_uf: float
+    c_ur: float
+    sin_f: float
+    sin_r: float
+    k_bw: float
+    gamma: float
+    beta: float
+    A: float
+    n: float
+    t_mr: float
+
+
+def plant_constants(mp: ModelParams) -> PlantConstants:
+    v, bw = mp.vehicle, mp.bouc_wen
+    return PlantConstants(v.L_f, v.L_r, v.m_s, v.I_sL, v.k_sf, v.k_sr, v.c_sf, v.c_sr, v.m_uf, v.m_ur,
+                          v.k_uf, v.k_ur, v.c_uf, v.c_ur, v.sin_f, v.sin_r, bw.k_bw, bw.gamma,
+                          bw.beta, bw.A, float(bw.n), bw.t_mr)
+
+
+def half_car_rhs(s, z_rf, v_rf, z_rr, v_rr, alpha_f, c_f, alpha_r, c_r, P: PlantConstants, out) -> None:
+    """Eq. 1-5: writes ds/dt into `out`. `s` holds the 12 states in STATE_NAMES order: s[i] is a
+    scalar (compiled kernel) or a row of N scenarios (numpy path); the same source serves both."""
+    z_s, phi, z_uf, z_ur, v_s, w_s, v_uf, v_ur = s[0], s[1], s[2], s[3], s[4], s[5], s[6], s[7]
+    p_f, p_r, F_f, F_r = s[8], s[9], s[10], s[11]
+    # eq. 2: body points above the axles
+    z_sf, z_sr = z_s - P.L_f * phi, z_s + P.L_r * phi
+    v_sf, v_sr = v_s - P.L_f * w_s, v_s + P.L_r * w_s
+    # vertical force of each suspension on the body; the lagged damper force F* acts through sin(alpha)
+    F_susp_f = -P.k_sf * (z_sf - z_uf) - P.c_sf * (v_sf - v_uf) + F_f * P.sin_f
+    F_susp_r = -P.k_sr * (z_sr - z_ur) - P.c_sr * (v_sr - v_ur) + F_r * P.sin_r
+    # eq. 1
+    out[0], out[1], out[2], out[3] = v_s, w_s, v_uf, v_ur
+    out[4] = (F_susp_f + F_susp_r) / P.m_s
+    out[5] = (P.L_r * F_susp_r - P.L_f * F_susp_f) / P.I_sL
+    out[6] = (-P.k_uf * (z_uf - z_rf) - P.c_uf * (v_uf - v_rf) - F_susp_f) / P.m_uf
+    out[7] = (-P.k_ur * (z_ur - z_rr) - P.c_ur * (v_ur - v_rr) - F_susp_r) / P.m_ur
+    # eq. 3-4 along the inclined damper axes, then the first-order lag F -> F* (t_mr)
+    v_mr_f, v_mr_r = (v_sf - v_uf) * P.sin_f, (v_sr - v_ur) * P.sin_r
+    out[8] = bouc_wen_hysteresis_rate(v_mr_f, p_f, P.gamma, P.beta, P.A, P.n)
+    out[9] = bouc_wen_hysteresis_rate(v_mr_r, p_r, P.gamma, P.beta, P.A, P.n)
+    out[10] = (bouc_wen_force(v_mr_f, (z_sf - z_uf) * P.sin_f, p_f, alpha_f, c_f, P.k_bw) - F_f) / P.t_mr
+    out[11] = (bouc_wen_force(v_mr_r, (z_sr - z_ur) * P.sin_r, p_r, alpha_r, c_r, P.k_bw) - F_r) / P.t_mr
+
+
+def rk4_step(s, t: float, dt: float, substeps: int, omega, antiphase, amplitude: float,
+             alpha_f, c_f, alpha_r, c_r, P: PlantConstants, k1, k2, k3, k4, tmp):
+    """Classical RK4, `substeps` steps from t to t + dt, currents held (their Bouc-Wen
+    coefficients given). Returns the new state; k1..k4, tmp are work arrays shaped like s."""
+    h = dt / substeps
+    z_rf, v_rf, z_rr, v_rr = road_inputs(t, omega, antiphase, amplitude)
+    for j in range(substeps):
+        t0 = t + j * h
+        half_car_rhs(s, z_rf, v_rf, z_rr, v_rr, alpha_f, c_f, alpha_r, c_r, P, k1)
+        z_rf, v_rf, z_rr, v_rr = road_inputs(t0 + 0.5 * h, omega, antiphase, amplitude)
+        tmp[:] = s + (0.5 * h) * k1
+        half_car_rhs(tmp, z_rf, v_rf, z_rr, v_rr, alpha_f, c_f, alpha_r, c_r, P, k2)
+        tmp[:] = s + (0.5 * h) * k2
+        half_car_rhs(tmp, z_rf, v_rf, z_rr, v_rr, alpha_f, c_f, alpha_r, c_r, P, k3)
+        z_rf, v_rf, z_rr, v_rr = road_inputs(t + (j + 1) * h, omega, antiphase, amplitude)
+        tmp[:] = s + h * k3
+        half_car_rhs(tmp, z_rf, v_rf, z_rr, v_rr, alpha_f, c_f, alpha_r, c_r, P, k4)
+        s = s + (h / 6.0) * (k1 + 2.0 * (k2 + k3) + k4)
+    return s
+
+
 @dataclass
 class Kinematics:
-    """Body-point, damper and acceleration quantities derived from a state (eq. 1-2)."""
-    z_sf: np.ndarray
-    z_sr: np.ndarray
+    """Body-point, damper and acceleration quantities at one sample (eq. 1-2)."""
     v_sf: np.ndarray
     v_sr: np.ndarray
     z_mr_f: np.ndarray
@@ -35,69 +113,91 @@ class Kinematics:
 
 
 class HalfCarModel:
-    """Equations of motion of the half car for N scenarios at once."""
+    """The half car for N scenarios at once. `backend` 'numba' runs the RK4 loop compiled, one
+    scenario after the other ('numpy' runs the same source on arrays, the reference path)."""
 
-    def __init__(self, params: ModelParams) -> None:
+    def __init__(self, params: ModelParams, backend: str = "auto") -> None:
         self.params = params
-        self.v = params.vehicle
+        self.P = plant_constants(params)
         self.bw = params.bouc_wen
-        self.sin_f = self.v.sin_f
-        self.sin_r = self.v.sin_r
-
-    def derivative(self, x: np.ndarray, road: tuple[np.ndarray, ...], alpha_bw: np.ndarray,
-                   c_bw: np.ndarray) -> tuple[np.ndarray, Kinematics]:
-        """dx/dt for states x (N, 12), road (z_rf, v_rf, z_rr, v_rr) and the Bouc-Wen
-        coefficients of the applied currents (N, 2), with the kinematics on the side."""
-        v = self.v
-        z_s, phi, z_uf, z_ur, v_s, w_s, v_uf, v_ur, p_f, p_r, F_f, F_r = x.T
-        z_rf, v_rf, z_rr, v_rr = road
-        # eq. 2
-        z_sf, z_sr = z_s - v.L_f * phi, z_s + v.L_r * phi
-        v_sf, v_sr = v_s - v.L_f * w_s, v_s + v.L_r * w_s
-        # vertical forces of each suspension on the body; F* acts with its vertical component
-        F_susp_f = -v.k_sf * (z_sf - z_uf) - v.c_sf * (v_sf - v_uf) + F_f * self.sin_f
-        F_susp_r = -v.k_sr * (z_sr - z_ur) - v.c_sr * (v_sr - v_ur) + F_r * self.sin_r
-        # eq. 1
-        a_s = (F_susp_f + F_susp_r) / v.m_s
-        eps_s = (v.L_r * F_susp_r - v.L_f * F_susp_f) / v.I_sL
-        a_uf = (-v.k_uf * (z_uf - z_rf) - v.c_uf * (v_uf - v_rf) - F_susp_f) / v.m_uf
-        a_ur = (-v.k_ur * (z_ur - z_rr) - v.c_ur * (v_ur - v_rr) - F_susp_r) / v.m_ur
-        # damper kinematics along the inclined axis, eq. 3-4 and the force lag
-        z_mr_f, z_mr_r = (z_sf - z_uf) * self.sin_f, (z_sr - z_ur) * self.sin_r
-        v_mr_f, v_mr_r = (v_sf - v_uf) * self.sin_f, (v_sr - v_ur) * self.sin_r
-        F_bw_f = bouc_wen_force(v_mr_f, z_mr_f, p_f, alpha_bw[:, 0], c_bw[:, 0], self.bw)
-        F_bw_r = bouc_wen_force(v_mr_r, z_mr_r, p_r, alpha_bw[:, 1], c_bw[:, 1], self.bw)
-        dx = np.empty_like(x)
-        dx[:, Z_S], dx[:, PHI_S], dx[:, Z_UF], dx[:, Z_UR] = v_s, w_s, v_uf, v_ur
-        dx[:, V_S], dx[:, W_S], dx[:, V_UF], dx[:, V_UR] = a_s, eps_s, a_uf, a_ur
-        dx[:, P_F] = bouc_wen_hysteresis_rate(v_mr_f, p_f, self.bw)
-        dx[:, P_R] = bouc_wen_hysteresis_rate(v_mr_r, p_r, self.bw)
-        dx[:, FS_F] = (F_bw_f - F_f) / self.bw.t_mr
-        dx[:, FS_R] = (F_bw_r - F_r) / self.bw.t_mr
-        kin = Kinematics(z_sf, z_sr, v_sf, v_sr, z_mr_f, z_mr_r, v_mr_f, v_mr_r,
-                         a_s, eps_s, a_uf, a_ur)
-        return dx, kin
+        if backend not in ("auto", "numba", "numpy"):
+            raise ValueError(f"backend must be auto, numba or numpy, not {backend!r}")
+        kernel = _compiled_step() if backend != "numpy" else None
+        if backend == "numba" and kernel is None:
+            raise RuntimeError("numba is not available")
+        self._kernel = kernel
+        self.backend = "numba" if kernel is not None else "numpy"
 
     def step(self, x: np.ndarray, t: float, dt: float, substeps: int, road: BumpTrain,
              currents: np.ndarray) -> np.ndarray:
-        """Advance x from t to t + dt with `substeps` classical RK4 steps, currents (N, 2) held."""
+        """Advance x (N, 12) from t to t + dt with fixed RK4 substeps, currents (N, 2) held."""
         alpha_bw, c_bw = bouc_wen_coefficients(currents, self.bw)
-        h = dt / substeps
-        for j in range(substeps):
-            t0 = t + j * h
-            k1, _ = self.derivative(x, road.displacement_velocity(t0), alpha_bw, c_bw)
-            mid = road.displacement_velocity(t0 + 0.5 * h)
-            k2, _ = self.derivative(x + (0.5 * h) * k1, mid, alpha_bw, c_bw)
-            k3, _ = self.derivative(x + (0.5 * h) * k2, mid, alpha_bw, c_bw)
-            k4, _ = self.derivative(x + h * k3, road.displacement_velocity(t0 + h), alpha_bw, c_bw)
-            x = x + (h / 6.0) * (k1 + 2.0 * (k2 + k3) + k4)
-        return x
+        if self._kernel is not None:
+            return self._kernel(x, t, dt, substeps, road.omega, road.antiphase_f, road.amplitude,
+                                alpha_bw, c_bw, self.P)
+        s = x.T
+        work = [np.empty_like(s) for _ in range(5)]
+        s_new = rk4_step(s, t, dt, substeps, road.omega, road.antiphase_f, road.amplitude,
+                         alpha_bw[:, 0], c_bw[:, 0], alpha_bw[:, 1], c_bw[:, 1], self.P, *work)
+        return np.ascontiguousarray(s_new.T)
 
-    def kinematics(self, x: np.ndarray, t: float, road: BumpTrain, currents: np.ndarray) -> Kinematics:
-        """Accelerations and damper kinematics at state x, time t. The accelerations depend on
-        the lagged forces F* (states) only, not on the current command."""
-        alpha_bw, c_bw = bouc_wen_coefficients(currents, self.bw)
-        return self.derivative(x, road.displacement_velocity(t), alpha_bw, c_bw)[1]
+    def kinematics(self, x: np.ndarray, t: float, road: BumpTrain) -> Kinematics:
+        """Accelerations and damper kinematics at state x, time t. They depend on the lagged
+        forces F* (states), not on the current command, so no current is needed."""
+        P = self.P
+        s = x.T
+        ds = np.empty_like(s)
+        z_rf, v_rf, z_rr, v_rr = road_inputs(t, road.omega, road.antiphase_f, road.amplitude)
+        zero = np.zeros(x.shape[0])
+        half_car_rhs(s, z_rf, v_rf, z_rr, v_rr, zero, zero, zero, zero, P, ds)
+        v_sf, v_sr = s[V_S] - P.L_f * s[W_S], s[V_S] + P.L_r * s[W_S]
+        z_sf, z_sr = s[Z_S] - P.L_f * s[PHI_S], s[Z_S] + P.L_r * s[PHI_S]
+        return Kinematics(v_sf, v_sr, (z_sf - s[Z_UF]) * P.sin_f, (z_sr - s[Z_UR]) * P.sin_r,
+                          (v_sf - s[V_UF]) * P.sin_f, (v_sr - s[V_UR]) * P.sin_r,
+                          ds[V_S], ds[W_S], ds[V_UF], ds[V_UR])
+
+
+_KERNEL = None
+
+
+def _compiled_step():
+    """The RK4 loop compiled with numba (cached on disk), or None without numba."""
+    global _KERNEL
+    if _KERNEL is not None:
+        return _KERNEL
+    try:
+        import numba
+    except ImportError:
+        return None
+    from . import damper, road as road_mod
+    jit = numba.njit(cache=True)
+    # compile the very functions above; the kernel body just loops over scenarios
+    damper_force, damper_rate = jit(damper.bouc_wen_force), jit(damper.bouc_wen_hysteresis_rate)
+    road_in = jit(road_mod.road_inputs)
+    rhs = jit(_with_globals(half_car_rhs, bouc_wen_force=damper_force,
+                            bouc_wen_hysteresis_rate=damper_rate))
+    rk4 = jit(_with_globals(rk4_step, road_inputs=road_in, half_car_rhs=rhs))
+
+    @numba.njit(cache=True)
+    def kernel(x, t, dt, substeps, omega, antiphase, amplitude, alpha_bw, c_bw, P):
+        out = np.empty_like(x)
+        k1, k2, k3, k4, tmp = (np.empty(x.shape[1]), np.empty(x.shape[1]), np.empty(x.shape[1]),
+                               np.empty(x.shape[1]), np.empty(x.shape[1]))
+        for j in range(x.shape[0]):
+            out[j] = rk4(x[j].copy(), t, dt, substeps, omega[j], antiphase[j], amplitude,
+                         alpha_bw[j, 0], c_bw[j, 0], alpha_bw[j, 1], c_bw[j, 1], P,
+                         k1, k2, k3, k4, tmp)
+        return out
+
+    _KERNEL = kernel
+    return kernel
+
+
+def _with_globals(fn, **names):
+    """A copy of `fn` whose global names in `names` refer to compiled versions."""
+    import types
+    g = dict(fn.__globals__) | names
+    return types.FunctionType(fn.__code__, g, fn.__name__, fn.__defaults__, fn.__closure__)
 
 
 # ---------------------------------------------------------------------------------------------

@@ -44,7 +44,7 @@ class PlantSimulator:
 
     def sample(self) -> tuple[SensorReadings, GroundTruth]:
         x, t = self.x, self.t
-        kin = self.model.kinematics(x, t, self.road, self.currents)
+        kin = self.model.kinematics(x, t, self.road)
         r = self.road.profile(t)
         truth = GroundTruth(x[:, Z_S], x[:, PHI_S], x[:, V_S], x[:, W_S], kin.a_s, kin.eps_s,
                             kin.v_sf, kin.v_sr, x[:, V_UF], x[:, V_UR], kin.z_mr_f, kin.z_mr_r,

@@ -6,6 +6,29 @@ from dataclasses import dataclass
 import numpy as np
 
 
+def bump_profile(t, omega, amplitude: float):
+    """One wheel's road: z = (A/w)(1 - cos w t), v = A sin w t, a = A w cos w t for t >= 0, else 0.
+    Plain arithmetic on scalars or arrays (the compiled plant kernel calls it too)."""
+    on = 1.0 * (t >= 0.0)
+    wt = omega * t
+    return (on * (amplitude / omega) * (1.0 - np.cos(wt)), on * amplitude * np.sin(wt),
+            on * amplitude * omega * np.cos(wt))
+
+
+def road_inputs(t, omega, antiphase, amplitude: float):
+    """(z_rf, v_rf, z_rr, v_rr) at time t, what eq. 1 needs. The rear is the front delayed by half a
+    period when in antiphase: from 1/(2f) on, its cos and sin are the front's with flipped signs,
+    so one sin and one cos serve both wheels. Scalars or arrays (the compiled kernel calls it)."""
+    wt = omega * t
+    c, s = np.cos(wt), np.sin(wt)
+    on_f = 1.0 * (t >= 0.0)
+    on_r = 1.0 * (t >= antiphase * (np.pi / omega))
+    sign_r = 1.0 - 2.0 * antiphase
+    k = amplitude / omega
+    return (on_f * k * (1.0 - c), on_f * amplitude * s,
+            on_r * k * (1.0 - sign_r * c), on_r * sign_r * amplitude * s)
+
+
 @dataclass(frozen=True)
 class RoadSample:
     """Road displacement, velocity and acceleration under the front (f) and rear (r) tyres."""
@@ -33,23 +56,10 @@ class BumpTrain:
         self.amplitude = float(amplitude)
         self.omega = 2.0 * np.pi * self.frequency_hz
         self.rear_delay = np.where(self.antiphase, 0.5 / self.frequency_hz, 0.0)
-
-    def _wheel(self, t: np.ndarray | float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        wt = self.omega * t
-        s, c = np.sin(wt), np.cos(wt)
-        on = np.asarray(t) >= 0.0
-        A = self.amplitude
-        return (np.where(on, A / self.omega * (1.0 - c), 0.0), np.where(on, A * s, 0.0),
-                np.where(on, A * self.omega * c, 0.0))
+        self.antiphase_f = self.antiphase.astype(float)
 
     def profile(self, t: float) -> RoadSample:
         """Road at time t (s) since the start of the segment."""
-        z_f, v_f, a_f = self._wheel(t)
-        z_r, v_r, a_r = self._wheel(t - self.rear_delay)
+        z_f, v_f, a_f = bump_profile(t, self.omega, self.amplitude)
+        z_r, v_r, a_r = bump_profile(t - self.rear_delay, self.omega, self.amplitude)
         return RoadSample(z_f, v_f, a_f, z_r, v_r, a_r)
-
-    def displacement_velocity(self, t: float) -> tuple[np.ndarray, ...]:
-        """(z_rf, v_rf, z_rr, v_rr): what the equations of motion need, eq. 1."""
-        z_f, v_f, _ = self._wheel(t)
-        z_r, v_r, _ = self._wheel(t - self.rear_delay)
-        return z_f, v_f, z_r, v_r

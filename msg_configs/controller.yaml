@@ -9,8 +9,8 @@ g_r: 1400.0                 # N s/m
 
 # 2-D Skyhook (clipped LQ), eq. 9-18, Bryson's rule eq. 10.
 # Only s_vs (heave variant) or s_ws (pitch variant) is finite; s_F limits both damper forces.
-s_vs: 0.05                  # m/s
-s_ws: 0.05                  # rad/s
+s_vs: 0.25                  # m/s
+s_ws: 0.2                   # rad/s
 s_F: 1000.0                 # N
 
 # Mixed Skyhook + FxLMS, Section 3.3 and eq. 19
