@@ -6,8 +6,10 @@ the velocities the control laws need (v_s, w_s, v_sf, v_sr, v_uf, v_ur, v_mr).
   high-pass with corner f_hp; it forgets sensor bias and drift instead of accumulating them.
 - Pitch rate w_s: the gyro, as it is. Body-point velocities by eq. 2: v_sf = v_s - L_f w_s, ...
 - Damper piston velocity v_mr: a stroke observer (alpha-beta filter) per damper driven by the
-  relative acceleration (body point minus axle, projected on the damper axis) and corrected by the
-  stroke sensor; its two error poles sit at exp(-2 pi f_obs dt). Drift-free: the stroke anchors it.
+  relative acceleration (body point minus axle, projected on the damper axis; taken as linear
+  between samples) and corrected by the stroke sensor; its two error poles sit at
+  exp(-2 pi f_obs dt). Drift-free: the stroke anchors it. Using the newest acceleration sample
+  alone would shift v_mr by half a sample, 9 % of the Bouc-Wen damper's ~30 Hz chatter.
 - Wheel velocities: v_u = v_s{f,r} - v_mr / sin(alpha_mr).
 """
 from __future__ import annotations
@@ -45,11 +47,13 @@ class VelocityEstimator:
             self.a_s_prev = np.zeros(self.n)
             self.z_hat = np.zeros((self.n, 2))
             self.v_hat = np.zeros((self.n, 2))
+            self.a_rel_prev = np.zeros((self.n, 2))
             self.w_s = np.zeros(self.n)
             self.stroke = np.zeros((self.n, 2))
             self.started = np.zeros(self.n, dtype=bool)
         else:
-            for arr in (self.v_s, self.a_s_prev, self.z_hat, self.v_hat, self.w_s, self.stroke):
+            for arr in (self.v_s, self.a_s_prev, self.z_hat, self.v_hat, self.a_rel_prev, self.w_s,
+                        self.stroke):
                 arr[mask] = 0.0
             self.started[mask] = False
 
@@ -70,8 +74,11 @@ class VelocityEstimator:
         first = ~self.started
         if np.any(first):                  # start the observer on the first stroke reading
             self.z_hat[first] = z[first]
-        z_pred = self.z_hat + dt * self.v_hat + (0.5 * dt * dt) * a_rel
-        v_pred = self.v_hat + dt * a_rel
+            self.a_rel_prev[first] = a_rel[first]
+        a0 = self.a_rel_prev
+        z_pred = self.z_hat + dt * self.v_hat + (dt * dt / 6.0) * (2.0 * a0 + a_rel)
+        v_pred = self.v_hat + (0.5 * dt) * (a0 + a_rel)
+        self.a_rel_prev = a_rel
         innovation = z - z_pred
         self.z_hat = z_pred + self.l1 * innovation
         self.v_hat = v_pred + (self.l2 / dt) * innovation
