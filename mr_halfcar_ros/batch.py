@@ -20,10 +20,13 @@ PHASES = ("in", "anti")
 
 @dataclass(frozen=True)
 class Scenario:
-    """One sweep point: a controller configuration, a phase and a bump frequency."""
+    """One sweep point: a controller configuration, a phase and a bump frequency. `seed` picks
+    the sensor-noise stream (with the model's sensors.seed), so a scenario reads the same noise
+    whatever batch it runs in, and every controller meets the same noise by default."""
     controller: ControllerParams
     phase: str
     frequency_hz: float
+    seed: int = 0
 
     def __post_init__(self) -> None:
         if self.phase not in PHASES:
@@ -61,7 +64,7 @@ def run_batch(scenarios: Sequence[Scenario], mp: ModelParams, dwell: float = 8.0
     ordered = [scenarios[j] for j in order]
     road = BumpTrain([s.frequency_hz for s in ordered], [s.phase == "anti" for s in ordered],
                      mp.road.amplitude)
-    plant = PlantSimulator(mp, road, scenario_ids=np.array(order))
+    plant = PlantSimulator(mp, road, scenario_ids=np.array([s.seed for s in ordered]))
     groups: list[tuple[slice, ControllerRuntime]] = []
     start = 0
     for j in range(1, len(ordered) + 1):

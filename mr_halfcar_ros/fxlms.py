@@ -24,8 +24,10 @@ class StateSpaceFilter:
             self.x[mask] = 0.0
 
     def step(self, u: np.ndarray) -> np.ndarray:
-        y = self.x @ self.C + self.D * u
-        self.x = self.x @ self.A.T + u[:, None] * self.B
+        # row-wise products and sums (not BLAS): each channel's arithmetic is the same for any N,
+        # so a batch of N reproduces N single runs bit for bit
+        y = np.sum(self.x * self.C, axis=1) + self.D * u
+        self.x = np.sum(self.x[:, None, :] * self.A, axis=2) + u[:, None] * self.B
         return y
 
     @classmethod
@@ -74,9 +76,9 @@ class FxLMS:
         self.u[:, 0] = u
         self.r[:, 1:] = self.r[:, :-1]
         self.r[:, 0] = self.path.step(u)
-        return np.einsum("ij,ij->i", self.h, self.u)
+        return np.sum(self.h * self.u, axis=1)
 
     def update(self, e: np.ndarray) -> None:
         """Adapt with the error e(n) measured at this instant."""
-        norm = np.einsum("ij,ij->i", self.r, self.r) + self.zeta
+        norm = np.sum(self.r * self.r, axis=1) + self.zeta
         self.h = self.leakage * self.h - (self.mu * e / norm)[:, None] * self.r
