@@ -64,11 +64,12 @@ def inverse_tanh_current(F_alg: np.ndarray, z_mr: np.ndarray, v_mr: np.ndarray, 
     negative the damper cannot make F (it would have to push along the motion, or be softer than
     at 0 A): the current is 0, never the square of a negative number. Where |tanh| < 1e-9 the
     current has no effect on the force, and 0 A is returned. Non-finite inputs give 0 A."""
-    tanh_arg = np.tanh(th.beta * v_mr + th.gamma * np.sign(z_mr))
-    small = np.abs(tanh_arg) < TANH_GUARD
-    safe = np.where(small, 1.0, tanh_arg)
-    root = (-F_alg - th.c * v_mr - th.k * z_mr) / safe - th.alpha0     # = alpha1 sqrt(i)
-    root = np.where(small | ~np.isfinite(root), 0.0, np.maximum(root, 0.0))
+    with np.errstate(invalid="ignore", over="ignore"):
+        tanh_arg = np.tanh(th.beta * v_mr + th.gamma * np.sign(z_mr))
+        small = np.abs(tanh_arg) < TANH_GUARD
+        safe = np.where(small, 1.0, tanh_arg)
+        root = (-F_alg - th.c * v_mr - th.k * z_mr) / safe - th.alpha0     # = alpha1 sqrt(i)
+        root = np.where(small | ~np.isfinite(root), 0.0, np.maximum(root, 0.0))
     return np.minimum((root / th.alpha1) ** 2, i_max)
 
 
