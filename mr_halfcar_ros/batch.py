@@ -49,9 +49,11 @@ def sweep_scenarios(controllers: Sequence[ControllerParams], phases: Iterable[st
 
 def run_batch(scenarios: Sequence[Scenario], mp: ModelParams, dwell: float = 8.0,
               eval_window: float = 4.0, record: Sequence[str] = (), progress: bool = False,
-              desc: str = "sweep") -> BatchResult:
+              desc: str = "sweep", replay: np.ndarray | None = None) -> BatchResult:
     """Simulate every scenario from rest for `dwell` s and evaluate eq. 20-23 over the last
-    `eval_window` s. Scenarios sharing a controller configuration share one controller object."""
+    `eval_window` s. Scenarios sharing a controller configuration share one controller object.
+    `replay` (n_samples, N, 2), e.g. the recorded i_f, i_r of an earlier run, drives the plant
+    open loop with those currents instead of the controllers."""
     if not scenarios:
         raise ValueError("no scenarios")
     if not 0 < eval_window <= dwell:
@@ -82,10 +84,13 @@ def run_batch(scenarios: Sequence[Scenario], mp: ModelParams, dwell: float = 8.0
         if k >= k_eval:
             for name in SIGNALS:
                 sums[name] += np.square(getattr(truth, name))
-        for sl, runtime in groups:
-            out = runtime.on_sample(k, readings.take(sl), truth.take(sl))
-            if out is not None:
-                currents[sl] = out
+        if replay is None:
+            for sl, runtime in groups:
+                out = runtime.on_sample(k, readings.take(sl), truth.take(sl))
+                if out is not None:
+                    currents[sl] = out
+        else:
+            currents = replay[k][order]
         plant.apply_currents(currents)
         plant.advance()
         if bar is not None and (k + 1) % 100 == 0:

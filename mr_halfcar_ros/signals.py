@@ -66,7 +66,7 @@ class GroundTruth(_Record):
     z_rr: np.ndarray
     v_rr: np.ndarray
     a_rr: np.ndarray
-    i_f: np.ndarray             # A, current applied over the coming plant period
+    i_f: np.ndarray             # A, current held over the plant period that ended at this sample
     i_r: np.ndarray
     F_f: np.ndarray             # N, lagged axial damper force F* (eq. 3 + lag)
     F_r: np.ndarray

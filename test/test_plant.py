@@ -1,0 +1,145 @@
+"""Half-car plant (eq. 1-5): rest, linear model, integrator convergence, backends, sensors."""
+import numpy as np
+import pytest
+
+from mr_halfcar_ros.batch import run_batch, sweep_scenarios
+from mr_halfcar_ros.halfcar import (N_STATE, HalfCarModel, half_car_rhs, linear_model,
+                                    plant_constants)
+from mr_halfcar_ros.params import load_controller_params, load_model_params
+from mr_halfcar_ros.plant import PlantSimulator
+from mr_halfcar_ros.road import BumpTrain
+
+MP = load_model_params()
+CP = load_controller_params()
+
+
+def test_at_rest_on_a_flat_road_it_stays_exactly_at_rest():
+    # the bump train is flat before t = 0: step from t = -2 s to -1 s with the dampers energised
+    road = BumpTrain([2.0, 5.0], [False, True], 0.3)
+    for backend in ("numpy", "numba"):
+        model = HalfCarModel(MP, backend)
+        x = np.zeros((2, N_STATE))
+        for k in range(1000):
+            x = model.step(x, -2.0 + k * 1e-3, 1e-3, 4, road, np.full((2, 2), 0.8))
+        assert np.all(x == 0.0), backend
+
+
+def test_linear_model_eq_13_15_is_the_jacobian_of_the_equations_of_motion():
+    # Independent path: differentiate half_car_rhs numerically (MR dampers removed, F* as the
+    # input) and map it to the coordinates of eq. 11.
+    P = plant_constants(MP)._replace(k_bw=0.0)
+    def f(q, F):            # q = [z_s, phi, z_uf, z_ur, v_s, w_s, v_uf, v_ur], F = [F_f, F_r]
+        s = np.concatenate([q, [0.0, 0.0], F]).reshape(-1, 1)
+        out = np.empty_like(s)
+        half_car_rhs(s, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, P, out)
+        return out[:8, 0]
+    v = MP.vehicle
+    # x (eq. 11) = T q with the road at zero
+    T = np.zeros((8, 8))
+    T[0, 2] = 1                                    # z_uf - z_rf
+    T[1, 6] = 1                                    # v_uf
+    T[2, 3] = 1                                    # z_ur - z_rr
+    T[3, 7] = 1                                    # v_ur
+    T[4, [0, 1, 2]] = [1, -v.L_f, -1]              # z_sf - z_uf
+    T[5, [0, 1, 3]] = [1, v.L_r, -1]               # z_sr - z_ur
+    T[6, 4] = 1                                    # v_s
+    T[7, 5] = 1                                    # w_s
+    h = 1e-6
+    J = np.column_stack([(f(h * e, np.zeros(2)) - f(-h * e, np.zeros(2))) / (2 * h) for e in np.eye(8)])
+    JF = np.column_stack([(f(np.zeros(8), h * e) - f(np.zeros(8), -h * e)) / (2 * h) for e in np.eye(2)])
+    A, B_F, _ = linear_model(v)
+    Ti = np.linalg.inv(T)
+    assert np.allclose(T @ J @ Ti, A, rtol=1e-6, atol=1e-6 * np.abs(A).max())
+    assert np.allclose(T @ JF, B_F, rtol=1e-6, atol=1e-9)
+
+
+def test_linear_heave_and_pitch_modes_match_the_simulated_passive_resonances():
+    A, _, _ = linear_model(MP.vehicle)
+    lam, vec = np.linalg.eig(A)
+    # the heave and pitch modes are those whose eigenvector is largest in v_s and in w_s (eq. 11)
+    f_n = {name: abs(lam[np.argmax(np.abs(vec[j]) * (lam.imag > 0))]) / (2 * np.pi)
+           for name, j in (("heave", 6), ("pitch", 7))}
+    freqs = np.round(np.arange(1.0, 6.01, 0.1), 1)
+    res = run_batch(sweep_scenarios([CP.replace(algorithm="passive")], ["in", "anti"], freqs), MP,
+                    dwell=6.0, eval_window=3.0)
+    n = freqs.size
+    f_heave = freqs[np.argmax(res.T["T_vs"][:n])]
+    f_pitch = freqs[np.argmax(res.T["T_ws"][n:])]
+    # the MR dampers at 0 A add damping and a little hysteretic stiffness: peaks near the modes
+    assert f_heave == pytest.approx(f_n["heave"], rel=0.1)
+    assert f_pitch == pytest.approx(f_n["pitch"], rel=0.2)
+    assert 1.8 <= f_heave <= 2.4                                     # paper, Section 4
+    assert 4.3 <= f_pitch <= 5.2                                     # paper: pitch differs most at 4.8 Hz
+
+
+def test_halving_the_substep_changes_transmissibility_by_less_than_0_1_percent():
+    # Integration accuracy, under the very current histories the controllers command: each
+    # closed-loop run's i_f, i_r are replayed open loop with half the substep. (Closed loop, the
+    # sign(z_mr) switch of eq. 6-7 makes T near the resonances sensitive to any perturbation at
+    # the percent level, substep or sensor noise alike; see README "Numerical notes".)
+    default = MP.timing.substeps
+    fine = load_model_params(overrides={"timing": {"substeps": 2 * default}})
+    ctrls = [CP.replace(algorithm=a) for a in ("passive", "skyhook", "skyhook2d_pitch", "mixed_fxlms")]
+    ctrls += [CP.replace(algorithm="passive", passive_current=i) for i in (0.6, 1.33)]
+    sc = sweep_scenarios(ctrls, ["in", "anti"], [2.0, 3.3, 4.8, 9.0])
+    closed = run_batch(sc, MP, dwell=4.0, eval_window=2.0, record=("i_f", "i_r"))
+    held = np.stack([closed.traces["i_f"], closed.traces["i_r"]], axis=-1)
+    currents = np.concatenate([held[1:], held[-1:]])     # truth at k holds the period before k
+    same = run_batch(sc, MP, dwell=4.0, eval_window=2.0, replay=currents)
+    halved = run_batch(sc, fine, dwell=4.0, eval_window=2.0, replay=currents)
+    for name in closed.T:
+        assert np.array_equal(same.T[name], closed.T[name])      # the replay is exact
+        assert np.max(np.abs(halved.T[name] / closed.T[name] - 1)) < 1e-3, name
+
+
+def test_compiled_and_numpy_backends_agree():
+    rng = np.random.default_rng(1)
+    N = 40
+    road = BumpTrain(np.linspace(1, 10, N), np.arange(N) % 2 == 0, 0.3)
+    x = rng.normal(size=(N, N_STATE)) * 1e-2
+    x[:, 8:10] *= 0.1
+    x[:, 10:] *= 1e3
+    cur = rng.uniform(0, 1.33, (N, 2))
+    a = HalfCarModel(MP, "numba").step(x, 0.3, 1e-3, 4, road, cur)
+    b = HalfCarModel(MP, "numpy").step(x, 0.3, 1e-3, 4, road, cur)
+    assert np.allclose(a, b, rtol=1e-13, atol=1e-15)
+
+
+def test_sensors_read_specific_force_and_stroke_consistent_with_the_truth():
+    plant = PlantSimulator(MP, BumpTrain([3.0], [True], 0.3))
+    for k in range(400):
+        readings, truth = plant.sample()
+        if k == 0:   # at rest: accelerometers read +g, gyro and strokes zero
+            assert readings.acc_body_f[0] == readings.acc_axle_r[0] == MP.vehicle.g
+            assert readings.gyro_pitch[0] == readings.stroke_f[0] == 0.0
+        plant.apply_currents(np.array([[0.3, 0.6]]))
+        plant.advance()
+    v = MP.vehicle
+    assert readings.acc_body_f[0] == pytest.approx(truth.a_s[0] - v.L_f * truth.eps_s[0] + v.g)
+    assert readings.acc_body_r[0] == pytest.approx(truth.a_s[0] + v.L_r * truth.eps_s[0] + v.g)
+    assert readings.gyro_pitch[0] == truth.w_s[0]
+    assert (readings.stroke_f[0], readings.stroke_r[0]) == (truth.z_mr_f[0], truth.z_mr_r[0])
+    # eq. 2 and the damper projection (SPEC.md)
+    assert truth.v_mr_f[0] == pytest.approx((truth.v_s[0] - v.L_f * truth.w_s[0] - truth.v_uf[0]) * v.sin_f)
+
+
+def test_sensor_noise_is_seeded_per_scenario():
+    noisy = load_model_params(overrides={"sensors": {"accel_noise_std": 0.1, "gyro_bias": 0.01}})
+    def run(ids):
+        plant = PlantSimulator(noisy, BumpTrain(np.full(len(ids), 2.0), np.zeros(len(ids), bool), 0.3),
+                               scenario_ids=np.array(ids))
+        return np.array([plant.sample()[0].as_matrix() for _ in range(5)])
+    both = run([0, 1])
+    assert np.array_equal(both[:, 1], run([1])[:, 0])            # same seed: same stream
+    assert not np.allclose(both[:, 0], both[:, 1])                # different seeds: different
+    assert np.all(both[:, :, 2] == 0.01)                          # gyro: bias only at rest
+
+
+def test_commands_outside_the_range_are_clipped_and_counted():
+    plant = PlantSimulator(MP, BumpTrain([2.0], [False], 0.3))
+    plant.apply_currents(np.array([[0.5, 0.7]]))
+    assert plant.apply_currents(np.array([[np.nan, 2.0]])) == 2
+    assert np.array_equal(plant.currents, [[0.5, 1.33]])           # NaN holds, 2 A clipped
+    assert plant.apply_currents(np.array([[-1.0, 1.0]])) == 1
+    assert np.array_equal(plant.currents, [[0.0, 1.0]])
+    assert plant.clipped[0] == 3
