@@ -9,7 +9,7 @@ import numpy as np
 
 from .damper import bouc_wen_coefficients, bouc_wen_force, bouc_wen_hysteresis_rate
 from .params import ModelParams, VehicleParams
-from .road import BumpTrain, road_inputs
+from .road import BumpTrain, road_accelerations, road_inputs
 
 # Plant state, one row per scenario: displacements, velocities, Bouc-Wen p, lagged forces F*.
 STATE_NAMES = ("z_s", "phi_s", "z_uf", "z_ur", "v_s", "w_s", "v_uf", "v_ur",
@@ -97,19 +97,29 @@ def rk4_step(s, t: float, dt: float, substeps: int, omega, antiphase, amplitude:
     return s
 
 
-@dataclass
-class Kinematics:
-    """Body-point, damper and acceleration quantities at one sample (eq. 1-2)."""
-    v_sf: np.ndarray
-    v_sr: np.ndarray
-    z_mr_f: np.ndarray
-    z_mr_r: np.ndarray
-    v_mr_f: np.ndarray
-    v_mr_r: np.ndarray
-    a_s: np.ndarray
-    eps_s: np.ndarray
-    a_uf: np.ndarray
-    a_ur: np.ndarray
+def sample_signals(s, t: float, omega, antiphase, amplitude: float, i_f, i_r, P: PlantConstants,
+                   g: float, ds, truth, clean) -> None:
+    """What a plant sample shows at state s, time t: the truth (GroundTruth field order) and the
+    sensors' noise-free readings (SensorReadings order: specific force = acceleration + g at
+    the body points above the axles (eq. 2) and at the wheels, gyro w_s, strokes z_mr). The
+    accelerations come from eq. 1 at s and depend on the lagged forces F* only, not on the
+    current, so the Bouc-Wen coefficients passed to half_car_rhs do not matter here.
+    Scalars (compiled kernel) or rows of N scenarios, like half_car_rhs."""
+    z_rf, v_rf, z_rr, v_rr = road_inputs(t, omega, antiphase, amplitude)
+    a_rf, a_rr = road_accelerations(t, omega, antiphase, amplitude)
+    half_car_rhs(s, z_rf, v_rf, z_rr, v_rr, 0.0, 0.0, 0.0, 0.0, P, ds)
+    z_s, phi, z_uf, z_ur, v_s, w_s, v_uf, v_ur = s[0], s[1], s[2], s[3], s[4], s[5], s[6], s[7]
+    a_s, eps_s = ds[4], ds[5]
+    v_sf, v_sr = v_s - P.L_f * w_s, v_s + P.L_r * w_s
+    z_mr_f, z_mr_r = (z_s - P.L_f * phi - z_uf) * P.sin_f, (z_s + P.L_r * phi - z_ur) * P.sin_r
+    (truth[0], truth[1], truth[2], truth[3], truth[4], truth[5], truth[6], truth[7], truth[8],
+     truth[9], truth[10], truth[11], truth[12], truth[13], truth[14], truth[15], truth[16],
+     truth[17], truth[18], truth[19], truth[20], truth[21], truth[22], truth[23]) = (
+        z_s, phi, v_s, w_s, a_s, eps_s, v_sf, v_sr, v_uf, v_ur, z_mr_f, z_mr_r,
+        (v_sf - v_uf) * P.sin_f, (v_sr - v_ur) * P.sin_r, z_rf, v_rf, a_rf, z_rr, v_rr, a_rr,
+        i_f, i_r, s[10], s[11])
+    (clean[0], clean[1], clean[2], clean[3], clean[4], clean[5], clean[6]) = (
+        a_s - P.L_f * eps_s + g, a_s + P.L_r * eps_s + g, w_s, ds[6] + g, ds[7] + g, z_mr_f, z_mr_r)
 
 
 class HalfCarModel:
@@ -119,52 +129,51 @@ class HalfCarModel:
     def __init__(self, params: ModelParams, backend: str = "auto") -> None:
         self.params = params
         self.P = plant_constants(params)
+        self.g = params.vehicle.g
         self.bw = params.bouc_wen
         if backend not in ("auto", "numba", "numpy"):
             raise ValueError(f"backend must be auto, numba or numpy, not {backend!r}")
-        kernel = _compiled_step() if backend != "numpy" else None
-        if backend == "numba" and kernel is None:
+        kernels = _compiled() if backend != "numpy" else None
+        if backend == "numba" and kernels is None:
             raise RuntimeError("numba is not available")
-        self._kernel = kernel
-        self.backend = "numba" if kernel is not None else "numpy"
+        self._kernels = kernels
+        self.backend = "numba" if kernels is not None else "numpy"
 
     def step(self, x: np.ndarray, t: float, dt: float, substeps: int, road: BumpTrain,
              currents: np.ndarray) -> np.ndarray:
         """Advance x (N, 12) from t to t + dt with fixed RK4 substeps, currents (N, 2) held."""
         alpha_bw, c_bw = bouc_wen_coefficients(currents, self.bw)
-        if self._kernel is not None:
-            return self._kernel(x, t, dt, substeps, road.omega, road.antiphase_f, road.amplitude,
-                                alpha_bw, c_bw, self.P)
+        if self._kernels is not None:
+            return self._kernels[0](x, t, dt, substeps, road.omega, road.antiphase_f, road.amplitude,
+                                    alpha_bw, c_bw, self.P)
         s = x.T
         work = [np.empty_like(s) for _ in range(5)]
         s_new = rk4_step(s, t, dt, substeps, road.omega, road.antiphase_f, road.amplitude,
                          alpha_bw[:, 0], c_bw[:, 0], alpha_bw[:, 1], c_bw[:, 1], self.P, *work)
         return np.ascontiguousarray(s_new.T)
 
-    def kinematics(self, x: np.ndarray, t: float, road: BumpTrain) -> Kinematics:
-        """Accelerations and damper kinematics at state x, time t. They depend on the lagged
-        forces F* (states), not on the current command, so no current is needed."""
-        P = self.P
-        s = x.T
-        ds = np.empty_like(s)
-        z_rf, v_rf, z_rr, v_rr = road_inputs(t, road.omega, road.antiphase_f, road.amplitude)
-        zero = np.zeros(x.shape[0])
-        half_car_rhs(s, z_rf, v_rf, z_rr, v_rr, zero, zero, zero, zero, P, ds)
-        v_sf, v_sr = s[V_S] - P.L_f * s[W_S], s[V_S] + P.L_r * s[W_S]
-        z_sf, z_sr = s[Z_S] - P.L_f * s[PHI_S], s[Z_S] + P.L_r * s[PHI_S]
-        return Kinematics(v_sf, v_sr, (z_sf - s[Z_UF]) * P.sin_f, (z_sr - s[Z_UR]) * P.sin_r,
-                          (v_sf - s[V_UF]) * P.sin_f, (v_sr - s[V_UR]) * P.sin_r,
-                          ds[V_S], ds[W_S], ds[V_UF], ds[V_UR])
+    def sample(self, x: np.ndarray, t: float, road: BumpTrain,
+               currents: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Truth (N, 24) and noise-free sensor readings (N, 7) at state x, time t (sample_signals)."""
+        if self._kernels is not None:
+            return self._kernels[1](x, t, road.omega, road.antiphase_f, road.amplitude, currents,
+                                    self.P, self.g)
+        n = x.shape[0]
+        truth, clean = np.empty((N_TRUTH, n)), np.empty((N_READINGS, n))
+        sample_signals(x.T, t, road.omega, road.antiphase_f, road.amplitude, currents[:, 0],
+                       currents[:, 1], self.P, self.g, np.empty((N_STATE, n)), truth, clean)
+        return truth.T, clean.T
 
 
-_KERNEL = None
+N_TRUTH, N_READINGS = 24, 7      # GroundTruth and SensorReadings fields (test_plant checks)
+_KERNELS = None
 
 
-def _compiled_step():
-    """The RK4 loop compiled with numba (cached on disk), or None without numba."""
-    global _KERNEL
-    if _KERNEL is not None:
-        return _KERNEL
+def _compiled():
+    """(step, sample) kernels compiled with numba (cached on disk), or None without numba."""
+    global _KERNELS
+    if _KERNELS is not None:
+        return _KERNELS
     try:
         import numba
     except ImportError:
@@ -173,10 +182,12 @@ def _compiled_step():
     jit = numba.njit(cache=True)
     # compile the very functions above; the kernel body just loops over scenarios
     damper_force, damper_rate = jit(damper.bouc_wen_force), jit(damper.bouc_wen_hysteresis_rate)
-    road_in = jit(road_mod.road_inputs)
+    road_in, road_acc = jit(road_mod.road_inputs), jit(road_mod.road_accelerations)
     rhs = jit(_with_globals(half_car_rhs, bouc_wen_force=damper_force,
                             bouc_wen_hysteresis_rate=damper_rate))
     rk4 = jit(_with_globals(rk4_step, road_inputs=road_in, half_car_rhs=rhs))
+    signals = jit(_with_globals(sample_signals, road_inputs=road_in, road_accelerations=road_acc,
+                                half_car_rhs=rhs))
 
     @numba.njit(cache=True)
     def kernel(x, t, dt, substeps, omega, antiphase, amplitude, alpha_bw, c_bw, P):
@@ -189,8 +200,18 @@ def _compiled_step():
                          k1, k2, k3, k4, tmp)
         return out
 
-    _KERNEL = kernel
-    return kernel
+    @numba.njit(cache=True)
+    def sample_kernel(x, t, omega, antiphase, amplitude, currents, P, g):
+        truth = np.empty((x.shape[0], 24))
+        clean = np.empty((x.shape[0], 7))
+        ds = np.empty(x.shape[1])
+        for j in range(x.shape[0]):
+            signals(x[j], t, omega[j], antiphase[j], amplitude, currents[j, 0], currents[j, 1], P, g,
+                    ds, truth[j], clean[j])
+        return truth, clean
+
+    _KERNELS = (kernel, sample_kernel)
+    return _KERNELS
 
 
 def _with_globals(fn, **names):

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .halfcar import FS_F, FS_R, N_STATE, PHI_S, V_S, V_UF, V_UR, W_S, Z_S, HalfCarModel
+from .halfcar import N_STATE, HalfCarModel
 from .params import ModelParams
 from .road import BumpTrain
 from .sensors import SensorModel
@@ -43,14 +43,8 @@ class PlantSimulator:
         return self.k * self.dt
 
     def sample(self) -> tuple[SensorReadings, GroundTruth]:
-        x, t = self.x, self.t
-        kin = self.model.kinematics(x, t, self.road)
-        r = self.road.profile(t)
-        truth = GroundTruth(x[:, Z_S], x[:, PHI_S], x[:, V_S], x[:, W_S], kin.a_s, kin.eps_s,
-                            kin.v_sf, kin.v_sr, x[:, V_UF], x[:, V_UR], kin.z_mr_f, kin.z_mr_r,
-                            kin.v_mr_f, kin.v_mr_r, r.z_rf, r.v_rf, r.a_rf, r.z_rr, r.v_rr, r.a_rr,
-                            self.currents[:, 0], self.currents[:, 1], x[:, FS_F], x[:, FS_R])
-        return self.sensors.read(kin, x[:, W_S]), truth
+        truth, clean = self.model.sample(self.x, self.t, self.road, self.currents)
+        return self.sensors.read(clean), GroundTruth.from_matrix(truth)
 
     def apply_currents(self, currents: np.ndarray) -> int:
         """Hold `currents` (N, 2), A, from now on; NaN keeps the previous command, values

@@ -29,6 +29,14 @@ def road_inputs(t, omega, antiphase, amplitude: float):
             on_r * k * (1.0 - sign_r * c), on_r * sign_r * amplitude * s)
 
 
+def road_accelerations(t, omega, antiphase, amplitude: float):
+    """(a_rf, a_rr): the time derivatives of v_rf, v_rr of road_inputs (zero before each starts)."""
+    c = np.cos(omega * t)
+    on_f = 1.0 * (t >= 0.0)
+    on_r = 1.0 * (t >= antiphase * (np.pi / omega))
+    return on_f * amplitude * omega * c, on_r * (1.0 - 2.0 * antiphase) * amplitude * omega * c
+
+
 @dataclass(frozen=True)
 class RoadSample:
     """Road displacement, velocity and acceleration under the front (f) and rear (r) tyres."""

@@ -3,7 +3,6 @@ from __future__ import annotations
 
 import numpy as np
 
-from .halfcar import Kinematics
 from .params import ModelParams, SensorParams
 from .signals import SensorReadings
 
@@ -15,8 +14,6 @@ class SensorModel:
     drawn in chunks, so scenario j reads the same noise in a batch of N as in a run of its own."""
 
     def __init__(self, params: ModelParams, n: int, scenario_ids: np.ndarray | None = None) -> None:
-        self.g = params.vehicle.g
-        self._L_f, self._L_r = params.vehicle.L_f, params.vehicle.L_r
         self.cfg: SensorParams = params.sensors
         self.n = n
         ids = np.arange(n) if scenario_ids is None else np.asarray(scenario_ids)
@@ -43,13 +40,9 @@ class SensorModel:
         self._pos += 1
         return out
 
-    def read(self, kin: Kinematics, w_s: np.ndarray) -> SensorReadings:
-        """Readings at one sample from the kinematics there; body points use eq. 2."""
-        g = self.g
-        a_sf = kin.a_s - self._L_f * kin.eps_s
-        a_sr = kin.a_s + self._L_r * kin.eps_s
-        m = np.stack([a_sf + g, a_sr + g, w_s, kin.a_uf + g, kin.a_ur + g, kin.z_mr_f, kin.z_mr_r],
-                     axis=-1)
+    def read(self, clean: np.ndarray) -> SensorReadings:
+        """Readings from the noise-free values (N, 7) of HalfCarModel.sample: noise, then bias."""
+        m = clean
         if self._noisy:
             m = m + self._noise()
         if np.any(self._bias != 0):

@@ -143,3 +143,22 @@ def test_commands_outside_the_range_are_clipped_and_counted():
     assert plant.apply_currents(np.array([[-1.0, 1.0]])) == 1
     assert np.array_equal(plant.currents, [[0.0, 1.0]])
     assert plant.clipped[0] == 3
+
+
+def test_compiled_and_numpy_samples_agree_and_follow_the_field_order():
+    from mr_halfcar_ros.halfcar import N_READINGS, N_TRUTH
+    from mr_halfcar_ros.signals import GroundTruth, SensorReadings
+    assert (N_TRUTH, N_READINGS) == (len(GroundTruth.names()), len(SensorReadings.names()))
+    rng = np.random.default_rng(2)
+    N = 30
+    road = BumpTrain(np.linspace(1, 10, N), np.arange(N) % 2 == 0, 0.3)
+    x = rng.normal(size=(N, N_STATE)) * 1e-2
+    cur = rng.uniform(0, 1.33, (N, 2))
+    t1, c1 = HalfCarModel(MP, "numba").sample(x, 0.7, road, cur)
+    t2, c2 = HalfCarModel(MP, "numpy").sample(x, 0.7, road, cur)
+    assert np.array_equal(t1, t2) and np.array_equal(c1, c2)
+    truth = GroundTruth.from_matrix(t1)
+    assert np.array_equal(truth.v_s, x[:, 4]) and np.array_equal(truth.F_r, x[:, 11])
+    assert np.array_equal(truth.i_r, cur[:, 1])
+    r = road.profile(0.7)
+    assert np.allclose(truth.a_rr, r.a_rr) and np.allclose(truth.v_rr, r.v_rr)
