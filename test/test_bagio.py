@@ -1,0 +1,188 @@
+"""mr_halfcar_ros.bagio: the bulk CDR decoder against rosbags' deserializer, on real bags."""
+import numpy as np
+import pytest
+
+from mr_halfcar_ros.bagio import Bag, BagError, JointStateLayout, TruncatedBagError
+from mr_halfcar_ros.contract import load_contract
+from mr_halfcar_ros.signals import GroundTruth
+from mr_halfcar_ros.synthetic_bag import SyntheticSegment, truth_matrix, write_synthetic_run
+
+TRUTH = load_contract()["truth"].name
+NAMES = GroundTruth.names()
+JS = "sensor_msgs/msg/JointState"
+
+
+def _typestore():
+    from rosbags.typesys import Stores, get_typestore
+    return get_typestore(Stores.ROS2_JAZZY)
+
+
+def _js_bytes(ts, ns, frame, names, positions, velocity=()):
+    T = ts.types
+    msg = T[JS](header=T["std_msgs/msg/Header"](
+        stamp=T["builtin_interfaces/msg/Time"](sec=ns // 10**9, nanosec=ns % 10**9), frame_id=frame),
+        name=list(names), position=np.ascontiguousarray(positions, float),
+        velocity=np.asarray(velocity, float), effort=np.array([], float))
+    return bytes(ts.serialize_cdr(msg, JS))
+
+
+def _write_js_bag(path, messages, topic=TRUTH):
+    """messages: (log time ns, serialized JointState)"""
+    from rosbags.rosbag2 import StoragePlugin, Writer
+    ts = _typestore()
+    with Writer(path, version=9, storage_plugin=StoragePlugin.MCAP) as w:
+        c = w.add_connection(topic, JS, typestore=ts)
+        for t, raw in messages:
+            w.write(c, t, raw)
+    return path
+
+
+def _same(a, b):
+    return (a.names == b.names and np.array_equal(a.values, b.values)
+            and np.array_equal(a.stamp, b.stamp) and np.array_equal(a.log_time, b.log_time))
+
+
+@pytest.fixture(scope="module")
+def run_bag(tmp_path_factory):
+    """Three segments, truth interleaved with a 1 kHz Imu topic and 500 Hz commands."""
+    path = tmp_path_factory.mktemp("bags") / "run"
+    segs = [SyntheticSegment(2.0), SyntheticSegment(4.8, True), SyntheticSegment(7.3)]
+    write_synthetic_run(path, segs, dwell=1.0, eval_s=0.5, extra_topics=["imu_body_front"])
+    return path, segs
+
+
+def test_fast_equals_slow_and_the_signals(run_bag):
+    path, segs = run_bag
+    with Bag(path) as bag:
+        fast = bag.read_vectors(TRUTH, NAMES)
+        slow = bag.read_vectors(TRUTH, NAMES, slow=True)
+    assert fast.path == "fast" and slow.path == "slow" and fast.n_fallback == 0
+    assert len(fast) == 3000 and _same(fast, slow)
+    expected = np.concatenate([truth_matrix(s, 1000, 1000.0, 0.3) for s in segs])
+    assert np.array_equal(fast.values, expected)
+    assert np.array_equal(np.diff(fast.stamp), np.full(2999, 1_000_000))
+
+
+@pytest.mark.parametrize("storage,compression", [("mcap", "storage"), ("mcap", "message"),
+                                                 ("sqlite3", None)])
+def test_fast_equals_slow_other_storage(tmp_path, storage, compression):
+    path = write_synthetic_run(tmp_path / "bag", [SyntheticSegment(3.0), SyntheticSegment(5.0, True)],
+                               dwell=0.5, eval_s=0.25, storage=storage, compression=compression)
+    with Bag(path) as bag:
+        fast = bag.read_vectors(TRUTH, NAMES)
+        slow = bag.read_vectors(TRUTH, NAMES, slow=True)
+        seg_f = bag.read_vectors(load_contract()["segment"].name)
+        seg_s = bag.read_vectors(load_contract()["segment"].name, slow=True)
+    assert len(fast) == 1000 and fast.n_fallback == 0 and _same(fast, slow)
+    assert _same(seg_f, seg_s) and seg_f.values[:, 1].tolist() == [3.0, 5.0]
+
+
+@pytest.mark.parametrize("frame_len", range(0, 9))
+@pytest.mark.parametrize("names", [("a",), ("ab", "c"), ("abc", "defg", "h"), tuple(NAMES)])
+def test_layout_follows_cdr_alignment(frame_len, names):
+    """The doubles are 8-aligned relative to the payload after the 4-byte encapsulation header,
+    whatever the frame_id and names before them; the decoder agrees with rosbags' deserializer."""
+    ts = _typestore()
+    pos = np.arange(1.0, len(names) + 1) * np.pi
+    raw = _js_bytes(ts, 12_345_678_901, "f" * frame_len, names, pos, velocity=[7.0])
+    lay = JointStateLayout.parse(raw)
+    assert lay is not None and lay.names == names and lay.pos_count == len(names)
+    assert (lay.pos_start - 4) % 8 == 0
+    stamp, vals, ok = lay.decode(np.frombuffer(raw, np.uint8), np.array([0]))
+    msg = ts.deserialize_cdr(raw, JS)
+    assert ok[0] and stamp[0] == 12_345_678_901 and np.array_equal(vals[0], msg.position)
+
+
+def test_messages_with_another_layout_fall_back_one_by_one(tmp_path):
+    ts = _typestore()
+    rng = np.random.default_rng(1)
+    msgs, want = [], []
+    perm = list(reversed(NAMES))
+    for k in range(400):
+        v = rng.normal(size=len(NAMES))
+        if k % 50 == 7:
+            raw = _js_bytes(ts, k * 10**6, "other_frame", NAMES, v)          # other length
+        elif k % 50 == 9:
+            raw = _js_bytes(ts, k * 10**6, "", perm, v[::-1])                # reordered names
+        elif k % 50 == 11:
+            raw = _js_bytes(ts, k * 10**6, "", NAMES, v, velocity=[1.0])     # longer tail
+        else:
+            raw = _js_bytes(ts, k * 10**6, "", NAMES, v)
+        msgs.append((k * 10**6 + 5, raw))
+        want.append(v)
+    path = _write_js_bag(tmp_path / "mixed", msgs)
+    with Bag(path) as bag:
+        fast = bag.read_vectors(TRUTH, NAMES)
+        slow = bag.read_vectors(TRUTH, NAMES, slow=True)
+    assert fast.n_fallback == 24 and _same(fast, slow)
+    assert np.array_equal(fast.values, np.array(want))
+
+
+def test_names_that_do_not_match_the_contract_are_an_error(tmp_path):
+    ts = _typestore()
+    names = list(NAMES[:-1]) + ["something_else"]
+    path = _write_js_bag(tmp_path / "bad", [(1, _js_bytes(ts, 1, "", names, np.zeros(len(names))))])
+    with Bag(path) as bag:
+        for slow in (False, True):
+            with pytest.raises(BagError, match="do not match the contract"):
+                bag.read_vectors(TRUTH, NAMES, slow=slow)
+
+
+def _cut(src_dir, dst_dir, fraction):
+    import shutil
+    shutil.copytree(src_dir, dst_dir)
+    mcap = next(dst_dir.glob("*.mcap"))
+    data = mcap.read_bytes()
+    mcap.write_bytes(data[:int(len(data) * fraction)])
+    return dst_dir
+
+
+def test_truncated_mcap_says_what_is_recoverable_and_recovers_it(run_bag, tmp_path):
+    path, _ = run_bag
+    with Bag(path) as bag:
+        full = bag.read_vectors(TRUTH, NAMES)
+    cut = _cut(path, tmp_path / "cut", 0.5)
+    with pytest.raises(TruncatedBagError, match=r"truncated MCAP file .* recoverable.*--recover") as ei:
+        Bag(cut)
+    rec = ei.value.recoverable
+    assert rec.chunks >= 1 and 0 < rec.messages
+    with Bag(cut, recover=True) as bag:
+        assert bag.truncated is not None
+        fast = bag.read_vectors(TRUTH, NAMES)
+        slow = bag.read_vectors(TRUTH, NAMES, slow=True)
+    assert _same(fast, slow) and 0 < len(fast) < len(full)
+    assert np.array_equal(fast.values, full.values[:len(fast)])      # a clean prefix
+    assert np.array_equal(fast.stamp, full.stamp[:len(fast)])
+
+
+def test_truncated_before_the_first_chunk_ends(run_bag, tmp_path):
+    cut = _cut(run_bag[0], tmp_path / "cut", 0.05)
+    with pytest.raises(TruncatedBagError, match="nothing is recoverable"):
+        Bag(cut)
+
+
+def test_not_a_bag(tmp_path):
+    cases = {"missing": tmp_path / "nope"}
+    (tmp_path / "empty.mcap").write_bytes(b"")
+    cases["empty file"] = tmp_path / "empty.mcap"
+    (tmp_path / "notes.txt").write_text("hello\n")
+    cases["text file"] = tmp_path / "notes.txt"
+    (tmp_path / "junk.mcap").write_bytes(b"\x00" * 4096)
+    cases["junk .mcap"] = tmp_path / "junk.mcap"
+    (tmp_path / "emptydir").mkdir()
+    cases["empty directory"] = tmp_path / "emptydir"
+    (tmp_path / "badmeta").mkdir()
+    (tmp_path / "badmeta" / "metadata.yaml").write_text("just: text\n")
+    cases["bad metadata"] = tmp_path / "badmeta"
+    for what, p in cases.items():
+        with pytest.raises(BagError) as ei:
+            Bag(p)
+        assert str(p) in str(ei.value) and "\n" not in str(ei.value), what
+
+
+def test_missing_topic(run_bag):
+    with Bag(run_bag[0]) as bag:
+        with pytest.raises(BagError, match="no topic /nope .* it has: .*/halfcar/ground_truth"):
+            bag.require("/nope", JS)
+        with pytest.raises(BagError, match="is sensor_msgs/msg/Imu, expected"):
+            bag.read_vectors(load_contract()["imu_body_front"].name)
