@@ -166,59 +166,13 @@ class HalfCarModel:
 
 
 N_TRUTH, N_READINGS = 24, 7      # GroundTruth and SensorReadings fields (test_plant checks)
-_KERNELS = None
-
-
 def _compiled():
-    """(step, sample) kernels compiled with numba (cached on disk), or None without numba."""
-    global _KERNELS
-    if _KERNELS is not None:
-        return _KERNELS
+    """The numba kernels (mr_halfcar_ros/kernels.py), or None where numba is missing."""
     try:
-        import numba
+        from . import kernels
     except ImportError:
         return None
-    from . import damper, road as road_mod
-    jit = numba.njit(cache=True)
-    # compile the very functions above; the kernel body just loops over scenarios
-    damper_force, damper_rate = jit(damper.bouc_wen_force), jit(damper.bouc_wen_hysteresis_rate)
-    road_in, road_acc = jit(road_mod.road_inputs), jit(road_mod.road_accelerations)
-    rhs = jit(_with_globals(half_car_rhs, bouc_wen_force=damper_force,
-                            bouc_wen_hysteresis_rate=damper_rate))
-    rk4 = jit(_with_globals(rk4_step, road_inputs=road_in, half_car_rhs=rhs))
-    signals = jit(_with_globals(sample_signals, road_inputs=road_in, road_accelerations=road_acc,
-                                half_car_rhs=rhs))
-
-    @numba.njit(cache=True)
-    def kernel(x, t, dt, substeps, omega, antiphase, amplitude, alpha_bw, c_bw, P):
-        out = np.empty_like(x)
-        k1, k2, k3, k4, tmp = (np.empty(x.shape[1]), np.empty(x.shape[1]), np.empty(x.shape[1]),
-                               np.empty(x.shape[1]), np.empty(x.shape[1]))
-        for j in range(x.shape[0]):
-            out[j] = rk4(x[j].copy(), t, dt, substeps, omega[j], antiphase[j], amplitude,
-                         alpha_bw[j, 0], c_bw[j, 0], alpha_bw[j, 1], c_bw[j, 1], P,
-                         k1, k2, k3, k4, tmp)
-        return out
-
-    @numba.njit(cache=True)
-    def sample_kernel(x, t, omega, antiphase, amplitude, currents, P, g):
-        truth = np.empty((x.shape[0], 24))
-        clean = np.empty((x.shape[0], 7))
-        ds = np.empty(x.shape[1])
-        for j in range(x.shape[0]):
-            signals(x[j], t, omega[j], antiphase[j], amplitude, currents[j, 0], currents[j, 1], P, g,
-                    ds, truth[j], clean[j])
-        return truth, clean
-
-    _KERNELS = (kernel, sample_kernel)
-    return _KERNELS
-
-
-def _with_globals(fn, **names):
-    """A copy of `fn` whose global names in `names` refer to compiled versions."""
-    import types
-    g = dict(fn.__globals__) | names
-    return types.FunctionType(fn.__code__, g, fn.__name__, fn.__defaults__, fn.__closure__)
+    return kernels.step, kernels.sample
 
 
 # ---------------------------------------------------------------------------------------------
