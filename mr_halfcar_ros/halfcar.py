@@ -79,22 +79,25 @@ def half_car_rhs(s, z_rf, v_rf, z_rr, v_rr, alpha_f, c_f, alpha_r, c_r, P: Plant
 def rk4_step(s, t: float, dt: float, substeps: int, omega, antiphase, amplitude: float,
              alpha_f, c_f, alpha_r, c_r, P: PlantConstants, k1, k2, k3, k4, tmp):
     """Classical RK4, `substeps` steps from t to t + dt, currents held (their Bouc-Wen
-    coefficients given). Returns the new state; k1..k4, tmp are work arrays shaped like s."""
+    coefficients given); updates s in place. k1..k4, tmp are work arrays shaped like s. The
+    element loops keep the compiled kernel free of temporary arrays (4x faster there)."""
     h = dt / substeps
     z_rf, v_rf, z_rr, v_rr = road_inputs(t, omega, antiphase, amplitude)
     for j in range(substeps):
-        t0 = t + j * h
         half_car_rhs(s, z_rf, v_rf, z_rr, v_rr, alpha_f, c_f, alpha_r, c_r, P, k1)
-        z_rf, v_rf, z_rr, v_rr = road_inputs(t0 + 0.5 * h, omega, antiphase, amplitude)
-        tmp[:] = s + (0.5 * h) * k1
+        z_rf, v_rf, z_rr, v_rr = road_inputs(t + (j + 0.5) * h, omega, antiphase, amplitude)
+        for i in range(N_STATE):
+            tmp[i] = s[i] + (0.5 * h) * k1[i]
         half_car_rhs(tmp, z_rf, v_rf, z_rr, v_rr, alpha_f, c_f, alpha_r, c_r, P, k2)
-        tmp[:] = s + (0.5 * h) * k2
+        for i in range(N_STATE):
+            tmp[i] = s[i] + (0.5 * h) * k2[i]
         half_car_rhs(tmp, z_rf, v_rf, z_rr, v_rr, alpha_f, c_f, alpha_r, c_r, P, k3)
         z_rf, v_rf, z_rr, v_rr = road_inputs(t + (j + 1) * h, omega, antiphase, amplitude)
-        tmp[:] = s + h * k3
+        for i in range(N_STATE):
+            tmp[i] = s[i] + h * k3[i]
         half_car_rhs(tmp, z_rf, v_rf, z_rr, v_rr, alpha_f, c_f, alpha_r, c_r, P, k4)
-        s = s + (h / 6.0) * (k1 + 2.0 * (k2 + k3) + k4)
-    return s
+        for i in range(N_STATE):
+            s[i] = s[i] + (h / 6.0) * (k1[i] + 2.0 * (k2[i] + k3[i]) + k4[i])
 
 
 def sample_signals(s, t: float, omega, antiphase, amplitude: float, i_f, i_r, P: PlantConstants,
@@ -146,11 +149,11 @@ class HalfCarModel:
         if self._kernels is not None:
             return self._kernels[0](x, t, dt, substeps, road.omega, road.antiphase_f, road.amplitude,
                                     alpha_bw, c_bw, self.P)
-        s = x.T
+        s = x.T.copy()
         work = [np.empty_like(s) for _ in range(5)]
-        s_new = rk4_step(s, t, dt, substeps, road.omega, road.antiphase_f, road.amplitude,
-                         alpha_bw[:, 0], c_bw[:, 0], alpha_bw[:, 1], c_bw[:, 1], self.P, *work)
-        return np.ascontiguousarray(s_new.T)
+        rk4_step(s, t, dt, substeps, road.omega, road.antiphase_f, road.amplitude,
+                 alpha_bw[:, 0], c_bw[:, 0], alpha_bw[:, 1], c_bw[:, 1], self.P, *work)
+        return np.ascontiguousarray(s.T)
 
     def sample(self, x: np.ndarray, t: float, road: BumpTrain,
                currents: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

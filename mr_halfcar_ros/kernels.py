@@ -52,13 +52,12 @@ sample_signals = _jit(_rebind(halfcar.sample_signals, road_inputs=road_inputs,
 def _step_loop(x, t, dt, substeps, omega, antiphase, amplitude, alpha_bw, c_bw, P):
     # One scenario after the other. (A numba prange over scenarios gave no speed-up on the
     # 2-core machines here: the per-scenario work arrays serialise on the allocator.)
-    out = np.empty_like(x)
+    out = x.copy()
     n = x.shape[1]
     k1, k2, k3, k4, tmp = np.empty(n), np.empty(n), np.empty(n), np.empty(n), np.empty(n)
     for j in range(x.shape[0]):
-        out[j] = rk4_step(x[j].copy(), t, dt, substeps, omega[j], antiphase[j], amplitude,
-                          alpha_bw[j, 0], c_bw[j, 0], alpha_bw[j, 1], c_bw[j, 1], P,
-                          k1, k2, k3, k4, tmp)
+        rk4_step(out[j], t, dt, substeps, omega[j], antiphase[j], amplitude,
+                 alpha_bw[j, 0], c_bw[j, 0], alpha_bw[j, 1], c_bw[j, 1], P, k1, k2, k3, k4, tmp)
     return out
 
 
