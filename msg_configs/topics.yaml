@@ -57,9 +57,11 @@ topics:
     qos: sensor_data
     rate_hz: 1000.0
     publisher: plant
+    vector: true
+    names: [stroke_f, stroke_r]   # = mr_halfcar_ros.signals.SensorReadings stroke_f, stroke_r
     fields:
-      name: "[mr_front, mr_rear]"
-      position: "z_mr: piston stroke along the damper axis from equilibrium, m, + = extension"
+      position: "z_mr: piston stroke along the damper axis from equilibrium, m, + = extension;
+        front (stroke_f) and rear (stroke_r) MR damper"
   current_cmd:
     name: /halfcar/damper_current_cmd
     type: sensor_msgs/msg/JointState
@@ -95,6 +97,28 @@ topics:
     fields:
       position: "segment that starts at header.stamp: index (0, 1, ...), bump frequency Hz,
         antiphase 1 / in phase 0, velocity amplitude m/s, dwell s, evaluation window s"
+  segment_ack:
+    name: /halfcar/segment_ack
+    type: sensor_msgs/msg/JointState
+    qos: latched
+    rate_hz: 0.0            # once per segment announcement
+    publisher: controller
+    vector: true
+    names: [index]
+    fields:
+      position: "the controller has seen the announcement of segment `index` that starts at
+        header.stamp and will reset before that segment's first sample (lockstep handshake: the
+        plant publishes no sample of a segment before this arrives or command_timeout passes)"
+  run_params:
+    name: /halfcar/run_params
+    type: std_msgs/msg/String
+    qos: latched
+    rate_hz: 0.0            # at start-up and after every accepted parameter change
+    publisher: "plant, controller"
+    fields:
+      data: "YAML of all the publishing node's parameters, in --params-file form
+        ({node_fqn: {ros__parameters: {...}}}); no header (the recorder stamps it with the latest
+        header stamp it has written, i.e. it applies to the samples that follow)"
   clock:
     name: /clock
     type: rosgraph_msgs/msg/Clock
