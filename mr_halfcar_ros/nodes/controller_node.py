@@ -1,0 +1,378 @@
+"""Controller node: the embedded 500 Hz semi-active controller (core `ControllerRuntime`).
+
+Inputs: the five sensor topics, synchronised by exact header stamp (sample k is processed once
+all five messages with its stamp have arrived; an older incomplete sample is dropped and counted),
+or with `ideal_sensing` the ground truth topic instead. Output: the two currents, stamped with
+the stamp of the sample they were computed from.
+
+- `trigger: sample` (default, deterministic): the estimator eats every sample; at every control
+  instant (segment-local k % control_every == 0) the control law runs and a command is published.
+  `trigger: timer`: a 500 Hz timer (node clock; wall, or sim time with use_sim_time) runs the
+  control law on the latest estimate (for real-time use; lockstep needs `sample`, since the plant
+  waits for the command of exactly its control instant).
+- Parameters: every ControllerParams field (descriptors with description and range from
+  `params.describe`); all but `ideal_sensing` can be changed at run time (`ros2 param set
+  /controller algorithm mixed_fxlms`); a change is validated by `ControllerParams.replace` (invalid
+  -> rejected with the reason, the old value stays) and takes effect at the next control instant.
+  Adaptive state: switching to mixed_fxlms starts its FIR from zero; changing a mixed_fxlms
+  constant keeps the learnt filter when the tap count and c_avg are unchanged (core
+  `make_controller`); the velocity estimator always carries on.
+- Segments (`reset_on_segment`, default true): an announcement on the segment topic, stamped with
+  the segment's start, arms a reset; the runtime is reset before processing the first sample whose
+  stamp is >= that start, so each segment starts from rest as in the batch engine. The controller
+  acknowledges each announcement on /halfcar/segment_ack once its input subscriptions are matched
+  (the lockstep plant waits for this before the segment's first sample). With reset_on_segment
+  false (a real vehicle) announcements are acknowledged and ignored.
+- QoS: sensor subscriptions follow `sensor_qos`: 'auto' = reliable with use_sim_time (lockstep,
+  no sample may be lost), else the contract's best effort (which also matches a reliable plant).
+"""
+from __future__ import annotations
+
+import dataclasses
+import math
+import sys
+import time
+
+import numpy as np
+import rclpy
+import rclpy.executors
+from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor,
+                                SetParametersResult)
+from rclpy.clock import Clock, ClockType
+from rclpy.node import Node
+
+from ..contract import SENSOR_TOPICS, load_contract
+from ..control import ControllerRuntime, make_controller
+from ..params import ControllerParams, ParameterError, describe, load_controller_params, load_model_params
+from ..signals import Estimates, GroundTruth, SensorReadings
+from . import common
+
+NODE_NAME = "controller"
+EXTRA = {"reset_on_segment", "trigger", "sensor_qos", "model_file"}
+
+
+def controller_descriptors(read_only=("ideal_sensing",)) -> dict[str, ParameterDescriptor]:
+    """ROS descriptors for every ControllerParams field, from params.describe (one source of
+    ranges and documentation)."""
+    out = {}
+    for name, meta in describe(ControllerParams).items():
+        doc = meta.get("doc") or name
+        kw = {"description": doc, "read_only": name in read_only}
+        lo, hi = meta.get("lo"), meta.get("hi")
+        if meta.get("choices"):
+            kw["additional_constraints"] = "one of: " + ", ".join(meta["choices"])
+            kw["description"] = f"{doc} ({' | '.join(meta['choices'])})"
+        if meta["type"] in ("float", float) and lo is not None and hi is not None:
+            kw["floating_point_range"] = [FloatingPointRange(from_value=float(lo), to_value=float(hi),
+                                                             step=0.0)]
+            if meta.get("lo_open"):
+                kw["additional_constraints"] = f"> {lo}"
+        elif meta["type"] in ("int", int) and lo is not None and hi is not None:
+            kw["integer_range"] = [IntegerRange(from_value=int(lo), to_value=int(hi), step=1)]
+        out[name] = ParameterDescriptor(**kw)
+    return out
+
+
+class ControllerNode(Node):
+    def __init__(self, *, context=None, parameter_overrides=None, cli_args=None,
+                 node_name: str = NODE_NAME) -> None:
+        super().__init__(node_name, context=context, parameter_overrides=parameter_overrides,
+                         cli_args=cli_args)
+        defaults = load_controller_params()
+        for name, desc in controller_descriptors().items():
+            self.declare_parameter(name, getattr(defaults, name), desc)
+        d = ParameterDescriptor
+        self.declare_parameter("reset_on_segment", True, d(
+            description="reset estimator and adaptive state at each announced excitation segment "
+                        "(emulation; false on a real vehicle)"))
+        self.declare_parameter("trigger", "sample", d(
+            description="'sample': control at every control instant of the sensor stream "
+                        "(deterministic); 'timer': 500 Hz timer on the latest estimate",
+            additional_constraints="one of: sample, timer"))
+        self.declare_parameter("sensor_qos", "auto", d(
+            description="sensor subscriptions: 'auto' (reliable with use_sim_time, else best "
+                        "effort), 'best_effort' or 'reliable'", read_only=True))
+        self.declare_parameter("model_file", "", d(
+            description="YAML overriding msg_configs/model.yaml ('' = the paper's model)",
+            read_only=True))
+        try:
+            self.cp = load_controller_params(overrides={
+                n: self.get_parameter(n).value for n in describe(ControllerParams)})
+            self.mp = load_model_params(self.get_parameter("model_file").value or None)
+        except ParameterError as exc:
+            raise ValueError(str(exc)) from None
+        for name, allowed in (("trigger", ("sample", "timer")),
+                              ("sensor_qos", ("auto", "best_effort", "reliable"))):
+            if self.get_parameter(name).value not in allowed:
+                raise ValueError(f"{name} = {self.get_parameter(name).value!r}: must be one of "
+                                 f"{', '.join(allowed)}")
+        self.runtime = ControllerRuntime(self.cp, self.mp, 1)
+        self.dt_ns = int(round(self.mp.timing.dt * 1e9))
+        self.ce = self.mp.timing.control_every
+        self.i_max = self.mp.bouc_wen.i_max
+        self.ideal = bool(self.cp.ideal_sensing)
+        self.reset_on_segment = bool(self.get_parameter("reset_on_segment").value)
+        self.trigger = self.get_parameter("trigger").value
+        c = self.contract = load_contract()
+        use_sim = bool(self.get_parameter("use_sim_time").value)
+        qos_choice = self.get_parameter("sensor_qos").value
+        sensor_rel = {"auto": "reliable" if use_sim else "best_effort",
+                      "best_effort": "best_effort", "reliable": "reliable"}[qos_choice]
+        self.sensor_codec = common.SensorCodec(c)
+        self.truth_codec = common.codec("truth")
+        self.cmd_codec = common.codec("current_cmd")
+        self.seg_codec = common.codec("segment")
+        self.ack_codec = common.codec("segment_ack")
+        self.pub_cmd = self.create_publisher(common.msg_class(c["current_cmd"].type),
+                                             c["current_cmd"].name, common.qos_profile(c["current_cmd"].qos))
+        self.pub_ack = self.create_publisher(common.msg_class(c["segment_ack"].type),
+                                             c["segment_ack"].name, common.qos_profile(c["segment_ack"].qos))
+        self.pub_params = self.create_publisher(common.msg_class(c["run_params"].type),
+                                                c["run_params"].name, common.qos_profile(c["run_params"].qos))
+        self.pub_diag = self.create_publisher(common.msg_class(c["diagnostics"].type),
+                                              c["diagnostics"].name, common.qos_profile(c["diagnostics"].qos))
+        # sample synchronisation and segment state
+        self.pending: dict[int, list] = {}        # stamp -> [row, mask, first arrival wall ns]
+        self.seg_starts: list[tuple[int, int]] = []   # armed (start stamp, index), sorted
+        self.seg_start: int | None = None
+        self.seg_index = -1
+        self.last_stamp: int | None = None
+        self.latest_stamp: int | None = None
+        self.latest_truth: GroundTruth | None = None
+        self.unacked: list[tuple[int, int]] = []
+        self._pending_cp: ControllerParams | None = None
+        self.inputs = []
+        if self.ideal:
+            t = c["truth"]
+            self.inputs.append(self.create_subscription(
+                common.msg_class(t.type), t.name, self._on_truth,
+                common.qos_profile(t.qos, min_depth=1000 if use_sim else 0), raw=True))
+        else:
+            self._full = (1 << len(SENSOR_TOPICS)) - 1
+            for bit, key in enumerate(SENSOR_TOPICS):
+                t = c[key]
+                self.inputs.append(self.create_subscription(
+                    common.msg_class(t.type), t.name, self._sensor_cb(key, 1 << bit),
+                    common.qos_profile(t.qos, reliability=sensor_rel, min_depth=1000 if use_sim else 0),
+                    raw=True))
+        self.create_subscription(common.msg_class(c["segment"].type), c["segment"].name,
+                                 self._on_segment, common.qos_profile(c["segment"].qos), raw=True)
+        # statistics
+        self.wall = Clock(clock_type=ClockType.STEADY_TIME)
+        self.n_samples = 0
+        self.n_dropped = 0
+        self.n_cmds = 0
+        self.n_saturated = 0
+        self.n_missed_periods = 0
+        self.last_cmd_stamp: int | None = None
+        self.sample_stats = common.PeriodStats(self.mp.timing.dt)
+        self.cmd_stats = common.PeriodStats(1.0 / self.mp.timing.control_rate_hz)
+        self.lat_stamp = common.Stats()
+        self.lat_proc = common.Stats()
+        self.create_timer(1.0, self.publish_diagnostics, clock=self.wall)
+        self.create_timer(0.01, self._ack_pending, clock=self.wall)
+        if self.trigger == "timer":
+            if use_sim:
+                self.get_logger().warning("trigger 'timer' with use_sim_time: a lockstep plant "
+                                          "waits for exact stamps; use trigger 'sample'")
+            self.create_timer(1.0 / self.mp.timing.control_rate_hz, self._on_timer)
+        self.add_on_set_parameters_callback(self._validate)
+        self.add_post_set_parameters_callback(self._apply)
+        self.publish_run_params()
+        self.get_logger().info(
+            f"{self.cp.algorithm}, {'ideal sensing' if self.ideal else 'sensor-based'}, trigger "
+            f"{self.trigger}, sensor QoS {sensor_rel if not self.ideal else 'reliable'}")
+
+    # ------------------------------------------------------------------ parameters
+    def _validate(self, params) -> SetParametersResult:
+        changes, other = {}, {}
+        for p in params:
+            (changes if p.name in self.cp.__dataclass_fields__ else other)[p.name] = p.value
+        if "trigger" in other and other["trigger"] != self.trigger:
+            return SetParametersResult(successful=False, reason="trigger can only be set at start-up "
+                                       "(allowed: sample, timer)")
+        if changes:
+            try:
+                cp = self.cp.replace(**changes)
+                make_controller(cp, self.mp, 1)          # e.g. a Riccati solution must exist
+            except ParameterError as exc:
+                return SetParametersResult(successful=False, reason=str(exc))
+            except (ValueError, ArithmeticError, np.linalg.LinAlgError) as exc:
+                return SetParametersResult(successful=False,
+                                           reason=f"controller cannot be built with these values: {exc}")
+            self._pending_cp = cp
+        return SetParametersResult(successful=True)
+
+    def _apply(self, params) -> None:
+        if self._pending_cp is not None:
+            old = self.cp
+            self.cp = self._pending_cp
+            self._pending_cp = None
+            self.runtime.set_params(self.cp)            # effective at the next control instant
+            changed = {k: v for k, v in dataclasses.asdict(self.cp).items()
+                       if getattr(old, k) != v}
+            if changed:
+                self.get_logger().info("parameters: " + ", ".join(f"{k} = {v}" for k, v in changed.items()))
+        for p in params:
+            if p.name == "reset_on_segment":
+                self.reset_on_segment = bool(p.value)
+        self.publish_run_params()
+
+    def publish_run_params(self) -> None:
+        self.pub_params.publish(common.string_msg(common.parameters_yaml(self)))
+
+    # ------------------------------------------------------------------ inputs
+    def _sensor_cb(self, key: str, bit: int):
+        codec = self.sensor_codec.codecs[key]
+        index = self.sensor_codec.index[key]
+        pending = self.pending
+        full = self._full
+
+        def cb(data: bytes) -> None:
+            stamp, values = codec.decode(data)
+            entry = pending.get(stamp)
+            if entry is None:
+                if self.last_stamp is not None and stamp <= self.last_stamp:
+                    self.n_dropped += 1             # a straggler of a sample given up on
+                    return
+                entry = pending[stamp] = [np.empty(7), 0, time.monotonic_ns()]
+            row = entry[0]
+            for i, v in zip(index, values):
+                row[i] = v
+            entry[1] |= bit
+            if entry[1] == full:
+                del pending[stamp]
+                if pending:                           # older incomplete samples: lost
+                    for s in [s for s in pending if s < stamp]:
+                        del pending[s]
+                        self.n_dropped += 1
+                self._process(stamp, row, None, entry[2])
+        return cb
+
+    def _on_truth(self, data: bytes) -> None:
+        stamp, values = self.truth_codec.decode(data)
+        self._process(stamp, None, common.truth_from_row(values), time.monotonic_ns())
+
+    def _on_segment(self, data: bytes) -> None:
+        stamp, values = self.seg_codec.decode(data)
+        index = int(values[0])
+        if self.last_stamp is not None and stamp <= self.last_stamp:
+            if stamp != self.seg_start and self.reset_on_segment:   # not a latched repeat
+                self.get_logger().warning(
+                    f"segment {index} announced after its start (t = {stamp * 1e-9:.3f} s) was "
+                    f"already processed: not reset")
+        elif (stamp, index) not in self.seg_starts:
+            # armed also without reset_on_segment: the segment start fixes the control instants
+            self.seg_starts.append((stamp, index))
+            self.seg_starts.sort()
+        self.unacked.append((stamp, index))
+        self._ack_pending()
+
+    def _inputs_matched(self) -> bool:
+        return all(s.get_publisher_count() > 0 for s in self.inputs)
+
+    def _ack_pending(self) -> None:
+        if self.unacked and self._inputs_matched():
+            for stamp, index in self.unacked:
+                self.pub_ack.publish(self.ack_codec.encode(stamp, [float(index)]))
+            self.unacked.clear()
+
+    # ------------------------------------------------------------------ one sample
+    def _process(self, stamp: int, row, truth: GroundTruth | None, arrived: int) -> None:
+        if self.last_stamp is not None and stamp <= self.last_stamp:
+            self.n_dropped += 1
+            return
+        self.last_stamp = stamp
+        self.n_samples += 1
+        self.sample_stats.tick(time.monotonic_ns())
+        starts = self.seg_starts
+        while starts and starts[0][0] <= stamp:
+            self.seg_start, self.seg_index = starts.pop(0)
+            if self.reset_on_segment:
+                self.runtime.reset()
+        if self.seg_start is None:
+            self.seg_start = stamp                    # no program: count from the first sample
+        k = (stamp - self.seg_start) // self.dt_ns
+        readings = None if row is None else SensorReadings.from_matrix(row[None, :])
+        if self.trigger == "sample":
+            out = self.runtime.on_sample(k, readings, truth)
+            if out is not None:
+                self._publish_cmd(stamp, out, arrived)
+        else:
+            self.runtime.on_sample(1, readings, truth)   # estimator update only (k odd)
+            self.latest_stamp, self.latest_truth, self._latest_arrival = stamp, truth, arrived
+
+    def _on_timer(self) -> None:
+        if self.latest_stamp is None or self.latest_stamp == self.last_cmd_stamp:
+            return
+        rt = self.runtime
+        if self.cp.ideal_sensing:
+            est = Estimates.from_truth(self.latest_truth)
+        else:
+            est = rt.estimator.estimates
+        self._publish_cmd(self.latest_stamp, rt.controller.step(est), self._latest_arrival)
+
+    def _publish_cmd(self, stamp: int, out: np.ndarray, arrived: int) -> None:
+        cur = out[0]
+        self.pub_cmd.publish(self.cmd_codec.encode(stamp, cur))
+        now_wall = time.monotonic_ns()
+        self.n_cmds += 1
+        self.cmd_stats.tick(now_wall)
+        self.lat_proc.add(now_wall - arrived)
+        self.lat_stamp.add(self.get_clock().now().nanoseconds - stamp)
+        self.n_saturated += int(np.sum((cur <= 0.0) | (cur >= self.i_max)))
+        if self.last_cmd_stamp is not None:
+            gap = (stamp - self.last_cmd_stamp) // (self.dt_ns * self.ce) - 1
+            if gap > 0 and stamp - self.last_cmd_stamp < 10 * 10**9:
+                self.n_missed_periods += int(gap)
+        self.last_cmd_stamp = stamp
+
+    # ------------------------------------------------------------------ diagnostics
+    def publish_diagnostics(self) -> None:
+        now = time.monotonic_ns()
+        s = self.sample_stats.summary(now)
+        cs = self.cmd_stats.summary(now)
+        vals = {"algorithm": self.cp.algorithm, "ideal_sensing": self.ideal, "trigger": self.trigger,
+                "segment": self.seg_index,
+                "sample_rate_hz": s["rate_hz"], "command_rate_hz": cs["rate_hz"],
+                "command_period_jitter_p99_ms": cs["jitter_p99_ms"],
+                **common.latency_summary(self.lat_stamp, "stamp_to_command_latency"),
+                **common.latency_summary(self.lat_proc, "processing_latency"),
+                "samples": self.n_samples, "commands": self.n_cmds,
+                "dropped_samples": self.n_dropped,
+                "missed_periods": self.n_missed_periods,
+                "saturated_commands": self.n_saturated}
+        level = 1 if self.n_samples == 0 else 0
+        msg = "no sensor data yet" if level else "ok"
+        self.pub_diag.publish(common.diagnostic_array(
+            self.get_clock().now().nanoseconds, f"{self.get_name()}: MR damper controller",
+            "mr_halfcar_controller", level, msg, vals))
+
+
+def main(argv=None) -> int:
+    args = sys.argv if argv is None else argv
+    rclpy.init(args=args)
+    ctx = rclpy.get_default_context()
+    node = None
+    try:
+        node = ControllerNode()
+        from rclpy.experimental import EventsExecutor
+        ex = EventsExecutor(context=ctx)
+        ex.add_node(node)
+        while ctx.ok():
+            ex.spin_once(timeout_sec=0.1)
+    except (KeyboardInterrupt, rclpy.executors.ExternalShutdownException):
+        pass
+    except ValueError as exc:
+        print(f"mr-halfcar-controller: {exc}", file=sys.stderr)
+        return 2
+    finally:
+        if node is not None:
+            node.destroy_node()
+        if ctx.ok():
+            rclpy.shutdown(context=ctx)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

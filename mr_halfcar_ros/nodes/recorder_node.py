@@ -1,0 +1,209 @@
+"""Recorder node: the contract's topics into a rosbag2 bag with `rosbags` (MCAP by default, or
+sqlite3), from raw serialized subscriptions: the CDR bytes are written as they arrive, never
+deserialized and re-serialized.
+
+- Topics: every contract topic except /clock (`record_clock: true` adds it; the header stamps
+  already carry the sample time). /halfcar/run_params (latched std_msgs/String, both nodes' full
+  parameter sets in --params-file YAML, republished on every change) is recorded like the others,
+  and the latest set per node goes into the bag's metadata as custom data
+  `mr_halfcar.run_params` when the bag is closed.
+- Bag timestamps (`stamp`): 'header' (default): a message's header stamp (Clock: its time), i.e.
+  the sample time, so a lockstep bag is on sim time and deterministic; headerless messages
+  (run_params) get the latest header stamp written so far. 'receive': the recorder's clock at
+  reception (rosbag2's convention).
+- QoS: each subscription uses the contract's reliability/durability with a deep queue (1000);
+  `sensor_qos: best_effort` (default) matches both a realtime (best-effort) and a lockstep
+  (reliable) plant; 'reliable' makes the recording lossless against a lockstep plant.
+- Refuses to write into an existing path. Closes the bag (metadata.yaml, MCAP summary) on
+  Ctrl-C / SIGTERM and at normal shutdown.
+"""
+from __future__ import annotations
+
+import sys
+import time
+from datetime import datetime
+from pathlib import Path
+
+import rclpy
+import rclpy.executors
+import yaml
+from rcl_interfaces.msg import ParameterDescriptor
+from rclpy.node import Node
+from rclpy.serialization import deserialize_message
+
+from ..contract import SENSOR_TOPICS, QosSpec, load_contract
+from . import common
+
+NODE_NAME = "recorder"
+
+
+class RecorderError(RuntimeError):
+    """The bag cannot be written (e.g. its path exists already)."""
+
+
+def _rosbags_qos(spec: QosSpec, reliability: str | None = None):
+    from rosbags.interfaces import Qos, QosDurability, QosHistory, QosLiveliness, QosReliability, QosTime
+    zero = QosTime(0, 0)
+    rel = reliability or spec.reliability
+    return Qos(QosHistory.KEEP_LAST if spec.history == "keep_last" else QosHistory.KEEP_ALL,
+               int(spec.depth),
+               QosReliability.RELIABLE if rel == "reliable" else QosReliability.BEST_EFFORT,
+               QosDurability.TRANSIENT_LOCAL if spec.durability == "transient_local"
+               else QosDurability.VOLATILE,
+               zero, zero, QosLiveliness.AUTOMATIC, zero, False)
+
+
+def default_bag_path() -> str:
+    return datetime.now().strftime("halfcar_%Y%m%d_%H%M%S")
+
+
+class RecorderNode(Node):
+    def __init__(self, *, context=None, parameter_overrides=None, cli_args=None,
+                 node_name: str = NODE_NAME) -> None:
+        super().__init__(node_name, context=context, parameter_overrides=parameter_overrides,
+                         cli_args=cli_args)
+        d = ParameterDescriptor
+        contract = load_contract()
+        self.declare_parameter("bag", "", d(description="bag directory to create (must not exist); "
+                                                         "'' = halfcar_<date>_<time>", read_only=True))
+        self.declare_parameter("storage", "mcap", d(description="'mcap' (default) or 'sqlite3'",
+                                                    read_only=True))
+        self.declare_parameter("stamp", "header", d(description="bag timestamps: 'header' (sample "
+                                                                "stamp) or 'receive'", read_only=True))
+        self.declare_parameter("sensor_qos", "best_effort", d(
+            description="sensor subscriptions: 'best_effort' (matches any plant) or 'reliable' "
+                        "(lossless with a lockstep plant)", read_only=True))
+        self.declare_parameter("record_clock", False, d(description="also record /clock",
+                                                        read_only=True))
+        self.declare_parameter("topics", [""], d(description="contract topic keys to record "
+                                                             "([''] = all but clock)", read_only=True))
+        g = lambda n: self.get_parameter(n).value     # noqa: E731
+        storage, stamp, sensor_qos = g("storage"), g("stamp"), g("sensor_qos")
+        for name, val, allowed in (("storage", storage, ("mcap", "sqlite3")),
+                                   ("stamp", stamp, ("header", "receive")),
+                                   ("sensor_qos", sensor_qos, ("best_effort", "reliable"))):
+            if val not in allowed:
+                raise RecorderError(f"{name} = {val!r}: must be one of {', '.join(allowed)}")
+        keys = [k for k in g("topics") if k]
+        if not keys:
+            keys = [k for k in contract.topics if k != "clock" or g("record_clock")]
+        elif g("record_clock") and "clock" not in keys:
+            keys.append("clock")
+        unknown = [k for k in keys if k not in contract.topics]
+        if unknown:
+            raise RecorderError(f"unknown topic key(s) {unknown}; known: {', '.join(contract.topics)}")
+        self.path = Path(g("bag") or default_bag_path())
+        if self.path.exists():
+            raise RecorderError(f"bag {self.path} exists already; refusing to overwrite it "
+                                f"(choose another path or remove it)")
+        from rosbags.rosbag2 import StoragePlugin, Writer
+        from rosbags.typesys import Stores, get_typestore
+        self.typestore = get_typestore(Stores.ROS2_JAZZY)
+        self.writer = Writer(self.path, version=9,
+                             storage_plugin=StoragePlugin.MCAP if storage == "mcap" else StoragePlugin.SQLITE3)
+        self.writer.open()
+        self.header_stamps = stamp == "header"
+        self.last_stamp = 0
+        self.counts: dict[str, int] = {}
+        self.run_params: dict[str, dict] = {}
+        self.custom: dict[str, str] = {}
+        self.closed = False
+        self.keys = keys
+        for key in keys:
+            t = contract[key]
+            rel = "reliable" if (key in SENSOR_TOPICS and sensor_qos == "reliable") else None
+            conn = self.writer.add_connection(t.name, t.type, typestore=self.typestore,
+                                              offered_qos_profiles=[_rosbags_qos(t.qos)])
+            self.counts[key] = 0
+            self.create_subscription(common.msg_class(t.type), t.name,
+                                     self._callback(key, conn, common.has_leading_stamp(t.type)),
+                                     common.qos_profile(t.qos, reliability=rel, min_depth=1000),
+                                     raw=True)
+        self.get_logger().info(f"recording {len(keys)} topics to {self.path} ({storage})")
+
+    def _callback(self, key: str, conn, leading_stamp: bool):
+        write = self.writer.write
+        counts = self.counts
+        header = self.header_stamps
+        stamp_from_cdr = common.stamp_from_cdr
+        is_params = key == "run_params"
+
+        def cb(data: bytes) -> None:
+            if self.closed:
+                return
+            if header:
+                if leading_stamp:
+                    t = stamp_from_cdr(data)
+                    if t > self.last_stamp:
+                        self.last_stamp = t
+                else:
+                    t = self.last_stamp
+            else:
+                t = self.get_clock().now().nanoseconds
+            write(conn, t, data)
+            counts[key] += 1
+            if is_params:
+                self._remember_params(data)
+        return cb
+
+    def _remember_params(self, data: bytes) -> None:
+        try:
+            text = deserialize_message(data, common.msg_class("std_msgs/msg/String")).data
+            doc = yaml.safe_load(text)
+            if isinstance(doc, dict):
+                self.run_params.update(doc)
+        except Exception as exc:               # a foreign publisher's junk must not stop recording
+            self.get_logger().warning(f"unreadable run_params message: {exc}")
+
+    def set_custom_data(self, key: str, value: str) -> None:
+        """Extra metadata stored in the bag at close (e.g. the one-process graph's run plan)."""
+        self.custom[key] = value
+
+    def close(self) -> None:
+        """Write the bag's metadata and close it (idempotent)."""
+        if self.closed:
+            return
+        self.closed = True
+        w = self.writer
+        w.set_custom_data("mr_halfcar.run_params", yaml.safe_dump(self.run_params, sort_keys=True))
+        w.set_custom_data("mr_halfcar.recorder", yaml.safe_dump(
+            {"stamp": "header" if self.header_stamps else "receive", "counts": dict(self.counts)},
+            sort_keys=True))
+        for k, v in self.custom.items():
+            w.set_custom_data(k, v)
+        w.close()
+        self.get_logger().info(f"bag closed: {self.path} ({sum(self.counts.values())} messages)")
+
+    def destroy_node(self):
+        self.close()
+        return super().destroy_node()
+
+
+def main(argv=None) -> int:
+    args = sys.argv if argv is None else argv
+    rclpy.init(args=args)                      # SIGINT and SIGTERM shut the context down
+    ctx = rclpy.get_default_context()
+    node = None
+    try:
+        node = RecorderNode()
+        from rclpy.experimental import EventsExecutor
+        ex = EventsExecutor(context=ctx)
+        ex.add_node(node)
+        while ctx.ok():
+            ex.spin_once(timeout_sec=0.1)
+    except (KeyboardInterrupt, rclpy.executors.ExternalShutdownException):
+        pass
+    except RecorderError as exc:
+        print(f"mr-halfcar-recorder: {exc}", file=sys.stderr)
+        return 2
+    finally:
+        if node is not None:
+            node.close()
+            node.destroy_node()
+        if ctx.ok():
+            rclpy.shutdown(context=ctx)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
