@@ -1,0 +1,365 @@
+"""`mr-halfcar-run`: plant, controller and recorder nodes in ONE process and ONE executor, running
+a sweep through the real ROS graph (topics, QoS, parameter service), lockstep by default, and
+exiting when the program is done.
+
+The plan is controllers x phases x frequencies; each point is one plant segment (from rest, the
+controller reset at its start), segment indices run on across the whole plan. Between controller
+configurations the controller's parameters are switched through its parameter interface
+(validated like `ros2 param set`). Results: a transmissibility table per segment from the plant's
+own running sums (the same sums as the batch engine), printed and, with --out, written as
+transmissibility.csv / indices.csv (same format as mr-halfcar-sweep); with --bag, everything on
+the contract topics goes into a bag, plus the plan in its metadata (custom data `mr_halfcar.plan`).
+
+Executor: rclpy's EventsExecutor (measured here ~5x the step rate of SingleThreadedExecutor for
+this graph; MultiThreadedExecutor is not offered). Lockstep runs by callback chaining: the command
+callback advances the plant and publishes the next samples; the loop here only calls spin_once.
+"""
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import math
+import sys
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Sequence
+
+import yaml
+
+from .config import config_path
+from .params import ALGORITHMS, ControllerParams, ParameterError, load_controller_params, load_model_params
+from .sweep import UsageError, parse_freqs
+
+DEFAULT_CONTROLLERS = ("passive_0A", "skyhook", "skyhook2d_heave", "skyhook2d_pitch", "mixed_fxlms")
+PHASES = ("in", "anti")
+
+
+@dataclass
+class Config:
+    name: str
+    cp: ControllerParams
+    source: str
+
+
+def _ros_section(doc: dict, node: str) -> dict | None:
+    """ros__parameters for `node` in a --params-file document ('/**' first, then the node)."""
+    if not isinstance(doc, dict):
+        return None
+    found = None
+    for key in ("/**", node, "/" + node):
+        sec = doc.get(key)
+        if isinstance(sec, dict) and isinstance(sec.get("ros__parameters"), dict):
+            found = {**(found or {}), **sec["ros__parameters"]}
+    return found
+
+
+def is_ros_params_file(doc) -> bool:
+    return isinstance(doc, dict) and any(isinstance(v, dict) and "ros__parameters" in v
+                                         for v in doc.values())
+
+
+def _read_yaml(path: Path) -> dict:
+    try:
+        doc = yaml.safe_load(path.read_text())
+    except OSError as exc:
+        raise UsageError(f"{path}: {exc.strerror}") from None
+    except yaml.YAMLError as exc:
+        raise UsageError(f"{path}: not valid YAML: {exc}") from None
+    return doc or {}
+
+
+def controller_values(path: Path) -> dict:
+    """Controller parameters of a params file (ROS form, or a plain controller.yaml subset)."""
+    doc = _read_yaml(path)
+    if is_ros_params_file(doc):
+        return _ros_section(doc, "controller") or {}
+    if not isinstance(doc, dict):
+        raise UsageError(f"{path}: expected a mapping")
+    return doc
+
+
+def resolve_config(name: str) -> Path:
+    """A controller configuration: a YAML path, msg_configs/params_<name>.yaml, or an algorithm
+    name (passive -> passive_0A)."""
+    p = Path(name)
+    if p.suffix in (".yaml", ".yml") and p.is_file():
+        return p
+    alias = {"passive": "passive_0A"}.get(name, name)
+    q = config_path(f"params_{alias}.yaml")
+    if q.is_file():
+        return q
+    known = sorted(f.stem.removeprefix("params_") for f in q.parent.glob("params_*.yaml"))
+    raise UsageError(f"--controllers: unknown configuration {name!r}; known: {', '.join(known)} "
+                     f"(or algorithms {', '.join(ALGORITHMS)}, or a YAML file)")
+
+
+def build_configs(names: Sequence[str], user: dict, ideal: bool) -> list[Config]:
+    """Each configuration: controller.yaml defaults <- its file <- the user's --params-file
+    (except `algorithm`, which the configuration chooses) <- --ideal-sensing."""
+    user = {k: v for k, v in user.items() if k != "algorithm"}
+    out = []
+    for name in names:
+        path = resolve_config(name)
+        values = {**controller_values(path), **user}
+        if ideal:
+            values["ideal_sensing"] = True
+        try:
+            cp = load_controller_params(overrides=values)
+        except ParameterError as exc:
+            raise UsageError(f"{path}: {exc}") from None
+        label = Path(name).stem.removeprefix("params_") if path == Path(name) else name
+        if label == "passive":
+            label = "passive_0A"
+        out.append(Config(label, cp, str(path)))
+    if len({c.cp.ideal_sensing for c in out}) > 1:
+        raise UsageError("all controller configurations must agree on ideal_sensing")
+    return out
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(
+        prog="mr-halfcar-run",
+        description="Run the ROS 2 graph (plant + controller + recorder, one process) on a sweep.")
+    p.add_argument("--controllers", default=",".join(DEFAULT_CONTROLLERS), metavar="LIST",
+                   help="comma list of configurations, run in turn: names of "
+                        "msg_configs/params_<name>.yaml (passive_0A, skyhook, skyhook2d_heave, "
+                        "skyhook2d_pitch, mixed_fxlms), algorithm names, or YAML files "
+                        "(default: all five paper configurations)")
+    p.add_argument("--phases", default="in,anti", metavar="LIST", help="comma list from in,anti")
+    p.add_argument("--freqs", default="1.0:10.0:0.1", metavar="START:STOP:STEP",
+                   help="bump frequencies, Hz, inclusive (default 1.0:10.0:0.1)")
+    p.add_argument("--dwell", type=float, default=8.0, metavar="S", help="seconds per point (8)")
+    p.add_argument("--eval-window", type=float, default=4.0, metavar="S",
+                   help="evaluation window at the end of each point, s (4)")
+    p.add_argument("--bag", metavar="PATH", help="record the run into this new bag directory")
+    p.add_argument("--storage", choices=("mcap", "sqlite3"), default="mcap")
+    p.add_argument("--ideal-sensing", action="store_true",
+                   help="the controller reads the ground truth instead of the sensors")
+    p.add_argument("--params-file", metavar="YAML",
+                   help="ROS --params-file (sections plant / controller / recorder / '/**') or a "
+                        "plain controller.yaml subset; controller values apply on top of every "
+                        "configuration (except `algorithm`)")
+    p.add_argument("--mode", choices=("lockstep", "realtime"), default="lockstep")
+    p.add_argument("--executor", choices=("events", "single"), default="events",
+                   help="rclpy executor (default events; 'single' = SingleThreadedExecutor)")
+    p.add_argument("--command-timeout", type=float, default=2.0, metavar="S",
+                   help="plant: wall-clock wait for a command before its fallback (2.0)")
+    p.add_argument("--out", metavar="DIR", help="write transmissibility.csv and indices.csv here")
+    p.add_argument("--results-json", metavar="FILE", help="per-segment results as JSON")
+    p.add_argument("--quiet", action="store_true", help="no progress output")
+    return p
+
+
+class _Progress:
+    def __init__(self, total: int, quiet: bool) -> None:
+        self.total, self.quiet = total, quiet
+        self.bar = None
+        self.last_line = time.monotonic()
+        self.done = 0
+        if not quiet and sys.stderr.isatty():
+            from tqdm import tqdm
+            self.bar = tqdm(total=total, unit="step", unit_scale=True, desc="lockstep", leave=False)
+
+    def update(self, done: int) -> None:
+        if self.bar is not None:
+            self.bar.update(done - self.done)
+        elif not self.quiet and time.monotonic() - self.last_line > 10.0:
+            self.last_line = time.monotonic()
+            print(f"mr-halfcar-run: {done}/{self.total} steps ({100.0 * done / self.total:.0f} %)",
+                  file=sys.stderr, flush=True)
+        self.done = done
+
+    def close(self) -> None:
+        if self.bar is not None:
+            self.bar.close()
+
+
+def run(args: argparse.Namespace) -> dict:
+    """Build the graph, run the plan, return the results (raises UsageError on bad input)."""
+    import rclpy
+    from rclpy.parameter import Parameter
+
+    from .nodes.controller_node import ControllerNode
+    from .nodes.plant_node import PlantNode, Segment
+    from .nodes.recorder_node import RecorderError, RecorderNode
+
+    phases = [s.strip() for s in args.phases.split(",") if s.strip()]
+    if not phases or any(p not in PHASES for p in phases):
+        raise UsageError(f"--phases {args.phases!r}: comma list from in,anti")
+    freqs = parse_freqs(args.freqs)
+    if not (math.isfinite(args.dwell) and args.dwell > 0 and 0 < args.eval_window <= args.dwell):
+        raise UsageError("need 0 < --eval-window <= --dwell")
+    user, ros_args = {}, []
+    if args.params_file:
+        path = Path(args.params_file)
+        doc = _read_yaml(path)
+        if is_ros_params_file(doc):
+            ros_args = ["--ros-args", "--params-file", str(path)]
+        user = controller_values(path)
+    names = [s.strip() for s in args.controllers.split(",") if s.strip()]
+    if not names:
+        raise UsageError("--controllers: empty list")
+    configs = build_configs(names, user, args.ideal_sensing)
+    mp = load_model_params()
+    plan: list[tuple[Config, Segment]] = []
+    for cfg in configs:
+        for ph in phases:
+            for f in freqs:
+                plan.append((cfg, Segment(len(plan), f, ph == "anti", mp.road.amplitude,
+                                          args.dwell, args.eval_window)))
+    if args.bag and Path(args.bag).exists():
+        raise UsageError(f"--bag {args.bag}: exists already; refusing to overwrite it")
+
+    lockstep = args.mode == "lockstep"
+    ctx = rclpy.Context()
+    rclpy.init(args=["mr-halfcar-run", *ros_args], context=ctx)
+    nodes = []
+    recorder = None
+    try:
+        plant = PlantNode(context=ctx, parameter_overrides=[
+            Parameter("mode", value=args.mode), Parameter("wait_for_controller", value=5.0),
+            Parameter("command_timeout", value=float(args.command_timeout))])
+        nodes.append(plant)
+
+        def ctrl_params(cp: ControllerParams, first: bool) -> list:
+            vals = {k: v for k, v in dataclasses.asdict(cp).items() if first or k != "ideal_sensing"}
+            return [Parameter(k, value=v) for k, v in vals.items()]
+
+        controller = ControllerNode(context=ctx, parameter_overrides=[
+            Parameter("use_sim_time", value=lockstep), *ctrl_params(configs[0].cp, True)])
+        nodes.append(controller)
+        if args.bag:
+            try:
+                recorder = RecorderNode(context=ctx, parameter_overrides=[
+                    Parameter("bag", value=str(args.bag)), Parameter("storage", value=args.storage),
+                    Parameter("sensor_qos", value="reliable" if lockstep else "best_effort")])
+            except RecorderError as exc:
+                raise UsageError(str(exc)) from None
+            nodes.append(recorder)
+            recorder.set_custom_data("mr_halfcar.plan", yaml.safe_dump([
+                {"index": s.index, "controller": c.name, "phase": s.phase,
+                 "frequency_hz": s.frequency_hz, "dwell_s": s.dwell, "eval_s": s.eval_window}
+                for c, s in plan], sort_keys=False))
+            recorder.set_custom_data("mr_halfcar.controllers", yaml.safe_dump(
+                {c.name: dataclasses.asdict(c.cp) for c in configs}, sort_keys=True))
+        current = {"cfg": configs[0]}
+
+        def on_segment_start(seg: Segment) -> None:
+            cfg = plan[seg.index][0]
+            if cfg is not current["cfg"]:
+                results = controller.set_parameters(ctrl_params(cfg.cp, False))
+                bad = [r.reason for r in results if not r.successful]
+                if bad:
+                    raise RuntimeError(f"controller rejected configuration {cfg.name}: {bad}")
+                current["cfg"] = cfg
+                plant.get_logger().info(f"controller configuration -> {cfg.name}")
+
+        plant.on_segment_start = on_segment_start
+        if args.executor == "events":
+            from rclpy.experimental import EventsExecutor
+            ex = EventsExecutor(context=ctx)
+        else:
+            from rclpy.executors import SingleThreadedExecutor
+            ex = SingleThreadedExecutor(context=ctx)
+        for n in nodes:
+            ex.add_node(n)
+        progress = _Progress(sum(int(round(s.dwell / mp.timing.dt)) for _, s in plan), args.quiet)
+        if not args.quiet:
+            print(f"mr-halfcar-run: {args.mode}, {len(configs)} controller configuration(s) "
+                  f"({', '.join(c.name for c in configs)}) x {len(phases)} phase(s) x {len(freqs)} "
+                  f"frequencies = {len(plan)} segments of {args.dwell:g} s"
+                  + (f", bag {args.bag}" if args.bag else ""), file=sys.stderr, flush=True)
+        t0 = time.perf_counter()
+        plant.begin([s for _, s in plan])
+        next_update = time.monotonic()
+        while ctx.ok() and not plant.done:
+            ex.spin_once(timeout_sec=0.1)
+            if time.monotonic() >= next_update:
+                progress.update(plant.k_global)
+                next_update = time.monotonic() + 0.25
+        wall = time.perf_counter() - t0
+        progress.update(plant.k_global)
+        progress.close()
+        # drain: everything published has reached the recorder
+        if recorder is not None:
+            deadline = time.monotonic() + 10.0
+            while ctx.ok() and time.monotonic() < deadline and not (
+                    recorder.counts["truth"] >= plant.published["truth"]
+                    and recorder.counts["current_cmd"] >= controller.n_cmds):
+                ex.spin_once(timeout_sec=0.01)
+        controller.publish_diagnostics()
+        end = time.monotonic() + 0.1
+        while ctx.ok() and time.monotonic() < end:
+            ex.spin_once(timeout_sec=0.01)
+        steps = plant.k_global
+        summary = {"mode": args.mode, "executor": args.executor, "steps": steps,
+                   "wall_s": wall, "steps_per_s": steps / wall if wall > 0 else math.nan,
+                   "realtime_factor": steps * mp.timing.dt / wall if wall > 0 else math.nan,
+                   "command_timeouts": plant.n_timeouts, "clipped_commands": plant.clipped_total,
+                   "dropped_samples": controller.n_dropped, "bag": str(args.bag) if args.bag else None,
+                   "recorded": dict(recorder.counts) if recorder is not None else None}
+        segs = []
+        for res in plant.results:
+            cfg = plan[res["index"]][0]
+            segs.append({"controller": cfg.name, "algorithm": cfg.cp.algorithm, **res})
+        return {"summary": summary, "segments": segs, "configs": configs}
+    finally:
+        if recorder is not None:
+            recorder.close()
+        for n in nodes:
+            n.destroy_node()
+        if ctx.ok():
+            rclpy.shutdown(context=ctx)
+
+
+def _write_outputs(args, out: dict) -> None:
+    from .results import (REFERENCE_LABEL, TransmissibilityRow, compute_indices,
+                          controller_label, format_index_table, write_indices_csv,
+                          write_transmissibility_csv)
+    rows = []
+    for s in out["segments"]:
+        cp = next(c.cp for c in out["configs"] if c.name == s["controller"])
+        rows.append(TransmissibilityRow(controller_label(cp.algorithm, cp.passive_current), s["phase"],
+                                        s["frequency_hz"], s["T_vs"], s["T_ws"], s["T_as"], s["T_es"]))
+    if args.out:
+        d = Path(args.out)
+        d.mkdir(parents=True, exist_ok=True)
+        write_transmissibility_csv(d / "transmissibility.csv", rows)
+    if any(r.controller == REFERENCE_LABEL for r in rows):
+        try:
+            idx = compute_indices(rows, reference=REFERENCE_LABEL)
+            if args.out:
+                write_indices_csv(Path(args.out) / "indices.csv", idx)
+            if not args.quiet:
+                print(format_index_table(idx))
+        except ValueError as exc:                     # e.g. no point inside 1-10 Hz
+            print(f"mr-halfcar-run: no quality indices: {exc}", file=sys.stderr)
+    if args.results_json:
+        Path(args.results_json).write_text(json.dumps(
+            {"summary": out["summary"], "segments": out["segments"]}, indent=1))
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    try:
+        out = run(args)
+    except UsageError as exc:
+        print(f"mr-halfcar-run: error: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("mr-halfcar-run: interrupted", file=sys.stderr)
+        return 130
+    s = out["summary"]
+    if not args.quiet:
+        print(f"mr-halfcar-run: {s['steps']} steps in {s['wall_s']:.1f} s wall = "
+              f"{s['steps_per_s']:.0f} steps/s ({s['realtime_factor']:.2f}x real time), "
+              f"{s['command_timeouts']} command timeouts, {s['dropped_samples']} dropped samples"
+              + (f"; bag {s['bag']}" if s["bag"] else ""), file=sys.stderr)
+    _write_outputs(args, out)
+    return 0 if s["command_timeouts"] == 0 else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())
