@@ -13,10 +13,14 @@ class _Record:
 
     @classmethod
     def names(cls) -> tuple[str, ...]:
-        return tuple(f.name for f in fields(cls))
+        try:
+            return cls.__dict__["_names"]
+        except KeyError:
+            cls._names = tuple(f.name for f in fields(cls))
+            return cls._names
 
     def take(self, index: slice | np.ndarray) -> "_Record":
-        return type(self)(*(getattr(self, n)[index] for n in self.names()))
+        return type(self)(*[v[index] for v in self.__dict__.values()])   # fields, in order
 
     def as_matrix(self) -> np.ndarray:
         """(N, n_fields) array in field order."""
