@@ -272,13 +272,13 @@ def run(args: argparse.Namespace) -> dict:
                   f"frequencies = {len(plan)} segments of {args.dwell:g} s"
                   + (f", bag {args.bag}" if args.bag else ""), file=sys.stderr, flush=True)
         t0 = time.perf_counter()
+        from rclpy.task import Future
+        plant.done_future = Future()
         plant.begin([s for _, s in plan])
-        next_update = time.monotonic()
         while ctx.ok() and not plant.done:
-            ex.spin_once(timeout_sec=0.1)
-            if time.monotonic() >= next_update:
-                progress.update(plant.k_global)
-                next_update = time.monotonic() + 0.25
+            # the C++ loop of spin_until_future_complete, not one Python call per event
+            ex.spin_until_future_complete(plant.done_future, timeout_sec=0.25)
+            progress.update(plant.k_global)
         wall = time.perf_counter() - t0
         progress.update(plant.k_global)
         progress.close()

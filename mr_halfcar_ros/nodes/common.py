@@ -140,6 +140,78 @@ def _set_path(msg: Any, path: str, value: float) -> None:
     setattr(attrgetter(obj_path)(msg), attr, value)
 
 
+def _cdr_data_spans(msg: Any) -> list[tuple[int, int]]:
+    """(offset, size) of every data byte run of `msg` serialized as XCDR1 (after the 4-byte
+    encapsulation header; alignment relative to its end). The rest of the buffer is padding,
+    which rclpy's serializer leaves uninitialised."""
+    spans: list[tuple[int, int]] = []
+    pos = 4
+
+    def align(n: int) -> None:
+        nonlocal pos
+        pos = 4 + ((pos - 4 + n - 1) // n) * n
+
+    def prim(n: int, count: int = 1) -> None:
+        nonlocal pos
+        align(n)
+        spans.append((pos, n * count))
+        pos += n * count
+
+    def string(value: str) -> None:
+        nonlocal pos
+        prim(4)
+        n = len(value.encode()) + 1
+        spans.append((pos, n))
+        pos += n
+
+    sizes = {"double": 8, "int64": 8, "uint64": 8, "float": 4, "int32": 4, "uint32": 4,
+             "int16": 2, "uint16": 2, "int8": 1, "uint8": 1, "octet": 1, "boolean": 1, "char": 1}
+
+    def walk(obj: Any) -> None:
+        for name, typ in obj.get_fields_and_field_types().items():
+            value = getattr(obj, name)
+            if typ in sizes:
+                prim(sizes[typ])
+            elif typ == "string":
+                string(value)
+            elif typ.startswith("sequence<") and typ.endswith(">"):
+                inner = typ[9:-1]
+                prim(4)
+                if inner in sizes:
+                    if len(value):
+                        prim(sizes[inner], len(value))
+                elif inner == "string":
+                    for v in value:
+                        string(v)
+                else:
+                    for v in value:
+                        walk(v)
+            elif "[" in typ and typ.endswith("]") and typ.split("[")[0] in sizes:
+                prim(sizes[typ.split("[")[0]], int(typ.split("[")[1][:-1]))
+            else:
+                walk(value)
+
+    walk(msg)
+    return spans
+
+
+def _zero_padding(msg: Any, data: bytes) -> bytes:
+    """`data` (= serialize_message(msg)) with its padding bytes set to zero, so that encoded
+    messages are deterministic byte for byte (and templates compare equal across processes), and
+    cut at the end of the data: serialize_message() may append slack that a normal publish does
+    not send (and that rosbags' deserializer rejects)."""
+    spans = _cdr_data_spans(msg)
+    end = max(o + n for o, n in spans) if spans else 4
+    if end > len(data):
+        raise RuntimeError(f"CDR layout walk ended at {end}, message has {len(data)} bytes")
+    data = data[:end]
+    mask = bytearray(len(data))
+    mask[:4] = b"\xff" * 4
+    for o, n in spans:
+        mask[o:o + n] = b"\xff" * n
+    return bytes(b & m for b, m in zip(data, mask))
+
+
 class TopicCodec:
     """Stamped float vector <-> serialized message of one contract topic (Imu or JointState).
 
@@ -173,7 +245,7 @@ class TopicCodec:
                 raise RuntimeError(f"{topic.key}: cannot locate the field offsets in the CDR template")
             offsets.append(off)
         self._fill(tmpl, [0.0] * self.n)
-        self.template = serialize_message(tmpl)
+        self.template = _zero_padding(tmpl, serialize_message(tmpl))
         if probe[:1] != b"\x00" or probe[1] != 1:
             raise RuntimeError("expected little-endian CDR from this rmw")
         self.offsets = tuple(offsets)
@@ -210,8 +282,9 @@ class TopicCodec:
         sec, nsec = divmod(stamp, 1_000_000_000)
         struct.pack_into("<iI", buf, 4, sec, nsec)
         if self.contiguous:
-            o = self.offsets[0]
-            buf[o:o + 8 * self.n] = np.asarray(values, dtype="<f8").tobytes()
+            if isinstance(values, np.ndarray):
+                values = values.tolist()
+            self._fmt.pack_into(buf, self.offsets[0], *values)
         else:
             for o, v in zip(self.offsets, values):
                 struct.pack_into("<d", buf, o, v)

@@ -45,7 +45,7 @@ from ..evaluation import SIGNALS, transmissibilities_from_sums
 from ..params import load_model_params
 from ..plant import PlantSimulator
 from ..road import BumpTrain
-from ..signals import GroundTruth
+from ..signals import GroundTruth, SensorReadings
 from . import common
 
 NODE_NAME = "plant"
@@ -90,6 +90,9 @@ class PlantNode(Node):
         self.dt_ns = int(round(self.dt * 1e9))
         self.ce = self.mp.timing.control_every
         self.i_max = self.mp.bouc_wen.i_max
+        warm = PlantSimulator(self.mp, BumpTrain([1.0], [False], 0.3))   # compile/warm the kernel
+        warm.sample()
+        warm.advance()
         self.mode = g("mode").value
         self.lockstep = self.mode == "lockstep"
         self.contract = load_contract()
@@ -98,6 +101,8 @@ class PlantNode(Node):
                       "reliable": "reliable", "best_effort": "best_effort"}[g("sensor_qos").value]
         depth = 1000 if self.lockstep else 0     # room for a separate recorder process to lag
         self.sensor_codec = common.SensorCodec(c)
+        self._reading_names = SensorReadings.names()
+        self._truth_names = GroundTruth.names()
         self.truth_codec = common.codec("truth")
         self.cmd_codec = common.codec("current_cmd")
         self.seg_codec = common.codec("segment")
@@ -129,6 +134,7 @@ class PlantNode(Node):
         self.program: list[Segment] = []
         self.state = IDLE
         self.done = False
+        self.done_future = None               # an rclpy Future to complete when done (optional)
         self.results: list[dict] = []
         self.on_segment_start = None          # hook(Segment) called before a segment is announced
         self.seg_pos = -1                     # position in self.program
@@ -354,6 +360,8 @@ class PlantNode(Node):
             self.sim = None
         self.state = DONE
         self.done = True
+        if self.done_future is not None and not self.done_future.done():
+            self.done_future.set_result(True)
         if self._rt_timer is not None:
             self._rt_timer.cancel()
         wall = (self.wall.now().nanoseconds - self.began_wall) * 1e-9
@@ -368,12 +376,13 @@ class PlantNode(Node):
         if self.pub_clock is not None:
             self.pub_clock.publish(common.clock_cdr(stamp))
             self.published["clock"] += 1
-        row = readings.as_matrix()[0]
+        # one scenario: each field is a (1,) array (cheaper than as_matrix for N = 1)
+        row = [getattr(readings, n)[0] for n in self._reading_names]
         for key, pub in self.pub_sensors:
             pub.publish(self.sensor_codec.codecs[key].encode(
                 stamp, [row[i] for i in self.sensor_codec.index[key]]))
-        t_row = truth.as_matrix()[0]
-        self.pub_truth.publish(self.truth_codec.encode(stamp, t_row))
+        self.pub_truth.publish(self.truth_codec.encode(
+            stamp, [getattr(truth, n)[0] for n in self._truth_names]))
         self.published["sensors"] += 1
         self.published["truth"] += 1
         if self.k >= self.k_eval:

@@ -1,0 +1,66 @@
+"""The one-process lockstep graph reproduces the batch engine (every message really goes through
+rclpy pub/sub; the controller's configuration is switched through its parameter interface)."""
+import json
+
+import numpy as np
+import pytest
+
+from mr_halfcar_ros import run_graph
+from mr_halfcar_ros.batch import Scenario, run_batch
+from mr_halfcar_ros.params import load_model_params
+
+T_NAMES = ("T_vs", "T_ws", "T_as", "T_es")
+
+
+def _run(*argv):
+    return run_graph.run(run_graph.build_parser().parse_args(["--quiet", *argv]))
+
+
+def _batch_T(out, dwell, eval_window):
+    cps = {c.name: c.cp for c in out["configs"]}
+    scenarios = [Scenario(cps[s["controller"]], s["phase"], s["frequency_hz"]) for s in out["segments"]]
+    return run_batch(scenarios, load_model_params(), dwell=dwell, eval_window=eval_window).T
+
+
+def _assert_same(out, T):
+    for j, seg in enumerate(out["segments"]):
+        for name in T_NAMES:
+            assert seg[name] == pytest.approx(T[name][j], rel=1e-9, abs=0), (seg, name)
+
+
+def test_lockstep_graph_reproduces_batch_passive_skyhook_mixed():
+    out = _run("--controllers", "passive_0A,skyhook,mixed_fxlms", "--phases", "in,anti",
+               "--freqs", "2.0:4.8:2.8", "--dwell", "1.0", "--eval-window", "0.5")
+    s = out["summary"]
+    assert s["command_timeouts"] == 0 and s["dropped_samples"] == 0
+    assert s["steps"] == 12 * 1000
+    assert [seg["controller"] for seg in out["segments"]] == (
+        ["passive_0A"] * 4 + ["skyhook"] * 4 + ["mixed_fxlms"] * 4)
+    assert [(seg["phase"], seg["frequency_hz"]) for seg in out["segments"][:4]] == [
+        ("in", 2.0), ("in", 4.8), ("anti", 2.0), ("anti", 4.8)]
+    _assert_same(out, _batch_T(out, 1.0, 0.5))
+    # the controllers really differ (the comparison is not trivially passing)
+    T_vs = np.array([seg["T_vs"] for seg in out["segments"]]).reshape(3, 4)
+    assert np.all(np.abs(T_vs[0] - T_vs[1]) > 1e-5) and np.all(np.abs(T_vs[1] - T_vs[2]) > 1e-6)
+
+
+def test_lockstep_ideal_sensing_cli_outputs(tmp_path):
+    rc = run_graph.main(["--quiet", "--controllers", "passive_0A,skyhook", "--phases", "anti",
+                         "--freqs", "4.8:4.8:1", "--dwell", "0.6", "--eval-window", "0.3",
+                         "--ideal-sensing", "--out", str(tmp_path / "res"),
+                         "--results-json", str(tmp_path / "r.json")])
+    assert rc == 0
+    assert (tmp_path / "res" / "transmissibility.csv").is_file()
+    assert (tmp_path / "res" / "indices.csv").is_file()
+    data = json.loads((tmp_path / "r.json").read_text())
+    out = {"segments": data["segments"],
+           "configs": run_graph.build_configs(["passive_0A", "skyhook"], {}, True)}
+    _assert_same(out, _batch_T(out, 0.6, 0.3))
+
+
+def test_run_graph_rejects_bad_input(tmp_path, capsys):
+    assert run_graph.main(["--controllers", "nonsense", "--quiet"]) == 2
+    assert "unknown configuration 'nonsense'" in capsys.readouterr().err
+    (tmp_path / "bag").mkdir()
+    assert run_graph.main(["--controllers", "skyhook", "--bag", str(tmp_path / "bag"), "--quiet"]) == 2
+    assert "refusing to overwrite" in capsys.readouterr().err
