@@ -154,6 +154,7 @@ class PlantNode(Node):
         self.control_pub_wall: dict[int, int] = {}   # stamp -> wall ns of publication
         self.last_cmd_wall = None
         self.began_wall = None
+        self.running_wall = None              # wall time the first segment started
         # counters and statistics
         self.clipped_total = 0
         self.n_timeouts = 0
@@ -163,6 +164,7 @@ class PlantNode(Node):
         self.published = {k: 0 for k in ("sensors", "truth", "clock", "segment")}
         self.step_stats = common.PeriodStats(self.dt)
         self.cmd_latency = common.Stats()
+        self.cmd_latency_run = common.Stats()     # not reset: the final report covers the run
         self.window_steps_wall = None
         self.window_k = 0
         self._log_timeout_every = 1
@@ -277,6 +279,7 @@ class PlantNode(Node):
         self.seg_pos = -1
         self.k_global = 0
         self.began_wall = self.wall.now().nanoseconds
+        self.running_wall = None
         self.t0_ns = 0 if self.lockstep else self.get_clock().now().nanoseconds
         self.total_samples = sum(self._n_samples(s) for s in self.program)
         self.get_logger().info(
@@ -335,6 +338,8 @@ class PlantNode(Node):
         self.published["segment"] += 1
         self.get_logger().info(f"segment {seg.index}: {seg.frequency_hz:g} Hz, {seg.phase} phase, "
                                f"{seg.dwell:g} s, starts at {self.seg_start_ns * 1e-9:.3f} s")
+        if self.running_wall is None:
+            self.running_wall = self.wall.now().nanoseconds
         if self.lockstep:
             self.state = WAIT_ACK
             self.wait_since = self.wall.now().nanoseconds
@@ -460,6 +465,7 @@ class PlantNode(Node):
         sent = self.control_pub_wall.pop(stamp, None)
         if sent is not None:
             self.cmd_latency.add(now - sent)
+            self.cmd_latency_run.add(now - sent)
         currents = np.array([values], dtype=float)
         if self.lockstep:
             if self.state == WAIT_CMD and stamp == self.wait_stamp:
@@ -504,7 +510,7 @@ class PlantNode(Node):
                 self.state = RUN
                 self._run()
         elif self.state == RUN:
-            last = self.last_cmd_wall if self.last_cmd_wall is not None else self.began_wall
+            last = self.last_cmd_wall if self.last_cmd_wall is not None else self.running_wall
             if not self.fallback_active and now - last > timeout_ns:
                 self.fallback_active = True
                 self.n_timeouts += 1
@@ -562,7 +568,8 @@ class PlantNode(Node):
                 "realtime_factor": s["rate_hz"] * self.dt,
                 "period_p50_ms": s["period_p50_ms"], "period_max_ms": s["period_max_ms"],
                 "period_jitter_p99_ms": s["jitter_p99_ms"],
-                **common.latency_summary(self.cmd_latency, "command_latency"),
+                **common.latency_summary(self.cmd_latency_run if self.done else self.cmd_latency,
+                                         "command_latency"),
                 "commands": self.n_cmds,
                 "command_timeouts": self.n_timeouts,
                 "missed_periods": self.n_missed,

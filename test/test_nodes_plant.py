@@ -1,0 +1,49 @@
+"""Plant node on its own: a lockstep plant whose controller never answers warns, applies its
+fallback and finishes (never hangs); the segment announcement and sample stamps."""
+import time
+
+from rclpy.experimental import EventsExecutor
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+
+from mr_halfcar_ros.contract import load_contract
+from mr_halfcar_ros.nodes import common
+from mr_halfcar_ros.nodes.plant_node import PlantNode, make_program
+
+
+def test_lockstep_without_controller_falls_back_and_finishes(ros_context):
+    ctx = ros_context
+    plant = PlantNode(context=ctx, parameter_overrides=[
+        Parameter("mode", value="lockstep"), Parameter("wait_for_controller", value=0.0),
+        Parameter("command_timeout", value=0.05), Parameter("fallback", value="failsafe"),
+        Parameter("failsafe_current", value=0.5)])
+    con = load_contract()
+    probe = Node("probe", context=ctx)
+    truth, segments = [], []
+    tc, sc = common.codec("truth"), common.codec("segment")
+    probe.create_subscription(common.msg_class(con["truth"].type), con["truth"].name,
+                              lambda d: truth.append(tc.decode(d)),
+                              common.qos_profile(con["truth"].qos, min_depth=10000), raw=True)
+    probe.create_subscription(common.msg_class(con["segment"].type), con["segment"].name,
+                              lambda d: segments.append(sc.decode(d)),
+                              common.qos_profile(con["segment"].qos), raw=True)
+    ex = EventsExecutor(context=ctx)
+    ex.add_node(plant)
+    ex.add_node(probe)
+    for _ in range(20):
+        ex.spin_once(timeout_sec=0.01)
+    plant.begin(make_program([3.0, 5.0], "anti", 0.1, 0.05, 0.3))
+    end = time.monotonic() + 20.0
+    while not plant.done:
+        assert time.monotonic() < end, "the plant hung"
+        ex.spin_once(timeout_sec=0.01)
+    for _ in range(50):
+        ex.spin_once(timeout_sec=0.005)
+    assert plant.n_timeouts >= 1 and plant.degraded
+    assert len(plant.results) == 2
+    assert len(truth) == 200
+    stamps = [s for s, _ in truth]
+    assert stamps == [k * 1_000_000 for k in range(200)]        # one global time line
+    i_f = con["truth"].names.index("i_f")
+    assert truth[-1][1][i_f] == 0.5                              # the failsafe current is applied
+    assert [(s, v[0], v[1], v[2]) for s, v in segments] == [(0, 0.0, 3.0, 1.0), (100_000_000, 1.0, 5.0, 1.0)]
