@@ -28,6 +28,7 @@ cut. ``Bag(path, recover=True)`` reads those chunks (and nothing of the incomple
 """
 from __future__ import annotations
 
+import functools
 import mmap
 import os
 import struct
@@ -76,12 +77,16 @@ class Recoverable:
     start_ns: int
     end_ns: int
 
+    def what(self) -> str:
+        """What the complete chunks hold, e.g. '3 complete chunk(s) with 5000 messages (...)'."""
+        span = (self.end_ns - self.start_ns) / 1e9 if self.chunks else 0.0
+        return (f"{self.chunks} complete chunk(s) with {self.messages} messages "
+                f"({span:.3f} s of recording)")
+
     def describe(self) -> str:
         if not self.chunks:
             return "nothing is recoverable (no complete chunk)"
-        span = (self.end_ns - self.start_ns) / 1e9
-        return (f"{self.chunks} complete chunk(s) with {self.messages} messages "
-                f"({span:.3f} s of recording) are recoverable")
+        return f"{self.what()} are recoverable"
 
 
 @dataclass(frozen=True)
@@ -148,29 +153,34 @@ def _locate(path: Path) -> _Layout:
         raise BagError(f"{path}: not a ROS 2 bag (neither a rosbag2 directory nor an MCAP/sqlite3 file)")
     meta_file = path / "metadata.yaml"
     if not meta_file.is_file():
+        # a recorder that was killed leaves its storage file without metadata.yaml
         mcaps = sorted(path.glob("*.mcap"))
+        if len(mcaps) == 1 and _sniff(mcaps[0]).startswith(MCAP_MAGIC):
+            return _Layout(path, "mcap", (mcaps[0],), None, mcaps[0])
         if mcaps:
-            raise BagError(f"{path}: no metadata.yaml (the recording did not finish?); "
-                           f"analyse the storage file {mcaps[0]} directly")
+            raise BagError(f"{path}: no metadata.yaml and {len(mcaps)} .mcap files: which "
+                           f"order? (analyse them one by one)")
         raise BagError(f"{path}: not a ROS 2 bag (no metadata.yaml, no .mcap file)")
     try:
-        data = yaml.safe_load(meta_file.read_text())
+        data = yaml.load(meta_file.read_text(), Loader=getattr(yaml, "CSafeLoader", yaml.SafeLoader))
         info = data["rosbag2_bagfile_information"]
         storage = info["storage_identifier"]
         rel = info["relative_file_paths"]
     except (OSError, yaml.YAMLError, KeyError, TypeError) as exc:
-        raise BagError(f"{meta_file}: not a rosbag2 metadata file ({type(exc).__name__}: {exc})") from None
+        raise BagError(f"{meta_file}: not a rosbag2 metadata file "
+                       f"({type(exc).__name__}: {exc})") from None
     if storage not in ("mcap", "sqlite3"):
         raise BagError(f"{path}: storage {storage!r} is not supported (mcap or sqlite3)")
     files = tuple(path / Path(r).name for r in rel)
     missing = [str(f) for f in files if not f.is_file()]
     if missing:
         raise BagError(f"{path}: storage file(s) missing: {', '.join(missing)}")
-    for f in files:
-        head = _sniff(f)
-        magic = MCAP_MAGIC if storage == "mcap" else SQLITE_MAGIC
-        if not head.startswith(magic):
-            raise BagError(f"{f}: not an {storage} file (bad magic)")
+    if str(info.get("compression_mode") or "").lower() != "file":   # else zstd-compressed files
+        for f in files:
+            head = _sniff(f)
+            magic = MCAP_MAGIC if storage == "mcap" else SQLITE_MAGIC
+            if not head.startswith(magic):
+                raise BagError(f"{f}: not an {storage} file (bad magic)")
     return _Layout(path, storage, files, info, path)
 
 
@@ -395,29 +405,49 @@ def _align(p: int, n: int) -> int:
     return 4 + (p - 4 + n - 1) // n * n
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class JointStateLayout:
-    """Byte layout of one little-endian CDR JointState (parsed from a template message)."""
+    """Byte layout of one little-endian CDR JointState (parsed from a template message).
+
+    `static` are the byte ranges that fix the layout (encapsulation kind, string lengths and
+    characters, sequence lengths): every message of this layout has them identical to the
+    template. Not compared: the stamp and the position doubles (the data), alignment padding
+    and bytes after the end of the message (rmw_fastrtps leaves uninitialised bytes there, e.g.
+    8 trailing bytes and the padding after frame_id: they differ between serializations)."""
     length: int
     frame_id: str
     names: tuple[str, ...]
     pos_start: int
     pos_count: int
+    static: tuple[tuple[int, int], ...]
     template: bytes = field(repr=False)
 
     @property
     def pos_end(self) -> int:
         return self.pos_start + 8 * self.pos_count
 
-    @property
-    def static(self) -> tuple[tuple[int, int], ...]:
-        """Byte ranges every message of this layout has identical to the template: everything
-        except the stamp [4, 12) and the position doubles."""
-        return ((0, 4), (12, self.pos_start), (self.pos_end, self.length))
+    @functools.cached_property
+    def _masks(self) -> tuple[bool, np.ndarray, np.ndarray]:
+        """(usable, mask, masked template) as little-endian 32-bit words (length % 4 == 0)."""
+        if self.length % 4:
+            return False, np.empty(0, "<u4"), np.empty(0, "<u4")
+        m = np.zeros(self.length, dtype=np.uint8)
+        for a, b in self.static:
+            m[a:b] = 0xFF
+        mask = m.view("<u4")
+        return True, mask, np.frombuffer(self.template, dtype="<u4") & mask
 
     @classmethod
     def parse(cls, data: bytes) -> "JointStateLayout | None":
         """None if `data` is not a little-endian CDR JointState this decoder understands."""
+        ranges: list[list[int]] = [[0, 2]]          # encapsulation kind (options: padding)
+
+        def mark(a: int, b: int) -> None:
+            if ranges[-1][1] == a:
+                ranges[-1][1] = b
+            else:
+                ranges.append([a, b])
+
         try:
             if data[:2] != CDR_LE:
                 return None
@@ -426,6 +456,7 @@ class JointStateLayout:
             def u32(at: int) -> int:
                 if at + 4 > len(data):
                     raise IndexError
+                mark(at, at + 4)
                 return _U32.unpack_from(data, at)[0]
 
             def string(at: int) -> tuple[str, int]:
@@ -433,6 +464,7 @@ class JointStateLayout:
                 n = u32(at)
                 if n == 0 or at + 4 + n > len(data) or data[at + 3 + n] != 0:
                     raise ValueError
+                mark(at + 4, at + 4 + n)
                 return data[at + 4:at + 3 + n].decode(), at + 4 + n
 
             frame_id, p = string(p)
@@ -450,15 +482,18 @@ class JointStateLayout:
                 p = _align(p, 8)
             pos_start = p
             p += 8 * n_pos
-            for _ in range(2):                      # velocity, effort
+            for _ in range(2):                      # velocity, effort: compared whole
                 p = _align(p, 4)
                 n = u32(p)
                 p += 4
                 if n:
-                    p = _align(p, 8) + 8 * n
-            if p > len(data) or len(data) - p > 7:  # at most alignment padding after effort
+                    p = _align(p, 8)
+                    mark(p, p + 8 * n)
+                    p += 8 * n
+            if p > len(data):
                 return None
-            return cls(len(data), frame_id, tuple(names), pos_start, n_pos, bytes(data))
+            return cls(len(data), frame_id, tuple(names), pos_start, n_pos,
+                       tuple((a, b) for a, b in ranges), bytes(data))
         except (IndexError, ValueError, UnicodeDecodeError, struct.error):
             return None
 
@@ -466,18 +501,43 @@ class JointStateLayout:
                ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Bulk decode of the messages of length `self.length` at `data_off` in `buf`:
         (stamp ns int64, values (n, pos_count), matches-template mask)."""
-        n = data_off.shape[0]
         rows = np.lib.stride_tricks.sliding_window_view(buf, self.length)[data_off]   # (n, L) copy
-        tmpl = np.frombuffer(self.template, dtype=np.uint8)
-        ok = np.ones(n, dtype=bool)
-        for a, b in self.static:
-            if b > a:
+        words, mask, want = self._masks
+        if words:       # 4 bytes at a time: (row & mask) == (template & mask)
+            ok = np.all((rows.view("<u4") & mask) == want, axis=1)
+            sec = rows.view("<i4")[:, 1].astype(np.int64)
+            nsec = rows.view("<u4")[:, 2].astype(np.int64)
+        else:
+            tmpl = np.frombuffer(self.template, dtype=np.uint8)
+            ok = np.ones(data_off.shape[0], dtype=bool)
+            for a, b in self.static:
                 ok &= np.all(rows[:, a:b] == tmpl[a:b], axis=1)
-        stamp = np.ascontiguousarray(rows[:, 4:12])
-        sec = stamp[:, 0:4].copy().view("<i4")[:, 0].astype(np.int64)
-        nsec = stamp[:, 4:8].copy().view("<u4")[:, 0].astype(np.int64)
+            st = np.ascontiguousarray(rows[:, 4:12])
+            sec = st[:, 0:4].copy().view("<i4")[:, 0].astype(np.int64)
+            nsec = st[:, 4:8].copy().view("<u4")[:, 0].astype(np.int64)
         values = np.ascontiguousarray(rows[:, self.pos_start:self.pos_end]).view("<f8")
-        return sec * 1_000_000_000 + nsec, values.reshape(n, self.pos_count).astype(np.float64), ok
+        return sec * 1_000_000_000 + nsec, values, ok
+
+
+def deserialize_cdr(typestore, raw: bytes, typename: str):
+    """rosbags' CDR deserializer, tolerant of bytes after the end of the message.
+
+    ``Typestore.deserialize_cdr`` rejects a message followed by more than 3 bytes; rclpy with
+    rmw_fastrtps (Jazzy) produces messages with trailing bytes beyond that (e.g. JointState: 8),
+    which rclpy itself reads fine. This runs the same generated deserializer and only requires
+    that the message fits in `raw`."""
+    from rosbags.serde import SerdeError
+    if len(raw) < 4 or bytes(raw[:2]) not in (b"\x00\x00", b"\x00\x01"):
+        raise SerdeError("Invalid or unsupported CDR encapsulation.")
+    msgdef = typestore.get_msgdef(typename)
+    func = msgdef.deserialize_cdr_le if raw[1] else msgdef.deserialize_cdr_be
+    try:
+        message, pos = func(memoryview(raw)[4:], 0, msgdef.cls, typestore)
+    except (struct.error, UnicodeDecodeError, ValueError, IndexError) as exc:
+        raise SerdeError(f"Could not deserialize {typename!r}: {exc}") from exc
+    if pos + 4 > len(raw):
+        raise SerdeError(f"CDR message too short for {typename!r}.")
+    return message
 
 
 _TYPESTORE = None
@@ -491,9 +551,9 @@ def _typestore():
     return _TYPESTORE
 
 
-def _deserialize_joint_state(raw: bytes, deserialize=None) -> tuple[int, tuple[str, ...], np.ndarray]:
+def _deserialize_joint_state(raw: bytes, typestore=None) -> tuple[int, tuple[str, ...], np.ndarray]:
     try:
-        msg = (deserialize or (lambda r, t: _typestore().deserialize_cdr(r, t)))(raw, JOINT_STATE)
+        msg = deserialize_cdr(typestore or _typestore(), raw, JOINT_STATE)
     except Exception as exc:  # noqa: BLE001 - rosbags raises several kinds on bad bytes
         raise BagError(f"undecodable JointState message ({type(exc).__name__}: {exc})") from None
     st = msg.header.stamp
@@ -526,7 +586,8 @@ class _VectorAccumulator:
     def _single(self, raw: bytes) -> tuple[int, np.ndarray]:
         stamp, got, pos = _deserialize_joint_state(raw)
         if len(pos) != len(got):
-            raise BagError(f"topic {self.topic}: a message has {len(got)} names but {len(pos)} positions")
+            raise BagError(f"topic {self.topic}: a message has {len(got)} names but "
+                           f"{len(pos)} positions")
         perm = _order_columns(self.topic, got, self.want)
         if self.names is None:
             self.names = got
@@ -555,11 +616,17 @@ class _VectorAccumulator:
                     if not (ok[0] and s2[0] == stamp and np.array_equal(v2[0], vals, equal_nan=True)):
                         raise RuntimeError(f"bagio: bulk decoder disagrees with rosbags on {self.topic}")
             self.layout = layout
+        lay = self.layout
+        if lay is not None and np.all(data_len == lay.length):      # the usual case: one layout
+            s, v, ok = lay.decode(buf, data_off)
+            if ok.all():
+                perm = _order_columns(self.topic, lay.names, self.names)
+                self.parts.append((log_time, s, v if perm is None else v[:, perm]))
+                return
         stamps = np.empty(n, dtype=np.int64)
         width = len(self.names) if self.names is not None else None
         values = None
         good = np.zeros(n, dtype=bool)
-        lay = self.layout
         if lay is not None:
             same = np.flatnonzero(data_len == lay.length)
             if same.size:
@@ -611,7 +678,7 @@ class Bag:
         self.recover = recover
         self._mcap: list[_McapFile] = []
         self.truncated: Recoverable | None = None
-        self._reader = None
+        self._any = None
         try:
             self._open()
         except BaseException:
@@ -619,7 +686,7 @@ class Bag:
             raise
 
     def _open(self) -> None:
-        if self.layout.kind == "mcap":
+        if self._fast_mcap():
             for f in self.layout.files:
                 mf = _McapFile(f)
                 self._mcap.append(mf)
@@ -632,24 +699,27 @@ class Bag:
                             f"analyse them", rec)
                     self.truncated = rec
                     mf.discover_channels()
-        if self.truncated is None:
-            self._open_reader()
         self.topics = self._topics()
 
-    def _open_reader(self) -> None:
-        from rosbags.highlevel import AnyReader
-        from rosbags.typesys import Stores, get_typestore
-        try:
-            reader = AnyReader([self.layout.reader_path],
-                               default_typestore=get_typestore(Stores.ROS2_JAZZY))
-            reader.open()
-        except Exception as exc:  # noqa: BLE001 - rosbags' errors differ by storage
-            msg = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
-            raise BagError(f"{self.path}: not a readable ROS 2 bag ({msg})") from None
-        self._reader = reader
+    @property
+    def _reader(self):
+        """rosbags' AnyReader, opened on first use (None for a truncated bag, which it cannot
+        open: that is read by the MCAP walker alone)."""
+        if self._any is None and self.truncated is None:
+            from rosbags.highlevel import AnyReader
+            from rosbags.typesys import Stores, get_typestore
+            try:
+                reader = AnyReader([self.layout.reader_path],
+                                   default_typestore=get_typestore(Stores.ROS2_JAZZY))
+                reader.open()
+            except Exception as exc:  # noqa: BLE001 - rosbags' errors differ by storage
+                msg = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
+                raise BagError(f"{self.path}: not a readable ROS 2 bag ({msg})") from None
+            self._any = reader
+        return self._any
 
     def _topics(self) -> dict[str, TopicInfo]:
-        if self._reader is not None:
+        if not self._mcap:
             return {name: TopicInfo(name, info.msgtype or "", int(info.msgcount))
                     for name, info in self._reader.topics.items()}
         out: dict[str, TopicInfo] = {}
@@ -659,6 +729,9 @@ class Bag:
                 src = ch.index if ch.index is not None else mf._walk_chunk(ch)
                 for cid, v in src.items():
                     counts[cid] = counts.get(cid, 0) + len(v)
+            for pos in mf.loose:
+                cid = _U16.unpack_from(mf.mm, pos + 9)[0]
+                counts[cid] = counts.get(cid, 0) + 1
             for cid, chan in mf.channels.items():
                 prev = out.get(chan.topic)
                 out[chan.topic] = TopicInfo(chan.topic, chan.schema,
@@ -666,12 +739,12 @@ class Bag:
         return out
 
     def close(self) -> None:
-        if self._reader is not None:
+        if self._any is not None:
             try:
-                self._reader.close()
+                self._any.close()
             except Exception:  # noqa: BLE001
                 pass
-            self._reader = None
+            self._any = None
         for mf in self._mcap:
             mf.close()
         self._mcap = []
@@ -748,7 +821,7 @@ class Bag:
                      ) -> list[tuple[int, bytes]]:
         """(log time ns, serialized CDR) of every message of `topic`, in bag order."""
         out: list[tuple[int, bytes]] = []
-        if self._reader is None or self._fast_mcap():
+        if self._mcap:
             for data, lt, off, ln in self._iter_mcap(topic, progress):
                 mv = memoryview(data)
                 out += [(int(t), bytes(mv[o:o + n])) for t, o, n in zip(lt, off, ln)]
@@ -770,10 +843,8 @@ class Bag:
         for t, raw in self.raw_messages(topic):
             msgtype = self.topics[topic].msgtype if topic in self.topics else ""
             try:
-                if self._reader is not None:
-                    msg = self._reader.deserialize(raw, msgtype)
-                else:
-                    msg = _typestore().deserialize_cdr(raw, msgtype)
+                msg = deserialize_cdr(self._any.typestore if self._any is not None
+                                      else _typestore(), raw, msgtype)
             except Exception as exc:  # noqa: BLE001
                 raise BagError(f"{self.path}: undecodable {msgtype} message on {topic}: {exc}") from None
             out.append((t, msg))
@@ -789,7 +860,7 @@ class Bag:
             return self._read_vectors_slow(topic, names, progress)
         acc = _VectorAccumulator(topic, names)
         try:
-            if self._reader is None or self._fast_mcap():
+            if self._mcap:
                 for data, lt, off, ln in self._iter_mcap(topic, progress):
                     acc.add(data, lt, off, ln)
             else:
@@ -812,7 +883,7 @@ class Bag:
         log_t, stamps, rows = [], [], []
         got_names: tuple[str, ...] | None = tuple(names) if names is not None else None
         deser = None
-        if self._reader is not None:
+        if self.truncated is None:
             reader = self._reader
             conns = [c for c in reader.connections if c.topic == topic]
             total = sum(c.msgcount for c in conns) or 1
@@ -820,7 +891,7 @@ class Bag:
             def source():
                 for c, t, raw in reader.messages(connections=conns):
                     yield t, raw
-            deser = reader.deserialize
+            deser = reader.typestore
         else:
             raw_list = self.raw_messages(topic)
             total = len(raw_list) or 1

@@ -24,7 +24,6 @@ from .contract import load_contract
 from .signals import GroundTruth
 
 DEFAULT_GAINS = {"v_s": 0.5, "w_s": 0.25, "a_s": 0.75, "eps_s": 0.125}
-RUN_INFO_KEY = "mr_halfcar_ros.run"      # custom_data key of the synthetic bags' run parameters
 
 
 @dataclass
@@ -61,7 +60,11 @@ def truth_matrix(seg: SyntheticSegment, n: int, rate_hz: float, amplitude: float
 def write_synthetic_run(path: str | Path, segments: Sequence[SyntheticSegment], *,
                         dwell: float = 2.0, eval_s: float = 1.0, rate_hz: float = 1000.0,
                         amplitude: float = 0.3, t0_ns: int = 1_000_000_000, gap_s: float = 0.0,
-                        run_info: Mapping | None = None, current_cmd: bool = True,
+                        controller: Mapping | None = None, plant: Mapping | None = None,
+                        controller_changes: Mapping[int, Mapping] | None = None,
+                        run_params_topic: bool = True, current_cmd: bool = True,
+                        current_cmd_fn: Callable[[int, int], Sequence[float]] | None = None,
+                        omit: Sequence[str] = (),
                         diagnostics: Sequence[tuple[float, Sequence[tuple[str, int, str, Mapping]]]]
                         | None = None,
                         extra_topics: Sequence[str] = (), storage: str = "mcap",
@@ -71,6 +74,15 @@ def write_synthetic_run(path: str | Path, segments: Sequence[SyntheticSegment], 
                         ) -> Path:
     """Write a synthetic run to the rosbag2 directory `path` (must not exist).
 
+    Run parameters as the nodes publish them on the run_params topic (std_msgs/String, YAML in
+    --params-file form, recorded with the latest sample stamp): `controller` (ControllerParams
+    entries; default ``{"algorithm": "skyhook"}``), `plant` (plant node parameters; default from
+    the segments, lockstep), `controller_changes` {segment index: entries} republished at that
+    segment's start. Like the recorder, the latest set per node also goes into the metadata's
+    custom_data ``mr_halfcar.run_params``; `run_params_topic=False` leaves only that.
+    `omit`: contract keys left out entirely ("truth", "segment", "run_params": then no custom
+    data either). `current_cmd_fn(k, j)`: the command sent at truth sample j of segment k
+    (default: the applied currents of the truth).
     `diagnostics`: (time s from t0, [(status name, level, message, {key: value})]) entries.
     `extra_topics`: contract keys of Imu sensor topics to add at the plant rate (for realistic
     interleaving). `drop(k, j)`: leave out truth sample j of segment k. `segment_override(k, vec)`
@@ -101,13 +113,27 @@ def write_synthetic_run(path: str | Path, segments: Sequence[SyntheticSegment], 
                     storage_plugin=StoragePlugin.MCAP if storage == "mcap" else StoragePlugin.SQLITE3)
     if compression:
         writer.set_compression(CompressionMode[compression.upper()], CompressionFormat.ZSTD)
-    if run_info is not None:
-        writer.set_custom_data(RUN_INFO_KEY, yaml.safe_dump(dict(run_info), sort_keys=False))
+    ctrl = {"algorithm": "skyhook", **dict(controller or {})}
+    plant_p = {"frequencies": [float(s.frequency_hz) for s in segments],
+               "phase": "anti" if segments and segments[0].antiphase else "in", "dwell": dwell,
+               "eval_window": eval_s, "amplitude": amplitude, "mode": "lockstep",
+               "model_file": "", **dict(plant or {})}
+    latest = {"/plant": {"ros__parameters": plant_p}, "/controller": {"ros__parameters": ctrl}}
     with writer:
-        c_truth = writer.add_connection(truth_t.name, truth_t.type, typestore=ts)
-        c_seg = writer.add_connection(seg_t.name, seg_t.type, typestore=ts)
+        c_truth = (writer.add_connection(truth_t.name, truth_t.type, typestore=ts)
+                   if "truth" not in omit else None)
+        c_seg = (writer.add_connection(seg_t.name, seg_t.type, typestore=ts)
+                 if "segment" not in omit else None)
         c_cmd = writer.add_connection(cmd_t.name, cmd_t.type, typestore=ts) if current_cmd else None
         c_diag = writer.add_connection(diag_t.name, diag_t.type, typestore=ts) if diagnostics else None
+        String = ts.types["std_msgs/msg/String"]
+        c_par = None
+        if run_params_topic and "run_params" not in omit:
+            par_t = contract["run_params"]
+            c_par = writer.add_connection(par_t.name, par_t.type, typestore=ts)
+            for node in ("/plant", "/controller"):
+                writer.write(c_par, 0, bytes(ts.serialize_cdr(String(data=yaml.safe_dump(
+                    {node: latest[node]})), par_t.type)))
         extra = [(writer.add_connection(contract[k].name, contract[k].type, typestore=ts),
                   contract[k]) for k in extra_topics]
         Imu = ts.types["sensor_msgs/msg/Imu"]
@@ -124,14 +150,21 @@ def write_synthetic_run(path: str | Path, segments: Sequence[SyntheticSegment], 
                    float(amplitude), float(dwell), float(eval_s)]
             if segment_override is not None:
                 vec = segment_override(k, vec)
-            writer.write(c_seg, start, joint_state(start, list(seg_t.names), vec))
+            if c_seg is not None:
+                writer.write(c_seg, start, joint_state(start, list(seg_t.names), vec))
+            if controller_changes and k in controller_changes:
+                ctrl = {**ctrl, **dict(controller_changes[k])}
+                latest["/controller"] = {"ros__parameters": ctrl}
+                if c_par is not None:
+                    writer.write(c_par, start, bytes(ts.serialize_cdr(String(data=yaml.safe_dump(
+                        {"/controller": latest["/controller"]})), "std_msgs/msg/String")))
             m = truth_matrix(seg, n, rate_hz, amplitude)
             for j in range(n):
                 t_ns = start + j * dt_ns
                 while di < len(pending_diag) and t0_ns + round(pending_diag[di][0] * 1e9) <= t_ns:
                     writer.write(c_diag, t_ns, _diag_bytes(ts, t_ns, pending_diag[di][1], stamp))
                     di += 1
-                if drop is None or not drop(k, j):
+                if c_truth is not None and (drop is None or not drop(k, j)):
                     writer.write(c_truth, t_ns, joint_state(t_ns, names, m[j]))
                 for conn, topic in extra:
                     msg = Imu(header=Header(stamp=stamp(t_ns), frame_id=topic.frame_id),
@@ -142,12 +175,14 @@ def write_synthetic_run(path: str | Path, segments: Sequence[SyntheticSegment], 
                               linear_acceleration_covariance=cov)
                     writer.write(conn, t_ns, bytes(ts.serialize_cdr(msg, topic.type)))
                 if c_cmd is not None and j % 2 == 0:
-                    writer.write(c_cmd, t_ns + 100_000,
-                                 joint_state(t_ns, list(cmd_t.names), [m[j, 20], m[j, 21]]))
+                    cmd = current_cmd_fn(k, j) if current_cmd_fn else [m[j, 20], m[j, 21]]
+                    writer.write(c_cmd, t_ns + 100_000, joint_state(t_ns, list(cmd_t.names), cmd))
         end = t0_ns + round(len(segments) * (dwell + gap_s) * 1e9)
         while di < len(pending_diag):
             writer.write(c_diag, end, _diag_bytes(ts, end, pending_diag[di][1], stamp))
             di += 1
+        if "run_params" not in omit:
+            writer.set_custom_data("mr_halfcar.run_params", yaml.safe_dump(latest, sort_keys=True))
     return Path(path)
 
 

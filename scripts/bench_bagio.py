@@ -59,7 +59,8 @@ def main():
             bag = Path(args.keep) if args.keep else Path(tmp) / 'bench_bag'
             freqs = np.linspace(1.0, 10.0, args.segments)
             t0 = time.perf_counter()
-            write_synthetic_run(bag, [SyntheticSegment(float(f), k % 2 == 1) for k, f in enumerate(freqs)],
+            segs = [SyntheticSegment(float(f), k % 2 == 1) for k, f in enumerate(freqs)]
+            write_synthetic_run(bag, segs,
                                 dwell=args.dwell, eval_s=args.dwell / 2,
                                 extra_topics=SENSOR_TOPICS[:4] if args.sensors else ())
             print(f'wrote {bag} in {time.perf_counter() - t0:.1f} s')

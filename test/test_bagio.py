@@ -64,6 +64,7 @@ def test_fast_equals_slow_and_the_signals(run_bag):
 
 
 @pytest.mark.parametrize("storage,compression", [("mcap", "storage"), ("mcap", "message"),
+                                                 ("mcap", "file"),
                                                  ("sqlite3", None)])
 def test_fast_equals_slow_other_storage(tmp_path, storage, compression):
     path = write_synthetic_run(tmp_path / "bag", [SyntheticSegment(3.0), SyntheticSegment(5.0, True)],
@@ -186,3 +187,28 @@ def test_missing_topic(run_bag):
             bag.require("/nope", JS)
         with pytest.raises(BagError, match="is sensor_msgs/msg/Imu, expected"):
             bag.read_vectors(load_contract()["imu_body_front"].name)
+
+
+def test_rmw_fastrtps_bytes_uninitialised_padding_and_trailing_bytes(tmp_path):
+    """rclpy's serialize_message (rmw_fastrtps, Jazzy) leaves garbage in alignment padding and 8
+    bytes after the message; rosbags' Typestore.deserialize_cdr rejects such a message. Both
+    decoders read it; padding is no part of the layout, so it costs no fallback."""
+    from rosbags.serde import SerdeError
+    ts = _typestore()
+    rng = np.random.default_rng(7)
+    msgs, want = [], []
+    for k in range(300):
+        v = rng.normal(size=len(NAMES))
+        raw = bytearray(_js_bytes(ts, k * 10**6, "", NAMES, v))
+        raw[17:20] = rng.bytes(3)                 # padding after frame_id "" (4 + 4 + 4 + 4 + 1)
+        raw += rng.bytes(8)
+        msgs.append((k * 10**6, bytes(raw)))
+        want.append(v)
+    with pytest.raises(SerdeError, match="size mismatch"):
+        ts.deserialize_cdr(msgs[0][1], JS)
+    path = _write_js_bag(tmp_path / "rmw", msgs)
+    with Bag(path) as bag:
+        fast = bag.read_vectors(TRUTH, NAMES)
+        slow = bag.read_vectors(TRUTH, NAMES, slow=True)
+    assert fast.n_fallback == 0 and _same(fast, slow)
+    assert np.array_equal(fast.values, np.array(want))
