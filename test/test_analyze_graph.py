@@ -1,0 +1,77 @@
+"""mr-halfcar-analyze on a bag recorded from the lockstep ROS graph (mr-halfcar-run --bag) gives
+the batch engine's numbers for the same scenarios, within the graph's tolerance (rel 1e-9, see
+test_graph_lockstep.py), with the fast decoder on the real rclpy-serialized bytes."""
+import numpy as np
+import pytest
+
+from mr_halfcar_ros import analyze, run_graph
+from mr_halfcar_ros.bagio import Bag
+from mr_halfcar_ros.batch import Scenario, run_batch
+from mr_halfcar_ros.contract import load_contract
+from mr_halfcar_ros.params import load_model_params
+from mr_halfcar_ros.results import (REFERENCE_LABEL, TransmissibilityRow, compute_indices,
+                                    controller_label, read_indices_csv, read_transmissibility_csv)
+from mr_halfcar_ros.signals import GroundTruth
+
+T_NAMES = ("T_vs", "T_ws", "T_as", "T_es")
+DWELL, EVAL = 1.5, 0.75
+
+
+@pytest.fixture(scope="module")
+def graph_bag(tmp_path_factory):
+    bag = tmp_path_factory.mktemp("graph") / "lockstep_bag"
+    out = run_graph.run(run_graph.build_parser().parse_args(
+        ["--quiet", "--controllers", "passive_0A,mixed_fxlms", "--phases", "in,anti",
+         "--freqs", "2.0:4.8:2.8", "--dwell", str(DWELL), "--eval-window", str(EVAL),
+         "--bag", str(bag)]))
+    assert out["summary"]["command_timeouts"] == 0 and out["summary"]["dropped_samples"] == 0
+    return bag, out
+
+
+def test_analysis_of_a_lockstep_bag_equals_the_batch_engine(graph_bag, tmp_path, capsys):
+    bag, out = graph_bag
+    res = tmp_path / "res"
+    assert analyze.main([str(bag), "--out", str(res), "--quiet"]) == 0
+    stdout = capsys.readouterr().out
+    assert "WARNING" not in stdout
+    assert f"measured: the passive 0 A segments of {bag.resolve()}" in stdout
+
+    cps = {c.name: c.cp for c in out["configs"]}
+    segs = out["segments"]
+    batch = run_batch([Scenario(cps[s["controller"]], s["phase"], s["frequency_hz"], seed=s["index"])
+                       for s in segs], load_model_params(), dwell=DWELL, eval_window=EVAL)
+    table = {(r.controller, r.phase, r.frequency_hz): r
+             for r in read_transmissibility_csv(res / "transmissibility.csv")}
+    assert len(table) == len(segs) == 8
+    rows = []
+    for j, s in enumerate(segs):
+        cp = cps[s["controller"]]
+        label = controller_label(cp.algorithm, cp.passive_current)
+        got = table[(label, s["phase"], s["frequency_hz"])]
+        for name in T_NAMES:
+            assert got.T(name) == pytest.approx(float(batch.T[name][j]), rel=1e-9, abs=0)
+            assert got.T(name) == pytest.approx(s[name], rel=1e-12)      # the plant's own sums
+        rows.append(TransmissibilityRow(label, s["phase"], s["frequency_hz"],
+                                        *(float(batch.T[n][j]) for n in T_NAMES)))
+    want = {(r.controller, r.phase): r for r in compute_indices(rows, reference=REFERENCE_LABEL)}
+    got = {(r.controller, r.phase): r for r in read_indices_csv(res / "indices.csv")}
+    assert set(got) == set(want)
+    for k, r in want.items():
+        for n in ("J_vs", "J_ws", "J_as", "J_es"):
+            assert got[k].J(n) == pytest.approx(r.J(n), rel=1e-9, abs=0)
+    # the controllers really differ: the comparison is not trivially passing
+    assert abs(got[("mixed_fxlms", "anti")].J_ws - 1.0) > 1e-3
+
+
+def test_fast_and_slow_decoding_agree_on_rclpy_bytes(graph_bag):
+    bag, _ = graph_bag
+    c = load_contract()
+    with Bag(bag) as b:
+        for key, names in (("truth", GroundTruth.names()), ("current_cmd", None),
+                           ("segment", None), ("damper_stroke", None)):
+            fast = b.read_vectors(c[key].name, names)
+            slow = b.read_vectors(c[key].name, names, slow=True)
+            assert fast.n_fallback == 0 and len(fast) > 0, key
+            assert np.array_equal(fast.values, slow.values), key
+            assert np.array_equal(fast.stamp, slow.stamp), key
+            assert np.array_equal(fast.log_time, slow.log_time), key
