@@ -213,8 +213,13 @@ def run(args: argparse.Namespace) -> dict:
         raise UsageError(f"--bag {args.bag}: exists already; refusing to overwrite it")
 
     lockstep = args.mode == "lockstep"
+    from rclpy.signals import SignalHandlerOptions
+
+    from .nodes.common import install_stop_handlers
     ctx = rclpy.Context()
-    rclpy.init(args=["mr-halfcar-run", *ros_args], context=ctx)
+    rclpy.init(args=["mr-halfcar-run", *ros_args], context=ctx,
+               signal_handler_options=SignalHandlerOptions.NO)
+    stop = install_stop_handlers()           # Ctrl-C: stop the run, close the bag cleanly
     nodes = []
     recorder = None
     try:
@@ -275,10 +280,21 @@ def run(args: argparse.Namespace) -> dict:
         from rclpy.task import Future
         plant.done_future = Future()
         plant.begin([s for _, s in plan])
-        while ctx.ok() and not plant.done:
-            # the C++ loop of spin_until_future_complete, not one Python call per event
-            ex.spin_until_future_complete(plant.done_future, timeout_sec=0.25)
+        def on_tick() -> None:
+            # EventsExecutor's spin_until_future_complete does not return on its timeout while
+            # callbacks keep coming: progress and Ctrl-C are served from a wall-clock timer
             progress.update(plant.k_global)
+            if stop and not plant.done_future.done():
+                plant.done_future.set_result(False)
+
+        plant.create_timer(0.25, on_tick, clock=plant.wall)
+        while ctx.ok() and not plant.done and not stop:
+            # the C++ loop of spin_until_future_complete, not one Python call per event
+            ex.spin_until_future_complete(plant.done_future, timeout_sec=1.0)
+        if stop:
+            plant.stop()
+            print(f"mr-halfcar-run: interrupted after {plant.k_global} steps; closing",
+                  file=sys.stderr)
         wall = time.perf_counter() - t0
         progress.update(plant.k_global)
         progress.close()
@@ -295,6 +311,7 @@ def run(args: argparse.Namespace) -> dict:
             ex.spin_once(timeout_sec=0.01)
         steps = plant.k_global
         summary = {"mode": args.mode, "executor": args.executor, "steps": steps,
+                   "interrupted": bool(stop),
                    "wall_s": wall, "steps_per_s": steps / wall if wall > 0 else math.nan,
                    "realtime_factor": steps * mp.timing.dt / wall if wall > 0 else math.nan,
                    "command_timeouts": plant.n_timeouts, "clipped_commands": plant.clipped_total,
@@ -312,6 +329,7 @@ def run(args: argparse.Namespace) -> dict:
             n.destroy_node()
         if ctx.ok():
             rclpy.shutdown(context=ctx)
+        stop.restore()
 
 
 def _write_outputs(args, out: dict) -> None:
@@ -358,6 +376,8 @@ def main(argv: Sequence[str] | None = None) -> int:
               f"{s['command_timeouts']} command timeouts, {s['dropped_samples']} dropped samples"
               + (f"; bag {s['bag']}" if s["bag"] else ""), file=sys.stderr)
     _write_outputs(args, out)
+    if s["interrupted"]:
+        return 130
     return 0 if s["command_timeouts"] == 0 else 1
 
 

@@ -15,6 +15,24 @@ from mr_halfcar_ros.nodes.plant_node import PlantNode, make_program
 DT_NS = 1_000_000
 
 
+@pytest.fixture
+def graph(ros_context):
+    """Collects executors and nodes; destroys them before the context is shut down (a node left
+    alive keeps its DDS endpoints, e.g. a latched sample that a later test would receive)."""
+    made = []
+
+    def add(thing):
+        made.append(thing)
+        return thing
+
+    yield add
+    for thing in reversed(made):
+        if hasattr(thing, "destroy_node"):
+            thing.destroy_node()
+        else:
+            thing.shutdown()
+
+
 def _spin_until(ex, cond, timeout=20.0):
     end = time.monotonic() + timeout
     while not cond():
@@ -22,20 +40,20 @@ def _spin_until(ex, cond, timeout=20.0):
         ex.spin_once(timeout_sec=0.01)
 
 
-def _graph(ctx, **ctrl):
-    plant = PlantNode(context=ctx, parameter_overrides=[
-        Parameter("mode", value="lockstep"), Parameter("command_timeout", value=5.0)])
-    controller = ControllerNode(context=ctx, parameter_overrides=[
+def _graph(ctx, add, **ctrl):
+    plant = add(PlantNode(context=ctx, parameter_overrides=[
+        Parameter("mode", value="lockstep"), Parameter("command_timeout", value=5.0)]))
+    controller = add(ControllerNode(context=ctx, parameter_overrides=[
         Parameter("use_sim_time", value=True),
-        *[Parameter(k, value=v) for k, v in ctrl.items()]])
-    client_node = Node("test_param_client", context=ctx)
+        *[Parameter(k, value=v) for k, v in ctrl.items()]]))
+    client_node = add(Node("test_param_client", context=ctx))
     cmds = []
     t = load_contract()["current_cmd"]
     codec = common.codec("current_cmd")
     client_node.create_subscription(common.msg_class(t.type), t.name,
                                     lambda d: cmds.append(codec.decode(d)),
                                     common.qos_profile(t.qos, min_depth=10000), raw=True)
-    ex = EventsExecutor(context=ctx)
+    ex = add(EventsExecutor(context=ctx))
     for n in (plant, controller, client_node):
         ex.add_node(n)
     client = AsyncParameterClient(client_node, "/controller")
@@ -55,8 +73,8 @@ def _get(ex, client, name):
     return parameter_value_to_python(fut.result().values[0])
 
 
-def test_algorithm_switch_takes_effect_at_next_control_period(ros_context):
-    plant, controller, client, cmds, ex = _graph(ros_context, algorithm="passive",
+def test_algorithm_switch_takes_effect_at_next_control_period(ros_context, graph):
+    plant, controller, client, cmds, ex = _graph(ros_context, graph, algorithm="passive",
                                                  passive_current=0.7)
     applied_at = []
     controller.add_post_set_parameters_callback(lambda ps: applied_at.append(controller.last_stamp))
@@ -80,11 +98,12 @@ def test_algorithm_switch_takes_effect_at_next_control_period(ros_context):
     assert controller.runtime.cp.algorithm == "skyhook"
 
 
-def test_invalid_values_rejected_with_reason_and_old_value_kept(ros_context):
+def test_invalid_values_rejected_with_reason_and_old_value_kept(ros_context, graph):
     ctx = ros_context
-    controller = ControllerNode(context=ctx, parameter_overrides=[Parameter("algorithm", value="skyhook")])
-    client_node = Node("test_param_client", context=ctx)
-    ex = EventsExecutor(context=ctx)
+    controller = graph(ControllerNode(context=ctx, parameter_overrides=[
+        Parameter("algorithm", value="skyhook")]))
+    client_node = graph(Node("test_param_client", context=ctx))
+    ex = graph(EventsExecutor(context=ctx))
     ex.add_node(controller)
     ex.add_node(client_node)
     client = AsyncParameterClient(client_node, "/controller")

@@ -2,6 +2,8 @@
 fallback and finishes (never hangs); the segment announcement and sample stamps."""
 import time
 
+import pytest
+
 from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
@@ -11,14 +13,32 @@ from mr_halfcar_ros.nodes import common
 from mr_halfcar_ros.nodes.plant_node import PlantNode, make_program
 
 
-def test_lockstep_without_controller_falls_back_and_finishes(ros_context):
+@pytest.fixture
+def graph(ros_context):
+    """Collects executors and nodes; destroys them before the context is shut down (a node left
+    alive keeps its DDS endpoints, e.g. a latched sample that a later test would receive)."""
+    made = []
+
+    def add(thing):
+        made.append(thing)
+        return thing
+
+    yield add
+    for thing in reversed(made):
+        if hasattr(thing, "destroy_node"):
+            thing.destroy_node()
+        else:
+            thing.shutdown()
+
+
+def test_lockstep_without_controller_falls_back_and_finishes(ros_context, graph):
     ctx = ros_context
-    plant = PlantNode(context=ctx, parameter_overrides=[
+    plant = graph(PlantNode(context=ctx, parameter_overrides=[
         Parameter("mode", value="lockstep"), Parameter("wait_for_controller", value=0.0),
         Parameter("command_timeout", value=0.05), Parameter("fallback", value="failsafe"),
-        Parameter("failsafe_current", value=0.5)])
+        Parameter("failsafe_current", value=0.5)]))
     con = load_contract()
-    probe = Node("probe", context=ctx)
+    probe = graph(Node("probe", context=ctx))
     truth, segments = [], []
     tc, sc = common.codec("truth"), common.codec("segment")
     probe.create_subscription(common.msg_class(con["truth"].type), con["truth"].name,
@@ -27,7 +47,7 @@ def test_lockstep_without_controller_falls_back_and_finishes(ros_context):
     probe.create_subscription(common.msg_class(con["segment"].type), con["segment"].name,
                               lambda d: segments.append(sc.decode(d)),
                               common.qos_profile(con["segment"].qos), raw=True)
-    ex = EventsExecutor(context=ctx)
+    ex = graph(EventsExecutor(context=ctx))
     ex.add_node(plant)
     ex.add_node(probe)
     for _ in range(20):
@@ -37,8 +57,9 @@ def test_lockstep_without_controller_falls_back_and_finishes(ros_context):
     while not plant.done:
         assert time.monotonic() < end, "the plant hung"
         ex.spin_once(timeout_sec=0.01)
-    for _ in range(50):
-        ex.spin_once(timeout_sec=0.005)
+    while len(truth) < 200:
+        assert time.monotonic() < end, f"{len(truth)} truth messages"
+        ex.spin_once(timeout_sec=0.01)
     assert plant.n_timeouts >= 1 and plant.degraded
     assert len(plant.results) == 2
     assert len(truth) == 200
@@ -46,4 +67,6 @@ def test_lockstep_without_controller_falls_back_and_finishes(ros_context):
     assert stamps == [k * 1_000_000 for k in range(200)]        # one global time line
     i_f = con["truth"].names.index("i_f")
     assert truth[-1][1][i_f] == 0.5                              # the failsafe current is applied
-    assert [(s, v[0], v[1], v[2]) for s, v in segments] == [(0, 0.0, 3.0, 1.0), (100_000_000, 1.0, 5.0, 1.0)]
+    # (a latched sample may be delivered twice to a late-matching reader: compare the set)
+    assert sorted({(s, v[0], v[1], v[2]) for s, v in segments}) == [
+        (0, 0.0, 3.0, 1.0), (100_000_000, 1.0, 5.0, 1.0)]

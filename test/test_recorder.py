@@ -27,6 +27,24 @@ ROOT = Path(__file__).resolve().parents[1]
 TYPESTORE = get_typestore(Stores.ROS2_JAZZY)
 
 
+@pytest.fixture
+def graph(ros_context):
+    """Collects executors and nodes; destroys them before the context is shut down (a node left
+    alive keeps its DDS endpoints, e.g. a latched sample that a later test would receive)."""
+    made = []
+
+    def add(thing):
+        made.append(thing)
+        return thing
+
+    yield add
+    for thing in reversed(made):
+        if hasattr(thing, "destroy_node"):
+            thing.destroy_node()
+        else:
+            thing.shutdown()
+
+
 def _read(bag):
     out = {}
     with AnyReader([Path(bag)], default_typestore=TYPESTORE) as reader:
@@ -83,7 +101,7 @@ def test_bag_holds_every_contract_topic_with_expected_counts(tmp_path, storage):
     assert meta["storage_identifier"] == storage
 
 
-def test_recorder_refuses_to_overwrite(tmp_path, ros_context, capsys):
+def test_recorder_refuses_to_overwrite(tmp_path, ros_context):
     (tmp_path / "bag").mkdir()
     with pytest.raises(RecorderError, match="refusing to overwrite"):
         RecorderNode(context=ros_context, parameter_overrides=[Parameter("bag", value=str(tmp_path / "bag"))])
@@ -101,17 +119,17 @@ def _env():
 
 
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
-def test_recorder_process_leaves_a_complete_bag_on_signal(tmp_path, ros_context, sig):
+def test_recorder_process_leaves_a_complete_bag_on_signal(tmp_path, ros_context, graph, sig):
     bag = tmp_path / "sig"
     proc = subprocess.Popen(_console("mr-halfcar-recorder", "mr_halfcar_ros.nodes.recorder_node")
                             + ["--ros-args", "-p", f"bag:={bag}"], env=_env(), cwd=tmp_path,
                             stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     try:
         con = load_contract()
-        node = Node("feeder", context=ros_context)
+        node = graph(Node("feeder", context=ros_context))
         t = con["truth"]
         pub = node.create_publisher(common.msg_class(t.type), t.name, common.qos_profile(t.qos, min_depth=1000))
-        ex = EventsExecutor(context=ros_context)
+        ex = graph(EventsExecutor(context=ros_context))
         ex.add_node(node)
         end = time.monotonic() + 30.0
         while pub.get_subscription_count() == 0:

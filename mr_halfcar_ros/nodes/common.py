@@ -465,6 +465,55 @@ def _fmt_value(v: Any) -> str:
     return str(v)
 
 
+# ----------------------------------------------------------------------------- process control
+
+class StopFlag:
+    """Set by SIGINT / SIGTERM (see install_stop_handlers)."""
+
+    def __init__(self) -> None:
+        self.signum: int | None = None
+        self.previous: dict = {}
+
+    def __bool__(self) -> bool:
+        return self.signum is not None
+
+    def restore(self) -> None:
+        """Put the previous signal handlers back."""
+        import signal
+        for s, h in self.previous.items():
+            signal.signal(s, h)
+        self.previous = {}
+
+
+def install_stop_handlers() -> StopFlag:
+    """SIGINT and SIGTERM only set a flag that the spin loop checks. Use with
+    rclpy.init(signal_handler_options=SignalHandlerOptions.NO): rclpy's own handler chains to
+    Python's KeyboardInterrupt, which can be raised inside a callback that the EventsExecutor
+    runs from C++ and then aborts the process (measured here) instead of closing a bag cleanly.
+    A second signal interrupts for good."""
+    import signal
+
+    flag = StopFlag()
+
+    def handler(signum, frame):
+        if flag.signum is not None:
+            signal.signal(signum, signal.SIG_DFL)
+            raise KeyboardInterrupt
+        flag.signum = signum
+
+    for s in (signal.SIGINT, signal.SIGTERM):
+        flag.previous[s] = signal.signal(s, handler)
+    return flag
+
+
+def init_process(args) -> StopFlag:
+    """rclpy.init for a node process, with flag-based SIGINT/SIGTERM handling."""
+    import rclpy
+    from rclpy.signals import SignalHandlerOptions
+    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    return install_stop_handlers()
+
+
 # ----------------------------------------------------------------------------- parameters
 
 def parameters_yaml(node) -> str:

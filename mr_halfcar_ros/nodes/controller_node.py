@@ -140,6 +140,7 @@ class ControllerNode(Node):
         self.latest_stamp: int | None = None
         self.latest_truth: GroundTruth | None = None
         self.unacked: list[tuple[int, int]] = []
+        self.acked: set[tuple[int, int]] = set()
         self._pending_cp: ControllerParams | None = None
         self.inputs = []
         if self.ideal:
@@ -265,7 +266,9 @@ class ControllerNode(Node):
             # armed also without reset_on_segment: the segment start fixes the control instants
             self.seg_starts.append((stamp, index))
             self.seg_starts.sort()
-        self.unacked.append((stamp, index))
+        if (stamp, index) not in self.acked:        # a latched repeat is acknowledged once
+            self.acked.add((stamp, index))
+            self.unacked.append((stamp, index))
         self._ack_pending()
 
     def _inputs_matched(self) -> bool:
@@ -351,7 +354,7 @@ class ControllerNode(Node):
 
 def main(argv=None) -> int:
     args = sys.argv if argv is None else argv
-    rclpy.init(args=args)
+    stop = common.init_process(args)
     ctx = rclpy.get_default_context()
     node = None
     try:
@@ -359,7 +362,7 @@ def main(argv=None) -> int:
         from rclpy.experimental import EventsExecutor
         ex = EventsExecutor(context=ctx)
         ex.add_node(node)
-        while ctx.ok():
+        while ctx.ok() and not stop:
             ex.spin_once(timeout_sec=0.1)
     except (KeyboardInterrupt, rclpy.executors.ExternalShutdownException):
         pass
@@ -371,6 +374,7 @@ def main(argv=None) -> int:
             node.destroy_node()
         if ctx.ok():
             rclpy.shutdown(context=ctx)
+        stop.restore()
     return 0
 
 

@@ -359,6 +359,12 @@ class PlantNode(Node):
         self.get_logger().debug(f"segment {seg.index} done: " + ", ".join(
             f"{k} {res[k]:.4g}" for k in T))
 
+    def stop(self) -> None:
+        """End the program now (e.g. on Ctrl-C): no further samples."""
+        if self.state != DONE:
+            self.get_logger().info(f"stopped after {self.k_global} steps")
+            self._finish()
+
     def _finish(self) -> None:
         if self.sim is not None:
             self.clipped_total += int(self.sim.clipped.sum())
@@ -585,7 +591,7 @@ class PlantNode(Node):
 
 def main(argv=None) -> int:
     args = sys.argv if argv is None else argv
-    rclpy.init(args=args)
+    stop = common.init_process(args)
     ctx = rclpy.get_default_context()
     node = None
     try:
@@ -594,11 +600,11 @@ def main(argv=None) -> int:
         from rclpy.experimental import EventsExecutor
         ex = EventsExecutor(context=ctx)
         ex.add_node(node)
-        while ctx.ok() and not node.done:
+        while ctx.ok() and not node.done and not stop:
             ex.spin_once(timeout_sec=0.1)
         # let the last messages go out to late subscribers
         end = time.monotonic() + 0.2
-        while ctx.ok() and time.monotonic() < end:
+        while ctx.ok() and time.monotonic() < end and not stop:
             ex.spin_once(timeout_sec=0.05)
     except (KeyboardInterrupt, rclpy.executors.ExternalShutdownException):
         pass
@@ -610,6 +616,7 @@ def main(argv=None) -> int:
             node.destroy_node()
         if ctx.ok():
             rclpy.shutdown(context=ctx)
+        stop.restore()
     return 0
 
 

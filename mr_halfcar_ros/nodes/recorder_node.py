@@ -108,6 +108,7 @@ class RecorderNode(Node):
         self.run_params: dict[str, dict] = {}
         self.custom: dict[str, str] = {}
         self.closed = False
+        self.duplicates = 0
         self.keys = keys
         for key in keys:
             t = contract[key]
@@ -115,22 +116,32 @@ class RecorderNode(Node):
             conn = self.writer.add_connection(t.name, t.type, typestore=self.typestore,
                                               offered_qos_profiles=[_rosbags_qos(t.qos)])
             self.counts[key] = 0
+            latched = t.qos.durability == "transient_local"
             self.create_subscription(common.msg_class(t.type), t.name,
-                                     self._callback(key, conn, common.has_leading_stamp(t.type)),
+                                     self._callback(key, conn, common.has_leading_stamp(t.type),
+                                                    latched),
                                      common.qos_profile(t.qos, reliability=rel, min_depth=1000),
                                      raw=True)
         self.get_logger().info(f"recording {len(keys)} topics to {self.path} ({storage})")
 
-    def _callback(self, key: str, conn, leading_stamp: bool):
+    def _callback(self, key: str, conn, leading_stamp: bool, latched: bool):
         write = self.writer.write
         counts = self.counts
         header = self.header_stamps
         stamp_from_cdr = common.stamp_from_cdr
         is_params = key == "run_params"
+        seen: set[bytes] = set()
 
         def cb(data: bytes) -> None:
             if self.closed:
                 return
+            if latched:
+                # a transient-local sample can arrive twice (historical + live delivery when a
+                # match completes while it is being published, seen here under load): keep one
+                if data in seen:
+                    self.duplicates += 1
+                    return
+                seen.add(data)
             if header:
                 if leading_stamp:
                     t = stamp_from_cdr(data)
@@ -167,7 +178,8 @@ class RecorderNode(Node):
         w = self.writer
         w.set_custom_data("mr_halfcar.run_params", yaml.safe_dump(self.run_params, sort_keys=True))
         w.set_custom_data("mr_halfcar.recorder", yaml.safe_dump(
-            {"stamp": "header" if self.header_stamps else "receive", "counts": dict(self.counts)},
+            {"stamp": "header" if self.header_stamps else "receive", "counts": dict(self.counts),
+             "latched_duplicates_dropped": self.duplicates},
             sort_keys=True))
         for k, v in self.custom.items():
             w.set_custom_data(k, v)
@@ -181,7 +193,7 @@ class RecorderNode(Node):
 
 def main(argv=None) -> int:
     args = sys.argv if argv is None else argv
-    rclpy.init(args=args)                      # SIGINT and SIGTERM shut the context down
+    stop = common.init_process(args)           # SIGINT / SIGTERM -> stop, bag closed
     ctx = rclpy.get_default_context()
     node = None
     try:
@@ -189,7 +201,7 @@ def main(argv=None) -> int:
         from rclpy.experimental import EventsExecutor
         ex = EventsExecutor(context=ctx)
         ex.add_node(node)
-        while ctx.ok():
+        while ctx.ok() and not stop:
             ex.spin_once(timeout_sec=0.1)
     except (KeyboardInterrupt, rclpy.executors.ExternalShutdownException):
         pass
@@ -202,6 +214,7 @@ def main(argv=None) -> int:
             node.destroy_node()
         if ctx.ok():
             rclpy.shutdown(context=ctx)
+        stop.restore()
     return 0
 
 
