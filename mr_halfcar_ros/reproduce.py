@@ -357,20 +357,62 @@ class ClaimInputs:
     flat_box: tuple[tuple[float, float], tuple[float, float]]
 
 
-def claim_inputs(ev: "Evaluator", final: Mapping[str, ControllerParams],
-                 paper_cfg: ControllerParams, quarter: PatternSearch,
-                 equal: Sequence[tuple[float, dict]], noise: float) -> ClaimInputs:
-    """ClaimInputs from evaluated runs: `final` maps FINAL_LABELS to configurations, `equal` is
-    the equal-gain scan [(g, j_pair)], `quarter` the (g_f, g_r) search."""
-    curves = {lab: {p: ev.T(cfg, p) for p in PHASES} for lab, cfg in final.items()}
-    J = {lab: {k: v for k, v in ev.j_pair(cfg).items() if k != "J_avg"} for lab, cfg in final.items()}
+def claim_inputs_from(freqs: np.ndarray, curves: Mapping[str, Mapping[str, Mapping[str, np.ndarray]]],
+                      J: Mapping[str, Mapping[str, float]], J_paper: Mapping[str, float],
+                      quarter: PatternSearch, equal: Sequence[tuple[float, dict]],
+                      noise: float) -> ClaimInputs:
+    """ClaimInputs from the numbers: curves and J (j_pair dicts) of FINAL_LABELS, J of quarter
+    Skyhook at the paper's gains, the (g_f, g_r) search and the equal-gain scan [(g, j_pair)]."""
     eq_opt, _, eq_lo, eq_hi = flat_interval([g for g, _ in equal], [j["J_avg"] for _, j in equal])
     (g_f, g_r), j_opt = quarter.best
     box, _ = quarter.flat_region()
-    return ClaimInputs(freqs=np.asarray(ev.freqs), curves=curves, J=J, noise=noise,
-                       sky_opt=(g_f, g_r), J_avg_opt=j_opt,
-                       J_avg_paper=ev.j_pair(paper_cfg)["J_avg"], equal_opt=eq_opt,
+    return ClaimInputs(freqs=np.asarray(freqs, dtype=float),
+                       curves={lab: dict(curves[lab]) for lab in FINAL_LABELS},
+                       J={lab: {"J_vs": J[lab]["J_vs"], "J_ws": J[lab]["J_ws"]} for lab in FINAL_LABELS},
+                       noise=noise, sky_opt=(g_f, g_r), J_avg_opt=j_opt,
+                       J_avg_paper=J_paper["J_avg"], equal_opt=eq_opt,
                        equal_flat=(eq_lo, eq_hi), flat_box=(box[0], box[1]))
+
+
+def claim_inputs(ev: "Evaluator", final: Mapping[str, ControllerParams],
+                 paper_cfg: ControllerParams, quarter: PatternSearch,
+                 equal: Sequence[tuple[float, dict]], noise: float) -> ClaimInputs:
+    """ClaimInputs straight from an Evaluator's runs (`final` maps FINAL_LABELS to configs)."""
+    return claim_inputs_from(ev.freqs, {lab: {p: ev.T(cfg, p) for p in PHASES}
+                                        for lab, cfg in final.items()},
+                             {lab: ev.j_pair(cfg) for lab, cfg in final.items()},
+                             ev.j_pair(paper_cfg), quarter, equal, noise)
+
+
+def scan_roughness(scans: Sequence[Sequence[tuple[float, dict]]],
+                   keys: Sequence[str] = ("J_vs", "J_ws", "J_avg")) -> float:
+    """Noise of J seen as roughness along evenly spaced 1-D scans: fourth differences
+    d4 = y[k] - 4 y[k+1] + 6 y[k+2] - 4 y[k+3] + y[k+4] cancel any cubic trend, and for white
+    noise of std s have std s*sqrt(70). Returns the pooled sqrt(mean(d4^2) / 70) (what smooth
+    curvature is left still counts as noise: an upper bound)."""
+    d4 = []
+    for scan in scans:
+        for key in keys:
+            y = np.array([j[key] for _, j in scan], dtype=float)
+            if y.size >= 5:
+                d4.append(y[:-4] - 4.0 * y[1:-3] + 6.0 * y[2:-2] - 4.0 * y[3:-1] + y[4:])
+    if not d4:
+        return 0.0
+    d = np.concatenate(d4)
+    return float(np.sqrt(np.mean(d * d) / 70.0))
+
+
+def noise_level(noise_rows: Sequence[tuple[str, str, dict, dict]], scans: Sequence,
+                mode: str) -> dict[str, float]:
+    """The J noise the claims are judged against: the larger of the largest change under the
+    substep perturbation and twice the scan roughness."""
+    deltas = [abs(a[k] - b[k]) for m, _, a, b in noise_rows if m == mode
+              for k in ("J_vs", "J_ws", "J_avg")]
+    sub_max = float(max(deltas)) if deltas else 0.0
+    sub_rms = float(np.sqrt(np.mean(np.square(deltas)))) if deltas else 0.0
+    sigma = scan_roughness(scans)
+    return {"level": max(sub_max, 2.0 * sigma), "substeps_max": sub_max, "substeps_rms": sub_rms,
+            "scan_sigma": sigma}
 
 
 def _diff_verdict(delta: float, noise: float) -> str:
@@ -986,17 +1028,9 @@ def reproduce(out: Path, plan: Plan, mp: ModelParams, base: ControllerParams, pr
                        "mixed_mu0": mr.extra["mixed_mu0"]} for mode, mr in modes.items()}
     ev8.run([passive] + [c for d in key_cfgs.values() for c in d.values()],
             desc=f"noise check: key configurations with {plan.noise_substeps} substeps")
-    noise_rows, noise = [], {}
-    for mode, d in key_cfgs.items():
-        deltas = []
-        for label, cfg in d.items():
-            if label == REFERENCE_LABEL:
-                continue
-            a, b = ev.j_pair(cfg), ev8.j_pair(cfg)
-            noise_rows.append((mode, label, a, b))
-            deltas += [abs(a["J_vs"] - b["J_vs"]), abs(a["J_ws"] - b["J_ws"]),
-                       abs(a["J_avg"] - b["J_avg"])]
-        noise[mode] = (float(max(deltas)), float(np.sqrt(np.mean(np.square(deltas)))))
+    noise_rows = [(mode, label, ev.j_pair(cfg), ev8.j_pair(cfg))
+                  for mode, d in key_cfgs.items() for label, cfg in d.items()
+                  if label != REFERENCE_LABEL]
 
     # 4. Fig. 6 traces and FxLMS diagnostics ---------------------------------------------------
     fig6_sc = []
@@ -1017,7 +1051,7 @@ def reproduce(out: Path, plan: Plan, mp: ModelParams, base: ControllerParams, pr
 
     # 5. claims, figures, report ---------------------------------------------------------------
     freqs = np.asarray(plan.freqs)
-    summary: dict = {"modes": {}, "noise": noise, "noise_rows": noise_rows, "diag": diag}
+    summary: dict = {"modes": {}, "noise_rows": noise_rows, "diag": diag}
     figures: list[Path] = []
     for mode, mr in modes.items():
         suffix = "" if mode == "ideal" else "_estimator"
@@ -1029,9 +1063,6 @@ def reproduce(out: Path, plan: Plan, mp: ModelParams, base: ControllerParams, pr
         eq_opt, _, eq_lo, eq_hi = flat_interval([g for g, _ in equal], [j["J_avg"] for _, j in equal])
         ln_opt, _, ln_lo, ln_hi = flat_interval([g for g, _ in line], [j["J_avg"] for _, j in line])
         box, n_flat = mr.quarter.flat_region()
-        inputs = claim_inputs(ev, mr.final, mr.extra["skyhook_paper"], mr.quarter, equal,
-                              noise[mode][0])
-        claims = evaluate_claims(inputs)
         heave_scan = sorted((x[0], ev.j_pair(cfg_of(mode, "heave", x))) for x in mr.heave.history)
         pitch_scan = sorted((x[0], ev.j_pair(cfg_of(mode, "pitch", x))) for x in mr.pitch.history)
         s_vs, s_ws = mr.heave.best[0][0], mr.pitch.best[0][0]
@@ -1064,7 +1095,7 @@ def reproduce(out: Path, plan: Plan, mp: ModelParams, base: ControllerParams, pr
             ("mixed_fxlms_leak0.9999", mr.extra["mixed_leak0.9999"])]
         index_rows = compute_indices(ev.rows(labelled), reference=REFERENCE_LABEL)
         summary["modes"][mode] = dict(
-            claims=claims, J=Jf, Jx={k: ev.j_pair(c) for k, c in mr.extra.items()},
+            J=Jf, Jx={k: ev.j_pair(c) for k, c in mr.extra.items()},
             index_rows=index_rows, equal=equal, line=line,
             equal_flat=(eq_opt, eq_lo, eq_hi), line_flat=(ln_opt, ln_lo, ln_hi),
             quarter=mr.quarter, heave=mr.heave, pitch=mr.pitch, heave_scan=heave_scan,
@@ -1078,12 +1109,30 @@ def reproduce(out: Path, plan: Plan, mp: ModelParams, base: ControllerParams, pr
                    c_avg=c_avg_of(modes["ideal"].final["mixed_fxlms"], mp))
     summary["body_modes"] = body_modes(mp.vehicle)
     dump = os.environ.get("MR_HALFCAR_REPRODUCE_DUMP")
-    if dump:                     # developer aid: the numbers, to re-render the report
+    if dump:                     # developer aid: the numbers, see report_from_dump
         import pickle
         Path(dump).write_bytes(pickle.dumps(summary))
-    report = write_report(out / "report.md", summary)
-    summary["report"] = report
+    return finish(summary, out)
+
+
+def finish(summary: dict, out: Path) -> dict:
+    """From the simulated numbers in `summary`: the noise level, the claims, and report.md."""
+    for mode in MODES:
+        ms = summary["modes"][mode]
+        summary.setdefault("noise", {})[mode] = nz = noise_level(
+            summary["noise_rows"], [ms["equal"], ms["line"]], mode)
+        ms["claims"] = evaluate_claims(claim_inputs_from(
+            summary["plan"].freqs, ms["curves"], ms["J"], ms["Jx"]["skyhook_paper"],
+            ms["quarter"], ms["equal"], nz["level"]))
+    summary["report"] = write_report(Path(out) / "report.md", summary)
     return summary
+
+
+def report_from_dump(dump: str | Path, out: str | Path) -> dict:
+    """Developer aid: re-derive the claims and rewrite report.md from the numbers a run saved
+    with MR_HALFCAR_REPRODUCE_DUMP=FILE (no simulation; figures are left as they are)."""
+    import pickle
+    return finish(pickle.loads(Path(dump).read_bytes()), Path(out))
 
 
 # =============================================================================================
@@ -1152,7 +1201,7 @@ def write_report(path: Path, s: dict) -> Path:
     for mode in MODES:
         ms = s["modes"][mode]
         a("")
-        a(f"### {MODE_TITLES[mode]} (noise level {s['noise'][mode][0]:.4f})")
+        a(f"### {MODE_TITLES[mode]} (noise level {s['noise'][mode]['level']:.4f})")
         a("")
         a(format_claims(ms["claims"]))
     a("")
@@ -1165,10 +1214,12 @@ def write_report(path: Path, s: dict) -> Path:
     a("## Noise of the indices")
     a("")
     a("Closed loop, eq. 6-7's sign(z_mr) switching makes single transmissibility points move by "
-      f"several percent under any tiny perturbation. The key configurations were re-run with "
-      f"{plan.noise_substeps} instead of {mp.timing.substeps} RK4 substeps; the noise level used "
-      "for the claims is the largest change of J_vs, J_ws or J_avg (the sensors are noise-free by "
-      "default, so sensor seeds change nothing).")
+      "several percent under any tiny perturbation. Two estimates of the noise of J: (1) the key "
+      f"configurations re-run with {plan.noise_substeps} instead of {mp.timing.substeps} RK4 "
+      "substeps (the sensors are noise-free by default, so sensor seeds change nothing); (2) the "
+      "roughness of the evenly spaced Fig. 7 gain scans, sigma = sqrt(mean(d4^2)/70) from their "
+      "fourth differences d4, which cancel smooth (up to cubic) trends. The noise level the "
+      "claims are judged against is max(largest substep change, 2 sigma).")
     a("")
     a(f"| sensing | configuration | J_vs ({mp.timing.substeps}) | J_vs ({plan.noise_substeps}) | "
       f"J_ws ({mp.timing.substeps}) | J_ws ({plan.noise_substeps}) | "
@@ -1179,8 +1230,10 @@ def write_report(path: Path, s: dict) -> Path:
           f"{j8['J_ws']:.4f} | {j4['J_avg']:.4f} | {j8['J_avg']:.4f} |")
     a("")
     for mode in MODES:
-        mx, rms = s["noise"][mode]
-        a(f"- {mode}: largest |dJ| = {mx:.4f}, RMS {rms:.4f}.")
+        nz = s["noise"][mode]
+        a(f"- {mode}: substeps {mp.timing.substeps} -> {plan.noise_substeps}: largest |dJ| = "
+          f"{nz['substeps_max']:.4f}, RMS {nz['substeps_rms']:.4f}; scan roughness sigma = "
+          f"{nz['scan_sigma']:.4f}; **noise level {nz['level']:.4f}**.")
     a("")
     a("## Optimisation")
     a("")
@@ -1272,8 +1325,10 @@ def _context(key: str, mode: str, s: dict) -> str:
         spread = np.max(list(Tes.values()), axis=0) - np.min(list(Tes.values()), axis=0)
         k48 = int(np.argmin(np.abs(f - PITCH_HZ)))
         rel = spread / np.maximum(np.max(list(Tes.values()), axis=0), 1e-12)
+        near = f[spread >= 0.9 * spread.max()]
         return (f"spread of T_es at {f[k48]:.1f} Hz: {spread[k48]:.3f} (largest {spread.max():.3f} "
-                f"at {f[int(np.argmax(spread))]:.1f} Hz); largest relative spread "
+                f"at {f[int(np.argmax(spread))]:.1f} Hz; >= 90 % of it at {near.min():.1f}.."
+                f"{near.max():.1f} Hz); largest relative spread "
                 f"{100 * rel.max():.0f} % at {f[int(np.argmax(rel))]:.1f} Hz. T_es at "
                 f"{f[k48]:.1f} Hz: " + ", ".join(f"{c} {Tes[c][k48]:.3f}" for c in CONTROLLED) + ".")
     if key in ("C4", "C5", "C8a", "C8b", "C3a", "C3b"):
@@ -1286,7 +1341,7 @@ def _context(key: str, mode: str, s: dict) -> str:
                 f"{final['skyhook2d_pitch'].s_ws:.3g}; Fig. 9 shows both indices along each scan.")
     if key in ("C7a", "C7b"):
         eo, el, eh = ms["equal_flat"]
-        nz = s['noise'][mode][0]
+        nz = s['noise'][mode]['level']
         return (f"equal-gain scan: optimum {eo:.0f}, 1 % band {el:.0f}..{eh:.0f}; the J noise "
                 f"level is {nz:.4f} = {100 * nz / ms['quarter'].best[1]:.2f} % of J_avg.")
     return ""
@@ -1375,12 +1430,18 @@ def _fxlms_section(a: Callable[[str], None], s: dict, base: ControllerParams) ->
         ms = s["modes"][mode]
         jm, j0, jl = ms["J"]["mixed_fxlms"], ms["Jx"]["mixed_mu0"], ms["Jx"]["mixed_leak0.9999"]
         js = ms["J"]["skyhook"]
-        n = s["noise"][mode][0]
+        n = s["noise"][mode]["level"]
         a(f"- {mode}: adaptation changes J_ws (antiphase) from {j0['J_ws']:.3f} (mu = 0) to "
           f"{jm['J_ws']:.3f} ({jm['J_ws'] - j0['J_ws']:+.3f}, noise {n:.3f}) and J_vs (in phase) "
           f"from {j0['J_vs']:.3f} to {jm['J_vs']:.3f}; leakage 0.9999 gives J_ws {jl['J_ws']:.3f}. "
           f"Quarter Skyhook's J_ws is {js['J_ws']:.3f}: mixed minus Skyhook "
           f"{jm['J_ws'] - js['J_ws']:+.3f}.")
+    for mode in MODES:
+        rows = {(r.controller, r.phase): r for r in s["modes"][mode]["index_rows"]}
+        mx, sk = rows[("mixed_fxlms", "anti")], rows[("skyhook", "anti")]
+        a(f"- Side effect ({mode}): under antiphase excitation the mixed controller's heave "
+          f"indices are J_vs {mx.J_vs:.3f}, J_as {mx.J_as:.3f} (quarter Skyhook {sk.J_vs:.3f}, "
+          f"{sk.J_as:.3f}; passive 1).")
     sh = [r["share_0A"] for r in s["diag"]]
     sh0 = [r["share_0A_mu0"] for r in s["diag"]]
     fr = [r["rms_F_plant"] / max(r["rms_F_des"], 1e-12) for r in s["diag"]]
@@ -1479,4 +1540,7 @@ def main(argv: Sequence[str] | None = None) -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    # run the module's imported copy, so that objects belong to mr_halfcar_ros.reproduce, not
+    # __main__ (pickles of MR_HALFCAR_REPRODUCE_DUMP stay loadable)
+    from mr_halfcar_ros.reproduce import main as _main
+    sys.exit(_main())

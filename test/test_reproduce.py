@@ -126,8 +126,8 @@ def test_pattern_search_finds_the_minimum_of_a_noisy_bowl():
         calls.append(len(pts))
         return [f(p) for p in pts]
 
-    s = rp.PatternSearch([(g, g) for g in range(0, 4001, 200)] + [(1800, g) for g in range(0, 4001, 200)],
-                         step=(400, 400), xtol=(100, 100), bounds=((0, 8000),) * 2)
+    lines = [(g, g) for g in range(0, 4001, 200)] + [(1800, g) for g in range(0, 4001, 200)]
+    s = rp.PatternSearch(lines, step=(400, 400), xtol=(100, 100), bounds=((0, 8000),) * 2)
     (x, y), fx = rp.minimise(f_batch, s)
     # noise 0.004 hides anything within ~ sqrt(0.008) * scale = 80 / 63 of the true minimum
     assert abs(x - x0) <= 200 and abs(y - y0) <= 200, (x, y)
@@ -145,6 +145,22 @@ def test_pattern_search_log_dimension():
     (x,), _ = rp.minimise(lambda pts: [f(p) for p in pts], s)
     assert abs(math.log(x / s0)) < math.log(1.2), x
     assert s.done and s.ask() == []
+
+
+def test_scan_roughness_measures_white_noise():
+    rng = np.random.default_rng(1)
+    g = np.arange(0, 4001, 200.0)
+    smooth = 0.95 + 1e-8 * (g - 1800) ** 2
+    row = lambda x, v: (x, {"J_vs": v, "J_ws": v, "J_avg": v})  # noqa: E731
+    scans = [[row(x, v) for x, v in zip(g, smooth + rng.normal(0, 0.002, g.size))]
+             for _ in range(20)]
+    assert 0.0017 < rp.scan_roughness(scans) < 0.0023
+    clean = [[(x, {"J_vs": v, "J_ws": v, "J_avg": v}) for x, v in zip(g, smooth)]]
+    assert rp.scan_roughness(clean) < 1e-6
+    rows = [("ideal", "a", {"J_vs": 0.9, "J_ws": 0.95, "J_avg": 0.925},
+             {"J_vs": 0.901, "J_ws": 0.95, "J_avg": 0.9255})]
+    nz = rp.noise_level(rows, clean, "ideal")
+    assert nz["substeps_max"] == pytest.approx(0.001) and nz["level"] == pytest.approx(0.001)
 
 
 def test_flat_interval():
@@ -176,10 +192,17 @@ def _png_size(path):
     return struct.unpack(">II", data[16:24])
 
 
-def test_quick_run_writes_report_and_all_figures(tmp_out, capsys):
+def test_quick_run_writes_report_and_all_figures(tmp_out, tmp_path, capsys, monkeypatch):
+    dump = tmp_path / "numbers.pkl"
+    monkeypatch.setenv("MR_HALFCAR_REPRODUCE_DUMP", str(dump))
     rc = rp.main(["--out", str(tmp_out), "--quick", "--quiet"])
     assert rc == 0
     report = (tmp_out / "report.md").read_text()
+    # the report is a function of the saved numbers: re-deriving it gives the same text
+    again = tmp_path / "again"
+    again.mkdir()
+    rp.report_from_dump(dump, again)
+    assert (again / "report.md").read_text() == report
     for name in FIGURES:
         w, h = _png_size(tmp_out / name)
         assert 300 < w < 2000 and 200 < h < 1500
