@@ -135,6 +135,10 @@ def build_parser() -> argparse.ArgumentParser:
                    help="evaluation window at the end of each point, s (4)")
     p.add_argument("--bag", metavar="PATH", help="record the run into this new bag directory")
     p.add_argument("--storage", choices=("mcap", "sqlite3"), default="mcap")
+    p.add_argument("--record-topics", metavar="LIST", default="",
+                   help="contract topic keys to record (default: all but clock; a full bag is "
+                        "~2.2 MB per simulated second, the sensors ~75 %% of it), e.g. "
+                        "truth,current_cmd,segment,segment_ack,run_params,diagnostics")
     p.add_argument("--ideal-sensing", action="store_true",
                    help="the controller reads the ground truth instead of the sensors")
     p.add_argument("--params-file", metavar="YAML",
@@ -239,7 +243,9 @@ def run(args: argparse.Namespace) -> dict:
             try:
                 recorder = RecorderNode(context=ctx, parameter_overrides=[
                     Parameter("bag", value=str(args.bag)), Parameter("storage", value=args.storage),
-                    Parameter("sensor_qos", value="reliable" if lockstep else "best_effort")])
+                    Parameter("sensor_qos", value="reliable" if lockstep else "best_effort"),
+                    Parameter("topics", value=[t.strip() for t in args.record_topics.split(",")
+                                               if t.strip()] or [""])])
             except RecorderError as exc:
                 raise UsageError(str(exc)) from None
             nodes.append(recorder)
@@ -302,8 +308,8 @@ def run(args: argparse.Namespace) -> dict:
         if recorder is not None:
             deadline = time.monotonic() + 10.0
             while ctx.ok() and time.monotonic() < deadline and not (
-                    recorder.counts["truth"] >= plant.published["truth"]
-                    and recorder.counts["current_cmd"] >= controller.n_cmds):
+                    recorder.counts.get("truth", math.inf) >= plant.published["truth"]
+                    and recorder.counts.get("current_cmd", math.inf) >= controller.n_cmds):
                 ex.spin_once(timeout_sec=0.01)
         controller.publish_diagnostics()
         end = time.monotonic() + 0.1

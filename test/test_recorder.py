@@ -101,6 +101,17 @@ def test_bag_holds_every_contract_topic_with_expected_counts(tmp_path, storage):
     assert meta["storage_identifier"] == storage
 
 
+def test_run_graph_records_a_topic_subset(tmp_path):
+    bag = tmp_path / "subset"
+    run_graph.run(run_graph.build_parser().parse_args([
+        "--quiet", "--controllers", "passive_0A", "--phases", "anti", "--freqs", "3:3:1",
+        "--dwell", "0.2", "--eval-window", "0.1", "--bag", str(bag),
+        "--record-topics", "truth,segment"]))
+    msgs, _ = _read(bag)
+    con = load_contract()
+    assert {k: len(v) for k, v in msgs.items()} == {con["truth"].name: 200, con["segment"].name: 1}
+
+
 def test_recorder_refuses_to_overwrite(tmp_path, ros_context):
     (tmp_path / "bag").mkdir()
     with pytest.raises(RecorderError, match="refusing to overwrite"):
