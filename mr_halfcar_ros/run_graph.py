@@ -145,6 +145,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help="ROS --params-file (sections plant / controller / recorder / '/**') or a "
                         "plain controller.yaml subset; controller values apply on top of every "
                         "configuration (except `algorithm`)")
+    p.add_argument("--model-params", metavar="YAML",
+                   help="model parameter overrides (subset of msg_configs/model.yaml), e.g. "
+                        "sensor noise; given to plant and controller as model_file")
     p.add_argument("--mode", choices=("lockstep", "realtime"), default="lockstep")
     p.add_argument("--executor", choices=("events", "single"), default="events",
                    help="rclpy executor (default events; 'single' = SingleThreadedExecutor)")
@@ -206,7 +209,11 @@ def run(args: argparse.Namespace) -> dict:
     if not names:
         raise UsageError("--controllers: empty list")
     configs = build_configs(names, user, args.ideal_sensing)
-    mp = load_model_params()
+    model_file = str(Path(args.model_params).resolve()) if args.model_params else ""
+    try:
+        mp = load_model_params(model_file or None)
+    except ParameterError as exc:
+        raise UsageError(str(exc)) from None
     plan: list[tuple[Config, Segment]] = []
     for cfg in configs:
         for ph in phases:
@@ -229,7 +236,8 @@ def run(args: argparse.Namespace) -> dict:
     try:
         plant = PlantNode(context=ctx, parameter_overrides=[
             Parameter("mode", value=args.mode), Parameter("wait_for_controller", value=5.0),
-            Parameter("command_timeout", value=float(args.command_timeout))])
+            Parameter("command_timeout", value=float(args.command_timeout)),
+            Parameter("model_file", value=model_file)])
         nodes.append(plant)
 
         def ctrl_params(cp: ControllerParams, first: bool) -> list:
@@ -237,7 +245,8 @@ def run(args: argparse.Namespace) -> dict:
             return [Parameter(k, value=v) for k, v in vals.items()]
 
         controller = ControllerNode(context=ctx, parameter_overrides=[
-            Parameter("use_sim_time", value=lockstep), *ctrl_params(configs[0].cp, True)])
+            Parameter("use_sim_time", value=lockstep), Parameter("model_file", value=model_file),
+            *ctrl_params(configs[0].cp, True)])
         nodes.append(controller)
         if args.bag:
             try:

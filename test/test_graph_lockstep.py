@@ -16,10 +16,11 @@ def _run(*argv):
     return run_graph.run(run_graph.build_parser().parse_args(["--quiet", *argv]))
 
 
-def _batch_T(out, dwell, eval_window):
+def _batch_T(out, dwell, eval_window, model=None):
     cps = {c.name: c.cp for c in out["configs"]}
-    scenarios = [Scenario(cps[s["controller"]], s["phase"], s["frequency_hz"]) for s in out["segments"]]
-    return run_batch(scenarios, load_model_params(), dwell=dwell, eval_window=eval_window).T
+    scenarios = [Scenario(cps[s["controller"]], s["phase"], s["frequency_hz"], seed=s["seed"])
+                 for s in out["segments"]]
+    return run_batch(scenarios, load_model_params(model), dwell=dwell, eval_window=eval_window).T
 
 
 def _assert_same(out, T):
@@ -56,6 +57,18 @@ def test_lockstep_ideal_sensing_cli_outputs(tmp_path):
     out = {"segments": data["segments"],
            "configs": run_graph.build_configs(["passive_0A", "skyhook"], {}, True)}
     _assert_same(out, _batch_T(out, 0.6, 0.3))
+
+
+def test_lockstep_with_sensor_noise_reproduces_batch(tmp_path):
+    model = tmp_path / "noisy.yaml"
+    model.write_text("sensors: {seed: 7, accel_noise_std: 0.05, accel_bias: 0.01, "
+                     "gyro_noise_std: 0.002, stroke_noise_std: 1.0e-5}\n")
+    out = _run("--controllers", "skyhook,mixed_fxlms", "--phases", "in", "--freqs", "2.0:4.8:2.8",
+               "--dwell", "0.8", "--eval-window", "0.4", "--model-params", str(model))
+    _assert_same(out, _batch_T(out, 0.8, 0.4, model))
+    quiet = _run("--controllers", "skyhook", "--phases", "in", "--freqs", "2.0:2.0:1",
+                 "--dwell", "0.8", "--eval-window", "0.4")
+    assert quiet["segments"][0]["T_vs"] != out["segments"][0]["T_vs"]     # the noise matters
 
 
 def test_run_graph_rejects_bad_input(tmp_path, capsys):

@@ -322,11 +322,13 @@ class PlantNode(Node):
         if self.on_segment_start is not None:
             self.on_segment_start(seg)
         road = BumpTrain([seg.frequency_hz], [seg.antiphase], seg.amplitude)
-        if self.sim is not None:
-            self.clipped_total += int(self.sim.clipped.sum())
-        # a fresh simulator: rest state, and the sensor noise stream of scenario `index` (as the
-        # batch engine gives scenario j of a program)
-        self.sim = PlantSimulator(self.mp, road, scenario_ids=np.array([seg.index]))
+        # from rest; the sensor noise stream restarts too (stream 0 = batch Scenario's default
+        # seed: every segment, and so every controller, meets the same noise)
+        if self.sim is None:
+            self.sim = PlantSimulator(self.mp, road)
+        else:
+            self.sim.reset(road)
+        self.seg_clipped0 = int(self.sim.clipped.sum())
         self.k = 0
         self.n_samples = self._n_samples(seg)
         self.k_eval = self.n_samples - int(round(seg.eval_window / self.dt))
@@ -354,7 +356,7 @@ class PlantNode(Node):
         T = transmissibilities_from_sums(self.sums)
         res = {"index": seg.index, "frequency_hz": seg.frequency_hz, "phase": seg.phase,
                **{k: float(v[0]) for k, v in T.items()},
-               "clipped": int(self.sim.clipped.sum())}
+               "clipped": int(self.sim.clipped.sum()) - self.seg_clipped0, "seed": 0}
         self.results.append(res)
         self.get_logger().debug(f"segment {seg.index} done: " + ", ".join(
             f"{k} {res[k]:.4g}" for k in T))
@@ -367,8 +369,7 @@ class PlantNode(Node):
 
     def _finish(self) -> None:
         if self.sim is not None:
-            self.clipped_total += int(self.sim.clipped.sum())
-            self.sim = None
+            self.clipped_total = int(self.sim.clipped.sum())
         self.state = DONE
         self.done = True
         if self.done_future is not None and not self.done_future.done():
@@ -580,7 +581,7 @@ class PlantNode(Node):
                 "command_timeouts": self.n_timeouts,
                 "missed_periods": self.n_missed,
                 "late_commands": self.n_late_cmds,
-                "clipped_commands": self.clipped_total + (int(self.sim.clipped.sum()) if self.sim else 0),
+                "clipped_commands": int(self.sim.clipped.sum()) if self.sim else 0,
                 "fallback_active": self.fallback_active or self.degraded}
         level = 1 if (self.fallback_active or self.degraded) else 0
         msg = "fallback active" if level else "ok"
