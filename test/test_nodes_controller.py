@@ -138,3 +138,16 @@ def test_invalid_values_rejected_with_reason_and_old_value_kept(ros_context, gra
 def test_bad_startup_parameter_is_a_clear_error(ros_context):
     with pytest.raises(Exception, match="algorithm|must be one of"):
         ControllerNode(context=ros_context, parameter_overrides=[Parameter("algorithm", value="nope")])
+
+
+@pytest.mark.parametrize("name", ["passive_0A", "skyhook", "skyhook2d_heave", "skyhook2d_pitch",
+                                  "mixed_fxlms"])
+def test_paper_params_files_load_with_ros_params_file(ros_context, graph, name):
+    import yaml
+    from mr_halfcar_ros.config import config_path
+    path = config_path(f"params_{name}.yaml")
+    values = yaml.safe_load(path.read_text())["controller"]["ros__parameters"]
+    node = graph(ControllerNode(context=ros_context, cli_args=["--ros-args", "--params-file", str(path)]))
+    for k, v in values.items():
+        assert node.get_parameter(k).value == v
+        assert getattr(node.cp, k) == v
