@@ -2,7 +2,7 @@
 
 Runs at import time, i.e. before any test module (and so rclpy) is imported:
 - ROS_LOG_DIR -> a fresh temp dir unless already set (no logs under ~/.ros/log);
-- ROS_DOMAIN_ID -> MR_HALFCAR_TEST_DOMAIN_BASE (default 42) + pytest-xdist worker number
+- ROS_DOMAIN_ID -> MR_HALFCAR_TEST_DOMAIN_BASE (default: from the master's PID) + xdist worker number
   (gwN -> N, no xdist -> 0), so parallel workers and concurrent runs don't cross-talk.
   ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST alone does NOT isolate (ROS_PLATFORM.md).
 """
@@ -21,8 +21,12 @@ def _xdist_worker_index():
     return int(m.group(1)) if m else 0
 
 
+# The base comes from the pytest master's PID (workers inherit it through the environment), so
+# two test runs on one machine at the same time don't share domains; ids stay in 0..101.
+if not os.environ.get('MR_HALFCAR_TEST_DOMAIN_BASE'):
+    os.environ['MR_HALFCAR_TEST_DOMAIN_BASE'] = str(2 * (os.getpid() % 50))
 os.environ['ROS_DOMAIN_ID'] = str(
-    int(os.environ.get('MR_HALFCAR_TEST_DOMAIN_BASE', '42')) + _xdist_worker_index())
+    int(os.environ['MR_HALFCAR_TEST_DOMAIN_BASE']) + _xdist_worker_index())
 
 
 @pytest.fixture
