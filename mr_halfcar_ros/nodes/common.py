@@ -430,6 +430,7 @@ class PeriodStats:
         jitter = np.abs(p - self.nominal_ns) if p.size else p
         out = {"rate_hz": rate,
                "period_p50_ms": float(np.percentile(p, 50)) * 1e-6 if p.size else math.nan,
+               "period_p99_ms": float(np.percentile(p, 99)) * 1e-6 if p.size else math.nan,
                "period_max_ms": float(p.max()) * 1e-6 if p.size else math.nan,
                "jitter_p99_ms": float(np.percentile(jitter, 99)) * 1e-6 if p.size else math.nan}
         self.periods.reset()

@@ -338,6 +338,7 @@ class ControllerNode(Node):
         vals = {"algorithm": self.cp.algorithm, "ideal_sensing": self.ideal, "trigger": self.trigger,
                 "segment": self.seg_index,
                 "sample_rate_hz": s["rate_hz"], "command_rate_hz": cs["rate_hz"],
+                "command_period_p99_ms": cs["period_p99_ms"],
                 "command_period_jitter_p99_ms": cs["jitter_p99_ms"],
                 **common.latency_summary(self.lat_stamp, "stamp_to_command_latency"),
                 **common.latency_summary(self.lat_proc, "processing_latency"),

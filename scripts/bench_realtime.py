@@ -1,0 +1,218 @@
+#!/usr/bin/env python3
+"""Benchmark: the real-time graph, plant and controller as two OS processes on the wall clock.
+
+    scripts/bench_realtime.py [--duration 60] [--repeat 3] [--algorithm mixed_fxlms]
+    scripts/bench_realtime.py --soak 600          # RSS growth only, one long run
+
+Starts `mr-halfcar-plant --ros-args -p mode:=realtime` (one segment of --duration s) and
+`mr-halfcar-controller` (sensor-based, trigger 'sample') on a private ROS_DOMAIN_ID with
+ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST. An observer node in this (third) process subscribes to
+the last sensor topic the plant publishes per period (damper_stroke), the commands and
+/diagnostics, and records wall arrival times and header stamps. The first --warmup s are dropped.
+
+Figures (per run; the summary line is the median over runs):
+- plant rate: sensor messages per wall second at the observer (and the plant's own step_rate_hz);
+- plant period p99: the plant's own timer periods (diagnostics period_p99_ms, 1 s windows: the
+  median and the worst window) and, pessimistic, the observer's inter-arrival times;
+- controller period p99 and share of periods > 3 ms: command inter-arrival times at the observer;
+- sample-to-command latency p99: the plant's run-long command_latency (sample published -> its
+  command received, both on the plant's clock) from its final diagnostics; the observer's
+  (command arrival - arrival of the sample with the same stamp) as a cross-check;
+- CPU % of one core per node: /proc utime+stime over the measured window; RSS at the end.
+The observer itself costs CPU on the same 2 cores (~10-20 % of a core).
+"""
+import argparse
+import signal
+import subprocess
+import sys
+import time
+
+import benchlib
+
+benchlib.reexec_in_venv(__file__)
+
+
+def run_once(args, domain):
+    import rclpy
+    from rclpy.experimental import EventsExecutor
+    from rclpy.node import Node
+
+    from mr_halfcar_ros.contract import load_contract
+    from mr_halfcar_ros.nodes import common
+
+    env = benchlib.ros_env(domain)
+    benchlib.set_ros_env(domain)
+    ctx = rclpy.Context()
+    rclpy.init(context=ctx)
+    con = load_contract()
+    node = Node('bench_observer', context=ctx)
+    samples, cmds = [], []          # (wall ns, stamp ns)
+    diag = {'plant': [], 'controller': []}
+    mono = time.monotonic_ns
+    stamp = benchlib.stamp_ns
+
+    t = con['damper_stroke']
+    node.create_subscription(common.msg_class(t.type), t.name,
+                             lambda d: samples.append((mono(), stamp(d))),
+                             common.qos_profile(t.qos, min_depth=1000), raw=True)
+    t = con['current_cmd']
+    node.create_subscription(common.msg_class(t.type), t.name,
+                             lambda d: cmds.append((mono(), stamp(d))),
+                             common.qos_profile(t.qos, min_depth=1000), raw=True)
+
+    def on_diag(msg):
+        for st in msg.status:
+            key = st.name.split(':')[0]
+            if key in diag:
+                diag[key].append((mono(), {kv.key: kv.value for kv in st.values}))
+
+    t = con['diagnostics']
+    node.create_subscription(common.msg_class(t.type), t.name, on_diag, common.qos_profile(t.qos))
+    ex = EventsExecutor(context=ctx)
+    ex.add_node(node)
+
+    kw = dict(env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    ctrl = subprocess.Popen(benchlib.console('mr-halfcar-controller', 'mr_halfcar_ros.nodes.controller_node')
+                            + ['--ros-args', '-p', f'algorithm:={args.algorithm}'], **kw)
+    plant = subprocess.Popen(benchlib.console('mr-halfcar-plant', 'mr_halfcar_ros.nodes.plant_node')
+                             + ['--ros-args', '-p', 'mode:=realtime', '-p', 'frequencies:=[2.0]',
+                                '-p', f'dwell:={args.duration}', '-p', 'eval_window:=1.0'], **kw)
+    watch = {'plant': benchlib.ProcWatch(plant.pid), 'controller': benchlib.ProcWatch(ctrl.pid)}
+    cpu0 = rss0 = cpu1 = rss1 = None
+    t_start = None
+    rss_trace = []
+    last_rss = 0.0
+    try:
+        deadline = time.monotonic() + args.duration + 60
+        while plant.poll() is None and time.monotonic() < deadline:
+            ex.spin_once(timeout_sec=0.05)
+            if t_start is None and samples:
+                t_start = time.monotonic()
+            if t_start is not None and cpu0 is None and time.monotonic() - t_start >= args.warmup:
+                cpu0 = {k: (w.cpu_s(), time.monotonic()) for k, w in watch.items()}
+                rss0 = {k: w.rss() for k, w in watch.items()}
+            if cpu0 is not None and time.monotonic() - last_rss >= 10.0:
+                last_rss = time.monotonic()
+                try:
+                    rss_trace.append((last_rss - t_start, {k: w.rss() for k, w in watch.items()}))
+                    cpu1 = {k: (w.cpu_s(), time.monotonic()) for k, w in watch.items()}
+                    rss1 = {k: w.rss() for k, w in watch.items()}
+                except OSError:
+                    pass
+        for _ in range(20):                       # the plant's final diagnostics
+            ex.spin_once(timeout_sec=0.05)
+        plant_out = plant.communicate(timeout=20)[0]
+    finally:
+        if ctrl.poll() is None:
+            ctrl.send_signal(signal.SIGINT)
+        try:
+            ctrl.communicate(timeout=20)
+        except subprocess.TimeoutExpired:
+            ctrl.kill()
+        if plant.poll() is None:
+            plant.kill()
+        ex.shutdown()
+        node.destroy_node()
+        rclpy.shutdown(context=ctx)
+    if 'program done' not in plant_out:
+        print(plant_out[-2000:], file=sys.stderr)
+    return analyse(args, samples, cmds, diag, cpu0, cpu1, rss0, rss1, rss_trace)
+
+
+def analyse(args, samples, cmds, diag, cpu0, cpu1, rss0, rss1, rss_trace):
+    import numpy as np
+    pct = benchlib.percentile
+    s = np.array(samples, dtype=np.int64)
+    c = np.array(cmds, dtype=np.int64)
+    t_first = s[0, 0]
+    w0 = t_first + int(args.warmup * 1e9)
+    s = s[s[:, 0] >= w0]
+    c = c[c[:, 0] >= w0]
+    out = {}
+    span = (s[-1, 0] - s[0, 0]) * 1e-9
+    out['plant_rate_hz'] = (len(s) - 1) / span
+    # stamps are on the plant's grid (segment start + k*dt) unless it slipped: count slips
+    sp = np.diff(s[:, 0]) * 1e-6
+    out['plant_period_obs_p99_ms'] = pct(sp, 99)
+    cp = np.diff(c[:, 0]) * 1e-6
+    out['ctrl_period_p99_ms'] = pct(cp, 99)
+    out['ctrl_periods_gt3ms_pct'] = 100.0 * float(np.mean(cp > 3.0)) if cp.size else float('nan')
+    # observer latency: command arrival minus arrival of the sample with the same stamp
+    arr = dict(zip(s[:, 1].tolist(), s[:, 0].tolist()))
+    lat = [(w - arr[st]) * 1e-6 for w, st in c.tolist() if st in arr]
+    out['latency_obs_p99_ms'] = pct(lat, 99)
+    pd = [v for t, v in diag['plant'] if t >= w0]
+    cd = [v for t, v in diag['controller'] if t >= w0]
+    num = lambda rows, k: [float(r[k]) for r in rows if k in r and r[k] not in ('nan', '')]
+    running = [r for r in pd if r.get('state') == 'run']
+    p99 = num(running, 'period_p99_ms')
+    out['plant_period_diag_p99_ms_median'] = benchlib.median(p99)
+    out['plant_period_diag_p99_ms_worst'] = max(p99) if p99 else float('nan')
+    out['plant_rate_diag_hz'] = benchlib.median(num(running, 'step_rate_hz'))
+    final = pd[-1] if pd else {}
+    out['latency_plant_p99_ms'] = float(final.get('command_latency_p99_ms', 'nan'))
+    out['missed_periods'] = int(float(final.get('missed_periods', 'nan'))) if final else -1
+    out['late_commands'] = final.get('late_commands', '?')
+    out['ctrl_latency_diag_p99_ms_median'] = benchlib.median(num(cd, 'stamp_to_command_latency_p99_ms'))
+    for k in ('plant', 'controller'):
+        if cpu0 and cpu1:
+            out[f'cpu_{k}_pct'] = 100.0 * (cpu1[k][0] - cpu0[k][0]) / (cpu1[k][1] - cpu0[k][1])
+            out[f'rss_{k}_mb'] = rss1[k] / 1e6
+            out[f'rss_growth_{k}_mb'] = (rss1[k] - rss0[k]) / 1e6
+    out['rss_trace'] = rss_trace
+    return out
+
+
+KEYS = [('plant_rate_hz', 'plant rate at observer [Hz]', 'target 999-1001'),
+        ('plant_rate_diag_hz', 'plant rate, own diagnostics [Hz]', ''),
+        ('missed_periods', 'plant slipped periods (whole run)', ''),
+        ('plant_period_diag_p99_ms_median', 'plant period p99, own, median of 1 s windows [ms]', 'target <= 1.5'),
+        ('plant_period_diag_p99_ms_worst', 'plant period p99, own, worst 1 s window [ms]', ''),
+        ('plant_period_obs_p99_ms', 'plant period p99 at observer [ms]', ''),
+        ('ctrl_period_p99_ms', 'controller period p99 at observer [ms]', 'target <= 2.5'),
+        ('ctrl_periods_gt3ms_pct', 'controller periods > 3 ms [%]', 'target <= 0.1'),
+        ('latency_plant_p99_ms', 'sample-to-command latency p99, plant, run-long [ms]', 'target <= 1'),
+        ('latency_obs_p99_ms', 'sample-to-command latency p99 at observer [ms]', ''),
+        ('ctrl_latency_diag_p99_ms_median', 'stamp-to-command p99, controller, median window [ms]', ''),
+        ('cpu_plant_pct', 'CPU plant [% of a core]', 'target <= 50'),
+        ('cpu_controller_pct', 'CPU controller [% of a core]', 'target <= 50'),
+        ('rss_plant_mb', 'RSS plant [MB]', ''),
+        ('rss_controller_mb', 'RSS controller [MB]', ''),
+        ('rss_growth_plant_mb', 'RSS growth plant after warm-up [MB]', ''),
+        ('rss_growth_controller_mb', 'RSS growth controller after warm-up [MB]', '')]
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument('--duration', type=float, default=60.0, help='wall seconds per run (60)')
+    ap.add_argument('--repeat', type=int, default=3)
+    ap.add_argument('--warmup', type=float, default=2.0, help='seconds dropped at the start (2)')
+    ap.add_argument('--algorithm', default='mixed_fxlms',
+                    help='controller algorithm (default mixed_fxlms, the costliest per sample)')
+    ap.add_argument('--soak', type=float, metavar='S',
+                    help='one run of S seconds reporting RSS growth (10 min target: --soak 600)')
+    args = ap.parse_args()
+    if args.soak:
+        args.duration, args.repeat, args.warmup = args.soak, 1, 30.0
+    print(f'# bench_realtime: {args.repeat} x {args.duration:g} s, algorithm {args.algorithm}; '
+          f'{benchlib.machine()}', flush=True)
+    runs = []
+    for i in range(args.repeat):
+        r = run_once(args, benchlib.private_domain())
+        runs.append(r)
+        print(f'run {i + 1}: ' + '  '.join(f'{k}={r[k]:.4g}' if isinstance(r[k], float) else f'{k}={r[k]}'
+                                             for k, _, _ in KEYS if k in r), flush=True)
+        if args.soak:
+            for t, rss in r['rss_trace']:
+                print(f'  t={t:6.0f} s  RSS plant {rss["plant"] / 1e6:.2f} MB  '
+                      f'controller {rss["controller"] / 1e6:.2f} MB')
+    print(f'# median over {len(runs)} runs; {benchlib.machine()}')
+    for k, label, target in KEYS:
+        vals = [float(r[k]) for r in runs if k in r]
+        if vals:
+            print(f'{label:58s} {benchlib.median(vals):10.4g}   {target}')
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())

@@ -1,0 +1,101 @@
+"""Helpers shared by the scripts/bench_*.py benchmarks (not part of the package).
+
+- reexec_in_venv(): run under the project's venv (.venv, or $MR_HALFCAR_VENV) like scripts/test.
+- machine(): the figures' context line (cores, CPU model, load average).
+- ProcWatch: CPU time and RSS of a child process from /proc.
+- stamp_ns(): header stamp of a serialized (raw=True) stamped message, without deserializing.
+"""
+import os
+import statistics
+import struct
+import sys
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+
+
+def reexec_in_venv(script: str) -> None:
+    venv = os.environ.get('MR_HALFCAR_VENV') or os.path.join(ROOT, '.venv')
+    vpy = os.path.join(venv, 'bin', 'python')
+    if os.path.realpath(sys.prefix) != os.path.realpath(venv) and os.path.exists(vpy):
+        os.execv(vpy, [vpy, os.path.abspath(script)] + sys.argv[1:])
+    if ROOT not in sys.path:
+        sys.path.insert(0, ROOT)
+
+
+def cpu_model() -> str:
+    try:
+        with open('/proc/cpuinfo') as f:
+            for line in f:
+                if line.startswith('model name'):
+                    return line.split(':', 1)[1].strip()
+    except OSError:
+        pass
+    return 'unknown'
+
+
+def machine() -> str:
+    load = ' '.join(f'{x:.2f}' for x in os.getloadavg())
+    return f'nproc={os.cpu_count()}  cpu="{cpu_model()}"  loadavg={load}'
+
+
+def median(xs):
+    xs = [x for x in xs if x == x]
+    return statistics.median(xs) if xs else float('nan')
+
+
+def ros_env(domain_id: int) -> dict:
+    """Environment for ROS child processes: private domain, localhost discovery, temp log dir."""
+    env = dict(os.environ)
+    env['ROS_DOMAIN_ID'] = str(domain_id)
+    env['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
+    env.setdefault('ROS_LOG_DIR', os.path.join('/tmp', f'mr_halfcar_bench_roslog_{os.getuid()}'))
+    env['PYTHONPATH'] = os.pathsep.join([ROOT, env.get('PYTHONPATH', '')]).rstrip(os.pathsep)
+    return env
+
+
+def set_ros_env(domain_id: int) -> None:
+    os.environ.update(ros_env(domain_id))
+
+
+def private_domain() -> int:
+    """A domain id unlikely to collide with the test suite's (pid based) or another bench run."""
+    return 150 + os.getpid() % 60
+
+
+def console(name: str, module: str) -> list:
+    exe = os.path.join(os.path.dirname(sys.executable), name)
+    return [exe] if os.path.exists(exe) else [sys.executable, '-m', module]
+
+
+_TICK = os.sysconf('SC_CLK_TCK')
+
+
+class ProcWatch:
+    """CPU seconds (utime+stime) and RSS (bytes) of one process, read from /proc/<pid>."""
+
+    def __init__(self, pid: int) -> None:
+        self.pid = pid
+
+    def cpu_s(self) -> float:
+        with open(f'/proc/{self.pid}/stat') as f:
+            fields = f.read().rsplit(')', 1)[1].split()
+        return (int(fields[11]) + int(fields[12])) / _TICK
+
+    def rss(self) -> int:
+        with open(f'/proc/{self.pid}/status') as f:
+            for line in f:
+                if line.startswith('VmRSS:'):
+                    return int(line.split()[1]) * 1024
+        return 0
+
+
+def stamp_ns(data: bytes) -> int:
+    """header.stamp of CDR bytes (4-byte encapsulation header, then int32 sec, uint32 nanosec)."""
+    sec, nsec = struct.unpack_from('<iI', data, 4)
+    return sec * 1_000_000_000 + nsec
+
+
+def percentile(values, q):
+    import numpy as np
+    v = np.asarray(values, dtype=float)
+    return float(np.percentile(v, q)) if v.size else float('nan')
