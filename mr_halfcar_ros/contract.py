@@ -65,3 +65,18 @@ def load_contract(path: str | None = None) -> Contract:
     if len(set(names)) != len(names):
         raise ValueError("topic names in the contract must be unique")
     return Contract(topics)
+
+
+def markdown_table(contract: Contract | None = None) -> str:
+    """The contract as the README's Markdown table (test_contract checks the README has it)."""
+    contract = contract or load_contract()
+    rows = ["| topic | type | QoS | rate | from | carries |", "|---|---|---|---|---|---|"]
+    for t in contract.topics.values():
+        if t.names:
+            carries = "`position` = [" + ", ".join(t.names) + "]"
+        else:
+            carries = "; ".join(f"`{k}`: {v}" for k, v in t.fields.items() if k != "other")
+        rate = f"{t.rate_hz:g} Hz" if t.rate_hz else "on event"
+        rows.append(f"| `{t.name}` | {t.type.replace('/msg/', '/')} | {t.qos_name} | {rate} | "
+                    f"{t.publisher} | {' '.join(carries.split())} |")
+    return "\n".join(rows)
