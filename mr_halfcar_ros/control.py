@@ -14,6 +14,7 @@ from .lq import skyhook2d_gains
 from .params import ALGORITHMS, ControllerParams, ModelParams
 from .signals import Estimates, GroundTruth, SensorReadings
 from .estimator import VelocityEstimator
+from .safety import fxlms_weights_ok, plausible, safe_currents
 
 
 class Controller:
@@ -84,11 +85,16 @@ class MixedFxLMS(Controller):
         T = 1.0 / mp.timing.control_rate_hz
         path = StateSpaceFilter(*rear_secondary_path(mp.vehicle, self.c_avg, T), n=n)
         self.fxlms = FxLMS(n, cp.fxlms_taps, cp.fxlms_mu, cp.fxlms_leakage, cp.fxlms_zeta, path)
+        self.weight_resets = 0                # filters reset by the fxlms_weight_limit check
 
     def desired_forces(self, est: Estimates) -> tuple[np.ndarray, np.ndarray]:
         F_f = -self.cp.g_f * est.v_sf
         F_r = self.fxlms.output(est.v_uf) - self.c_avg * est.v_mr_r
         self.fxlms.update(est.w_s)
+        ok = fxlms_weights_ok(self.fxlms.h, self.cp.fxlms_weight_limit)
+        if not ok.all():                  # diverged (or fed garbage): start that filter afresh
+            self.fxlms.reset(~ok)
+            self.weight_resets += int((~ok).sum())
         return F_f, F_r
 
     def reset(self, mask: np.ndarray | None = None) -> None:
@@ -99,6 +105,7 @@ class MixedFxLMS(Controller):
         if old.fxlms.taps == self.fxlms.taps and old.c_avg == self.c_avg and old.n == self.n:
             self.fxlms.h, self.fxlms.u, self.fxlms.r = old.fxlms.h, old.fxlms.u, old.fxlms.r
             self.fxlms.path.x = old.fxlms.path.x
+            self.weight_resets = old.weight_resets
 
 
 def make_controller(cp: ControllerParams, mp: ModelParams, n: int,
@@ -122,7 +129,12 @@ def make_controller(cp: ControllerParams, mp: ModelParams, n: int,
 
 class ControllerRuntime:
     """The embedded controller's loop: at every plant sample it updates the velocity estimator;
-    at every control instant (each `control_every`-th sample) it runs the control law."""
+    at every control instant (each `control_every`-th sample) it runs the control law.
+
+    Safety (safety.py): an implausible sample is rejected per scenario (counted in `rejected`,
+    the estimator holds its last good state); every command is finite and in [0, i_max] (a
+    non-finite one becomes cp.failsafe_current, counted in `unsafe_outputs`); a diverged FxLMS
+    filter is reset (MixedFxLMS.weight_resets). None of it changes a fault-free run."""
 
     def __init__(self, cp: ControllerParams, mp: ModelParams, n: int) -> None:
         self.mp, self.n = mp, n
@@ -130,6 +142,13 @@ class ControllerRuntime:
         self.estimator = VelocityEstimator(mp, cp, n)
         self.cp = cp
         self.controller = make_controller(cp, mp, n)
+        self.i_max = mp.bouc_wen.i_max
+        self.rejected = 0                     # scenario-samples rejected as implausible
+        self.unsafe_outputs = 0               # commands that were not finite or out of range
+
+    @property
+    def weight_resets(self) -> int:
+        return getattr(self.controller, "weight_resets", 0)
 
     def set_params(self, cp: ControllerParams) -> None:
         """Takes effect at the next control instant (see make_controller for adaptive state)."""
@@ -149,8 +168,21 @@ class ControllerRuntime:
             if truth is None:
                 raise ValueError("ideal_sensing needs the ground truth")
         else:
-            self.estimator.update(readings)
+            valid = plausible(readings, self.cp)
+            if not valid.all():
+                self.rejected += int((~valid).sum())
+                self.estimator.update(readings, valid)
+            else:
+                self.estimator.update(readings)
         if k % self.control_every:
             return None
         est = Estimates.from_truth(truth) if self.cp.ideal_sensing else self.estimator.estimates
-        return self.controller.step(est)
+        return self.command(est)
+
+    def command(self, est: Estimates) -> np.ndarray:
+        """The control law on `est`, through the output guard (safety.safe_currents)."""
+        out = self.controller.step(est)
+        safe = safe_currents(out, self.i_max, self.cp.failsafe_current)
+        if safe is not out:
+            self.unsafe_outputs += int(np.sum(~((out >= 0.0) & (out <= self.i_max))))
+        return safe

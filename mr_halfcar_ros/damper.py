@@ -70,7 +70,7 @@ def inverse_tanh_current(F_alg: np.ndarray, z_mr: np.ndarray, v_mr: np.ndarray, 
         safe = np.where(small, 1.0, tanh_arg)
         root = (-F_alg - th.c * v_mr - th.k * z_mr) / safe - th.alpha0     # = alpha1 sqrt(i)
         root = np.where(small | ~np.isfinite(root), 0.0, np.maximum(root, 0.0))
-    return np.minimum((root / th.alpha1) ** 2, i_max)
+        return np.minimum((root / th.alpha1) ** 2, i_max)      # overflow -> inf -> i_max
 
 
 def average_damping_coefficient(th: TanhParams, i_max: float, v_ref: float, n_v: int = 401,

@@ -57,8 +57,25 @@ class VelocityEstimator:
                 arr[mask] = 0.0
             self.started[mask] = False
 
-    def update(self, m: SensorReadings) -> None:
-        """Eat one sample of readings (N,) per field."""
+    _STATE = ("v_s", "a_s_prev", "z_hat", "v_hat", "a_rel_prev", "w_s", "stroke", "started")
+
+    def update(self, m: SensorReadings, valid: np.ndarray | None = None) -> None:
+        """Eat one sample of readings (N,) per field. `valid` (N,) bool (safety.plausible): a
+        scenario whose sample is not valid keeps its last good state, as if the sample had not
+        come (the estimates hold; nothing non-finite gets in)."""
+        if valid is None or valid.all():
+            self._update(m)
+            return
+        bad = ~np.asarray(valid, dtype=bool)
+        held = {name: getattr(self, name)[bad].copy() for name in self._STATE}
+        clean = type(m)(*[np.where(bad, 0.0, np.asarray(v, dtype=float)) for v in
+                          (getattr(m, n) for n in m.names())])
+        self._update(clean)
+        self.w_s = np.array(self.w_s, dtype=float)       # own array (it was the reading's)
+        for name, value in held.items():
+            getattr(self, name)[bad] = value
+
+    def _update(self, m: SensorReadings) -> None:
         dt = self.dt
         a_sf, a_sr = m.acc_body_f - self.g, m.acc_body_r - self.g
         L = self.L_f + self.L_r

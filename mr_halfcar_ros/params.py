@@ -214,6 +214,18 @@ class ControllerParams:
     c_avg_v_ref: float = _spec(1e-3, 10.0, doc="velocity range of the c_avg average, m/s")
     estimator_f_hp: float = _spec(1e-3, 50.0, doc="leaky-integrator corner of the estimator, Hz")
     estimator_f_obs: float = _spec(0.1, 200.0, doc="stroke observer bandwidth, Hz")
+    # safety (mr_halfcar_ros/safety.py; defaults and reasons in msg_configs/controller.yaml)
+    max_acceleration: float = _spec(1.0, 1e4, doc="plausibility limit |a| of each accelerometer "
+                                    "reading, m/s^2 (a larger reading is rejected)")
+    max_pitch_rate: float = _spec(1e-2, 1e3, doc="plausibility limit |w| of the gyro reading, rad/s")
+    damper_travel: float = _spec(1e-3, 1.0, doc="damper travel from its static position, m "
+                                 "(|stroke| beyond it is rejected as implausible)")
+    sensor_timeout: float = _spec(1e-3, 60.0, doc="no sensor sample for this long (wall, s): the "
+                                  "controller commands failsafe_current and reports ERROR")
+    failsafe_current: float = _spec(0.0, 1.33, doc="current commanded when the controller is blind "
+                                    "(sensor timeout) or its output is not finite, A")
+    fxlms_weight_limit: float = _spec(1.0, 1e9, doc="FxLMS filter taps beyond "
+                                      "|h| > this (or non-finite) are reset to zero, N s/m")
 
     def replace(self, **changes: Any) -> "ControllerParams":
         """A copy with `changes`, validated like a file."""

@@ -24,3 +24,18 @@ c_avg_v_ref: 0.5            # m/s, velocity range of the tanh-model average that
 # Velocity estimator (sensor-based path)
 estimator_f_hp: 0.1         # Hz, corner of the leaky integrator that turns acceleration into velocity
 estimator_f_obs: 20.0       # Hz, bandwidth of the stroke observer (damper piston velocity)
+
+# Safety (mr_halfcar_ros/safety.py). A reading that is NaN/inf or beyond these limits is rejected:
+# the estimator holds its last good state and the reject is counted on /diagnostics.
+max_acceleration: 490.5     # m/s^2 = 50 g; the sweep's largest readings are a few g (a wheel-carrier
+                            # accelerometer of a car is specified to ~50 g), so more is a glitch
+max_pitch_rate: 35.0        # rad/s (2000 deg/s, a MEMS gyro's largest full scale)
+damper_travel: 0.1          # m from the static position; the paper's sweep reaches 27 mm, a car
+                            # damper's half travel is ~0.1 m, so a larger stroke cannot be real
+sensor_timeout: 0.05        # s (25 control periods, 1/10 of the ~2 Hz body mode period): after this
+                            # without sensor data the controller is blind and commands:
+failsafe_current: 0.5       # A: a medium current keeps body and wheels damped (between the 0 A
+                            # soft and the 1.33 A hard characteristic) while blind; 0 A would leave
+                            # the body mode under-damped, 1.33 A would pass the road to the body
+fxlms_weight_limit: 1.0e+5  # N s/m per tap; the paper's sweep stays below ~830, so a tap beyond
+                            # this (or not finite) means divergence: the filter is reset
