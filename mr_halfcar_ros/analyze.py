@@ -262,7 +262,7 @@ class BagAnalysis:
 _FAULT_WORDS = {"clip", "clips", "clipped", "clipping", "miss", "missed", "misses", "overrun",
                 "overruns", "fallback", "fallbacks", "drop", "drops", "dropped", "late", "timeout",
                 "timeouts", "lost", "error", "errors", "fault", "faults", "stale", "skipped",
-                "nan", "invalid", "rejected"}
+                "nan", "invalid", "rejected", "resets", "unsafe", "failsafe"}
 _LEVELS = {0: "OK", 1: "WARN", 2: "ERROR", 3: "STALE"}
 
 

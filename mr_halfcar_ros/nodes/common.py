@@ -517,6 +517,29 @@ def init_process(args) -> StopFlag:
 
 # ----------------------------------------------------------------------------- parameters
 
+# parameters of the package's nodes (a '/**' section of a --params-file reaches every node)
+PLANT_PARAMETERS = ("frequencies", "phase", "dwell", "eval_window", "amplitude", "mode",
+                    "command_timeout", "fallback", "failsafe_current", "wait_for_controller",
+                    "sensor_qos", "max_catchup", "model_file")
+RECORDER_PARAMETERS = ("bag", "storage", "stamp", "sensor_qos", "record_clock", "topics")
+
+
+def unknown_overrides(node, known_elsewhere: Iterable[str] = ()) -> list[str]:
+    """Parameters given to `node` (--params-file, -p, parameter_overrides) that it does not
+    declare and no other node of the package knows: a typo, refused at start."""
+    declared = set(node._parameters) | set(known_elsewhere)
+    return sorted(n for n in node._parameter_overrides
+                  if n not in declared and not n.startswith("qos_overrides."))
+
+
+def refuse_unknown_overrides(node, known_elsewhere: Iterable[str] = ()) -> None:
+    """ValueError naming the unknown parameters and the allowed ones."""
+    bad = unknown_overrides(node, known_elsewhere)
+    if bad:
+        raise ValueError(f"unknown parameter(s) {', '.join(bad)} for node {node.get_name()}; "
+                         f"allowed: {', '.join(sorted(node._parameters))}")
+
+
 def parameters_yaml(node) -> str:
     """All of `node`'s parameters in --params-file form: {fqn: {ros__parameters: {...}}}."""
     values = {}

@@ -23,6 +23,16 @@ the stamp of the sample they were computed from.
   acknowledges each announcement on /halfcar/segment_ack once its input subscriptions are matched
   (the lockstep plant waits for this before the segment's first sample). With reset_on_segment
   false (a real vehicle) announcements are acknowledged and ignored.
+- Safety (core safety.py, via ControllerRuntime): an implausible sample (NaN/inf, |a| >
+  max_acceleration, |pitch rate| > max_pitch_rate, |stroke| > damper_travel) is rejected, the
+  estimator holds its last good state (`rejected_samples`); every command is finite and in
+  [0, i_max] (`unsafe_outputs`); a diverged FxLMS filter is reset with a warning
+  (`fxlms_weight_resets`). An undecodable message is dropped and counted (`invalid_messages`).
+  Sensor timeout (without use_sim_time): no complete sample for `sensor_timeout` s (wall) ->
+  the controller is blind: it publishes `failsafe_current` on both dampers every 20 ms, reports
+  ERROR on /diagnostics, and when samples return it restarts the estimator from them and
+  resumes control by itself. (In lockstep the plant is the clock and stops without commands.)
+- Parameters from a --params-file or -p that no node of the package knows are refused at start.
 - QoS: sensor subscriptions follow `sensor_qos`: 'auto' = reliable with use_sim_time (lockstep,
   no sample may be lost), else the contract's best effort (which also matches a reliable plant).
 """
@@ -35,6 +45,7 @@ import time
 
 import numpy as np
 import rclpy
+import rclpy.exceptions
 import rclpy.executors
 from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor,
                                 SetParametersResult)
@@ -95,6 +106,7 @@ class ControllerNode(Node):
         self.declare_parameter("model_file", "", d(
             description="YAML overriding msg_configs/model.yaml ('' = the paper's model)",
             read_only=True))
+        common.refuse_unknown_overrides(self, common.PLANT_PARAMETERS + common.RECORDER_PARAMETERS)
         try:
             self.cp = load_controller_params(overrides={
                 n: self.get_parameter(n).value for n in describe(ControllerParams)})
@@ -172,6 +184,17 @@ class ControllerNode(Node):
         self.lat_proc = common.Stats()
         self.create_timer(1.0, self.publish_diagnostics, clock=self.wall)
         self.create_timer(0.01, self._ack_pending, clock=self.wall)
+        # safety: sensor watchdog (wall clock; not in lockstep) and fault counters
+        self.n_invalid_msgs = 0
+        self.n_sensor_timeouts = 0
+        self.n_failsafe_cmds = 0
+        self.blind = False
+        self._resets_logged = 0
+        self.last_sample_wall = time.monotonic_ns()    # start-up counts: blind until data comes
+        self.watchdog_enabled = not use_sim and not self.ideal
+        if self.watchdog_enabled:
+            self.create_timer(min(0.02, self.cp.sensor_timeout / 2.0), self._sensor_watchdog,
+                              clock=self.wall)
         if self.trigger == "timer":
             if use_sim:
                 self.get_logger().warning("trigger 'timer' with use_sim_time: a lockstep plant "
@@ -230,7 +253,11 @@ class ControllerNode(Node):
         full = self._full
 
         def cb(data: bytes) -> None:
-            stamp, values = codec.decode(data)
+            try:
+                stamp, values = codec.decode(data)
+            except Exception:                        # a foreign publisher's junk: drop, count
+                self.n_invalid_msgs += 1
+                return
             entry = pending.get(stamp)
             if entry is None:
                 if self.last_stamp is not None and stamp <= self.last_stamp:
@@ -251,7 +278,11 @@ class ControllerNode(Node):
         return cb
 
     def _on_truth(self, data: bytes) -> None:
-        stamp, values = self.truth_codec.decode(data)
+        try:
+            stamp, values = self.truth_codec.decode(data)
+        except Exception:
+            self.n_invalid_msgs += 1
+            return
         self._process(stamp, None, common.truth_from_row(values), time.monotonic_ns())
 
     def _on_segment(self, data: bytes) -> None:
@@ -287,7 +318,11 @@ class ControllerNode(Node):
             return
         self.last_stamp = stamp
         self.n_samples += 1
-        self.sample_stats.tick(time.monotonic_ns())
+        now_wall = time.monotonic_ns()
+        self.sample_stats.tick(now_wall)
+        self.last_sample_wall = now_wall
+        if self.blind:
+            self._recover(now_wall)
         starts = self.seg_starts
         while starts and starts[0][0] <= stamp:
             self.seg_start, self.seg_index = starts.pop(0)
@@ -304,6 +339,33 @@ class ControllerNode(Node):
         else:
             self.runtime.on_sample(1, readings, truth)   # estimator update only (k odd)
             self.latest_stamp, self.latest_truth, self._latest_arrival = stamp, truth, arrived
+        if self.runtime.weight_resets != self._resets_logged:
+            self._resets_logged = self.runtime.weight_resets
+            self.get_logger().warning(f"FxLMS filter diverged (non-finite or a tap beyond "
+                                      f"{self.cp.fxlms_weight_limit:g}): reset to zero "
+                                      f"({self._resets_logged} resets so far)")
+
+    # ------------------------------------------------------------------ sensor watchdog
+    def _sensor_watchdog(self) -> None:
+        now = time.monotonic_ns()
+        if now - self.last_sample_wall <= self.cp.sensor_timeout * 1e9:
+            return
+        if not self.blind:
+            self.blind = True
+            self.n_sensor_timeouts += 1
+            self.get_logger().error(
+                f"no sensor data for {self.cp.sensor_timeout:g} s: commanding the fail-safe "
+                f"current {self.cp.failsafe_current:g} A until data returns")
+            self.publish_diagnostics()
+        i = float(self.cp.failsafe_current)
+        self.pub_cmd.publish(self.cmd_codec.encode(self.get_clock().now().nanoseconds, [i, i]))
+        self.n_failsafe_cmds += 1
+
+    def _recover(self, now: int) -> None:
+        self.blind = False
+        self.runtime.estimator.reset()            # stale state: restart from the fresh samples
+        self.get_logger().info("sensor data is back: estimator restarted, control resumed")
+        self.publish_diagnostics()
 
     def _on_timer(self) -> None:
         if self.latest_stamp is None or self.latest_stamp == self.last_cmd_stamp:
@@ -313,7 +375,7 @@ class ControllerNode(Node):
             est = Estimates.from_truth(self.latest_truth)
         else:
             est = rt.estimator.estimates
-        self._publish_cmd(self.latest_stamp, rt.controller.step(est), self._latest_arrival)
+        self._publish_cmd(self.latest_stamp, rt.command(est), self._latest_arrival)
 
     def _publish_cmd(self, stamp: int, out: np.ndarray, arrived: int) -> None:
         cur = out[0]
@@ -345,9 +407,21 @@ class ControllerNode(Node):
                 "samples": self.n_samples, "commands": self.n_cmds,
                 "dropped_samples": self.n_dropped,
                 "missed_periods": self.n_missed_periods,
-                "saturated_commands": self.n_saturated}
-        level = 1 if self.n_samples == 0 else 0
-        msg = "no sensor data yet" if level else "ok"
+                "saturated_commands": self.n_saturated,
+                "rejected_samples": self.runtime.rejected,
+                "unsafe_outputs": self.runtime.unsafe_outputs,
+                "fxlms_weight_resets": self.runtime.weight_resets,
+                "invalid_messages": self.n_invalid_msgs,
+                "sensor_timeouts": self.n_sensor_timeouts,
+                "sensor_timeout_active": self.blind,
+                "failsafe_commands": self.n_failsafe_cmds}
+        if self.blind:
+            level, msg = 2, (f"no sensor data for more than {self.cp.sensor_timeout:g} s: "
+                             f"fail-safe current {self.cp.failsafe_current:g} A")
+        elif self.n_samples == 0:
+            level, msg = 1, "no sensor data yet"
+        else:
+            level, msg = 0, "ok"
         self.pub_diag.publish(common.diagnostic_array(
             self.get_clock().now().nanoseconds, f"{self.get_name()}: MR damper controller",
             "mr_halfcar_controller", level, msg, vals))
@@ -355,7 +429,11 @@ class ControllerNode(Node):
 
 def main(argv=None) -> int:
     args = sys.argv if argv is None else argv
-    stop = common.init_process(args)
+    try:
+        stop = common.init_process(args)
+    except Exception as exc:         # RCLError: e.g. a --params-file that is not valid YAML
+        print(f"mr-halfcar-controller: cannot start: {exc}", file=sys.stderr)
+        return 2
     ctx = rclpy.get_default_context()
     node = None
     try:
@@ -367,7 +445,7 @@ def main(argv=None) -> int:
             ex.spin_once(timeout_sec=0.1)
     except (KeyboardInterrupt, rclpy.executors.ExternalShutdownException):
         pass
-    except ValueError as exc:
+    except (ValueError, rclpy.exceptions.ParameterException) as exc:
         print(f"mr-halfcar-controller: {exc}", file=sys.stderr)
         return 2
     finally:

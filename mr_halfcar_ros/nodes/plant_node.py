@@ -35,6 +35,7 @@ from dataclasses import dataclass
 
 import numpy as np
 import rclpy
+import rclpy.exceptions
 import rclpy.executors
 from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor, SetParametersResult
 from rclpy.clock import Clock, ClockType
@@ -42,7 +43,7 @@ from rclpy.node import Node
 
 from ..contract import SENSOR_TOPICS, load_contract
 from ..evaluation import SIGNALS, transmissibilities_from_sums
-from ..params import load_model_params
+from ..params import ControllerParams, describe, load_controller_params, load_model_params
 from ..plant import PlantSimulator
 from ..road import BumpTrain
 from ..signals import GroundTruth, SensorReadings
@@ -161,6 +162,7 @@ class PlantNode(Node):
         self.n_missed = 0                     # realtime: slipped plant periods
         self.n_late_cmds = 0
         self.n_cmds = 0
+        self.n_invalid_cmds = 0
         self.published = {k: 0 for k in ("sensors", "truth", "clock", "segment")}
         self.step_stats = common.PeriodStats(self.dt)
         self.cmd_latency = common.Stats()
@@ -204,8 +206,10 @@ class PlantNode(Node):
                                        floating_point_range=rng(0.001, 600.0))),
             ("fallback", "hold", d(description="on command timeout: 'hold' the last command or "
                                                "'failsafe' (apply failsafe_current)")),
-            ("failsafe_current", 0.0, d(description="current of the 'failsafe' fallback, A",
-                                        floating_point_range=rng(0.0, mp.bouc_wen.i_max))),
+            ("failsafe_current", load_controller_params().failsafe_current, d(
+                description="current of the 'failsafe' fallback, A (default: the controller's "
+                            "failsafe_current, a medium current that keeps the car damped)",
+                floating_point_range=rng(0.0, mp.bouc_wen.i_max))),
             ("wait_for_controller", 10.0, d(description="before the first segment, wait up to this "
                                                         "long (wall, s) for a controller to match "
                                                         "the topics; 0: do not wait",
@@ -220,7 +224,12 @@ class PlantNode(Node):
         ]
         for name, default, desc in decl:
             self.declare_parameter(name, default, desc)
-        self._check_values({n: self.get_parameter(n).value for n, _, _ in decl}, startup=True)
+        common.refuse_unknown_overrides(self, tuple(describe(ControllerParams)) + (
+            "reset_on_segment", "trigger") + common.RECORDER_PARAMETERS)
+        reason = self._check_values({n: self.get_parameter(n).value for n, _, _ in decl},
+                                    startup=True)
+        if reason is not None:
+            raise ValueError(reason)
 
     @staticmethod
     def _check_values(values: dict, startup: bool = False) -> str | None:
@@ -465,7 +474,11 @@ class PlantNode(Node):
             self._run()
 
     def _on_cmd(self, data: bytes) -> None:
-        stamp, values = self.cmd_codec.decode(data)
+        try:
+            stamp, values = self.cmd_codec.decode(data)
+        except Exception:                 # a foreign publisher's junk: ignored, counted
+            self.n_invalid_cmds += 1
+            return
         now = self.wall.now().nanoseconds
         self.n_cmds += 1
         self.last_cmd_wall = now
@@ -583,6 +596,7 @@ class PlantNode(Node):
                 "missed_periods": self.n_missed,
                 "late_commands": self.n_late_cmds,
                 "clipped_commands": int(self.sim.clipped.sum()) if self.sim else 0,
+                "invalid_commands": self.n_invalid_cmds,
                 "fallback_active": self.fallback_active or self.degraded}
         level = 1 if (self.fallback_active or self.degraded) else 0
         msg = "fallback active" if level else "ok"
@@ -593,7 +607,11 @@ class PlantNode(Node):
 
 def main(argv=None) -> int:
     args = sys.argv if argv is None else argv
-    stop = common.init_process(args)
+    try:
+        stop = common.init_process(args)
+    except Exception as exc:         # RCLError: e.g. a --params-file that is not valid YAML
+        print(f"mr-halfcar-plant: cannot start: {exc}", file=sys.stderr)
+        return 2
     ctx = rclpy.get_default_context()
     node = None
     try:
@@ -610,7 +628,7 @@ def main(argv=None) -> int:
             ex.spin_once(timeout_sec=0.05)
     except (KeyboardInterrupt, rclpy.executors.ExternalShutdownException):
         pass
-    except ValueError as exc:
+    except (ValueError, rclpy.exceptions.ParameterException) as exc:
         print(f"mr-halfcar-plant: {exc}", file=sys.stderr)
         return 2
     finally:
