@@ -1,0 +1,165 @@
+#!/usr/bin/env python3
+"""Benchmark: the paper's full batch sweep, and the paper's way (scipy solve_ivp RK45) side by side.
+
+    scripts/bench_sweep.py [--repeat 3] [--ivp-scenarios 6] [--rtol 1e-6]
+
+1. `mr-halfcar-sweep --out TMP --quiet` (910 scenarios = 5 controllers x 2 phases x 91
+   frequencies, 8 s each, 4 RK4 substeps per 1 ms) as a subprocess, --repeat times: the sweep's
+   own run_batch wall time and scenario-s per wall-s (printed by the CLI), the process wall time
+   (start-up, numba cache load, CSV and plots included) and its peak RSS (wait4 ru_maxrss).
+2. In this process, the paper's way: scipy.integrate.solve_ivp(method='RK45', rtol, atol=1e-9
+   per state scaled) one scenario at a time, PASSIVE 0 A open loop (a closed loop with a 2 ms
+   sampled controller does not fit a variable-step integrator without restarting it every
+   sample; passive is also where T is not chaotic, README "Numerical notes"), on
+   --ivp-scenarios frequencies spread over 1-10 Hz in both phases; the same scenarios through
+   run_batch; the largest relative T difference; the speed ratio per scenario against the
+   full sweep's run_batch time per scenario measured above.
+"""
+import argparse
+import os
+import re
+import subprocess
+import sys
+import tempfile
+import time
+
+import benchlib
+
+benchlib.reexec_in_venv(__file__)
+
+
+def run_cli(args, out):
+    cmd = benchlib.console('mr-halfcar-sweep', 'mr_halfcar_ros.sweep') + ['--out', out, '--quiet']
+    env = dict(os.environ)
+    env['PYTHONPATH'] = os.pathsep.join([benchlib.ROOT, env.get('PYTHONPATH', '')]).rstrip(os.pathsep)
+    t0 = time.perf_counter()
+    p = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, env=env)
+    text = p.stdout.read()
+    _, status, ru = os.wait4(p.pid, 0)
+    wall = time.perf_counter() - t0
+    if status != 0:
+        sys.exit(f'mr-halfcar-sweep failed:\n{text}')
+    m = re.search(r'wall time ([\d.]+) s for (\d+) scenarios x ([\d.]+) s = ([\d.]+) scenario-s: '
+                  r'([\d.]+) scenario-s per wall-s', text)
+    if not m:
+        sys.exit(f'cannot parse the sweep output:\n{text}')
+    return dict(process_wall_s=wall, batch_wall_s=float(m.group(1)), n=int(m.group(2)),
+                rate=float(m.group(5)), peak_rss_mb=ru.ru_maxrss * 1024 / 1e6)
+
+
+def ivp_passive(mp, f_hz, antiphase, dwell, eval_window, rtol, compiled=True):
+    """One passive 0 A scenario with solve_ivp RK45; T from the truth sampled at the 1 kHz grid."""
+    import numpy as np
+    from scipy.integrate import solve_ivp
+
+    from mr_halfcar_ros import kernels
+    from mr_halfcar_ros.damper import bouc_wen_coefficients
+    from mr_halfcar_ros.evaluation import SIGNALS, transmissibilities_from_sums
+    from mr_halfcar_ros.halfcar import (N_STATE, N_TRUTH, N_READINGS, half_car_rhs, plant_constants,
+                                        sample_signals)
+    from mr_halfcar_ros.road import road_inputs
+    from mr_halfcar_ros.signals import GroundTruth
+
+    P = plant_constants(mp)
+    alpha, c = bouc_wen_coefficients(np.zeros((1, 2)), mp.bouc_wen)
+    a_f, c_f, a_r, c_r = float(alpha[0, 0]), float(c[0, 0]), float(alpha[0, 1]), float(c[0, 1])
+    omega, anti, amp = 2 * np.pi * f_hz, float(antiphase), mp.road.amplitude
+    # the model's own equations (halfcar.half_car_rhs) on scalar states: compiled by numba, or
+    # the plain Python function as the paper's MATLAB-style ode45 would evaluate them
+    rhs_c = kernels.half_car_rhs if compiled else half_car_rhs
+    road_c = kernels.road_inputs if compiled else road_inputs
+
+    def rhs(t, s):
+        out = np.empty(N_STATE)
+        z_rf, v_rf, z_rr, v_rr = road_c(t, omega, anti, amp)
+        rhs_c(s, z_rf, v_rf, z_rr, v_rr, a_f, c_f, a_r, c_r, P, out)
+        return out
+
+    dt = mp.timing.dt
+    n = int(round(dwell / dt))
+    k_eval = n - int(round(eval_window / dt))
+    t_eval = np.arange(k_eval, n) * dt
+    sol = solve_ivp(rhs, (0.0, t_eval[-1]), np.zeros(N_STATE), method='RK45', t_eval=t_eval,
+                    rtol=rtol, atol=1e-9)
+    if not sol.success:
+        raise RuntimeError(sol.message)
+    m = t_eval.size
+    truth, clean = np.empty((N_TRUTH, m)), np.empty((N_READINGS, m))
+    sample_signals(sol.y, t_eval, omega, anti, amp, 0.0, 0.0, P, mp.vehicle.g,
+                   np.empty((N_STATE, m)), truth, clean)
+    names = GroundTruth.names()
+    sums = {s: np.array([np.sum(np.square(truth[names.index(s)]))]) for s in SIGNALS}
+    return {k: float(v[0]) for k, v in transmissibilities_from_sums(sums).items()}, sol.nfev
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument('--repeat', type=int, default=3, help='full sweeps (median)')
+    ap.add_argument('--ivp-scenarios', type=int, default=6, help='passive scenarios with solve_ivp')
+    ap.add_argument('--rtol', type=float, default=1e-6)
+    args = ap.parse_args()
+    print(f'# bench_sweep: {benchlib.machine()}', flush=True)
+
+    runs = []
+    with tempfile.TemporaryDirectory() as tmp:
+        for i in range(args.repeat):
+            r = run_cli(args, os.path.join(tmp, f'run{i}'))
+            runs.append(r)
+            print(f'sweep run {i + 1}: run_batch {r["batch_wall_s"]:.2f} s ({r["rate"]:.0f} scenario-s '
+                  f'per wall-s), process {r["process_wall_s"]:.2f} s, peak RSS {r["peak_rss_mb"]:.0f} MB',
+                  flush=True)
+    med = lambda k: benchlib.median([r[k] for r in runs])
+    n = runs[0]['n']
+    per_scn_batch = med('batch_wall_s') / n
+
+    import numpy as np
+
+    from mr_halfcar_ros.batch import Scenario, run_batch
+    from mr_halfcar_ros.params import load_model_params
+
+    mp = load_model_params()
+    k = args.ivp_scenarios
+    freqs = [round(f, 1) for f in np.linspace(1.0, 10.0, (k + 1) // 2)]
+    scen = [(f, ph) for f in freqs for ph in ('in', 'anti')][:k]
+    ivp_passive(mp, 5.0, False, 0.1, 0.05, args.rtol)          # numba cache load, not timed
+    ivp_T, ivp_wall, py_wall = [], [], []
+    for f, ph in scen:
+        t0 = time.perf_counter()
+        T, ne = ivp_passive(mp, f, ph == 'anti', 8.0, 4.0, args.rtol)
+        ivp_wall.append(time.perf_counter() - t0)
+        ivp_T.append(T)
+        t0 = time.perf_counter()
+        T_py, _ = ivp_passive(mp, f, ph == 'anti', 8.0, 4.0, args.rtol, compiled=False)
+        py_wall.append(time.perf_counter() - t0)
+        ivp_T.append(T_py)
+        print(f'solve_ivp RK45 {f:4.1f} Hz {ph:4s}: {ne} rhs evaluations; compiled rhs '
+              f'{ivp_wall[-1]:6.2f} s, Python rhs {py_wall[-1]:6.2f} s', flush=True)
+    scenarios = [Scenario(_passive_params(), ph, f) for f, ph in scen for _ in (0, 1)]
+    res = run_batch(scenarios, mp, dwell=8.0, eval_window=4.0)
+    worst = 0.0
+    for j, T in enumerate(ivp_T):
+        for name, v in T.items():
+            worst = max(worst, abs(res.T[name][j] - v) / abs(v))
+    per_scn_ivp, per_scn_py = benchlib.median(ivp_wall), benchlib.median(py_wall)
+
+    print(f'# median over {len(runs)} sweeps; {benchlib.machine()}')
+    print(f'full sweep: {n} scenarios x 8 s')
+    print(f'  run_batch wall [s]                      {med("batch_wall_s"):8.2f}   target <= 10 (stretch 3)')
+    print(f'  scenario-s per wall-s                   {med("rate"):8.0f}')
+    print(f'  process wall, start to exit [s]         {med("process_wall_s"):8.2f}')
+    print(f'  peak RSS [MB]                           {max(r["peak_rss_mb"] for r in runs):8.0f}   target <= 1500')
+    print(f'paper\'s way: solve_ivp RK45 rtol {args.rtol:g}, passive 0 A, one scenario at a time ({k})')
+    print(f'  batch wall per scenario [ms]            {per_scn_batch * 1e3:8.1f}   (full sweep run_batch / {n})')
+    print(f'  solve_ivp, Python rhs: per scenario [s] {per_scn_py:8.2f}   speed ratio {per_scn_py / per_scn_batch:.0f}x')
+    print(f'  solve_ivp, numba rhs: per scenario [s]  {per_scn_ivp:8.2f}   speed ratio {per_scn_ivp / per_scn_batch:.0f}x')
+    print(f'  largest relative T difference           {worst:8.2e}   (T_vs, T_ws, T_as, T_es)')
+    return 0
+
+
+def _passive_params():
+    from mr_halfcar_ros.params import load_controller_params
+    return load_controller_params(overrides={'algorithm': 'passive', 'passive_current': 0.0})
+
+
+if __name__ == '__main__':
+    sys.exit(main())
