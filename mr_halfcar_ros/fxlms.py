@@ -2,7 +2,7 @@
 from __future__ import annotations
 
 import numpy as np
-from scipy.signal import cont2discrete
+from scipy.linalg import expm
 
 from .halfcar import LQ_V_S, LQ_W_S, linear_model
 from .params import VehicleParams
@@ -45,8 +45,17 @@ def rear_secondary_path(vehicle: VehicleParams, c_avg: float, T: float) -> tuple
     A_avg = A - c_avg * np.outer(B_F[:, 1], v_mr_r)
     C = np.zeros((1, 8))
     C[0, LQ_W_S] = 1.0
-    Ad, Bd, Cd, Dd, _ = cont2discrete((A_avg, B_F[:, [1]], C, np.zeros((1, 1))), T, method="zoh")
-    return Ad, Bd, Cd, Dd
+    return zoh(A_avg, B_F[:, [1]], C, np.zeros((1, 1)), T)
+
+
+def zoh(A, B, C, D, T: float) -> tuple[np.ndarray, ...]:
+    """Zero-order-hold discretisation: expm(T [[A, B], [0, 0]]) = [[Ad, Bd], [0, I]], the same
+    arithmetic as scipy.signal.cont2discrete(method='zoh') (test_fxlms compares them), without
+    importing scipy.signal (~1 s of the controller's start-up)."""
+    n, m = A.shape[0], B.shape[1]
+    em = np.vstack((np.hstack((A, B)), np.zeros((m, n + m))))
+    ms = expm(T * em)[:n, :]
+    return ms[:, :n], ms[:, n:], C, D
 
 
 class FxLMS:

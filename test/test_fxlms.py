@@ -90,6 +90,17 @@ def test_secondary_path_is_the_linear_model_with_c_avg_at_the_rear():
     assert np.max(np.abs(np.linalg.eigvals(Ad))) < 1
 
 
+def test_zoh_is_scipy_cont2discrete_bit_for_bit():
+    from scipy.signal import cont2discrete
+
+    from mr_halfcar_ros.fxlms import zoh
+    A, B_F, _ = linear_model(MP.vehicle)
+    C, D = np.eye(8)[[LQ_W_S]], np.zeros((1, 1))
+    ours = zoh(A, B_F[:, [1]], C, D, 0.002)
+    ref = cont2discrete((A, B_F[:, [1]], C, D), 0.002, method="zoh")[:4]
+    assert all(np.array_equal(a, b) for a, b in zip(ours, ref))
+
+
 def test_mixed_controller_front_is_skyhook_and_rear_starts_as_the_fictitious_damper():
     cp = load_controller_params(overrides={"algorithm": "mixed_fxlms", "c_avg": 1500.0})
     ctrl = MixedFxLMS(cp, MP, 2)
