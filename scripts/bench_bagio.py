@@ -2,15 +2,23 @@
 """Benchmark of mr_halfcar_ros.bagio: fast (bulk numpy) vs slow (rosbags' deserializer) decoding
 of the ground-truth topic, side by side on the same bag.
 
-    scripts/bench_bagio.py [--segments 25] [--dwell 8] [--sensors] [--bag DIR] [--keep DIR]
+    scripts/bench_bagio.py [--segments 10] [--dwell 5] [--bag DIR] [--keep DIR] [--repeat 3]
+    scripts/bench_bagio.py --synthetic [--segments 25] [--dwell 8] [--sensors]
 
-Writes a synthetic recording in the topic contract's layout (mr_halfcar_ros.synthetic_bag;
-default 25 segments x 8 s at 1 kHz = 200,000 truth messages, plus 100,000 current commands and,
-with --sensors, the five 1 kHz sensor topics interleaved), or reads --bag. The page cache is warm
-for both paths (the bag was just written, or a first untimed pass reads it).
+Default: records a REAL run, `mr-halfcar-run` lockstep (skyhook, sensor-based, --segments
+segments of --dwell s, in phase and antiphase) into an MCAP bag with all contract topics
+(10 x 5 s = 50,000 ground-truth messages among ~400,000), on a private ROS_DOMAIN_ID.
+--synthetic writes a synthetic recording in the contract's layout instead
+(mr_halfcar_ros.synthetic_bag; 25 x 8 s = 200,000 truth messages, 100,000 commands and, with
+--sensors, the sensor topics); --bag reads an existing bag. Both paths decode the ground-truth
+topic; medians over --repeat passes each; the page cache is warm for both (the bag was just
+written, or a first untimed pass reads it).
 """
 import argparse
 import os
+import re
+import statistics
+import subprocess
 import sys
 import tempfile
 import time
@@ -32,23 +40,47 @@ from mr_halfcar_ros.synthetic_bag import SyntheticSegment, write_synthetic_run  
 
 
 def timed(fn, repeat):
-    best = float('inf')
+    times = []
     for _ in range(repeat):
         t0 = time.perf_counter()
         out = fn()
-        best = min(best, time.perf_counter() - t0)
-    return best, out
+        times.append(time.perf_counter() - t0)
+    return statistics.median(times), out
+
+
+def record_real_run(bag, segments, dwell):
+    """`mr-halfcar-run --bag` (lockstep graph, all contract topics) on a private domain."""
+    freqs = f'1.0:{1.0 + (max(segments // 2, 1) - 1) * 1.0:g}:1.0'
+    env = dict(os.environ, ROS_DOMAIN_ID=str(150 + os.getpid() % 60 + 5),
+               ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST')
+    env.setdefault('ROS_LOG_DIR', os.path.join(tempfile.gettempdir(), 'mr_halfcar_bench_roslog'))
+    env['PYTHONPATH'] = os.pathsep.join([ROOT, env.get('PYTHONPATH', '')]).rstrip(os.pathsep)
+    exe = os.path.join(os.path.dirname(sys.executable), 'mr-halfcar-run')
+    cmd = ([exe] if os.path.exists(exe) else [sys.executable, '-m', 'mr_halfcar_ros.run_graph']) + [
+        '--controllers', 'skyhook', '--phases', 'in,anti' if segments > 1 else 'in', '--freqs', freqs,
+        '--dwell', repr(float(dwell)), '--eval-window', repr(float(dwell) / 2), '--bag', str(bag)]
+    p = subprocess.run(cmd, env=env, capture_output=True, text=True)
+    m = re.search(r'mr-halfcar-run: .*steps/s.*', p.stderr)
+    if p.returncode != 0:
+        sys.exit(f'mr-halfcar-run failed:\n{p.stdout}{p.stderr}')
+    return m.group(0) if m else ''
 
 
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument('--segments', type=int, default=25)
-    ap.add_argument('--dwell', type=float, default=8.0)
+    ap.add_argument('--synthetic', action='store_true', help='a synthetic bag instead of a real run')
+    ap.add_argument('--segments', type=int, help='segments (real run 10, synthetic 25)')
+    ap.add_argument('--dwell', type=float, help='seconds per segment (real run 5, synthetic 8)')
     ap.add_argument('--sensors', action='store_true', help='add the 5 sensor topics at 1 kHz')
     ap.add_argument('--bag', help='benchmark this bag instead of writing one')
     ap.add_argument('--keep', help='write the synthetic bag here (kept) instead of a temp dir')
-    ap.add_argument('--repeat', type=int, default=3, help='fast-path repetitions (best of)')
+    ap.add_argument('--repeat', type=int, default=3, help='passes per path (median)')
     args = ap.parse_args()
+    if args.segments is None:
+        args.segments = 25 if args.synthetic else 10
+    if args.dwell is None:
+        args.dwell = 8.0 if args.synthetic else 5.0
+    print(f'# bench_bagio: nproc={os.cpu_count()}  loadavg={" ".join(f"{x:.2f}" for x in os.getloadavg())}')
 
     topic = load_contract()['truth'].name
     names = GroundTruth.names()
@@ -59,6 +91,10 @@ def main():
             bag = Path(args.keep) if args.keep else Path(tmp) / 'bench_bag'
             freqs = np.linspace(1.0, 10.0, args.segments)
             t0 = time.perf_counter()
+        if not args.bag and not args.synthetic:
+            line = record_real_run(bag, args.segments, args.dwell)
+            print(f'recorded a real run into {bag} in {time.perf_counter() - t0:.1f} s ({line})')
+        elif not args.bag:
             segs = [SyntheticSegment(float(f), k % 2 == 1) for k, f in enumerate(freqs)]
             write_synthetic_run(bag, segs,
                                 dwell=args.dwell, eval_s=args.dwell / 2,
@@ -78,7 +114,7 @@ def main():
             total = sum(t.count for t in b.topics.values())
             size = b.size_bytes
         tf, vf = timed(fast, args.repeat)
-        ts, vs = timed(slow, 1)
+        ts, vs = timed(slow, args.repeat)
         n = len(vf)
         same = (np.array_equal(vf.values, vs.values) and np.array_equal(vf.stamp, vs.stamp)
                 and np.array_equal(vf.log_time, vs.log_time))
