@@ -133,8 +133,10 @@ class ControllerRuntime:
 
     Safety (safety.py): an implausible sample is rejected per scenario (counted in `rejected`,
     the estimator holds its last good state); every command is finite and in [0, i_max] (a
-    non-finite one becomes cp.failsafe_current, counted in `unsafe_outputs`); a diverged FxLMS
-    filter is reset (MixedFxLMS.weight_resets). None of it changes a fault-free run."""
+    non-finite one becomes cp.failsafe_current, counted in `unsafe_outputs`); a scenario whose
+    samples were all rejected for longer than cp.sensor_timeout is blind and gets the fail-safe
+    current (`blind_commands`); a diverged FxLMS filter is reset (MixedFxLMS.weight_resets).
+    None of it changes a fault-free run."""
 
     def __init__(self, cp: ControllerParams, mp: ModelParams, n: int) -> None:
         self.mp, self.n = mp, n
@@ -144,6 +146,8 @@ class ControllerRuntime:
         self.controller = make_controller(cp, mp, n)
         self.i_max = mp.bouc_wen.i_max
         self.rejected = 0                     # scenario-samples rejected as implausible
+        self.bad_run = np.zeros(n, dtype=np.int64)   # consecutive rejected samples per scenario
+        self.blind_commands = 0               # commands replaced by the fail-safe current
         self.unsafe_outputs = 0               # commands that were not finite or out of range
 
     @property
@@ -171,8 +175,11 @@ class ControllerRuntime:
             valid = plausible(readings, self.cp)
             if not valid.all():
                 self.rejected += int((~valid).sum())
+                self.bad_run = np.where(valid, 0, self.bad_run + 1)
                 self.estimator.update(readings, valid)
             else:
+                if self.rejected:
+                    self.bad_run[:] = 0
                 self.estimator.update(readings)
         if k % self.control_every:
             return None
@@ -185,4 +192,15 @@ class ControllerRuntime:
         safe = safe_currents(out, self.i_max, self.cp.failsafe_current)
         if safe is not out:
             self.unsafe_outputs += int(np.sum(~((out >= 0.0) & (out <= self.i_max))))
+        if self.rejected:
+            blind = self.blind
+            if blind.any():               # only rejected samples for sensor_timeout: blind
+                safe = np.where(blind[:, None], self.cp.failsafe_current, safe)
+                self.blind_commands += int(blind.sum())
         return safe
+
+    @property
+    def blind(self) -> np.ndarray:
+        """(N,) bool: every sample of the last `sensor_timeout` s was rejected; the estimates are
+        stale and the commands are the fail-safe current until a good sample comes."""
+        return self.bad_run * self.mp.timing.dt > self.cp.sensor_timeout

@@ -185,3 +185,21 @@ def test_sensor_codec_then_runtime_never_commands_nan(row):
     rt = ControllerRuntime(CP, MP, 1)
     out = rt.on_sample(0, SensorReadings.from_matrix(back[None, :]))
     assert np.all(np.isfinite(out)) and np.all((out >= 0.0) & (out <= I_MAX))
+
+
+def test_only_rejected_samples_for_the_sensor_timeout_give_the_failsafe_current():
+    cp = CP.replace(sensor_timeout=0.02, failsafe_current=0.5)
+    rt = ControllerRuntime(cp, MP, 1)
+    for k, row in enumerate(GOOD[:100]):
+        rt.on_sample(k, _readings(row))
+    broken = [list(r) for r in GOOD[100:160]]
+    for r in broken:
+        r[SensorReadings.names().index("stroke_r")] = 0.3      # the stroke sensor is broken
+    outs = [rt.on_sample(100 + j, _readings(r)) for j, r in enumerate(broken)]
+    cmds = [o for o in outs if o is not None]
+    n_limit = round(0.02 / MP.timing.dt)
+    assert not np.array_equal(cmds[0], [[0.5, 0.5]])           # within the timeout: held estimate
+    assert all(np.array_equal(o, [[0.5, 0.5]]) for o in outs[n_limit + 2::][::2] if o is not None)
+    assert rt.blind.all() and rt.blind_commands > 0
+    rt.on_sample(160, _readings(GOOD[160]))                    # a good sample: control again
+    assert not rt.blind.any()

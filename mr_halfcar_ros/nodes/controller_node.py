@@ -190,6 +190,8 @@ class ControllerNode(Node):
         self.n_failsafe_cmds = 0
         self.blind = False
         self._resets_logged = 0
+        self._rejected_reported = 0
+        self._last_diag_wall = 0
         self.last_sample_wall = time.monotonic_ns()    # start-up counts: blind until data comes
         self.watchdog_enabled = not use_sim and not self.ideal
         if self.watchdog_enabled:
@@ -339,6 +341,9 @@ class ControllerNode(Node):
         else:
             self.runtime.on_sample(1, readings, truth)   # estimator update only (k odd)
             self.latest_stamp, self.latest_truth, self._latest_arrival = stamp, truth, arrived
+        if (self.runtime.rejected != self._rejected_reported
+                and now_wall - self._last_diag_wall > 200_000_000):
+            self.publish_diagnostics()            # a new fault is reported at once (<= 5/s)
         if self.runtime.weight_resets != self._resets_logged:
             self._resets_logged = self.runtime.weight_resets
             self.get_logger().warning(f"FxLMS filter diverged (non-finite or a tap beyond "
@@ -395,6 +400,8 @@ class ControllerNode(Node):
     # ------------------------------------------------------------------ diagnostics
     def publish_diagnostics(self) -> None:
         now = time.monotonic_ns()
+        self._last_diag_wall = now
+        self._rejected_reported = self.runtime.rejected
         s = self.sample_stats.summary(now)
         cs = self.cmd_stats.summary(now)
         vals = {"algorithm": self.cp.algorithm, "ideal_sensing": self.ideal, "trigger": self.trigger,
@@ -414,10 +421,13 @@ class ControllerNode(Node):
                 "invalid_messages": self.n_invalid_msgs,
                 "sensor_timeouts": self.n_sensor_timeouts,
                 "sensor_timeout_active": self.blind,
+                "blind_failsafe_commands": self.runtime.blind_commands,
+                "all_samples_rejected": bool(self.runtime.blind.any()),
                 "failsafe_commands": self.n_failsafe_cmds}
-        if self.blind:
-            level, msg = 2, (f"no sensor data for more than {self.cp.sensor_timeout:g} s: "
-                             f"fail-safe current {self.cp.failsafe_current:g} A")
+        if self.blind or self.runtime.blind.any():
+            level, msg = 2, (f"no {'plausible ' if not self.blind else ''}sensor data for more "
+                             f"than {self.cp.sensor_timeout:g} s: fail-safe current "
+                             f"{self.cp.failsafe_current:g} A")
         elif self.n_samples == 0:
             level, msg = 1, "no sensor data yet"
         else:

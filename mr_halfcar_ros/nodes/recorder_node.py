@@ -16,6 +16,12 @@ deserialized and re-serialized.
   (reliable) plant; 'reliable' makes the recording lossless against a lockstep plant.
 - Refuses to write into an existing path. Closes the bag (metadata.yaml, MCAP summary) on
   Ctrl-C / SIGTERM and at normal shutdown.
+- Crash safety: MCAP chunks (1 MiB each) are pushed to the OS at least once a second (a 1 s
+  flush timer), so after a SIGKILL (or a power cut, minus what the OS had not written) every
+  chunk completed more than ~1 s before is on disk; the bag then has no metadata.yaml and
+  `mr-halfcar-analyze --recover` reads its complete chunks (the open chunk is lost).
+- Write errors (unwritable path, full disk): a clear error and exit status 3; the bag directory
+  is renamed to `<bag>.incomplete` without metadata.yaml, so it never looks like a complete bag.
 """
 from __future__ import annotations
 
@@ -25,6 +31,7 @@ from datetime import datetime
 from pathlib import Path
 
 import rclpy
+import rclpy.exceptions
 import rclpy.executors
 import yaml
 from rcl_interfaces.msg import ParameterDescriptor
@@ -39,6 +46,10 @@ NODE_NAME = "recorder"
 
 class RecorderError(RuntimeError):
     """The bag cannot be written (e.g. its path exists already)."""
+
+
+class RecorderWriteError(RecorderError):
+    """Writing the bag failed mid-run (e.g. the disk is full); the bag was set aside."""
 
 
 def _rosbags_qos(spec: QosSpec, reliability: str | None = None):
@@ -101,7 +112,16 @@ class RecorderNode(Node):
         self.typestore = get_typestore(Stores.ROS2_JAZZY)
         self.writer = Writer(self.path, version=9,
                              storage_plugin=StoragePlugin.MCAP if storage == "mcap" else StoragePlugin.SQLITE3)
-        self.writer.open()
+        self.failed: str | None = None
+        try:
+            self.writer.open()
+        except OSError as exc:
+            created = self.path.exists()
+            if created:
+                self._set_aside()
+            raise RecorderError(f"cannot create bag {self.path}: {exc.strerror or exc}"
+                                + (f" (set aside as {self.incomplete_path})" if created else "")) from None
+        self.create_timer(1.0, self._flush)
         self.header_stamps = stamp == "header"
         self.last_stamp = 0
         self.counts: dict[str, int] = {}
@@ -151,7 +171,11 @@ class RecorderNode(Node):
                     t = self.last_stamp
             else:
                 t = self.get_clock().now().nanoseconds
-            write(conn, t, data)
+            try:
+                write(conn, t, data)
+            except OSError as exc:
+                self._write_failed(exc)
+                return
             counts[key] += 1
             if is_params:
                 self._remember_params(data)
@@ -170,8 +194,48 @@ class RecorderNode(Node):
         """Extra metadata stored in the bag at close (e.g. the one-process graph's run plan)."""
         self.custom[key] = value
 
+    @property
+    def incomplete_path(self) -> Path:
+        return self.path.with_name(self.path.name + ".incomplete")
+
+    def _flush(self) -> None:
+        """Hand what the storage has buffered to the OS (completed MCAP chunks survive a kill)."""
+        bio = getattr(getattr(self.writer, "storage", None), "bio", None)
+        if bio is not None and not self.closed:
+            try:
+                bio.flush()
+            except OSError as exc:
+                self._write_failed(exc)
+
+    def _write_failed(self, exc: OSError) -> None:
+        if self.failed is None:
+            self.failed = f"writing bag {self.path} failed: {exc.strerror or exc}"
+            self.get_logger().error(self.failed + "; recording stopped")
+        self.closed = True
+
+    def _set_aside(self) -> None:
+        """No metadata.yaml (it would mark the bag complete); rename the directory."""
+        try:
+            (self.path / "metadata.yaml").unlink(missing_ok=True)
+            self.path.rename(self.incomplete_path)
+        except OSError as exc:
+            self.get_logger().error(f"cannot set {self.path} aside: {exc}")
+
     def close(self) -> None:
-        """Write the bag's metadata and close it (idempotent)."""
+        """Write the bag's metadata and close it (idempotent). After a write error the bag is
+        set aside as <bag>.incomplete and RecorderWriteError says so."""
+        if self.failed is not None:
+            if not getattr(self, "_aside", False):
+                self._aside = True
+                try:
+                    self.writer.close()       # may fail again (disk full): what is there stays
+                except Exception:
+                    pass
+                self._set_aside()
+                self.failed += (f"; the {sum(self.counts.values())} messages written are in "
+                                f"{self.incomplete_path} (no metadata.yaml: read it with "
+                                f"mr-halfcar-analyze --recover)")
+            raise RecorderWriteError(self.failed)
         if self.closed:
             return
         self.closed = True
@@ -183,39 +247,56 @@ class RecorderNode(Node):
             sort_keys=True))
         for k, v in self.custom.items():
             w.set_custom_data(k, v)
-        w.close()
+        try:
+            w.close()
+        except OSError as exc:
+            self.closed = False
+            self._write_failed(exc)
+            self.close()
         self.get_logger().info(f"bag closed: {self.path} ({sum(self.counts.values())} messages)")
 
     def destroy_node(self):
-        self.close()
-        return super().destroy_node()
+        try:
+            self.close()
+        finally:
+            super().destroy_node()
 
 
 def main(argv=None) -> int:
+    """Exit status: 0 bag closed, 2 cannot start (bad parameters, the bag exists or cannot be
+    created), 3 writing failed mid-run (the bag was set aside as <bag>.incomplete)."""
     args = sys.argv if argv is None else argv
-    stop = common.init_process(args)           # SIGINT / SIGTERM -> stop, bag closed
+    try:
+        stop = common.init_process(args)       # SIGINT / SIGTERM -> stop, bag closed
+    except Exception as exc:                   # RCLError: e.g. a malformed --params-file
+        print(f"mr-halfcar-recorder: cannot start: {exc}", file=sys.stderr)
+        return 2
     ctx = rclpy.get_default_context()
     node = None
+    rc = 0
     try:
         node = RecorderNode()
         from rclpy.experimental import EventsExecutor
         ex = EventsExecutor(context=ctx)
         ex.add_node(node)
-        while ctx.ok() and not stop:
+        while ctx.ok() and not stop and node.failed is None:
             ex.spin_once(timeout_sec=0.1)
     except (KeyboardInterrupt, rclpy.executors.ExternalShutdownException):
         pass
-    except RecorderError as exc:
+    except (RecorderError, ValueError, rclpy.exceptions.ParameterException) as exc:
         print(f"mr-halfcar-recorder: {exc}", file=sys.stderr)
-        return 2
+        rc = 2
     finally:
         if node is not None:
-            node.close()
-            node.destroy_node()
+            try:
+                node.destroy_node()
+            except RecorderWriteError as exc:
+                print(f"mr-halfcar-recorder: {exc}", file=sys.stderr)
+                rc = 3
         if ctx.ok():
             rclpy.shutdown(context=ctx)
         stop.restore()
-    return 0
+    return rc
 
 
 if __name__ == "__main__":

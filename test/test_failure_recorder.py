@@ -1,0 +1,206 @@
+"""Recorder and analysis under failure: SIGKILL leaves a bag the analysis reads with --recover; an
+unwritable path or a full disk gives a clear error, a non-zero exit and no bag that looks complete;
+a bag of a run with faults (a broken stroke sensor) has them reported by the analysis."""
+import errno
+import os
+import shutil
+import signal
+import subprocess
+import sys
+import time
+import uuid
+from pathlib import Path
+
+import numpy as np
+import pytest
+from rclpy.experimental import EventsExecutor
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+
+from mr_halfcar_ros import analyze, run_graph
+from mr_halfcar_ros.contract import load_contract
+from mr_halfcar_ros.nodes import common
+from mr_halfcar_ros.nodes.controller_node import ControllerNode
+from mr_halfcar_ros.nodes.plant_node import PlantNode, make_program
+from mr_halfcar_ros.nodes.recorder_node import RecorderNode, RecorderWriteError, main as recorder_main
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+@pytest.fixture
+def graph(ros_context):
+    made = []
+
+    def add(thing):
+        made.append(thing)
+        return thing
+
+    yield add
+    for thing in reversed(made):
+        try:
+            thing.destroy_node() if hasattr(thing, "destroy_node") else thing.shutdown()
+        except RecorderWriteError:
+            pass
+
+
+def _env():
+    env = dict(os.environ)
+    env["PYTHONPATH"] = os.pathsep.join([str(ROOT), env.get("PYTHONPATH", "")]).rstrip(os.pathsep)
+    return env
+
+
+def _recorder(bag, *extra):
+    return subprocess.Popen([sys.executable, "-m", "mr_halfcar_ros.nodes.recorder_node", "--ros-args",
+                             "-p", f"bag:={bag}", *extra], env=_env(), stdout=subprocess.PIPE,
+                            stderr=subprocess.STDOUT, text=True)
+
+
+def _spin_until(ex, cond, timeout, what, proc=None):
+    end = time.monotonic() + timeout
+    while not cond():
+        assert proc is None or proc.poll() is None, proc.communicate()[0]
+        assert time.monotonic() < end, what
+        ex.spin_once(timeout_sec=0.02)
+
+
+def test_sigkilled_recorder_leaves_a_bag_the_analysis_recovers(ros_context, graph, tmp_path):
+    bag = tmp_path / "killed"
+    proc = _recorder(bag, "-p", "sensor_qos:=reliable")
+    try:
+        plant = graph(PlantNode(context=ros_context, parameter_overrides=[
+            Parameter("mode", value="lockstep"), Parameter("command_timeout", value=5.0)]))
+        ctrl = graph(ControllerNode(context=ros_context, parameter_overrides=[
+            Parameter("use_sim_time", value=True), Parameter("algorithm", value="passive")]))
+        ex = graph(EventsExecutor(context=ros_context))
+        ex.add_node(plant)
+        ex.add_node(ctrl)
+        _spin_until(ex, lambda: plant.pub_truth.get_subscription_count() >= 1
+                    and all(p.get_subscription_count() >= 2 for _, p in plant.pub_sensors),
+                    40.0, "the recorder never subscribed", proc)
+        # ~2.3 kB per sample: 1.6 s of samples are ~3.5 MiB, three complete 1 MiB MCAP chunks
+        plant.begin(make_program([2.0, 3.0], "in", 0.8, 0.4, 0.3))
+        _spin_until(ex, lambda: plant.done, 60.0, "the plant did not finish", proc)
+        end = time.monotonic() + 2.5                 # the recorder takes them; its flush timer runs
+        while time.monotonic() < end:
+            ex.spin_once(timeout_sec=0.05)
+        proc.send_signal(signal.SIGKILL)
+        proc.communicate(timeout=20)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert not (bag / "metadata.yaml").exists()      # it does not look complete
+    out = tmp_path / "res"
+    assert analyze.main([str(bag), "--out", str(out), "--quiet"]) == 2    # "rerun with --recover"
+    assert analyze.main([str(bag), "--out", str(out), "--quiet", "--recover"]) == 0
+    summary = (out / "summary.md").read_text()
+    assert "**truncated**" in summary
+    rows = (out / "transmissibility.csv").read_text().splitlines()
+    assert len(rows) >= 2 and ",2.0," in rows[1], rows        # at least segment 0 recovered
+
+
+def test_unwritable_bag_path_is_refused_and_nothing_is_created(tmp_path, capsys):
+    blocker = tmp_path / "a_file"
+    blocker.write_text("not a directory")
+    rc = recorder_main(["recorder", "--ros-args", "-p", f"bag:={blocker / 'bag'}"])
+    assert rc == 2
+    err = capsys.readouterr().err
+    assert "cannot create bag" in err and str(blocker / "bag") in err
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["a_file"]
+
+
+class _FullDisk:
+    """A file object that runs out of space after `budget` bytes (ENOSPC), like a full disk."""
+
+    def __init__(self, raw, budget):
+        self.raw, self.budget = raw, budget
+
+    def write(self, data):
+        if len(data) > self.budget:
+            raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
+        self.budget -= len(data)
+        return self.raw.write(data)
+
+    def flush(self):
+        return self.raw.flush()
+
+    def __getattr__(self, name):
+        return getattr(self.raw, name)
+
+
+def test_full_disk_sets_the_bag_aside_with_a_clear_error(ros_context, graph, tmp_path):
+    """In-process, with a write hook (portable; the tmpfs test below does it for real)."""
+    bag = tmp_path / "full"
+    rec = RecorderNode(context=ros_context, parameter_overrides=[Parameter("bag", value=str(bag))])
+    storage = rec.writer.storage
+    storage.bio = _FullDisk(storage.bio, 10_000)
+    node = graph(Node("feeder", context=ros_context))
+    t = load_contract()["truth"]
+    pub = node.create_publisher(common.msg_class(t.type), t.name, common.qos_profile(t.qos, min_depth=1000))
+    ex = graph(EventsExecutor(context=ros_context))
+    ex.add_node(node)
+    ex.add_node(rec)
+    _spin_until(ex, lambda: pub.get_subscription_count() > 0, 20.0, "no match")
+    tc = common.codec("truth")
+    for k in range(100):
+        pub.publish(tc.encode(k * 1_000_000, np.zeros(tc.n)))
+    _spin_until(ex, lambda: rec.counts["truth"] == 100, 20.0, "not received")
+    with pytest.raises(RecorderWriteError, match="No space left on device") as info:
+        rec.close()
+    assert "full.incomplete" in str(info.value) and "--recover" in str(info.value)
+    assert not bag.exists()
+    assert (tmp_path / "full.incomplete").is_dir()
+    assert not (tmp_path / "full.incomplete" / "metadata.yaml").exists()
+    with pytest.raises(RecorderWriteError):        # it keeps saying so
+        rec.destroy_node()
+
+
+@pytest.mark.skipif(os.geteuid() != 0 or shutil.which("mount") is None, reason="needs root to mount a tmpfs")
+def test_full_tmpfs_recorder_process_exits_3_and_sets_the_bag_aside(ros_context, graph, tmp_path):
+    mnt = tmp_path / "tiny"
+    mnt.mkdir()
+    if subprocess.run(["mount", "-t", "tmpfs", "-o", "size=64k", "tmpfs", str(mnt)],
+                      capture_output=True).returncode != 0:
+        pytest.skip("mount failed")
+    try:
+        bag = mnt / "bag"
+        proc = _recorder(bag, "-p", "topics:=[truth]")
+        try:
+            node = graph(Node("feeder", context=ros_context))
+            t = load_contract()["truth"]
+            pub = node.create_publisher(common.msg_class(t.type), t.name,
+                                        common.qos_profile(t.qos, min_depth=1000))
+            ex = graph(EventsExecutor(context=ros_context))
+            ex.add_node(node)
+            _spin_until(ex, lambda: pub.get_subscription_count() > 0, 30.0, "no match", proc)
+            tc = common.codec("truth")
+            for k in range(1000):                        # ~0.5 MB: far more than 64 kB
+                pub.publish(tc.encode(k * 1_000_000, np.zeros(tc.n)))
+                if k % 50 == 0:
+                    ex.spin_once(timeout_sec=0.001)
+            time.sleep(1.0)
+            proc.send_signal(signal.SIGINT)
+            output = proc.communicate(timeout=30)[0]
+        finally:
+            if proc.poll() is None:
+                proc.kill()
+        assert proc.returncode == 3, output
+        assert "No space left on device" in output and "bag.incomplete" in output
+        assert not bag.exists() and (mnt / "bag.incomplete").is_dir()
+        assert not (mnt / "bag.incomplete" / "metadata.yaml").exists()
+    finally:
+        subprocess.run(["umount", str(mnt)], capture_output=True)
+
+
+def test_analysis_reports_the_faults_of_a_run_with_a_broken_stroke_sensor(tmp_path):
+    """A real faulty run: a front stroke sensor 0.2 m off (beyond the damper's 0.1 m travel), so
+    the controller rejects every sample; the analysis flags the segment instead of staying silent."""
+    model = tmp_path / "broken_sensor.yaml"
+    model.write_text("sensors:\n  stroke_bias: 0.2\n")
+    bag = tmp_path / "faulty"
+    run_graph.run(run_graph.build_parser().parse_args([
+        "--quiet", "--controllers", "skyhook", "--phases", "in", "--freqs", "2:2:1",
+        "--dwell", "0.3", "--eval-window", "0.1", "--bag", str(bag), "--model-params", str(model)]))
+    out = tmp_path / "res"
+    assert analyze.main([str(bag), "--out", str(out), "--quiet"]) == 0
+    summary = (out / "summary.md").read_text()
+    assert "rejected_samples" in summary and "segments 0" in summary, summary
