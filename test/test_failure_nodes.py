@@ -1,0 +1,344 @@
+"""Controller and plant nodes under faults (real nodes, real topics): glitched sensor samples,
+sensor timeout with fail-safe current and recovery, bad parameters (run time and start-up),
+bad current commands at the plant, and a SIGKILLed controller process replaced by a new one."""
+import math
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+from rclpy.experimental import EventsExecutor
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+
+from mr_halfcar_ros.contract import SENSOR_TOPICS, load_contract
+from mr_halfcar_ros.nodes import common
+from mr_halfcar_ros.nodes import controller_node, plant_node
+from mr_halfcar_ros.nodes.controller_node import ControllerNode
+from mr_halfcar_ros.nodes.plant_node import PlantNode, make_program
+from mr_halfcar_ros.params import load_model_params
+from mr_halfcar_ros.plant import PlantSimulator
+from mr_halfcar_ros.road import BumpTrain
+from mr_halfcar_ros.signals import SensorReadings
+
+ROOT = Path(__file__).resolve().parents[1]
+CON = load_contract()
+MP = load_model_params()
+I_MAX = MP.bouc_wen.i_max
+
+
+@pytest.fixture
+def graph(ros_context):
+    made = []
+
+    def add(thing):
+        made.append(thing)
+        return thing
+
+    yield add
+    for thing in reversed(made):
+        thing.destroy_node() if hasattr(thing, "destroy_node") else thing.shutdown()
+
+
+def _spin_until(ex, cond, timeout=20.0, what="timed out", proc=()):
+    end = time.monotonic() + timeout
+    while not cond():
+        for p in proc:
+            assert p.poll() is None, p.communicate()[0]
+        assert time.monotonic() < end, what
+        ex.spin_once(timeout_sec=0.01)
+
+
+def _spin_for(ex, seconds):
+    end = time.monotonic() + seconds
+    while time.monotonic() < end:
+        ex.spin_once(timeout_sec=0.01)
+
+
+def _good_rows(n):
+    plant = PlantSimulator(MP, BumpTrain([2.0], [False], MP.road.amplitude))
+    rows = []
+    for _ in range(n):
+        r, _t = plant.sample()
+        rows.append(r.as_matrix()[0])
+        plant.apply_currents(np.full((1, 2), 0.4))
+        plant.advance()
+    return rows
+
+
+class _Sensors:
+    """A stand-in plant: publishes sensor samples and collects the controller's commands and
+    diagnostics."""
+
+    def __init__(self, ctx, add):
+        self.node = add(Node("fake_sensors", context=ctx))
+        self.codec = common.SensorCodec()
+        self.pubs = {k: self.node.create_publisher(common.msg_class(CON[k].type), CON[k].name,
+                                                   common.qos_profile(CON[k].qos, reliability="reliable",
+                                                                      min_depth=100))
+                     for k in SENSOR_TOPICS}
+        self.cmds, self.diag = [], []
+        cc = common.codec("current_cmd")
+        t = CON["current_cmd"]
+        self.node.create_subscription(common.msg_class(t.type), t.name,
+                                      lambda d: self.cmds.append(cc.decode(d)),
+                                      common.qos_profile(t.qos, min_depth=10000), raw=True)
+        t = CON["diagnostics"]
+        self.node.create_subscription(common.msg_class(t.type), t.name, self._on_diag,
+                                      common.qos_profile(t.qos, min_depth=100))
+
+    def _on_diag(self, msg):
+        for st in msg.status:
+            if st.name.startswith("controller"):
+                level = st.level[0] if isinstance(st.level, bytes) else int(st.level)
+                self.diag.append((level, st.message, {kv.key: kv.value for kv in st.values}))
+
+    def publish(self, stamp, row):
+        for k, data in self.codec.encode(stamp, list(row)).items():
+            self.pubs[k].publish(data)
+
+
+def _controller_graph(ctx, add, **params):
+    ctrl = add(ControllerNode(context=ctx, parameter_overrides=[
+        Parameter("sensor_qos", value="reliable"),
+        *[Parameter(k, value=v) for k, v in params.items()]]))
+    fake = _Sensors(ctx, add)
+    ex = add(EventsExecutor(context=ctx))
+    ex.add_node(ctrl)
+    ex.add_node(fake.node)
+    _spin_until(ex, lambda: ctrl._inputs_matched() and ctrl.pub_cmd.get_subscription_count() > 0,
+                what="no match")
+    return ctrl, fake, ex
+
+
+def _feed(ex, ctrl, fake, rows, k0):
+    """One sample at a time, each processed before the next (about 1 kHz)."""
+    for j, row in enumerate(rows):
+        n = ctrl.n_samples
+        fake.publish((k0 + j) * 1_000_000, row)
+        _spin_until(ex, lambda: ctrl.n_samples > n, 5.0, f"sample {k0 + j} not processed")
+    _spin_for(ex, 0.05)
+
+
+def test_glitched_samples_rejected_counted_commands_stay_safe(ros_context, graph):
+    ctrl, fake, ex = _controller_graph(ros_context, graph, sensor_timeout=30.0)
+    rows = _good_rows(120)
+    names = SensorReadings.names()
+    for j, (field, value) in enumerate([("acc_body_f", math.nan), ("gyro_pitch", math.inf),
+                                        ("acc_axle_f", 60 * 9.81), ("stroke_r", 0.25)]):
+        rows[40 + 10 * j][names.index(field)] = value
+    _feed(ex, ctrl, fake, rows[:100], 0)
+    _spin_until(ex, lambda: ctrl.n_samples >= 100, what=f"{ctrl.n_samples} samples")
+    ctrl.publish_diagnostics()
+    _spin_until(ex, lambda: fake.diag and int(fake.diag[-1][2]["rejected_samples"]) == 4,
+                what=str(fake.diag[-1:]))
+    assert ctrl.runtime.rejected == 4
+    vals = np.array([v for _, v in fake.cmds])
+    assert len(vals) == 50 and np.all(np.isfinite(vals)) and np.all((vals >= 0) & (vals <= I_MAX))
+    assert np.all(np.isfinite(ctrl.runtime.estimator.estimates.as_matrix()))
+
+
+def test_sensor_timeout_failsafe_error_and_recovery(ros_context, graph):
+    ctrl, fake, ex = _controller_graph(ros_context, graph, sensor_timeout=0.1, failsafe_current=0.5)
+    rows = _good_rows(200)
+    _feed(ex, ctrl, fake, rows[:60], 0)                # then silence
+    _spin_until(ex, lambda: ctrl.blind and len([c for c in fake.cmds if c[1] == (0.5, 0.5)]) >= 3,
+                what="no fail-safe commands")
+    _spin_until(ex, lambda: any(d[0] == 2 for d in fake.diag), what="no ERROR diagnostics")
+    err = [d for d in fake.diag if d[0] == 2][-1]
+    assert "fail-safe current 0.5 A" in err[1] and err[2]["sensor_timeout_active"] == "True"
+    n_before = len(fake.cmds)
+    _feed(ex, ctrl, fake, rows[60:100], 60)            # data returns: control resumes by itself
+    assert not ctrl.blind and ctrl.n_sensor_timeouts == 1
+    resumed = [c for c in fake.cmds[n_before:] if c[0] in {k * 1_000_000 for k in range(60, 100)}]
+    assert len(resumed) >= 15
+    _spin_until(ex, lambda: fake.diag[-1][0] == 0, what="no OK after recovery")
+
+
+def test_safety_parameters_have_ranges_and_bad_values_keep_the_old_one(ros_context):
+    ctrl = ControllerNode(context=ros_context)
+    try:
+        for name, bad in [("failsafe_current", 2.0), ("damper_travel", -0.1), ("sensor_timeout", 0.0),
+                          ("max_acceleration", 1e9), ("algorithm", "bang_bang")]:
+            old = ctrl.get_parameter(name).value
+            res = ctrl.set_parameters([Parameter(name, value=bad)])[0]
+            assert not res.successful and res.reason, name
+            assert ctrl.get_parameter(name).value == old
+        assert "one of" in ctrl.set_parameters([Parameter("algorithm", value="x")])[0].reason
+        d = ctrl.describe_parameters(["failsafe_current"])[0]
+        assert d.floating_point_range[0].to_value == pytest.approx(1.33) and d.description
+    finally:
+        ctrl.destroy_node()
+
+
+BAD_FILES = {
+    "not_yaml": ("{node}:\n  ros__parameters:\n    algorithm: [skyhook\n", "params file"),
+    "type": ("{node}:\n  ros__parameters:\n    {float_param}: abc\n", "expecting type 'DOUBLE'"),
+    "range": ("{node}:\n  ros__parameters:\n    {float_param}: -5.0\n", "out of range"),
+    "unknown_name": ("{node}:\n  ros__parameters:\n    no_such_parameter: 1.0\n",
+                     "unknown parameter(s) no_such_parameter"),
+}
+
+
+@pytest.mark.parametrize("case", sorted(BAD_FILES) + ["unknown_algorithm", "bad_fallback"])
+@pytest.mark.parametrize("which", ["controller", "plant"])
+def test_malformed_params_file_refused_at_start(which, case, tmp_path, capsys):
+    main = controller_node.main if which == "controller" else plant_node.main
+    if case == "unknown_algorithm":
+        text, expect = "controller:\n  ros__parameters:\n    algorithm: foo\n", "must be one of passive"
+        if which == "plant":
+            pytest.skip("plant has no algorithm")
+    elif case == "bad_fallback":
+        text, expect = "plant:\n  ros__parameters:\n    fallback: maybe\n", "must be 'hold' or 'failsafe'"
+        if which == "controller":
+            pytest.skip("controller has no fallback")
+    else:
+        text, expect = BAD_FILES[case]
+        text = text.format(node=which, float_param="g_f" if which == "controller" else "dwell")
+    f = tmp_path / "p.yaml"
+    f.write_text(text)
+    import rclpy.utilities
+    try:
+        assert main([which, "--ros-args", "--params-file", str(f)]) == 2
+    finally:                      # main() used (and shut down) the default context: a fresh one
+        rclpy.utilities.get_default_context(shutting_down=True)
+    err = capsys.readouterr().err
+    assert expect in err, err
+
+
+def test_plant_counts_and_clips_bad_commands(ros_context, graph):
+    """A misbehaving controller answers with NaN, negative, too large and malformed commands."""
+    plant = graph(PlantNode(context=ros_context, parameter_overrides=[
+        Parameter("mode", value="lockstep"), Parameter("command_timeout", value=0.5),
+        Parameter("wait_for_controller", value=5.0)]))
+    bad = graph(Node("bad_controller", context=ros_context))
+    cc, ac = common.codec("current_cmd"), common.codec("segment_ack")
+    sc, tc = common.codec("segment"), common.codec("truth")
+    cmd_pub = bad.create_publisher(common.msg_class(CON["current_cmd"].type), CON["current_cmd"].name,
+                                   common.qos_profile(CON["current_cmd"].qos))
+    ack_pub = bad.create_publisher(common.msg_class(CON["segment_ack"].type), CON["segment_ack"].name,
+                                   common.qos_profile(CON["segment_ack"].qos))
+    answers = iter([(0.2, 0.3), (math.nan, 0.4), (-1.0, 5.0), "junk", (0.6, math.inf)] + [(0.1, 0.1)] * 100)
+    truth = []
+    i_f, i_r = CON["truth"].names.index("i_f"), CON["truth"].names.index("i_r")
+
+    def on_truth(data):
+        stamp, v = tc.decode(data)
+        truth.append((stamp, v[i_f], v[i_r]))
+        if (stamp // 1_000_000) % 2 == 0:
+            a = next(answers)
+            if a == "junk":                          # a JointState with the wrong names
+                m = common.msg_class(CON["current_cmd"].type)()
+                m.header.stamp = common.ns_to_time(stamp)
+                m.name, m.position = ["x"], [1.0]
+                cmd_pub.publish(m)
+                cmd_pub.publish(cc.encode(stamp, [0.5, 0.5]))
+            else:
+                cmd_pub.publish(cc.encode(stamp, list(a)))
+
+    bad.create_subscription(common.msg_class(CON["truth"].type), CON["truth"].name, on_truth,
+                            common.qos_profile(CON["truth"].qos, min_depth=1000), raw=True)
+    bad.create_subscription(common.msg_class(CON["segment"].type), CON["segment"].name,
+                            lambda d: ack_pub.publish(ac.encode(sc.decode(d)[0], [sc.decode(d)[1][0]])),
+                            common.qos_profile(CON["segment"].qos), raw=True)
+    ex = graph(EventsExecutor(context=ros_context))
+    ex.add_node(plant)
+    ex.add_node(bad)
+    _spin_until(ex, lambda: plant.sub_cmd.get_publisher_count() > 0, what="no match")
+    plant.begin(make_program([2.0], "in", 0.04, 0.02, 0.3))
+    _spin_until(ex, lambda: plant.done, what="plant hung")
+    _spin_for(ex, 0.2)
+    got = {s // 1_000_000: (a, b) for s, a, b in truth}
+    # the command for sample k acts from sample k+1 on (zero-order hold)
+    assert got[1] == (0.2, 0.3)
+    assert got[3] == (0.2, 0.4)                       # NaN: the previous command is held
+    assert got[5] == (0.0, I_MAX)                     # clipped into [0, 1.33]
+    assert got[7] == (0.5, 0.5)                       # the malformed one was ignored
+    assert got[9] == (0.6, 0.5)                       # inf: the previous 0.5 is held
+    assert plant.n_invalid_cmds == 1
+    assert int(plant.sim.clipped.sum()) == 4
+    diag = {}
+    dn = graph(Node("diag_probe", context=ros_context))
+    dn.create_subscription(common.msg_class(CON["diagnostics"].type), CON["diagnostics"].name,
+                           lambda m: diag.update({kv.key: kv.value for st in m.status
+                                                  if st.name.startswith("plant") for kv in st.values}),
+                           common.qos_profile(CON["diagnostics"].qos))
+    ex.add_node(dn)
+    _spin_until(ex, lambda: dn.count_publishers(CON["diagnostics"].name) > 0, what="no diag")
+    _spin_for(ex, 0.1)
+    plant.publish_diagnostics()
+    _spin_until(ex, lambda: "clipped_commands" in diag, what="no plant diagnostics")
+    assert diag["clipped_commands"] == "4" and diag["invalid_commands"] == "1"
+
+
+def _env():
+    env = dict(os.environ)
+    env["PYTHONPATH"] = os.pathsep.join([str(ROOT), env.get("PYTHONPATH", "")]).rstrip(os.pathsep)
+    return env
+
+
+def _controller_proc():
+    return subprocess.Popen([sys.executable, "-m", "mr_halfcar_ros.nodes.controller_node",
+                             "--ros-args", "-p", "algorithm:=skyhook"], env=_env(),
+                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+
+
+def test_sigkilled_controller_plant_falls_back_and_a_new_controller_takes_over(ros_context, graph):
+    con = CON
+    obs = graph(Node("observer", context=ros_context))
+    diag, cmds = {}, [0]
+
+    def on_diag(msg):
+        for st in msg.status:
+            if st.name.startswith("plant"):
+                diag.update({kv.key: kv.value for kv in st.values})
+                diag["_level"] = st.level[0] if isinstance(st.level, bytes) else int(st.level)
+
+    obs.create_subscription(common.msg_class(con["diagnostics"].type), con["diagnostics"].name,
+                            on_diag, common.qos_profile(con["diagnostics"].qos, min_depth=100))
+    obs.create_subscription(common.msg_class(con["current_cmd"].type), con["current_cmd"].name,
+                            lambda d: cmds.__setitem__(0, cmds[0] + 1),
+                            common.qos_profile(con["current_cmd"].qos, min_depth=1000), raw=True)
+    ex = graph(EventsExecutor(context=ros_context))
+    ex.add_node(obs)
+    ctrl = _controller_proc()
+    plant = subprocess.Popen([sys.executable, "-m", "mr_halfcar_ros.nodes.plant_node", "--ros-args",
+                              "-p", "mode:=realtime", "-p", "frequencies:=[2.0]", "-p", "dwell:=60.0",
+                              "-p", "eval_window:=1.0", "-p", "command_timeout:=0.2",
+                              "-p", "fallback:=failsafe", "-p", "failsafe_current:=0.5",
+                              "-p", "wait_for_controller:=30.0"],
+                             env=_env(), stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    ctrl2 = None
+    try:
+        _spin_until(ex, lambda: int(diag.get("commands", 0)) > 200, 60.0,
+                    "the plant never got commands", [plant, ctrl])
+        assert diag["fallback_active"] == "False"
+        ctrl.send_signal(signal.SIGKILL)
+        ctrl.communicate(timeout=10)
+        _spin_until(ex, lambda: diag.get("fallback_active") == "True", 10.0,
+                    "no fallback after the kill", [plant])
+        assert diag["_level"] == 1 and int(diag["command_timeouts"]) >= 1
+        steps_then = int(diag["steps"])
+        _spin_for(ex, 1.5)
+        assert plant.poll() is None and int(diag["steps"]) > steps_then + 500   # carries on
+        n_cmds = int(diag["commands"])
+        ctrl2 = _controller_proc()
+        _spin_until(ex, lambda: diag.get("fallback_active") == "False"
+                    and int(diag.get("commands", 0)) > n_cmds + 200, 60.0,
+                    "the new controller did not take over", [plant, ctrl2])
+        assert diag["_level"] == 0
+    finally:
+        for p in (plant, ctrl, ctrl2):
+            if p is not None and p.poll() is None:
+                p.send_signal(signal.SIGINT)
+        for p in (plant, ctrl, ctrl2):
+            if p is not None:
+                try:
+                    p.communicate(timeout=20)
+                except subprocess.TimeoutExpired:
+                    p.kill()
+    assert plant.returncode == 0
