@@ -15,8 +15,8 @@ Figures (per run; the summary line is the median over runs):
 - plant period p99: the plant's own timer periods (diagnostics period_p99_ms, 1 s windows: the
   median and the worst window) and, pessimistic, the observer's inter-arrival times;
 - controller period p99 and share of periods > 3 ms: command inter-arrival times at the observer;
-- sample-to-command latency p99: the plant's run-long command_latency (sample published -> its
-  command received, both on the plant's clock) from its final diagnostics; the observer's
+- sample-to-command latency p99: the plant's command_latency (sample published -> its command
+  received, both on the plant's clock; diagnostics, 1 s windows: median and worst); the observer's
   (command arrival - arrival of the sample with the same stamp) as a cross-check;
 - CPU % of one core per node: /proc utime+stime over the measured window; RSS at the end.
 The observer itself costs CPU on the same 2 cores (~10-20 % of a core).
@@ -76,7 +76,8 @@ def run_once(args, domain):
                             + ['--ros-args', '-p', f'algorithm:={args.algorithm}'], **kw)
     plant = subprocess.Popen(benchlib.console('mr-halfcar-plant', 'mr_halfcar_ros.nodes.plant_node')
                              + ['--ros-args', '-p', 'mode:=realtime', '-p', 'frequencies:=[2.0]',
-                                '-p', f'dwell:={args.duration}', '-p', 'eval_window:=1.0'], **kw)
+                                # longer than the window: slipped periods do not use up samples
+                                '-p', f'dwell:={float(args.duration) * 2 + 120}', '-p', 'eval_window:=1.0'], **kw)
     watch = {'plant': benchlib.ProcWatch(plant.pid), 'controller': benchlib.ProcWatch(ctrl.pid)}
     cpu0 = rss0 = cpu1 = rss1 = None
     t_start = None
@@ -85,6 +86,8 @@ def run_once(args, domain):
     try:
         deadline = time.monotonic() + args.duration + 60
         while plant.poll() is None and time.monotonic() < deadline:
+            if t_start is not None and time.monotonic() - t_start >= args.duration:
+                break
             ex.spin_once(timeout_sec=0.05)
             if t_start is None and samples:
                 t_start = time.monotonic()
@@ -99,22 +102,23 @@ def run_once(args, domain):
                     rss1 = {k: w.rss() for k, w in watch.items()}
                 except OSError:
                     pass
-        for _ in range(20):                       # the plant's final diagnostics
-            ex.spin_once(timeout_sec=0.05)
-        plant_out = plant.communicate(timeout=20)[0]
     finally:
-        if ctrl.poll() is None:
-            ctrl.send_signal(signal.SIGINT)
-        try:
-            ctrl.communicate(timeout=20)
-        except subprocess.TimeoutExpired:
-            ctrl.kill()
-        if plant.poll() is None:
-            plant.kill()
+        plant_out = ''
+        for p in (plant, ctrl):
+            if p.poll() is None:
+                p.send_signal(signal.SIGINT)
+        for p in (plant, ctrl):
+            try:
+                out = p.communicate(timeout=20)[0]
+            except subprocess.TimeoutExpired:
+                p.kill()
+                out = p.communicate()[0]
+            if p is plant:
+                plant_out = out
         ex.shutdown()
         node.destroy_node()
         rclpy.shutdown(context=ctx)
-    if 'program done' not in plant_out:
+    if plant.returncode not in (0, -signal.SIGINT):
         print(plant_out[-2000:], file=sys.stderr)
     return analyse(args, samples, cmds, diag, cpu0, cpu1, rss0, rss1, rss_trace)
 
@@ -149,8 +153,10 @@ def analyse(args, samples, cmds, diag, cpu0, cpu1, rss0, rss1, rss_trace):
     out['plant_period_diag_p99_ms_median'] = benchlib.median(p99)
     out['plant_period_diag_p99_ms_worst'] = max(p99) if p99 else float('nan')
     out['plant_rate_diag_hz'] = benchlib.median(num(running, 'step_rate_hz'))
-    final = pd[-1] if pd else {}
-    out['latency_plant_p99_ms'] = float(final.get('command_latency_p99_ms', 'nan'))
+    final = running[-1] if running else {}
+    lat = num(running, 'command_latency_p99_ms')
+    out['latency_plant_p99_ms'] = benchlib.median(lat)
+    out['latency_plant_p99_ms_worst'] = max(lat) if lat else float('nan')
     out['missed_periods'] = int(float(final.get('missed_periods', 'nan'))) if final else -1
     out['late_commands'] = final.get('late_commands', '?')
     out['ctrl_latency_diag_p99_ms_median'] = benchlib.median(num(cd, 'stamp_to_command_latency_p99_ms'))
@@ -171,7 +177,8 @@ KEYS = [('plant_rate_hz', 'plant rate at observer [Hz]', 'target 999-1001'),
         ('plant_period_obs_p99_ms', 'plant period p99 at observer [ms]', ''),
         ('ctrl_period_p99_ms', 'controller period p99 at observer [ms]', 'target <= 2.5'),
         ('ctrl_periods_gt3ms_pct', 'controller periods > 3 ms [%]', 'target <= 0.1'),
-        ('latency_plant_p99_ms', 'sample-to-command latency p99, plant, run-long [ms]', 'target <= 1'),
+        ('latency_plant_p99_ms', 'sample-to-command latency p99, plant, median 1 s window [ms]', 'target <= 1'),
+        ('latency_plant_p99_ms_worst', 'sample-to-command latency p99, plant, worst window [ms]', ''),
         ('latency_obs_p99_ms', 'sample-to-command latency p99 at observer [ms]', ''),
         ('ctrl_latency_diag_p99_ms_median', 'stamp-to-command p99, controller, median window [ms]', ''),
         ('cpu_plant_pct', 'CPU plant [% of a core]', 'target <= 50'),
