@@ -376,6 +376,9 @@ def _write_outputs(args, out: dict) -> None:
 
 def main(argv: Sequence[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
+    # one process: a private domain and localhost discovery unless the user set them
+    from .nodes import common
+    common.isolation_defaults(private_domain=True)
     try:
         out = run(args)
     except UsageError as exc:

@@ -507,8 +507,24 @@ def install_stop_handlers() -> StopFlag:
     return flag
 
 
+def isolation_defaults(env=None, *, private_domain: bool = False) -> dict[str, str]:
+    """Keep discovery on this machine unless the user chose otherwise: ROS_AUTOMATIC_DISCOVERY_RANGE
+    defaults to LOCALHOST (Jazzy's own default is SUBNET) and, with `private_domain` (a
+    one-process graph that nothing else needs to find), ROS_DOMAIN_ID to one of 82..101 from the
+    PID. Values already set are kept. Returns what is in effect. LOCALHOST alone does not isolate
+    two graphs on one machine (ROS_PLATFORM.md): that is what the domain id is for."""
+    import os
+    env = os.environ if env is None else env
+    env.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+    if private_domain:
+        env.setdefault("ROS_DOMAIN_ID", str(101 - os.getpid() % 20))
+    return {k: env.get(k, "") for k in ("ROS_DOMAIN_ID", "ROS_AUTOMATIC_DISCOVERY_RANGE")}
+
+
 def init_process(args) -> StopFlag:
-    """rclpy.init for a node process, with flag-based SIGINT/SIGTERM handling."""
+    """rclpy.init for a node process (discovery on this machine unless the user set
+    ROS_AUTOMATIC_DISCOVERY_RANGE), with flag-based SIGINT/SIGTERM handling."""
+    isolation_defaults()
     import rclpy
     from rclpy.signals import SignalHandlerOptions
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
