@@ -102,6 +102,11 @@ def main():
 
     runs = []
     with tempfile.TemporaryDirectory() as tmp:
+        # untimed: compiles the plant kernels once if this checkout's numba cache is cold
+        subprocess.run(benchlib.console('mr-halfcar-sweep', 'mr_halfcar_ros.sweep') + [
+            '--out', os.path.join(tmp, 'warm'), '--quiet', '--controllers', 'passive',
+            '--phases', 'in', '--freqs', '2:2:1', '--dwell', '0.1', '--eval-window', '0.05'],
+            capture_output=True, env=dict(os.environ, PYTHONPATH=benchlib.ROOT))
         for i in range(args.repeat):
             r = run_cli(args, os.path.join(tmp, f'run{i}'))
             runs.append(r)
