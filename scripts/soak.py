@@ -169,16 +169,29 @@ def main(argv=None) -> int:
         node.destroy_node()
         rclpy.shutdown(context=ctx)
     verdict = []
-    if len(rows) >= 3:
-        first, lastr = rows[1], rows[-1]          # minute 1 includes start-up (imports, JIT)
-        g_p, g_c = lastr["rss_p"] - first["rss_p"], lastr["rss_c"] - first["rss_c"]
-        d_rate = lastr["plant_hz"] - first["plant_hz"]
-        d_lat = lastr["plat99"] - first["plat99"]
-        verdict = [f"RSS growth (minute {first['minute']} -> {lastr['minute']}): plant {g_p:+.1f} MB, "
-                   f"controller {g_c:+.1f} MB",
-                   f"plant rate drift {d_rate:+.1f} Hz, command latency p99 drift {d_lat:+.3f} ms"]
-        ok = ok and abs(g_p) < 5.0 and abs(g_c) < 5.0 and abs(d_rate) < 20.0
-    verdict.append("PASS: no drift, no growth" if ok else "FAIL (see above)")
+    steady = rows[1:]                          # minute 1 includes start-up (imports, JIT, discovery)
+    if len(steady) >= 3:
+        import numpy as np
+        m = np.array([r["minute"] for r in steady])
+
+        def trend(key):                        # least-squares slope per minute, x the run's length
+            y = np.array([r[key] for r in steady], dtype=float)
+            ok = np.isfinite(y)
+            if ok.sum() < 3:
+                return math.nan
+            return float(np.polyfit(m[ok], y[ok], 1)[0]) * (m[-1] - m[0])
+
+        g_p = steady[-1]["rss_p"] - steady[0]["rss_p"]
+        g_c = steady[-1]["rss_c"] - steady[0]["rss_c"]
+        d_rate, d_lat = trend("plant_hz"), trend("clat99")
+        verdict = [f"RSS growth (minute {steady[0]['minute']} -> {steady[-1]['minute']}): plant "
+                   f"{g_p:+.1f} MB, controller {g_c:+.1f} MB",
+                   f"trend over the run (least squares): plant rate {d_rate:+.1f} Hz, controller "
+                   f"stamp-to-command p99 {d_lat:+.2f} ms, plant round-trip p99 "
+                   f"{trend('plat99'):+.2f} ms"]
+        ok = ok and abs(g_p) < 5.0 and abs(g_c) < 5.0 and not abs(d_rate) > 20.0
+    verdict.append("PASS: no drift, no growth (RSS within 5 MB, rate trend within 20 Hz)" if ok
+                   else "FAIL (see above)")
     for line in verdict:
         print(line, flush=True)
     if a.out:

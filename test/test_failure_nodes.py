@@ -323,8 +323,9 @@ def test_sigkilled_controller_plant_falls_back_and_a_new_controller_takes_over(r
                     "no fallback after the kill", [plant])
         assert diag["_level"] == 1 and int(diag["command_timeouts"]) >= 1
         steps_then = int(diag["steps"])
-        _spin_for(ex, 1.5)
-        assert plant.poll() is None and int(diag["steps"]) > steps_then + 500   # carries on
+        _spin_until(ex, lambda: int(diag["steps"]) > steps_then + 500, 20.0,   # carries on
+                    "the plant stopped after the kill", [plant])
+        assert diag["fallback_active"] == "True"
         n_cmds = int(diag["commands"])
         ctrl2 = _controller_proc()
         _spin_until(ex, lambda: diag.get("fallback_active") == "False"

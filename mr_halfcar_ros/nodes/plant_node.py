@@ -37,7 +37,7 @@ import numpy as np
 import rclpy
 import rclpy.exceptions
 import rclpy.executors
-from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor, SetParametersResult
+from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, SetParametersResult
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 
@@ -205,7 +205,8 @@ class PlantNode(Node):
                                                    "before the fallback applies, s",
                                        floating_point_range=rng(0.001, 600.0))),
             ("fallback", "hold", d(description="on command timeout: 'hold' the last command or "
-                                               "'failsafe' (apply failsafe_current)")),
+                                               "'failsafe' (apply failsafe_current)",
+                                   additional_constraints="one of: hold, failsafe")),
             ("failsafe_current", load_controller_params().failsafe_current, d(
                 description="current of the 'failsafe' fallback, A (default: the controller's "
                             "failsafe_current, a medium current that keeps the car damped)",
@@ -218,7 +219,8 @@ class PlantNode(Node):
                                                  "lockstep, the contract's best effort in realtime),"
                                                  " 'contract', 'reliable' or 'best_effort'",
                                      read_only=True)),
-            ("max_catchup", 3, d(description="realtime: most plant steps per timer tick when late")),
+            ("max_catchup", 3, d(description="realtime: most plant steps per timer tick when late",
+                                 integer_range=[IntegerRange(from_value=1, to_value=100, step=1)])),
             ("model_file", "", d(description="YAML overriding msg_configs/model.yaml ('' = the "
                                              "paper's model)", read_only=True)),
         ]
