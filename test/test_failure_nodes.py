@@ -343,3 +343,25 @@ def test_sigkilled_controller_plant_falls_back_and_a_new_controller_takes_over(r
                 except subprocess.TimeoutExpired:
                     p.kill()
     assert plant.returncode == 0
+
+
+def test_end_of_the_plants_program_is_not_a_sensor_fault(ros_context, graph):
+    """Real time, one process: after the last announced segment the controller idles at the
+    fail-safe current with OK diagnostics (the analysis must not flag the last segment)."""
+    plant = graph(PlantNode(context=ros_context, parameter_overrides=[
+        Parameter("mode", value="realtime"), Parameter("wait_for_controller", value=10.0)]))
+    ctrl = graph(ControllerNode(context=ros_context, parameter_overrides=[
+        Parameter("sensor_timeout", value=0.05)]))
+    ex = graph(EventsExecutor(context=ros_context))
+    ex.add_node(plant)
+    ex.add_node(ctrl)
+    plant.begin(make_program([2.0], "in", 0.3, 0.1, 0.3))
+    _spin_until(ex, lambda: plant.done, 30.0, "plant did not finish")
+    _spin_until(ex, lambda: ctrl.blind and ctrl.n_failsafe_cmds > 2, 5.0, "not idle")
+    assert ctrl.program_ended and ctrl.n_sensor_timeouts == 0
+    got = []
+    ctrl.pub_diag.publish = lambda data: got.append(data)     # what it would report now
+    ctrl.publish_diagnostics()
+    st = got[0].status[0]
+    level = st.level[0] if isinstance(st.level, bytes) else int(st.level)
+    assert level == 0 and "program ended" in st.message

@@ -191,6 +191,9 @@ class ControllerNode(Node):
         self.blind = False
         self._resets_logged = 0
         self._rejected_reported = 0
+        self.seg_dwell_ns: dict[int, int] = {}
+        self.seg_end: int | None = None          # end of the current announced segment
+        self.program_ended = False
         self._last_diag_wall = 0
         self.last_sample_wall = time.monotonic_ns()    # start-up counts: blind until data comes
         self.watchdog_enabled = not use_sim and not self.ideal
@@ -290,6 +293,7 @@ class ControllerNode(Node):
     def _on_segment(self, data: bytes) -> None:
         stamp, values = self.seg_codec.decode(data)
         index = int(values[0])
+        self.seg_dwell_ns[stamp] = int(round(values[4] * 1e9))
         if self.last_stamp is not None and stamp <= self.last_stamp:
             if stamp != self.seg_start and self.reset_on_segment:   # not a latched repeat
                 self.get_logger().warning(
@@ -328,6 +332,7 @@ class ControllerNode(Node):
         starts = self.seg_starts
         while starts and starts[0][0] <= stamp:
             self.seg_start, self.seg_index = starts.pop(0)
+            self.seg_end = self.seg_start + self.seg_dwell_ns.get(self.seg_start, 0)
             if self.reset_on_segment:
                 self.runtime.reset()
         if self.seg_start is None:
@@ -357,10 +362,19 @@ class ControllerNode(Node):
             return
         if not self.blind:
             self.blind = True
-            self.n_sensor_timeouts += 1
-            self.get_logger().error(
-                f"no sensor data for {self.cp.sensor_timeout:g} s: commanding the fail-safe "
-                f"current {self.cp.failsafe_current:g} A until data returns")
+            # the last announced segment is over and no other is armed: the plant's program
+            # ended, not a sensor fault (still the fail-safe current, but no ERROR)
+            self.program_ended = (self.seg_end is not None and not self.seg_starts
+                                  and self.last_stamp is not None
+                                  and self.last_stamp + self.dt_ns >= self.seg_end)
+            if self.program_ended:
+                self.get_logger().info(f"the plant's program ended: idle at the fail-safe "
+                                       f"current {self.cp.failsafe_current:g} A")
+            else:
+                self.n_sensor_timeouts += 1
+                self.get_logger().error(
+                    f"no sensor data for {self.cp.sensor_timeout:g} s: commanding the fail-safe "
+                    f"current {self.cp.failsafe_current:g} A until data returns")
             self.publish_diagnostics()
         i = float(self.cp.failsafe_current)
         self.pub_cmd.publish(self.cmd_codec.encode(self.get_clock().now().nanoseconds, [i, i]))
@@ -368,6 +382,7 @@ class ControllerNode(Node):
 
     def _recover(self, now: int) -> None:
         self.blind = False
+        self.program_ended = False
         self.runtime.estimator.reset()            # stale state: restart from the fresh samples
         self.get_logger().info("sensor data is back: estimator restarted, control resumed")
         self.publish_diagnostics()
@@ -420,11 +435,15 @@ class ControllerNode(Node):
                 "fxlms_weight_resets": self.runtime.weight_resets,
                 "invalid_messages": self.n_invalid_msgs,
                 "sensor_timeouts": self.n_sensor_timeouts,
-                "sensor_timeout_active": self.blind,
+                "sensor_timeout_active": self.blind and not self.program_ended,
+                "program_ended": self.blind and self.program_ended,
                 "blind_failsafe_commands": self.runtime.blind_commands,
                 "all_samples_rejected": bool(self.runtime.blind.any()),
                 "failsafe_commands": self.n_failsafe_cmds}
-        if self.blind or self.runtime.blind.any():
+        if self.blind and self.program_ended:
+            level, msg = 0, (f"program ended: idle at the fail-safe current "
+                             f"{self.cp.failsafe_current:g} A")
+        elif self.blind or self.runtime.blind.any():
             level, msg = 2, (f"no {'plausible ' if not self.blind else ''}sensor data for more "
                              f"than {self.cp.sensor_timeout:g} s: fail-safe current "
                              f"{self.cp.failsafe_current:g} A")
