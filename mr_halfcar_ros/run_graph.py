@@ -338,13 +338,22 @@ def run(args: argparse.Namespace) -> dict:
             segs.append({"controller": cfg.name, "algorithm": cfg.cp.algorithm, **res})
         return {"summary": summary, "segments": segs, "configs": configs}
     finally:
+        write_error = None
         if recorder is not None:
-            recorder.close()
+            try:
+                recorder.close()
+            except RecorderError as exc:         # e.g. disk full: set aside as <bag>.incomplete
+                write_error = exc
         for n in nodes:
-            n.destroy_node()
+            try:
+                n.destroy_node()
+            except RecorderError:
+                pass
         if ctx.ok():
             rclpy.shutdown(context=ctx)
         stop.restore()
+        if write_error is not None:
+            raise UsageError(str(write_error))   # not the run's results: the bag is incomplete
 
 
 def _write_outputs(args, out: dict) -> None:
