@@ -67,7 +67,7 @@ def _stamped(template: bytes, stamp: int) -> bytes:
     return bytes(buf)
 
 
-def bare_nodes(ctx, con, role, steps, bag):
+def bare_nodes(ctx, con, role, steps, bag, args_realtime=False):
     """The bare-bones plant / controller / recorder nodes; returns (nodes, done flag dict)."""
     from rclpy.node import Node
     from rclpy.parameter import Parameter
@@ -79,6 +79,28 @@ def bare_nodes(ctx, con, role, steps, bag):
     cls = lambda key: common.msg_class(con[key].type)
     state = {'done': False, 'k': 0, 't_start': None, 't_end': None}
     nodes = []
+    if role == 'rtplant':          # real-time: a 1 kHz wall timer publishes, commands are counted
+        plant = Node('plant', context=ctx)
+        pub_clock = None
+        pubs = [plant.create_publisher(cls(k), con[k].name, qos(k)) for k in SENSOR_TOPICS]
+        pub_truth = plant.create_publisher(cls('truth'), con['truth'].name, qos('truth'))
+        sensor_tpl = [tpl[k] for k in SENSOR_TOPICS]
+
+        def tick():
+            stamp = T0_NS + state['k'] * DT_NS
+            for pub, tp in zip(pubs, sensor_tpl):
+                pub.publish(_stamped(tp, stamp))
+            pub_truth.publish(_stamped(tpl['truth'], stamp))
+            state['k'] += 1
+            if state['k'] >= steps:
+                state['t_end'] = time.perf_counter()
+                state['done'] = True
+
+        plant.create_subscription(cls('current_cmd'), con['current_cmd'].name, lambda d: None,
+                                  qos('current_cmd'), raw=True)
+        state['start'] = lambda: (state.__setitem__('t_start', time.perf_counter()),
+                                  plant.create_timer(DT_NS * 1e-9, tick))
+        nodes.append(plant)
     if role in ('all', 'plant'):
         plant = Node('plant', context=ctx)
         pub_clock = plant.create_publisher(cls('clock'), con['clock'].name,
@@ -111,7 +133,8 @@ def bare_nodes(ctx, con, role, steps, bag):
         state['start'] = lambda: (state.__setitem__('t_start', time.perf_counter()), run())
         nodes.append(plant)
     if role in ('all', 'controller'):
-        ctrl = Node('controller', context=ctx, parameter_overrides=[Parameter('use_sim_time', value=True)])
+        ctrl = Node('controller', context=ctx,
+                    parameter_overrides=[Parameter('use_sim_time', value=not args_realtime)])
         pub_cmd = ctrl.create_publisher(cls('current_cmd'), con['current_cmd'].name, qos('current_cmd'))
         pending = {}
 
@@ -126,7 +149,8 @@ def bare_nodes(ctx, con, role, steps, bag):
                 pub_cmd.publish(_stamped(tpl['current_cmd'], stamp))
 
         for k in SENSOR_TOPICS:
-            ctrl.create_subscription(cls(k), con[k].name, on_sensor, qos(k, 'reliable'), raw=True)
+            ctrl.create_subscription(cls(k), con[k].name, on_sensor,
+                                     qos(k, None if args_realtime else 'reliable'), raw=True)
         nodes.append(ctrl)
     if role == 'all' and bag:
         from rosbags.rosbag2 import StoragePlugin, Writer
@@ -157,7 +181,7 @@ def bare_main(args):
     ctx = rclpy.Context()
     rclpy.init(context=ctx)
     steps = int(round(args.dwell * 1000))
-    nodes, state = bare_nodes(ctx, con, args.bare, steps, args.bag)
+    nodes, state = bare_nodes(ctx, con, args.bare, steps, args.bag, args.realtime)
     ex = EventsExecutor(context=ctx)
     for n in nodes:
         ex.add_node(n)
@@ -255,9 +279,10 @@ def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument('--dwell', type=float, default=10.0, help='simulated seconds per case (10)')
     ap.add_argument('--repeat', type=int, default=3, help='rounds (median)')
-    ap.add_argument('--bare', choices=('all', 'plant', 'controller'), help=argparse.SUPPRESS)
+    ap.add_argument('--bare', choices=('all', 'plant', 'controller', 'rtplant'), help=argparse.SUPPRESS)
     ap.add_argument('--bag', help=argparse.SUPPRESS)
     ap.add_argument('--stop-file', help=argparse.SUPPRESS)
+    ap.add_argument('--realtime', action='store_true', help=argparse.SUPPRESS)
     args = ap.parse_args()
     if args.bare:
         return bare_main(args)

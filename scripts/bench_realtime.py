@@ -32,7 +32,7 @@ import benchlib
 benchlib.reexec_in_venv(__file__)
 
 
-def run_once(args, domain):
+def run_once(args, domain, bare=False):
     import rclpy
     from rclpy.experimental import EventsExecutor
     from rclpy.node import Node
@@ -72,12 +72,25 @@ def run_once(args, domain):
     ex.add_node(node)
 
     kw = dict(env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
-    ctrl = subprocess.Popen(benchlib.console('mr-halfcar-controller', 'mr_halfcar_ros.nodes.controller_node')
-                            + ['--ros-args', '-p', f'algorithm:={args.algorithm}'], **kw)
-    plant = subprocess.Popen(benchlib.console('mr-halfcar-plant', 'mr_halfcar_ros.nodes.plant_node')
+    if bare:      # the bare-bones pair of bench_lockstep.py: same topics, types, QoS, rates; no model
+        import os
+        import tempfile
+        me = [sys.executable, os.path.join(os.path.dirname(os.path.abspath(__file__)), 'bench_lockstep.py')]
+        stop_file = os.path.join(tempfile.gettempdir(), f'mr_halfcar_bench_rt_stop_{os.getpid()}')
+        if os.path.exists(stop_file):
+            os.remove(stop_file)
+        long = repr(float(args.duration) * 2 + 120)
+        ctrl = subprocess.Popen(me + ['--bare', 'controller', '--realtime', '--dwell', long,
+                                      '--stop-file', stop_file], **kw)
+        plant = subprocess.Popen(me + ['--bare', 'rtplant', '--realtime', '--dwell', long], **kw)
+    else:
+        stop_file = None
+        ctrl = subprocess.Popen(benchlib.console('mr-halfcar-controller', 'mr_halfcar_ros.nodes.controller_node')
+                                + ['--ros-args', '-p', f'algorithm:={args.algorithm}'], **kw)
+        plant = subprocess.Popen(benchlib.console('mr-halfcar-plant', 'mr_halfcar_ros.nodes.plant_node')
                              + ['--ros-args', '-p', 'mode:=realtime', '-p', 'frequencies:=[2.0]',
                                 # longer than the window: slipped periods do not use up samples
-                                '-p', f'dwell:={float(args.duration) * 2 + 120}', '-p', 'eval_window:=1.0'], **kw)
+                                    '-p', f'dwell:={float(args.duration) * 2 + 120}', '-p', 'eval_window:=1.0'], **kw)
     watch = {'plant': benchlib.ProcWatch(plant.pid), 'controller': benchlib.ProcWatch(ctrl.pid)}
     cpu0 = rss0 = cpu1 = rss1 = None
     t_start = None
@@ -104,6 +117,8 @@ def run_once(args, domain):
                     pass
     finally:
         plant_out = ''
+        if stop_file:
+            open(stop_file, 'w').close()
         for p in (plant, ctrl):
             if p.poll() is None:
                 p.send_signal(signal.SIGINT)
@@ -118,7 +133,7 @@ def run_once(args, domain):
         ex.shutdown()
         node.destroy_node()
         rclpy.shutdown(context=ctx)
-    if plant.returncode not in (0, -signal.SIGINT):
+    if plant.returncode not in (0, -signal.SIGINT) and not bare:
         print(plant_out[-2000:], file=sys.stderr)
     return analyse(args, samples, cmds, diag, cpu0, cpu1, rss0, rss1, rss_trace)
 
@@ -196,17 +211,24 @@ def main():
     ap.add_argument('--warmup', type=float, default=2.0, help='seconds dropped at the start (2)')
     ap.add_argument('--algorithm', default='mixed_fxlms',
                     help='controller algorithm (default mixed_fxlms, the costliest per sample)')
+    ap.add_argument('--no-bare', action='store_true',
+                    help='skip the bare-bones pair measured after each run (same traffic, no model)')
     ap.add_argument('--soak', type=float, metavar='S',
                     help='one run of S seconds reporting RSS growth (10 min target: --soak 600)')
     args = ap.parse_args()
     if args.soak:
-        args.duration, args.repeat, args.warmup = args.soak, 1, 30.0
+        args.duration, args.repeat, args.warmup, args.no_bare = args.soak, 1, 30.0, True
     print(f'# bench_realtime: {args.repeat} x {args.duration:g} s, algorithm {args.algorithm}; '
           f'{benchlib.machine()}', flush=True)
-    runs = []
+    runs, bares = [], []
     for i in range(args.repeat):
         r = run_once(args, benchlib.private_domain())
         runs.append(r)
+        if not args.no_bare:
+            b = run_once(args, benchlib.private_domain() + 1, bare=True)
+            bares.append(b)
+            print(f'bare {i + 1}: ' + '  '.join(f'{k}={b[k]:.4g}' for k, _, _ in KEYS
+                                                  if isinstance(b.get(k), float) and b[k] == b[k]), flush=True)
         print(f'run {i + 1}: ' + '  '.join(f'{k}={r[k]:.4g}' if isinstance(r[k], float) else f'{k}={r[k]}'
                                              for k, _, _ in KEYS if k in r), flush=True)
         if args.soak:
@@ -214,10 +236,12 @@ def main():
                 print(f'  t={t:6.0f} s  RSS plant {rss["plant"] / 1e6:.2f} MB  '
                       f'controller {rss["controller"] / 1e6:.2f} MB')
     print(f'# median over {len(runs)} runs; {benchlib.machine()}')
+    print(f'{"":58s} {"graph":>10s}   {"bare-bones" if bares else "":>10s}')
     for k, label, target in KEYS:
         vals = [float(r[k]) for r in runs if k in r]
+        bv = benchlib.median([float(b[k]) for b in bares if k in b])
         if vals:
-            print(f'{label:58s} {benchlib.median(vals):10.4g}   {target}')
+            print(f'{label:58s} {benchlib.median(vals):10.4g}   {bv if bares else float("nan"):10.4g}   {target}')
     return 0
 
 
