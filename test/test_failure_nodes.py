@@ -184,18 +184,14 @@ BAD_FILES = {
 }
 
 
-@pytest.mark.parametrize("case", sorted(BAD_FILES) + ["unknown_algorithm", "bad_fallback"])
-@pytest.mark.parametrize("which", ["controller", "plant"])
+@pytest.mark.parametrize("which,case", [(w, c) for w in ("controller", "plant") for c in sorted(BAD_FILES)]
+                         + [("controller", "unknown_algorithm"), ("plant", "bad_fallback")])
 def test_malformed_params_file_refused_at_start(which, case, tmp_path, capsys):
     main = controller_node.main if which == "controller" else plant_node.main
     if case == "unknown_algorithm":
         text, expect = "controller:\n  ros__parameters:\n    algorithm: foo\n", "must be one of passive"
-        if which == "plant":
-            pytest.skip("plant has no algorithm")
     elif case == "bad_fallback":
         text, expect = "plant:\n  ros__parameters:\n    fallback: maybe\n", "must be 'hold' or 'failsafe'"
-        if which == "controller":
-            pytest.skip("controller has no fallback")
     else:
         text, expect = BAD_FILES[case]
         text = text.format(node=which, float_param="g_f" if which == "controller" else "dwell")
