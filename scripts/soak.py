@@ -170,25 +170,27 @@ def main(argv=None) -> int:
         rclpy.shutdown(context=ctx)
     verdict = []
     steady = rows[1:]                          # minute 1 includes start-up (imports, JIT, discovery)
+    for prev, r in zip(rows, rows[1:]):
+        r["dropped_rate"] = r["dropped"] - prev["dropped"]
     if len(steady) >= 3:
         import numpy as np
         m = np.array([r["minute"] for r in steady])
 
-        def trend(key):                        # least-squares slope per minute, x the run's length
-            y = np.array([r[key] for r in steady], dtype=float)
-            ok = np.isfinite(y)
-            if ok.sum() < 3:
-                return math.nan
-            return float(np.polyfit(m[ok], y[ok], 1)[0]) * (m[-1] - m[0])
+        def trend(key):                        # median of the 2nd half - median of the 1st
+            y = np.array([r[key] for r in steady], dtype=float)   # (robust to a load spike)
+            h = len(y) // 2
+            a, b = y[:h][np.isfinite(y[:h])], y[h:][np.isfinite(y[h:])]
+            return float(np.median(b) - np.median(a)) if a.size and b.size else math.nan
 
         g_p = steady[-1]["rss_p"] - steady[0]["rss_p"]
         g_c = steady[-1]["rss_c"] - steady[0]["rss_c"]
         d_rate, d_lat = trend("plant_hz"), trend("clat99")
         verdict = [f"RSS growth (minute {steady[0]['minute']} -> {steady[-1]['minute']}): plant "
                    f"{g_p:+.1f} MB, controller {g_c:+.1f} MB",
-                   f"trend over the run (least squares): plant rate {d_rate:+.1f} Hz, controller "
-                   f"stamp-to-command p99 {d_lat:+.2f} ms, plant round-trip p99 "
-                   f"{trend('plat99'):+.2f} ms"]
+                   f"drift (median of the 2nd half of the minutes minus the 1st): plant rate "
+                   f"{d_rate:+.1f} Hz, controller stamp-to-command p99 {d_lat:+.2f} ms, plant "
+                   f"round-trip p99 {trend('plat99'):+.2f} ms, controller dropped samples/min "
+                   f"{trend('dropped_rate'):+.0f}"]
         ok = ok and abs(g_p) < 5.0 and abs(g_c) < 5.0 and not abs(d_rate) > 20.0
     verdict.append("PASS: no drift, no growth (RSS within 5 MB, rate trend within 20 Hz)" if ok
                    else "FAIL (see above)")
