@@ -266,7 +266,7 @@ def case(name, args, tmp, round_):
     if rc != 0 or not m:
         print(f'{name}: failed (rc {rc}):\n{out[-1500:]}', file=sys.stderr)
         return float('nan')
-    return int(m.group(1)) / float(m.group(2))
+    return float(m.group(3))          # the printed rate (the printed wall time is rounded)
 
 
 CASES = ('graph+rec', 'bare+rec', 'graph', 'bare', 'graph-2proc', 'bare-2proc')
