@@ -101,7 +101,11 @@ def test_sigkilled_recorder_leaves_a_bag_the_analysis_recovers(ros_context, grap
 def test_unwritable_bag_path_is_refused_and_nothing_is_created(tmp_path, capsys):
     blocker = tmp_path / "a_file"
     blocker.write_text("not a directory")
-    rc = recorder_main(["recorder", "--ros-args", "-p", f"bag:={blocker / 'bag'}"])
+    import rclpy.utilities
+    try:
+        rc = recorder_main(["recorder", "--ros-args", "-p", f"bag:={blocker / 'bag'}"])
+    finally:                      # main() used (and shut down) the default context: a fresh one
+        rclpy.utilities.get_default_context(shutting_down=True)
     assert rc == 2
     err = capsys.readouterr().err
     assert "cannot create bag" in err and str(blocker / "bag") in err

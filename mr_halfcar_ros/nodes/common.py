@@ -521,6 +521,16 @@ def isolation_defaults(env=None, *, private_domain: bool = False) -> dict[str, s
     return {k: env.get(k, "") for k in ("ROS_DOMAIN_ID", "ROS_AUTOMATIC_DISCOVERY_RANGE")}
 
 
+def release_default_context(ctx) -> None:
+    """End of a node main(): shut the default context down and drop it, so that another main()
+    in the same process (tests, embedding) starts from a fresh one."""
+    import rclpy.utilities
+    if ctx.ok():
+        ctx.shutdown()
+    if rclpy.utilities.get_default_context() is ctx:
+        rclpy.utilities.get_default_context(shutting_down=True)
+
+
 def init_process(args) -> StopFlag:
     """rclpy.init for a node process (discovery on this machine unless the user set
     ROS_AUTOMATIC_DISCOVERY_RANGE), with flag-based SIGINT/SIGTERM handling."""

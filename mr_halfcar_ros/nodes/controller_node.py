@@ -480,8 +480,7 @@ def main(argv=None) -> int:
     finally:
         if node is not None:
             node.destroy_node()
-        if ctx.ok():
-            rclpy.shutdown(context=ctx)
+        common.release_default_context(ctx)
         stop.restore()
     return 0
 

@@ -293,8 +293,7 @@ def main(argv=None) -> int:
             except RecorderWriteError as exc:
                 print(f"mr-halfcar-recorder: {exc}", file=sys.stderr)
                 rc = 3
-        if ctx.ok():
-            rclpy.shutdown(context=ctx)
+        common.release_default_context(ctx)
         stop.restore()
     return rc
 
