@@ -100,6 +100,9 @@ def run_once(args, domain, bare=False):
         deadline = time.monotonic() + args.duration + 60
         while plant.poll() is None and time.monotonic() < deadline:
             if t_start is not None and time.monotonic() - t_start >= args.duration:
+                if cpu0 is not None:          # the window's final CPU and RSS sample
+                    cpu1 = {k: (w.cpu_s(), time.monotonic()) for k, w in watch.items()}
+                    rss1 = {k: w.rss() for k, w in watch.items()}
                 break
             ex.spin_once(timeout_sec=0.05)
             if t_start is None and samples:
