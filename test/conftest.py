@@ -44,6 +44,25 @@ def ros_context():
 
 
 @pytest.fixture
+def graph(ros_context):
+    """Collects executors and nodes (`graph(thing)` returns it); destroys them before the context
+    is shut down (a node left alive keeps its DDS endpoints, e.g. a latched sample that a later
+    test would receive)."""
+    made = []
+
+    def add(thing):
+        made.append(thing)
+        return thing
+
+    yield add
+    for thing in reversed(made):
+        if hasattr(thing, "destroy_node"):
+            thing.destroy_node()
+        else:
+            thing.shutdown()
+
+
+@pytest.fixture
 def tmp_out(tmp_path):
     """An output directory path (not created) inside the test's tmp_path."""
     return tmp_path / 'out'

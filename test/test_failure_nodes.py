@@ -31,19 +31,6 @@ MP = load_model_params()
 I_MAX = MP.bouc_wen.i_max
 
 
-@pytest.fixture
-def graph(ros_context):
-    made = []
-
-    def add(thing):
-        made.append(thing)
-        return thing
-
-    yield add
-    for thing in reversed(made):
-        thing.destroy_node() if hasattr(thing, "destroy_node") else thing.shutdown()
-
-
 def _spin_until(ex, cond, timeout=20.0, what="timed out", proc=()):
     end = time.monotonic() + timeout
     while not cond():

@@ -8,7 +8,6 @@ import sys
 import time
 from pathlib import Path
 
-import pytest
 from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
 
@@ -17,24 +16,6 @@ from mr_halfcar_ros.nodes import common
 
 ROOT = Path(__file__).resolve().parents[1]
 DWELL = 3.0
-
-
-@pytest.fixture
-def graph(ros_context):
-    """Collects executors and nodes; destroys them before the context is shut down (a node left
-    alive keeps its DDS endpoints, e.g. a latched sample that a later test would receive)."""
-    made = []
-
-    def add(thing):
-        made.append(thing)
-        return thing
-
-    yield add
-    for thing in reversed(made):
-        if hasattr(thing, "destroy_node"):
-            thing.destroy_node()
-        else:
-            thing.shutdown()
 
 
 def _console(name, module):

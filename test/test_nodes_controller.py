@@ -15,24 +15,6 @@ from mr_halfcar_ros.nodes.plant_node import PlantNode, make_program
 DT_NS = 1_000_000
 
 
-@pytest.fixture
-def graph(ros_context):
-    """Collects executors and nodes; destroys them before the context is shut down (a node left
-    alive keeps its DDS endpoints, e.g. a latched sample that a later test would receive)."""
-    made = []
-
-    def add(thing):
-        made.append(thing)
-        return thing
-
-    yield add
-    for thing in reversed(made):
-        if hasattr(thing, "destroy_node"):
-            thing.destroy_node()
-        else:
-            thing.shutdown()
-
-
 def _spin_until(ex, cond, timeout=20.0):
     end = time.monotonic() + timeout
     while not cond():

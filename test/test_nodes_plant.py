@@ -2,7 +2,6 @@
 fallback and finishes (never hangs); the segment announcement and sample stamps."""
 import time
 
-import pytest
 
 from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
@@ -11,24 +10,6 @@ from rclpy.parameter import Parameter
 from mr_halfcar_ros.contract import load_contract
 from mr_halfcar_ros.nodes import common
 from mr_halfcar_ros.nodes.plant_node import PlantNode, make_program
-
-
-@pytest.fixture
-def graph(ros_context):
-    """Collects executors and nodes; destroys them before the context is shut down (a node left
-    alive keeps its DDS endpoints, e.g. a latched sample that a later test would receive)."""
-    made = []
-
-    def add(thing):
-        made.append(thing)
-        return thing
-
-    yield add
-    for thing in reversed(made):
-        if hasattr(thing, "destroy_node"):
-            thing.destroy_node()
-        else:
-            thing.shutdown()
 
 
 def test_lockstep_without_controller_falls_back_and_finishes(ros_context, graph):

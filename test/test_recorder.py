@@ -27,24 +27,6 @@ ROOT = Path(__file__).resolve().parents[1]
 TYPESTORE = get_typestore(Stores.ROS2_JAZZY)
 
 
-@pytest.fixture
-def graph(ros_context):
-    """Collects executors and nodes; destroys them before the context is shut down (a node left
-    alive keeps its DDS endpoints, e.g. a latched sample that a later test would receive)."""
-    made = []
-
-    def add(thing):
-        made.append(thing)
-        return thing
-
-    yield add
-    for thing in reversed(made):
-        if hasattr(thing, "destroy_node"):
-            thing.destroy_node()
-        else:
-            thing.shutdown()
-
-
 def _read(bag):
     out = {}
     with AnyReader([Path(bag)], default_typestore=TYPESTORE) as reader:
