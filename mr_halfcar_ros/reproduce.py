@@ -48,6 +48,7 @@ from .params import (ControllerParams, ModelParams, ParameterError, load_control
 from .plant import PlantSimulator
 from .results import (REFERENCE_LABEL, TransmissibilityRow, compute_indices, format_index_table)
 from .road import BumpTrain
+from .sweep import CliParser, UsageError, parse_freqs, positive_float
 
 T_NAMES = ("T_vs", "T_ws", "T_as", "T_es")
 MODES = ("ideal", "estimator")                 # ideal_sensing True / False
@@ -66,10 +67,6 @@ FLAT_REL = 0.01                                # "flat": J within 1 % of the opt
 WIDE_REL = 0.5                                 # "wide": the 1 % region spans >= 50 % of g*
 
 HOLDS, FAILS, NOISE = "holds", "does not hold", "within noise"
-
-
-class UsageError(Exception):
-    """Bad command-line input: one `error: ...` line, exit code 2."""
 
 
 # =============================================================================================
@@ -1460,31 +1457,16 @@ def _fxlms_section(a: Callable[[str], None], s: dict, base: ControllerParams) ->
 # Command line
 # =============================================================================================
 
-class _Parser(argparse.ArgumentParser):
-    def error(self, message: str):  # type: ignore[override]
-        raise UsageError(message)
-
-
-def _positive(text: str) -> float:
-    try:
-        v = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
-    if not (math.isfinite(v) and v > 0.0):
-        raise argparse.ArgumentTypeError(f"must be a finite number > 0, not {text!r}")
-    return v
-
-
 def build_parser() -> argparse.ArgumentParser:
-    p = _Parser(prog="mr-halfcar-reproduce",
+    p = CliParser(prog="mr-halfcar-reproduce",
                 description="Reproduce the paper's Section 4 (Fig. 6-11, the gain optimisation "
                             "and the claims) with the batch engine; writes PNGs and report.md.")
     p.add_argument("--out", required=True, metavar="DIR", help="output directory (created)")
     p.add_argument("--quick", action="store_true",
                    help="coarse grids, few frequencies (1:10:1.5), dwell 1 s: a smoke run (~30 s)")
-    p.add_argument("--dwell", type=_positive, metavar="S",
+    p.add_argument("--dwell", type=positive_float, metavar="S",
                    help="simulated seconds per point from rest (default 8, --quick 1)")
-    p.add_argument("--eval-window", type=_positive, metavar="S",
+    p.add_argument("--eval-window", type=positive_float, metavar="S",
                    help="evaluate over the last S s (default: half the dwell)")
     p.add_argument("--freqs", metavar="START:STOP:STEP",
                    help="bump frequencies in Hz, inclusive (default 1.0:10.0:0.1, --quick "
@@ -1494,17 +1476,13 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    from .sweep import UsageError as SweepUsageError, parse_freqs
     argv = list(sys.argv[1:] if argv is None else argv)
     try:
         try:
             args = build_parser().parse_args(argv)
         except SystemExit as exc:            # --help
             return int(exc.code or 0)
-        try:
-            freqs = parse_freqs(args.freqs or ("1.0:10.0:1.5" if args.quick else "1.0:10.0:0.1"))
-        except SweepUsageError as exc:
-            raise UsageError(str(exc)) from None
+        freqs = parse_freqs(args.freqs or ("1.0:10.0:1.5" if args.quick else "1.0:10.0:0.1"))
         if not any(1.0 - 1e-9 <= f <= 10.0 + 1e-9 for f in freqs):
             raise UsageError(f"--freqs {args.freqs!r}: no point inside 1-10 Hz, the range of J")
         if len(freqs) < 2:

@@ -29,7 +29,8 @@ class UsageError(Exception):
     """Bad command-line input: reported as one `error: ...` line, exit code 2."""
 
 
-class _Parser(argparse.ArgumentParser):
+class CliParser(argparse.ArgumentParser):
+    """argparse that raises UsageError instead of exiting (one-line errors, exit 2)."""
     def error(self, message: str):  # type: ignore[override]
         raise UsageError(message)
 
@@ -82,7 +83,8 @@ def _parse_set(items: Sequence[str]) -> dict[str, object]:
     return out
 
 
-def _positive(text: str) -> float:
+def positive_float(text: str) -> float:
+    """argparse type: a finite number > 0."""
     try:
         v = float(text)
     except ValueError:
@@ -93,7 +95,7 @@ def _positive(text: str) -> float:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    p = _Parser(prog="mr-halfcar-sweep",
+    p = CliParser(prog="mr-halfcar-sweep",
                 description="Frequency sweep of the half-car with MR dampers (paper Section 4): "
                             "transmissibilities (eq. 20-23) and quality indices J (eq. 24-27, "
                             "relative to the passive 0 A reference, label passive_0A).")
@@ -105,9 +107,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help="comma list from in,anti (default: in,anti)")
     p.add_argument("--freqs", default="1.0:10.0:0.1", metavar="START:STOP:STEP",
                    help="bump frequencies in Hz, inclusive (default 1.0:10.0:0.1 = 91 points)")
-    p.add_argument("--dwell", type=_positive, default=8.0, metavar="S",
+    p.add_argument("--dwell", type=positive_float, default=8.0, metavar="S",
                    help="simulated seconds per point, from rest (default 8.0)")
-    p.add_argument("--eval-window", type=_positive, default=4.0, metavar="S",
+    p.add_argument("--eval-window", type=positive_float, default=4.0, metavar="S",
                    help="evaluate over the last S seconds of the dwell (default 4.0)")
     p.add_argument("--ideal-sensing", action="store_true",
                    help="controllers read the true states (the paper's simulation) instead of "
