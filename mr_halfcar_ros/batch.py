@@ -10,12 +10,11 @@ from typing import Iterable, Sequence
 import numpy as np
 
 from .control import ControllerRuntime
-from .evaluation import SIGNALS, transmissibilities_from_sums
+from .evaluation import PHASES, SIGNALS, transmissibilities_from_sums
 from .params import ControllerParams, ModelParams
 from .plant import PlantSimulator
 from .road import BumpTrain
 
-PHASES = ("in", "anti")
 
 
 @dataclass(frozen=True)

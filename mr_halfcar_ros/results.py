@@ -36,9 +36,8 @@ from typing import Iterable, Sequence
 
 import numpy as np
 
-from .evaluation import INDICES, TRANSMISSIBILITIES, quality_index
+from .evaluation import INDICES, PHASES, TRANSMISSIBILITIES, quality_index
 
-PHASES = ("in", "anti")
 PHASE_TITLES = {"in": "in phase (heave)", "anti": "antiphase (pitch)"}
 T_NAMES = tuple(TRANSMISSIBILITIES)                    # T_vs, T_ws, T_as, T_es
 J_NAMES = tuple(INDICES)                               # J_vs, J_ws, J_as, J_es

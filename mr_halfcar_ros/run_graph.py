@@ -30,10 +30,10 @@ import yaml
 
 from .config import config_path
 from .params import ALGORITHMS, ControllerParams, ParameterError, load_controller_params, load_model_params
+from .evaluation import PHASES
 from .sweep import UsageError, parse_freqs
 
 DEFAULT_CONTROLLERS = ("passive_0A", "skyhook", "skyhook2d_heave", "skyhook2d_pitch", "mixed_fxlms")
-PHASES = ("in", "anti")
 
 
 @dataclass
