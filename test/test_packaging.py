@@ -81,3 +81,44 @@ def test_colcon_build_ament_layout(tmp_path, mode):
         assert eps.get(exe) == target, f'{exe}: entry point {eps.get(exe)!r} != {target!r}'
     assert ('mr_halfcar_ros.nodes.plant_node' in plant
             or "'console_scripts', 'plant'" in plant), plant
+
+
+def test_installed_controller_executable_starts_a_node(tmp_path):
+    """The colcon-installed `controller` (what `ros2 run mr_halfcar_ros controller` runs) starts
+    a node from the INSTALLED package and config (not this source tree) and stops on SIGINT."""
+    import signal
+    import time
+
+    ws = tmp_path / 'ws'
+    shutil.copytree(ROOT, ws / 'src' / PKG, ignore=IGNORE)
+    _colcon_build(ws)
+    exe = ws / 'install' / PKG / 'lib' / PKG / 'controller'
+    env = {k: v for k, v in os.environ.items() if k != 'MR_HALFCAR_CONFIG_DIR'}
+    where = subprocess.run(
+        ['bash', '-c', f'source {ws}/install/setup.bash && {sys.executable} -c '
+         '"import mr_halfcar_ros, mr_halfcar_ros.config as c; print(mr_halfcar_ros.__file__); '
+         'print(c.config_dir())"'], env=env, capture_output=True, text=True, timeout=60, cwd=tmp_path)
+    assert where.returncode == 0, where.stderr
+    module_file, config_dir = where.stdout.split()
+    assert Path(module_file).is_relative_to(ws / 'install'), module_file
+    assert Path(config_dir) == ws / 'install' / PKG / 'share' / PKG / 'msg_configs'
+
+    proc = subprocess.Popen(['bash', '-c', f'source {ws}/install/setup.bash && exec {exe} '
+                             '--ros-args -p algorithm:=skyhook'], env=env, cwd=tmp_path,
+                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    try:
+        lines, end = [], time.monotonic() + 60
+        while time.monotonic() < end:
+            line = proc.stdout.readline()
+            if not line:
+                break
+            lines.append(line)
+            if '[controller]' in line:       # the node's first log line: it is up
+                break
+        assert any('[controller]' in ln and 'skyhook' in ln for ln in lines), ''.join(lines)
+        proc.send_signal(signal.SIGINT)
+        assert proc.wait(timeout=30) == 0
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
