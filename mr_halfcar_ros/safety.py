@@ -20,14 +20,13 @@ from .signals import SensorReadings
 
 def plausible(m: SensorReadings, cp: ControllerParams) -> np.ndarray:
     """(N,) bool: which scenarios' readings are usable (see the module doc). NaN compares False,
-    so `abs(x) <= limit` is False for NaN and for +-inf."""
-    a = cp.max_acceleration
+    so `abs(x) <= limit` is False for NaN and for +-inf. One comparison against a row of limits
+    in SensorReadings field order (four accelerometers, gyro, two strokes), not one per field:
+    this runs at every sample of every scenario."""
+    a, w, z = cp.max_acceleration, cp.max_pitch_rate, cp.damper_travel
+    limits = np.array([a, a, w, a, a, z, z])          # acc_body_f/r, gyro, acc_axle_f/r, strokes
     with np.errstate(invalid="ignore"):
-        ok = ((np.abs(m.acc_body_f) <= a) & (np.abs(m.acc_body_r) <= a)
-              & (np.abs(m.acc_axle_f) <= a) & (np.abs(m.acc_axle_r) <= a)
-              & (np.abs(m.gyro_pitch) <= cp.max_pitch_rate)
-              & (np.abs(m.stroke_f) <= cp.damper_travel) & (np.abs(m.stroke_r) <= cp.damper_travel))
-    return np.asarray(ok, dtype=bool)
+        return np.all(np.abs(m.as_matrix()) <= limits, axis=-1)
 
 
 def safe_currents(out: np.ndarray, i_max: float, failsafe: float) -> np.ndarray:
