@@ -541,6 +541,50 @@ def init_process(args) -> StopFlag:
     return install_stop_handlers()
 
 
+def run_node(prog: str, argv, make_node, finished=lambda node: False, linger: float = 0.0,
+             user_errors: tuple = (), destroy=None) -> int:
+    """The body of a node executable's main(): init (flag-based SIGINT/SIGTERM), build the node,
+    spin an EventsExecutor until a signal or `finished(node)`, spin `linger` s more (so the last
+    messages reach late subscribers), destroy the node and release the context. Exit status 0;
+    2 with one `prog: ...` line on stderr for a start-up error, a bad parameter or one of
+    `user_errors`; `destroy(node)` (default node.destroy_node) may return a status of its own."""
+    import time
+    import sys
+    import rclpy
+    import rclpy.exceptions
+    import rclpy.executors
+    args = sys.argv if argv is None else argv
+    try:
+        stop = init_process(args)
+    except Exception as exc:         # RCLError: e.g. a --params-file that is not valid YAML
+        print(f"{prog}: cannot start: {exc}", file=sys.stderr)
+        return 2
+    ctx = rclpy.get_default_context()
+    node = None
+    rc = 0
+    try:
+        node = make_node()
+        from rclpy.experimental import EventsExecutor
+        ex = EventsExecutor(context=ctx)
+        ex.add_node(node)
+        while ctx.ok() and not stop and not finished(node):
+            ex.spin_once(timeout_sec=0.1)
+        end = time.monotonic() + linger
+        while ctx.ok() and time.monotonic() < end and not stop:
+            ex.spin_once(timeout_sec=0.05)
+    except (KeyboardInterrupt, rclpy.executors.ExternalShutdownException):
+        pass
+    except (ValueError, rclpy.exceptions.ParameterException, *user_errors) as exc:
+        print(f"{prog}: {exc}", file=sys.stderr)
+        rc = 2
+    finally:
+        if node is not None:
+            rc = (destroy(node) if destroy else node.destroy_node()) or rc
+        release_default_context(ctx)
+        stop.restore()
+    return rc
+
+
 # ----------------------------------------------------------------------------- parameters
 
 # parameters of the package's nodes (a '/**' section of a --params-file reaches every node)

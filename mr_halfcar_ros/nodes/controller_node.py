@@ -45,8 +45,6 @@ import time
 
 import numpy as np
 import rclpy
-import rclpy.exceptions
-import rclpy.executors
 from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor,
                                 SetParametersResult)
 from rclpy.clock import Clock, ClockType
@@ -457,32 +455,7 @@ class ControllerNode(Node):
 
 
 def main(argv=None) -> int:
-    args = sys.argv if argv is None else argv
-    try:
-        stop = common.init_process(args)
-    except Exception as exc:         # RCLError: e.g. a --params-file that is not valid YAML
-        print(f"mr-halfcar-controller: cannot start: {exc}", file=sys.stderr)
-        return 2
-    ctx = rclpy.get_default_context()
-    node = None
-    try:
-        node = ControllerNode()
-        from rclpy.experimental import EventsExecutor
-        ex = EventsExecutor(context=ctx)
-        ex.add_node(node)
-        while ctx.ok() and not stop:
-            ex.spin_once(timeout_sec=0.1)
-    except (KeyboardInterrupt, rclpy.executors.ExternalShutdownException):
-        pass
-    except (ValueError, rclpy.exceptions.ParameterException) as exc:
-        print(f"mr-halfcar-controller: {exc}", file=sys.stderr)
-        return 2
-    finally:
-        if node is not None:
-            node.destroy_node()
-        common.release_default_context(ctx)
-        stop.restore()
-    return 0
+    return common.run_node("mr-halfcar-controller", argv, ControllerNode)
 
 
 if __name__ == "__main__":

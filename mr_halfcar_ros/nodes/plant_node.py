@@ -30,13 +30,10 @@ from __future__ import annotations
 
 import math
 import sys
-import time
 from dataclasses import dataclass
 
 import numpy as np
 import rclpy
-import rclpy.exceptions
-import rclpy.executors
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, SetParametersResult
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
@@ -608,37 +605,12 @@ class PlantNode(Node):
 
 
 def main(argv=None) -> int:
-    args = sys.argv if argv is None else argv
-    try:
-        stop = common.init_process(args)
-    except Exception as exc:         # RCLError: e.g. a --params-file that is not valid YAML
-        print(f"mr-halfcar-plant: cannot start: {exc}", file=sys.stderr)
-        return 2
-    ctx = rclpy.get_default_context()
-    node = None
-    try:
+    def make() -> PlantNode:
         node = PlantNode()
         node.begin()
-        from rclpy.experimental import EventsExecutor
-        ex = EventsExecutor(context=ctx)
-        ex.add_node(node)
-        while ctx.ok() and not node.done and not stop:
-            ex.spin_once(timeout_sec=0.1)
-        # let the last messages go out to late subscribers
-        end = time.monotonic() + 0.2
-        while ctx.ok() and time.monotonic() < end and not stop:
-            ex.spin_once(timeout_sec=0.05)
-    except (KeyboardInterrupt, rclpy.executors.ExternalShutdownException):
-        pass
-    except (ValueError, rclpy.exceptions.ParameterException) as exc:
-        print(f"mr-halfcar-plant: {exc}", file=sys.stderr)
-        return 2
-    finally:
-        if node is not None:
-            node.destroy_node()
-        common.release_default_context(ctx)
-        stop.restore()
-    return 0
+        return node
+    # after the program, 0.2 s more so that the last messages reach late subscribers
+    return common.run_node("mr-halfcar-plant", argv, make, finished=lambda n: n.done, linger=0.2)
 
 
 if __name__ == "__main__":

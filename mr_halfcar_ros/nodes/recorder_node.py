@@ -26,13 +26,10 @@ deserialized and re-serialized.
 from __future__ import annotations
 
 import sys
-import time
 from datetime import datetime
 from pathlib import Path
 
 import rclpy
-import rclpy.exceptions
-import rclpy.executors
 import yaml
 from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.node import Node
@@ -265,37 +262,16 @@ class RecorderNode(Node):
 def main(argv=None) -> int:
     """Exit status: 0 bag closed, 2 cannot start (bad parameters, the bag exists or cannot be
     created), 3 writing failed mid-run (the bag was set aside as <bag>.incomplete)."""
-    args = sys.argv if argv is None else argv
-    try:
-        stop = common.init_process(args)       # SIGINT / SIGTERM -> stop, bag closed
-    except Exception as exc:                   # RCLError: e.g. a malformed --params-file
-        print(f"mr-halfcar-recorder: cannot start: {exc}", file=sys.stderr)
-        return 2
-    ctx = rclpy.get_default_context()
-    node = None
-    rc = 0
-    try:
-        node = RecorderNode()
-        from rclpy.experimental import EventsExecutor
-        ex = EventsExecutor(context=ctx)
-        ex.add_node(node)
-        while ctx.ok() and not stop and node.failed is None:
-            ex.spin_once(timeout_sec=0.1)
-    except (KeyboardInterrupt, rclpy.executors.ExternalShutdownException):
-        pass
-    except (RecorderError, ValueError, rclpy.exceptions.ParameterException) as exc:
-        print(f"mr-halfcar-recorder: {exc}", file=sys.stderr)
-        rc = 2
-    finally:
-        if node is not None:
-            try:
-                node.destroy_node()
-            except RecorderWriteError as exc:
-                print(f"mr-halfcar-recorder: {exc}", file=sys.stderr)
-                rc = 3
-        common.release_default_context(ctx)
-        stop.restore()
-    return rc
+    def close(node: RecorderNode) -> int:
+        try:
+            node.destroy_node()
+        except RecorderWriteError as exc:
+            print(f"mr-halfcar-recorder: {exc}", file=sys.stderr)
+            return 3
+        return 0
+    return common.run_node("mr-halfcar-recorder", argv, RecorderNode,
+                           finished=lambda n: n.failed is not None, user_errors=(RecorderError,),
+                           destroy=close)
 
 
 if __name__ == "__main__":
