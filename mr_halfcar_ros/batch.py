@@ -46,21 +46,16 @@ def sweep_scenarios(controllers: Sequence[ControllerParams], phases: Iterable[st
     return [Scenario(c, p, float(f)) for c in controllers for p in phases for f in freqs]
 
 
-def run_batch(scenarios: Sequence[Scenario], mp: ModelParams, dwell: float = 8.0,
-              eval_window: float = 4.0, record: Sequence[str] = (), progress: bool = False,
-              desc: str = "sweep", replay: np.ndarray | None = None) -> BatchResult:
-    """Simulate every scenario from rest for `dwell` s and evaluate eq. 20-23 over the last
-    `eval_window` s. Scenarios sharing a controller configuration share one controller object.
-    `replay` (n_samples, N, 2), e.g. the recorded i_f, i_r of an earlier run, drives the plant
-    open loop with those currents instead of the controllers."""
-    if not scenarios:
-        raise ValueError("no scenarios")
-    if not 0 < eval_window <= dwell:
-        raise ValueError("need 0 < eval_window <= dwell")
-    dt = mp.timing.dt
-    n_samples = int(round(dwell / dt))
-    k_eval = n_samples - int(round(eval_window / dt))
-    # contiguous groups per controller configuration, so each group works on views
+def sample_counts(mp: ModelParams, dwell: float, eval_window: float) -> tuple[int, int]:
+    """(samples per scenario, index of the first sample of the evaluation window)."""
+    n_samples = int(round(dwell / mp.timing.dt))
+    return n_samples, n_samples - int(round(eval_window / mp.timing.dt))
+
+
+def prepare(scenarios: Sequence[Scenario], mp: ModelParams):
+    """The batch's plant and controller runtimes. Scenarios are sorted into contiguous groups
+    per controller configuration (each group's runtime works on views); returns (order, the
+    sorted scenarios, the PlantSimulator, [(slice, ControllerRuntime)])."""
     order = sorted(range(len(scenarios)), key=lambda j: repr(scenarios[j].controller))
     ordered = [scenarios[j] for j in order]
     road = BumpTrain([s.frequency_hz for s in ordered], [s.phase == "anti" for s in ordered],
@@ -72,6 +67,22 @@ def run_batch(scenarios: Sequence[Scenario], mp: ModelParams, dwell: float = 8.0
         if j == len(ordered) or ordered[j].controller != ordered[start].controller:
             groups.append((slice(start, j), ControllerRuntime(ordered[start].controller, mp, j - start)))
             start = j
+    return order, ordered, plant, groups
+
+
+def run_batch(scenarios: Sequence[Scenario], mp: ModelParams, dwell: float = 8.0,
+              eval_window: float = 4.0, record: Sequence[str] = (), progress: bool = False,
+              desc: str = "sweep", replay: np.ndarray | None = None) -> BatchResult:
+    """Simulate every scenario from rest for `dwell` s and evaluate eq. 20-23 over the last
+    `eval_window` s. Scenarios sharing a controller configuration share one controller object.
+    `replay` (n_samples, N, 2), e.g. the recorded i_f, i_r of an earlier run, drives the plant
+    open loop with those currents instead of the controllers."""
+    if not scenarios:
+        raise ValueError("no scenarios")
+    if not 0 < eval_window <= dwell:
+        raise ValueError("need 0 < eval_window <= dwell")
+    n_samples, k_eval = sample_counts(mp, dwell, eval_window)
+    order, ordered, plant, groups = prepare(scenarios, mp)
     sums = {name: np.zeros(len(ordered)) for name in SIGNALS}
     traces = {name: np.empty((n_samples, len(ordered))) for name in record}
     currents = np.zeros((len(ordered), 2))
@@ -99,7 +110,7 @@ def run_batch(scenarios: Sequence[Scenario], mp: ModelParams, dwell: float = 8.0
     inverse = np.argsort(order)           # back to the caller's order
     T = {name: val[inverse] for name, val in transmissibilities_from_sums(sums).items()}
     return BatchResult(list(scenarios), T, plant.clipped[inverse],
-                       {name: tr[:, inverse] for name, tr in traces.items()}, dt)
+                       {name: tr[:, inverse] for name, tr in traces.items()}, mp.timing.dt)
 
 
 def _progress(total: int, desc: str):

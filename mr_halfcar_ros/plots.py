@@ -27,12 +27,13 @@ _FIXED_COLORS = {REFERENCE_LABEL: "black", "skyhook": "tab:blue", "skyhook2d_hea
 _SPARE = ["tab:orange", "tab:brown", "tab:pink", "tab:olive", "tab:cyan", "tab:gray"]
 
 
-def _save(fig, path: Path) -> Path:
-    """savefig to a temporary file next to `path`, then os.replace: never a half-written PNG."""
+def save_png(fig, path: Path, dpi: int = 110) -> Path:
+    """savefig to a temporary file next to `path`, then os.replace: never a half-written PNG;
+    closes the figure."""
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
     os.close(fd)
     try:
-        fig.savefig(tmp, dpi=110, format="png")
+        fig.savefig(tmp, dpi=dpi, format="png")
         os.replace(tmp, path)
     except BaseException:
         if os.path.exists(tmp):
@@ -83,7 +84,7 @@ def plot_transmissibilities(table: Sequence[TransmissibilityRow], out_dir: str |
         fig.suptitle(f"Transmissibility, road excitation {PHASE_TITLES[phase]}", fontsize=13)
         fig.tight_layout(rect=(0, 0.06, 1, 0.96))
         path = out_dir / f"transmissibility_{phase}.png"
-        paths.append(_save(fig, path))
+        paths.append(save_png(fig, path))
     return paths
 
 
@@ -119,4 +120,4 @@ def plot_indices(rows: Sequence[IndexRow], out_dir: str | Path,
     handles, labels = axes[0][0].get_legend_handles_labels()
     fig.legend(handles, labels, loc="lower center", ncol=min(len(labels), 6), frameon=False)
     fig.tight_layout(rect=(0, 0.08, 1, 1))
-    return _save(fig, out_dir / "indices.png")
+    return save_png(fig, out_dir / "indices.png")

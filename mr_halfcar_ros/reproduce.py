@@ -39,15 +39,14 @@ from typing import Callable, Mapping, Sequence
 
 import numpy as np
 
-from .batch import PHASES, Scenario, run_batch, sweep_scenarios
-from .control import ControllerRuntime, MixedFxLMS, c_avg_of
+from .batch import PHASES, Scenario, prepare, run_batch, sample_counts, sweep_scenarios
+from .control import MixedFxLMS, c_avg_of
 from .evaluation import SIGNALS, quality_index, transmissibilities_from_sums
 from .fxlms import StateSpaceFilter, rear_secondary_path
 from .params import (ControllerParams, ModelParams, ParameterError, load_controller_params,
                      load_model_params)
-from .plant import PlantSimulator
 from .results import (REFERENCE_LABEL, TransmissibilityRow, compute_indices, format_index_table)
-from .road import BumpTrain
+from .plots import save_png
 from .sweep import CliParser, UsageError, parse_freqs, positive_float
 
 T_NAMES = ("T_vs", "T_ws", "T_as", "T_es")
@@ -578,26 +577,13 @@ def run_instrumented(scenarios: Sequence[Scenario], mp: ModelParams, dwell: floa
     also records what each controller's FxLMS sees and puts out."""
     if any(s.controller.algorithm != "mixed_fxlms" for s in scenarios):
         raise ValueError("run_instrumented is for mixed_fxlms scenarios")
-    dt = mp.timing.dt
-    n_samples = int(round(dwell / dt))
-    k_eval = n_samples - int(round(eval_window / dt))
-    order = sorted(range(len(scenarios)), key=lambda j: repr(scenarios[j].controller))
-    ordered = [scenarios[j] for j in order]
-    road = BumpTrain([s.frequency_hz for s in ordered], [s.phase == "anti" for s in ordered],
-                     mp.road.amplitude)
-    plant = PlantSimulator(mp, road, scenario_ids=np.array([s.seed for s in ordered]))
+    n_samples, k_eval = sample_counts(mp, dwell, eval_window)
+    order, ordered, plant, groups = prepare(scenarios, mp)
     N = len(ordered)
     n_ctrl = (n_samples + mp.timing.control_every - 1) // mp.timing.control_every
     rec = {k: np.zeros((n_ctrl, N)) for k in ("u", "y", "e", "F_r", "i_cmd_r", "F_plant_r")}
-    groups = []
-    start = 0
-    for j in range(1, N + 1):
-        if j == N or ordered[j].controller != ordered[start].controller:
-            sl = slice(start, j)
-            rt = ControllerRuntime(ordered[start].controller, mp, j - start)
-            _instrument(rt.controller, rec, sl)
-            groups.append((sl, rt))
-            start = j
+    for sl, rt in groups:
+        _instrument(rt.controller, rec, sl)
     sums = {name: np.zeros(N) for name in SIGNALS}
     currents = np.zeros((N, 2))
     counter = {"n": 0}
@@ -740,19 +726,7 @@ def _plt():
 
 
 def _save(fig, path: Path) -> Path:
-    plt = _plt()
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    os.close(fd)
-    try:
-        fig.savefig(tmp, dpi=DPI, format="png")
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
-    finally:
-        plt.close(fig)
-    return path
+    return save_png(fig, path, dpi=DPI)
 
 
 def fig6_time_domain(traces: Mapping[str, Mapping[str, np.ndarray]], dt: float, title: str,
