@@ -2,12 +2,9 @@
 sensor timeout with fail-safe current and recovery, bad parameters (run time and start-up),
 bad current commands at the plant, and a SIGKILLed controller process replaced by a new one."""
 import math
-import os
 import signal
 import subprocess
 import sys
-import time
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -25,25 +22,11 @@ from mr_halfcar_ros.plant import PlantSimulator
 from mr_halfcar_ros.road import BumpTrain
 from mr_halfcar_ros.signals import SensorReadings
 
-ROOT = Path(__file__).resolve().parents[1]
+from helpers import spin_for, spin_until, start_process
+
 CON = load_contract()
 MP = load_model_params()
 I_MAX = MP.bouc_wen.i_max
-
-
-def _spin_until(ex, cond, timeout=20.0, what="timed out", proc=()):
-    end = time.monotonic() + timeout
-    while not cond():
-        for p in proc:
-            assert p.poll() is None, p.communicate()[0]
-        assert time.monotonic() < end, what
-        ex.spin_once(timeout_sec=0.01)
-
-
-def _spin_for(ex, seconds):
-    end = time.monotonic() + seconds
-    while time.monotonic() < end:
-        ex.spin_once(timeout_sec=0.01)
 
 
 def _good_rows(n):
@@ -97,8 +80,8 @@ def _controller_graph(ctx, add, **params):
     ex = add(EventsExecutor(context=ctx))
     ex.add_node(ctrl)
     ex.add_node(fake.node)
-    _spin_until(ex, lambda: ctrl._inputs_matched() and ctrl.pub_cmd.get_subscription_count() > 0,
-                what="no match")
+    spin_until(ex, lambda: ctrl._inputs_matched() and ctrl.pub_cmd.get_subscription_count() > 0,
+               what="no match")
     return ctrl, fake, ex
 
 
@@ -107,8 +90,8 @@ def _feed(ex, ctrl, fake, rows, k0):
     for j, row in enumerate(rows):
         n = ctrl.n_samples
         fake.publish((k0 + j) * 1_000_000, row)
-        _spin_until(ex, lambda: ctrl.n_samples > n, 5.0, f"sample {k0 + j} not processed")
-    _spin_for(ex, 0.05)
+        spin_until(ex, lambda: ctrl.n_samples > n, 5.0, f"sample {k0 + j} not processed")
+    spin_for(ex, 0.05)
 
 
 def test_glitched_samples_rejected_counted_commands_stay_safe(ros_context, graph):
@@ -119,10 +102,10 @@ def test_glitched_samples_rejected_counted_commands_stay_safe(ros_context, graph
                                         ("acc_axle_f", 60 * 9.81), ("stroke_r", 0.25)]):
         rows[40 + 10 * j][names.index(field)] = value
     _feed(ex, ctrl, fake, rows[:100], 0)
-    _spin_until(ex, lambda: ctrl.n_samples >= 100, what=f"{ctrl.n_samples} samples")
+    spin_until(ex, lambda: ctrl.n_samples >= 100, what=f"{ctrl.n_samples} samples")
     ctrl.publish_diagnostics()
-    _spin_until(ex, lambda: fake.diag and int(fake.diag[-1][2]["rejected_samples"]) == 4,
-                what=str(fake.diag[-1:]))
+    spin_until(ex, lambda: fake.diag and int(fake.diag[-1][2]["rejected_samples"]) == 4,
+               what=str(fake.diag[-1:]))
     assert ctrl.runtime.rejected == 4
     vals = np.array([v for _, v in fake.cmds])
     assert len(vals) == 50 and np.all(np.isfinite(vals)) and np.all((vals >= 0) & (vals <= I_MAX))
@@ -133,9 +116,9 @@ def test_sensor_timeout_failsafe_error_and_recovery(ros_context, graph):
     ctrl, fake, ex = _controller_graph(ros_context, graph, sensor_timeout=0.1, failsafe_current=0.5)
     rows = _good_rows(200)
     _feed(ex, ctrl, fake, rows[:60], 0)                # then silence
-    _spin_until(ex, lambda: ctrl.blind and len([c for c in fake.cmds if c[1] == (0.5, 0.5)]) >= 3,
-                what="no fail-safe commands")
-    _spin_until(ex, lambda: any(d[0] == 2 for d in fake.diag), what="no ERROR diagnostics")
+    spin_until(ex, lambda: ctrl.blind and len([c for c in fake.cmds if c[1] == (0.5, 0.5)]) >= 3,
+               what="no fail-safe commands")
+    spin_until(ex, lambda: any(d[0] == 2 for d in fake.diag), what="no ERROR diagnostics")
     err = [d for d in fake.diag if d[0] == 2][-1]
     assert "fail-safe current 0.5 A" in err[1] and err[2]["sensor_timeout_active"] == "True"
     n_before = len(fake.cmds)
@@ -143,7 +126,7 @@ def test_sensor_timeout_failsafe_error_and_recovery(ros_context, graph):
     assert not ctrl.blind and ctrl.n_sensor_timeouts == 1
     resumed = [c for c in fake.cmds[n_before:] if c[0] in {k * 1_000_000 for k in range(60, 100)}]
     assert len(resumed) >= 15
-    _spin_until(ex, lambda: fake.diag[-1][0] == 0, what="no OK after recovery")
+    spin_until(ex, lambda: fake.diag[-1][0] == 0, what="no OK after recovery")
 
 
 def test_safety_parameters_have_ranges_and_bad_values_keep_the_old_one(ros_context):
@@ -231,10 +214,10 @@ def test_plant_counts_and_clips_bad_commands(ros_context, graph):
     ex = graph(EventsExecutor(context=ros_context))
     ex.add_node(plant)
     ex.add_node(bad)
-    _spin_until(ex, lambda: plant.sub_cmd.get_publisher_count() > 0, what="no match")
+    spin_until(ex, lambda: plant.sub_cmd.get_publisher_count() > 0, what="no match")
     plant.begin(make_program([2.0], "in", 0.04, 0.02, 0.3))
-    _spin_until(ex, lambda: plant.done, what="plant hung")
-    _spin_for(ex, 0.2)
+    spin_until(ex, lambda: plant.done, what="plant hung")
+    spin_for(ex, 0.2)
     got = {s // 1_000_000: (a, b) for s, a, b in truth}
     # the command for sample k acts from sample k+1 on (zero-order hold)
     assert got[1] == (0.2, 0.3)
@@ -251,23 +234,16 @@ def test_plant_counts_and_clips_bad_commands(ros_context, graph):
                                                   if st.name.startswith("plant") for kv in st.values}),
                            common.qos_profile(CON["diagnostics"].qos))
     ex.add_node(dn)
-    _spin_until(ex, lambda: dn.count_publishers(CON["diagnostics"].name) > 0, what="no diag")
-    _spin_for(ex, 0.1)
+    spin_until(ex, lambda: dn.count_publishers(CON["diagnostics"].name) > 0, what="no diag")
+    spin_for(ex, 0.1)
     plant.publish_diagnostics()
-    _spin_until(ex, lambda: "clipped_commands" in diag, what="no plant diagnostics")
+    spin_until(ex, lambda: "clipped_commands" in diag, what="no plant diagnostics")
     assert diag["clipped_commands"] == "4" and diag["invalid_commands"] == "1"
 
 
-def _env():
-    env = dict(os.environ)
-    env["PYTHONPATH"] = os.pathsep.join([str(ROOT), env.get("PYTHONPATH", "")]).rstrip(os.pathsep)
-    return env
-
-
 def _controller_proc():
-    return subprocess.Popen([sys.executable, "-m", "mr_halfcar_ros.nodes.controller_node",
-                             "--ros-args", "-p", "algorithm:=skyhook"], env=_env(),
-                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    return start_process([sys.executable, "-m", "mr_halfcar_ros.nodes.controller_node",
+                          "--ros-args", "-p", "algorithm:=skyhook"])
 
 
 def test_sigkilled_controller_plant_falls_back_and_a_new_controller_takes_over(ros_context, graph):
@@ -289,31 +265,30 @@ def test_sigkilled_controller_plant_falls_back_and_a_new_controller_takes_over(r
     ex = graph(EventsExecutor(context=ros_context))
     ex.add_node(obs)
     ctrl = _controller_proc()
-    plant = subprocess.Popen([sys.executable, "-m", "mr_halfcar_ros.nodes.plant_node", "--ros-args",
-                              "-p", "mode:=realtime", "-p", "frequencies:=[2.0]", "-p", "dwell:=60.0",
-                              "-p", "eval_window:=1.0", "-p", "command_timeout:=0.2",
-                              "-p", "fallback:=failsafe", "-p", "failsafe_current:=0.5",
-                              "-p", "wait_for_controller:=30.0"],
-                             env=_env(), stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    plant = start_process([sys.executable, "-m", "mr_halfcar_ros.nodes.plant_node", "--ros-args",
+                           "-p", "mode:=realtime", "-p", "frequencies:=[2.0]", "-p", "dwell:=60.0",
+                           "-p", "eval_window:=1.0", "-p", "command_timeout:=0.2",
+                           "-p", "fallback:=failsafe", "-p", "failsafe_current:=0.5",
+                           "-p", "wait_for_controller:=30.0"])
     ctrl2 = None
     try:
-        _spin_until(ex, lambda: int(diag.get("commands", 0)) > 200, 60.0,
-                    "the plant never got commands", [plant, ctrl])
+        spin_until(ex, lambda: int(diag.get("commands", 0)) > 200, 60.0,
+                   "the plant never got commands", [plant, ctrl])
         assert diag["fallback_active"] == "False"
         ctrl.send_signal(signal.SIGKILL)
         ctrl.communicate(timeout=10)
-        _spin_until(ex, lambda: diag.get("fallback_active") == "True", 10.0,
-                    "no fallback after the kill", [plant])
+        spin_until(ex, lambda: diag.get("fallback_active") == "True", 10.0,
+                   "no fallback after the kill", [plant])
         assert diag["_level"] == 1 and int(diag["command_timeouts"]) >= 1
         steps_then = int(diag["steps"])
-        _spin_until(ex, lambda: int(diag["steps"]) > steps_then + 500, 20.0,   # carries on
-                    "the plant stopped after the kill", [plant])
+        spin_until(ex, lambda: int(diag["steps"]) > steps_then + 500, 20.0,   # carries on
+                   "the plant stopped after the kill", [plant])
         assert diag["fallback_active"] == "True"
         n_cmds = int(diag["commands"])
         ctrl2 = _controller_proc()
-        _spin_until(ex, lambda: diag.get("fallback_active") == "False"
-                    and int(diag.get("commands", 0)) > n_cmds + 200, 60.0,
-                    "the new controller did not take over", [plant, ctrl2])
+        spin_until(ex, lambda: diag.get("fallback_active") == "False"
+                   and int(diag.get("commands", 0)) > n_cmds + 200, 60.0,
+                   "the new controller did not take over", [plant, ctrl2])
         assert diag["_level"] == 0
     finally:
         for p in (plant, ctrl, ctrl2):
@@ -339,8 +314,8 @@ def test_end_of_the_plants_program_is_not_a_sensor_fault(ros_context, graph):
     ex.add_node(plant)
     ex.add_node(ctrl)
     plant.begin(make_program([2.0], "in", 0.3, 0.1, 0.3))
-    _spin_until(ex, lambda: plant.done, 30.0, "plant did not finish")
-    _spin_until(ex, lambda: ctrl.blind and ctrl.n_failsafe_cmds > 2, 5.0, "not idle")
+    spin_until(ex, lambda: plant.done, 30.0, "plant did not finish")
+    spin_until(ex, lambda: ctrl.blind and ctrl.n_failsafe_cmds > 2, 5.0, "not idle")
     assert ctrl.program_ended and ctrl.n_sensor_timeouts == 0
     got = []
     ctrl.pub_diag.publish = lambda data: got.append(data)     # what it would report now

@@ -9,7 +9,6 @@ import subprocess
 import sys
 import time
 import uuid
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -24,7 +23,7 @@ from mr_halfcar_ros.nodes.controller_node import ControllerNode
 from mr_halfcar_ros.nodes.plant_node import PlantNode, make_program
 from mr_halfcar_ros.nodes.recorder_node import RecorderNode, RecorderWriteError, main as recorder_main
 
-ROOT = Path(__file__).resolve().parents[1]
+from helpers import spin_until, start_process
 
 
 @pytest.fixture
@@ -43,24 +42,9 @@ def graph(ros_context):
             pass
 
 
-def _env():
-    env = dict(os.environ)
-    env["PYTHONPATH"] = os.pathsep.join([str(ROOT), env.get("PYTHONPATH", "")]).rstrip(os.pathsep)
-    return env
-
-
 def _recorder(bag, *extra):
-    return subprocess.Popen([sys.executable, "-m", "mr_halfcar_ros.nodes.recorder_node", "--ros-args",
-                             "-p", f"bag:={bag}", *extra], env=_env(), stdout=subprocess.PIPE,
-                            stderr=subprocess.STDOUT, text=True)
-
-
-def _spin_until(ex, cond, timeout, what, proc=None):
-    end = time.monotonic() + timeout
-    while not cond():
-        assert proc is None or proc.poll() is None, proc.communicate()[0]
-        assert time.monotonic() < end, what
-        ex.spin_once(timeout_sec=0.02)
+    return start_process([sys.executable, "-m", "mr_halfcar_ros.nodes.recorder_node", "--ros-args",
+                          "-p", f"bag:={bag}", *extra])
 
 
 def test_sigkilled_recorder_leaves_a_bag_the_analysis_recovers(ros_context, graph, tmp_path):
@@ -74,12 +58,12 @@ def test_sigkilled_recorder_leaves_a_bag_the_analysis_recovers(ros_context, grap
         ex = graph(EventsExecutor(context=ros_context))
         ex.add_node(plant)
         ex.add_node(ctrl)
-        _spin_until(ex, lambda: plant.pub_truth.get_subscription_count() >= 1
-                    and all(p.get_subscription_count() >= 2 for _, p in plant.pub_sensors),
-                    40.0, "the recorder never subscribed", proc)
+        spin_until(ex, lambda: plant.pub_truth.get_subscription_count() >= 1
+                   and all(p.get_subscription_count() >= 2 for _, p in plant.pub_sensors),
+                   40.0, "the recorder never subscribed", [proc])
         # ~2.3 kB per sample: 1.6 s of samples are ~3.5 MiB, three complete 1 MiB MCAP chunks
         plant.begin(make_program([2.0, 3.0], "in", 0.8, 0.4, 0.3))
-        _spin_until(ex, lambda: plant.done, 60.0, "the plant did not finish", proc)
+        spin_until(ex, lambda: plant.done, 60.0, "the plant did not finish", [proc])
         end = time.monotonic() + 2.5                 # the recorder takes them; its flush timer runs
         while time.monotonic() < end:
             ex.spin_once(timeout_sec=0.05)
@@ -143,11 +127,11 @@ def test_full_disk_sets_the_bag_aside_with_a_clear_error(ros_context, graph, tmp
     ex = graph(EventsExecutor(context=ros_context))
     ex.add_node(node)
     ex.add_node(rec)
-    _spin_until(ex, lambda: pub.get_subscription_count() > 0, 20.0, "no match")
+    spin_until(ex, lambda: pub.get_subscription_count() > 0, 20.0, "no match")
     tc = common.codec("truth")
     for k in range(100):
         pub.publish(tc.encode(k * 1_000_000, np.zeros(tc.n)))
-    _spin_until(ex, lambda: rec.counts["truth"] == 100, 20.0, "not received")
+    spin_until(ex, lambda: rec.counts["truth"] == 100, 20.0, "not received")
     with pytest.raises(RecorderWriteError, match="No space left on device") as info:
         rec.close()
     assert "full.incomplete" in str(info.value) and "--recover" in str(info.value)
@@ -175,7 +159,7 @@ def test_full_tmpfs_recorder_process_exits_3_and_sets_the_bag_aside(ros_context,
                                         common.qos_profile(t.qos, min_depth=1000))
             ex = graph(EventsExecutor(context=ros_context))
             ex.add_node(node)
-            _spin_until(ex, lambda: pub.get_subscription_count() > 0, 30.0, "no match", proc)
+            spin_until(ex, lambda: pub.get_subscription_count() > 0, 30.0, "no match", [proc])
             tc = common.codec("truth")
             for k in range(1000):                        # ~0.5 MB: far more than 64 kB
                 pub.publish(tc.encode(k * 1_000_000, np.zeros(tc.n)))

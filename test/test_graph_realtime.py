@@ -1,12 +1,8 @@
 """Real-time mode across two OS processes: the plant and controller console scripts as
 subprocesses for a few seconds; the controller receives the sensor data and the plant the
 commands (rates checked loosely; timing figures belong to the benchmark)."""
-import os
 import signal
-import subprocess
-import sys
 import time
-from pathlib import Path
 
 from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
@@ -14,19 +10,9 @@ from rclpy.node import Node
 from mr_halfcar_ros.contract import load_contract
 from mr_halfcar_ros.nodes import common
 
-ROOT = Path(__file__).resolve().parents[1]
+from helpers import console, start_process
+
 DWELL = 3.0
-
-
-def _console(name, module):
-    exe = Path(sys.executable).parent / name
-    return [str(exe)] if exe.exists() else [sys.executable, "-m", module]
-
-
-def _env():
-    env = dict(os.environ)
-    env["PYTHONPATH"] = os.pathsep.join([str(ROOT), env.get("PYTHONPATH", "")]).rstrip(os.pathsep)
-    return env
 
 
 def test_realtime_plant_and_controller_processes(ros_context, graph, tmp_path):
@@ -48,12 +34,11 @@ def test_realtime_plant_and_controller_processes(ros_context, graph, tmp_path):
     node.create_subscription(common.msg_class(t.type), t.name, on_diag, common.qos_profile(t.qos))
     ex = graph(EventsExecutor(context=ros_context))
     ex.add_node(node)
-    kw = dict(env=_env(), cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
-    ctrl = subprocess.Popen(_console("mr-halfcar-controller", "mr_halfcar_ros.nodes.controller_node")
-                            + ["--ros-args", "-p", "algorithm:=skyhook"], **kw)
-    plant = subprocess.Popen(_console("mr-halfcar-plant", "mr_halfcar_ros.nodes.plant_node")
-                             + ["--ros-args", "-p", "mode:=realtime", "-p", "frequencies:=[2.0]",
-                                "-p", f"dwell:={DWELL}", "-p", "eval_window:=1.0"], **kw)
+    ctrl = start_process(console("mr-halfcar-controller", "mr_halfcar_ros.nodes.controller_node")
+                         + ["--ros-args", "-p", "algorithm:=skyhook"], cwd=tmp_path)
+    plant = start_process(console("mr-halfcar-plant", "mr_halfcar_ros.nodes.plant_node")
+                          + ["--ros-args", "-p", "mode:=realtime", "-p", "frequencies:=[2.0]",
+                             "-p", f"dwell:={DWELL}", "-p", "eval_window:=1.0"], cwd=tmp_path)
     try:
         end = time.monotonic() + 60.0
         while plant.poll() is None:

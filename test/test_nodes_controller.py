@@ -1,6 +1,4 @@
 """Controller parameters through the real parameter service (an rclpy AsyncParameterClient)."""
-import time
-
 import pytest
 from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
@@ -12,14 +10,9 @@ from mr_halfcar_ros.nodes import common
 from mr_halfcar_ros.nodes.controller_node import ControllerNode
 from mr_halfcar_ros.nodes.plant_node import PlantNode, make_program
 
+from helpers import spin_until
+
 DT_NS = 1_000_000
-
-
-def _spin_until(ex, cond, timeout=20.0):
-    end = time.monotonic() + timeout
-    while not cond():
-        assert time.monotonic() < end, "timed out"
-        ex.spin_once(timeout_sec=0.01)
 
 
 def _graph(ctx, add, **ctrl):
@@ -39,19 +32,19 @@ def _graph(ctx, add, **ctrl):
     for n in (plant, controller, client_node):
         ex.add_node(n)
     client = AsyncParameterClient(client_node, "/controller")
-    _spin_until(ex, client.services_are_ready)
+    spin_until(ex, client.services_are_ready)
     return plant, controller, client, cmds, ex
 
 
 def _set(ex, client, **values):
     fut = client.set_parameters([Parameter(k, value=v) for k, v in values.items()])
-    _spin_until(ex, fut.done)
+    spin_until(ex, fut.done)
     return fut.result().results
 
 
 def _get(ex, client, name):
     fut = client.get_parameters([name])
-    _spin_until(ex, fut.done)
+    spin_until(ex, fut.done)
     return parameter_value_to_python(fut.result().values[0])
 
 
@@ -61,10 +54,10 @@ def test_algorithm_switch_takes_effect_at_next_control_period(ros_context, graph
     applied_at = []
     controller.add_post_set_parameters_callback(lambda ps: applied_at.append(controller.last_stamp))
     plant.begin(make_program([2.0], "in", 4.0, 1.0, 0.3))
-    _spin_until(ex, lambda: len(cmds) >= 300)
+    spin_until(ex, lambda: len(cmds) >= 300)
     results = _set(ex, client, algorithm="skyhook")
     assert results[0].successful, results[0].reason
-    _spin_until(ex, lambda: plant.done, timeout=60.0)
+    spin_until(ex, lambda: plant.done, timeout=60.0)
     assert plant.n_timeouts == 0
     switch = applied_at[-1]
     assert switch is not None and switch < 3_900 * DT_NS, "switched too late to test"
@@ -89,7 +82,7 @@ def test_invalid_values_rejected_with_reason_and_old_value_kept(ros_context, gra
     ex.add_node(controller)
     ex.add_node(client_node)
     client = AsyncParameterClient(client_node, "/controller")
-    _spin_until(ex, client.services_are_ready)
+    spin_until(ex, client.services_are_ready)
 
     r = _set(ex, client, algorithm="bogus")[0]
     assert not r.successful
@@ -111,7 +104,7 @@ def test_invalid_values_rejected_with_reason_and_old_value_kept(ros_context, gra
     assert _get(ex, client, "g_f") == 1500.0 and controller.runtime.cp.g_f == 1500.0
 
     fut = client.describe_parameters(["g_f", "fxlms_taps"])
-    _spin_until(ex, fut.done)
+    spin_until(ex, fut.done)
     g_f, taps = fut.result().descriptors
     assert g_f.description and g_f.floating_point_range[0].to_value == 1e5
     assert taps.integer_range[0].from_value == 1

@@ -1,10 +1,7 @@
 """The recorder's bags: every contract topic with the expected counts for a known run length,
 readable with rosbags, raw bytes with header stamps, run parameters stored; refuses to overwrite;
 complete after SIGINT / SIGTERM of a recorder process."""
-import os
 import signal
-import subprocess
-import sys
 import time
 from pathlib import Path
 
@@ -23,7 +20,8 @@ from mr_halfcar_ros.evaluation import transmissibility
 from mr_halfcar_ros.nodes import common
 from mr_halfcar_ros.nodes.recorder_node import RecorderError, RecorderNode, main as recorder_main
 
-ROOT = Path(__file__).resolve().parents[1]
+from helpers import console, start_process
+
 TYPESTORE = get_typestore(Stores.ROS2_JAZZY)
 
 
@@ -100,23 +98,11 @@ def test_recorder_refuses_to_overwrite(tmp_path, ros_context):
         RecorderNode(context=ros_context, parameter_overrides=[Parameter("bag", value=str(tmp_path / "bag"))])
 
 
-def _console(name, module):
-    exe = Path(sys.executable).parent / name
-    return [str(exe)] if exe.exists() else [sys.executable, "-m", module]
-
-
-def _env():
-    env = dict(os.environ)
-    env["PYTHONPATH"] = os.pathsep.join([str(ROOT), env.get("PYTHONPATH", "")]).rstrip(os.pathsep)
-    return env
-
-
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
 def test_recorder_process_leaves_a_complete_bag_on_signal(tmp_path, ros_context, graph, sig):
     bag = tmp_path / "sig"
-    proc = subprocess.Popen(_console("mr-halfcar-recorder", "mr_halfcar_ros.nodes.recorder_node")
-                            + ["--ros-args", "-p", f"bag:={bag}"], env=_env(), cwd=tmp_path,
-                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    proc = start_process(console("mr-halfcar-recorder", "mr_halfcar_ros.nodes.recorder_node")
+                         + ["--ros-args", "-p", f"bag:={bag}"], cwd=tmp_path)
     try:
         con = load_contract()
         node = graph(Node("feeder", context=ros_context))

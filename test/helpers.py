@@ -1,0 +1,52 @@
+"""Plain helpers shared by the tests (`from helpers import ...`; the fixtures are in conftest.py).
+
+The ROS isolation itself (ROS_LOG_DIR in a temp dir, a ROS_DOMAIN_ID per pytest run and xdist
+worker) is set in os.environ by conftest.py at import time; a subprocess started with `env()` /
+`start_process()` inherits it, so node processes talk only to the test that started them."""
+import os
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def console(name, module):
+    """argv of a console script: the venv's installed executable if there is one, else
+    `python -m module`."""
+    exe = Path(sys.executable).parent / name
+    return [str(exe)] if exe.exists() else [sys.executable, "-m", module]
+
+
+def env():
+    """The environment for a node subprocess: os.environ (with conftest's isolation) and the
+    source tree first on PYTHONPATH."""
+    env = dict(os.environ)
+    env["PYTHONPATH"] = os.pathsep.join([str(ROOT), env.get("PYTHONPATH", "")]).rstrip(os.pathsep)
+    return env
+
+
+def start_process(argv, **kw):
+    """Popen(argv) with `env()`, stdout and stderr together in one text pipe (read it with
+    communicate(), e.g. for an assertion message)."""
+    return subprocess.Popen(argv, env=env(), stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
+                            text=True, **kw)
+
+
+def spin_until(ex, cond, timeout=20.0, what="timed out", procs=()):
+    """Spin the executor until cond() is true; fail after `timeout` s (wall) with `what`, or at
+    once with its output if one of the processes `procs` has exited."""
+    end = time.monotonic() + timeout
+    while not cond():
+        for p in procs:
+            assert p.poll() is None, p.communicate()[0]
+        assert time.monotonic() < end, what
+        ex.spin_once(timeout_sec=0.01)
+
+
+def spin_for(ex, seconds):
+    """Spin the executor for `seconds` (wall)."""
+    end = time.monotonic() + seconds
+    while time.monotonic() < end:
+        ex.spin_once(timeout_sec=0.01)
