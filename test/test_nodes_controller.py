@@ -1,4 +1,8 @@
-"""Controller parameters through the real parameter service (an rclpy AsyncParameterClient)."""
+"""Controller node: its parameters through the real parameter service (an rclpy
+AsyncParameterClient), and `trigger: timer` driving a real-time plant."""
+import time
+
+import numpy as np
 import pytest
 from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
@@ -10,7 +14,7 @@ from mr_halfcar_ros.nodes import common
 from mr_halfcar_ros.nodes.controller_node import ControllerNode
 from mr_halfcar_ros.nodes.plant_node import PlantNode, make_program
 
-from helpers import spin_until
+from helpers import spin_for, spin_until
 
 DT_NS = 1_000_000
 
@@ -126,3 +130,71 @@ def test_paper_params_files_load_with_ros_params_file(ros_context, graph, name):
     for k, v in values.items():
         assert node.get_parameter(k).value == v
         assert getattr(node.cp, k) == v
+
+
+def test_timer_trigger_drives_a_realtime_plant_at_the_control_rate(ros_context, graph):
+    """trigger 'timer' (the real-time option; lockstep needs 'sample'): the estimator eats every
+    sample and a 500 Hz timer runs the control law on the latest estimate. Against a real-time
+    plant in one process: at most one command per sample, each stamped with a sample the plant
+    published (in order, none twice), about one per control period of plant time, finite and
+    in [0, i_max]; skyhook follows the motion; and what the plant applied was commanded."""
+    ctx, con = ros_context, load_contract()
+    plant = graph(PlantNode(context=ctx, parameter_overrides=[Parameter("mode", value="realtime")]))
+    controller = graph(ControllerNode(context=ctx, parameter_overrides=[
+        Parameter("trigger", value="timer"), Parameter("algorithm", value="skyhook")]))
+    probe = graph(Node("probe", context=ctx))
+    cmds, truth = [], {}
+    cc, tc = common.codec("current_cmd"), common.codec("truth")
+    i_f, i_r = con["truth"].names.index("i_f"), con["truth"].names.index("i_r")
+
+    def on_truth(data):
+        stamp, v = tc.decode(data)
+        truth[stamp] = (v[i_f], v[i_r])         # the current held over the period ending here
+
+    subs = [probe.create_subscription(common.msg_class(con[key].type), con[key].name, cb,
+                                      common.qos_profile(con[key].qos, min_depth=10000), raw=True)
+            for key, cb in (("current_cmd", lambda d: cmds.append(cc.decode(d))), ("truth", on_truth))]
+    ex = graph(EventsExecutor(context=ctx))
+    for n in (plant, controller, probe):
+        ex.add_node(n)
+    spin_until(ex, lambda: controller._inputs_matched() and plant.sub_cmd.get_publisher_count() > 0
+               and all(s.get_publisher_count() > 0 for s in subs), what="no match")
+    dwell, ce, i_max = 1.5, controller.ce, controller.i_max
+    began = time.monotonic()
+    plant.begin(make_program([2.0], "in", dwell, 0.5, 0.3))
+    spin_until(ex, lambda: plant.done, 30.0, "the plant did not finish")
+    spin_for(ex, 0.1)                            # the last commands and truth samples
+    wall = time.monotonic() - began
+    n = plant.k_global
+    assert controller.trigger == "timer" and n == round(dwell / plant.dt)
+
+    # plumbing: a control command carries the stamp of the sample it was computed from (on the
+    # plant's 1 ms grid); the others are the sensor watchdog's fail-safe commands, stamped with
+    # the clock (before the plant started, or after a stall of the loaded machine)
+    s0 = min(truth)
+    on_grid = [(s - s0) % plant.dt_ns == 0 for s, _ in cmds]
+    ctl = [sc for sc, g in zip(cmds, on_grid) if g]
+    assert all(c == (controller.cp.failsafe_current,) * 2 for (_, c), g in zip(cmds, on_grid) if not g)
+    stamps = [s for s, _ in ctl]
+    assert stamps == sorted(set(stamps))         # in order, never the same sample twice
+    assert set(stamps) <= set(truth)
+    assert controller.n_cmds <= controller.n_samples <= n     # at most one command per sample
+    # rate: about one command per control period of plant time (generous: a loaded machine
+    # delays the timer), and no more than the 500 Hz timer can fire in the wall time taken
+    assert 0.2 * n / ce <= controller.n_cmds <= 1.5 * wall * controller.mp.timing.control_rate_hz + 10, \
+        (controller.n_cmds, n, wall)
+    assert len(ctl) >= 0.9 * controller.n_cmds, (len(ctl), controller.n_cmds)
+
+    # physics: safe currents; skyhook's respond to the motion (not a constant, not all zero)
+    cur = np.array([c for _, c in cmds])
+    assert np.all(np.isfinite(cur)) and np.all((cur >= 0.0) & (cur <= i_max))
+    v = np.array([c for _, c in ctl])
+    assert np.all(np.ptp(v, axis=0) > 0.5 * i_max), np.ptp(v, axis=0)
+    assert len({tuple(c) for c in v}) > 20
+
+    # the plant applied the commands (zero-order hold): every current it held was commanded
+    # (or its initial 0 A), and most control commands were held for at least one period
+    commanded = {tuple(c) for _, c in cmds} | {(0.0, 0.0)}
+    held = set(truth.values())
+    assert held <= commanded, sorted(held - commanded)[:5]
+    assert sum(tuple(c) in held for _, c in ctl) >= 0.5 * len(ctl)
