@@ -14,6 +14,7 @@ from .evaluation import PHASES, SIGNALS, transmissibilities_from_sums
 from .params import ControllerParams, ModelParams
 from .plant import PlantSimulator
 from .road import BumpTrain
+from .signals import GroundTruth
 
 
 
@@ -88,7 +89,8 @@ def run_batch(scenarios: Sequence[Scenario], mp: ModelParams, dwell: float = 8.0
     currents = np.zeros((len(ordered), 2))
     bar = _progress(n_samples, desc) if progress else None
     for k in range(n_samples):
-        readings, truth = plant.sample()
+        readings, truth_m = plant.sample_arrays()
+        truth = GroundTruth.from_matrix(truth_m)
         for name in record:
             traces[name][k] = getattr(truth, name)
         if k >= k_eval:
@@ -96,7 +98,8 @@ def run_batch(scenarios: Sequence[Scenario], mp: ModelParams, dwell: float = 8.0
                 sums[name] += np.square(getattr(truth, name))
         if replay is None:
             for sl, runtime in groups:
-                out = runtime.on_sample(k, readings.take(sl), truth.take(sl))
+                out = runtime.on_sample(k, readings[sl],
+                                        truth.take(sl) if runtime.cp.ideal_sensing else None)
                 if out is not None:
                     currents[sl] = out
         else:

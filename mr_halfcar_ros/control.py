@@ -2,34 +2,43 @@
 that the controller node and the batch engine share.
 
 Every law turns Estimates (one entry per scenario) into desired axial damper forces F_alg and then
-currents through the inverse tanh model (eq. 7). All of them work on N scenarios at once.
+currents through the inverse tanh model (eq. 7). All of them work on N scenarios at once;
+`backend` (backend.py) picks the compiled kernels or numpy for the per-sample arithmetic.
 """
 from __future__ import annotations
 
 import numpy as np
 
+from .backend import compiled_kernels
 from .damper import average_damping_coefficient, inverse_tanh_current
 from .fxlms import FxLMS, StateSpaceFilter, rear_secondary_path
 from .lq import skyhook2d_gains
 from .params import ALGORITHMS, ControllerParams, ModelParams
 from .signals import Estimates, GroundTruth, SensorReadings
 from .estimator import VelocityEstimator
-from .safety import fxlms_weights_ok, plausible, safe_currents
+from .safety import safe_currents
 
 
 class Controller:
     """Estimates in, two currents (N, 2) out; `reset` forgets adaptive state."""
     name = "base"
 
-    def __init__(self, cp: ControllerParams, mp: ModelParams, n: int) -> None:
-        self.cp, self.mp, self.n = cp, mp, n
+    def __init__(self, cp: ControllerParams, mp: ModelParams, n: int, backend: str = "auto") -> None:
+        self.cp, self.mp, self.n, self.backend = cp, mp, n, backend
         self.i_max = mp.bouc_wen.i_max
+        self._kernels = compiled_kernels(backend)
+        th = mp.tanh
+        self._tanh = (th.alpha0, th.alpha1, th.beta, th.gamma, th.c, th.k)
 
     def desired_forces(self, est: Estimates) -> tuple[np.ndarray, np.ndarray]:
         raise NotImplementedError
 
     def step(self, est: Estimates) -> np.ndarray:
         F_f, F_r = self.desired_forces(est)
+        if self._kernels is not None:
+            return self._kernels.inverse_tanh_currents(
+                np.ascontiguousarray(F_f, dtype=float), np.ascontiguousarray(F_r, dtype=float),
+                est.z_mr_f, est.z_mr_r, est.v_mr_f, est.v_mr_r, self._tanh, self.i_max)
         th = self.mp.tanh
         return np.stack([inverse_tanh_current(F_f, est.z_mr_f, est.v_mr_f, th, self.i_max),
                          inverse_tanh_current(F_r, est.z_mr_r, est.v_mr_r, th, self.i_max)], axis=-1)
@@ -57,8 +66,9 @@ class Skyhook(Controller):
 class Skyhook2D(Controller):
     """2-D Skyhook (clipped LQ), eq. 18: F_alg = -g_vs v_s - g_ws w_s, gains from eq. 9-17."""
 
-    def __init__(self, cp: ControllerParams, mp: ModelParams, n: int, variant: str) -> None:
-        super().__init__(cp, mp, n)
+    def __init__(self, cp: ControllerParams, mp: ModelParams, n: int, variant: str,
+                 backend: str = "auto") -> None:
+        super().__init__(cp, mp, n, backend)
         self.name = f"skyhook2d_{variant}"
         self.gains = skyhook2d_gains(mp.vehicle, variant, cp.s_vs, cp.s_ws, cp.s_F)
 
@@ -79,19 +89,19 @@ class MixedFxLMS(Controller):
     adapted by FxLMS (eq. 19) on the pitch rate w_s, F_avg = -c_avg v_mr,r."""
     name = "mixed_fxlms"
 
-    def __init__(self, cp: ControllerParams, mp: ModelParams, n: int) -> None:
-        super().__init__(cp, mp, n)
+    def __init__(self, cp: ControllerParams, mp: ModelParams, n: int, backend: str = "auto") -> None:
+        super().__init__(cp, mp, n, backend)
         self.c_avg = c_avg_of(cp, mp)
         T = 1.0 / mp.timing.control_rate_hz
-        path = StateSpaceFilter(*rear_secondary_path(mp.vehicle, self.c_avg, T), n=n)
-        self.fxlms = FxLMS(n, cp.fxlms_taps, cp.fxlms_mu, cp.fxlms_leakage, cp.fxlms_zeta, path)
+        path = StateSpaceFilter(*rear_secondary_path(mp.vehicle, self.c_avg, T), n=n, backend=backend)
+        self.fxlms = FxLMS(n, cp.fxlms_taps, cp.fxlms_mu, cp.fxlms_leakage, cp.fxlms_zeta, path,
+                           cp.fxlms_weight_limit, backend)
         self.weight_resets = 0                # filters reset by the fxlms_weight_limit check
 
     def desired_forces(self, est: Estimates) -> tuple[np.ndarray, np.ndarray]:
         F_f = -self.cp.g_f * est.v_sf
         F_r = self.fxlms.output(est.v_uf) - self.c_avg * est.v_mr_r
-        self.fxlms.update(est.w_s)
-        ok = fxlms_weights_ok(self.fxlms.h, self.cp.fxlms_weight_limit)
+        ok = self.fxlms.update(est.w_s)
         if not ok.all():                  # diverged (or fed garbage): start that filter afresh
             self.fxlms.reset(~ok)
             self.weight_resets += int((~ok).sum())
@@ -109,19 +119,19 @@ class MixedFxLMS(Controller):
 
 
 def make_controller(cp: ControllerParams, mp: ModelParams, n: int,
-                    previous: Controller | None = None) -> Controller:
+                    previous: Controller | None = None, backend: str = "auto") -> Controller:
     """The controller for `cp.algorithm`. With `previous` of the same algorithm, learnt state
     (the FxLMS filter) carries over; any other switch starts that state from zero."""
     if cp.algorithm not in ALGORITHMS:
         raise ValueError(f"unknown algorithm {cp.algorithm!r}; allowed: {', '.join(ALGORITHMS)}")
     if cp.algorithm == "passive":
-        ctrl: Controller = Passive(cp, mp, n)
+        ctrl: Controller = Passive(cp, mp, n, backend)
     elif cp.algorithm == "skyhook":
-        ctrl = Skyhook(cp, mp, n)
+        ctrl = Skyhook(cp, mp, n, backend)
     elif cp.algorithm.startswith("skyhook2d_"):
-        ctrl = Skyhook2D(cp, mp, n, cp.algorithm.removeprefix("skyhook2d_"))
+        ctrl = Skyhook2D(cp, mp, n, cp.algorithm.removeprefix("skyhook2d_"), backend)
     else:
-        ctrl = MixedFxLMS(cp, mp, n)
+        ctrl = MixedFxLMS(cp, mp, n, backend)
         if isinstance(previous, MixedFxLMS):
             ctrl.adopt(previous)
     return ctrl
@@ -138,12 +148,12 @@ class ControllerRuntime:
     current (`blind_commands`); a diverged FxLMS filter is reset (MixedFxLMS.weight_resets).
     None of it changes a fault-free run."""
 
-    def __init__(self, cp: ControllerParams, mp: ModelParams, n: int) -> None:
-        self.mp, self.n = mp, n
+    def __init__(self, cp: ControllerParams, mp: ModelParams, n: int, backend: str = "auto") -> None:
+        self.mp, self.n, self.backend = mp, n, backend
         self.control_every = mp.timing.control_every
-        self.estimator = VelocityEstimator(mp, cp, n)
+        self.estimator = VelocityEstimator(mp, cp, n, backend)
         self.cp = cp
-        self.controller = make_controller(cp, mp, n)
+        self.controller = make_controller(cp, mp, n, backend=backend)
         self.i_max = mp.bouc_wen.i_max
         self.rejected = 0                     # scenario-samples rejected as implausible
         self.bad_run = np.zeros(n, dtype=np.int64)   # consecutive rejected samples per scenario
@@ -156,8 +166,9 @@ class ControllerRuntime:
 
     def set_params(self, cp: ControllerParams) -> None:
         """Takes effect at the next control instant (see make_controller for adaptive state)."""
-        self.estimator.set_bandwidths(cp)
-        self.controller = make_controller(cp, self.mp, self.n, previous=self.controller)
+        self.estimator.set_params(cp)
+        self.controller = make_controller(cp, self.mp, self.n, previous=self.controller,
+                                          backend=self.backend)
         self.cp = cp
 
     def reset(self) -> None:
@@ -165,26 +176,29 @@ class ControllerRuntime:
         self.estimator.reset()
         self.controller.reset()
 
-    def on_sample(self, k: int, readings: SensorReadings | None,
+    def on_sample(self, k: int, readings: SensorReadings | np.ndarray | None,
                   truth: GroundTruth | None = None) -> np.ndarray | None:
-        """Sample k of the segment; returns currents (N, 2) at control instants, else None."""
+        """Sample k of the segment (readings: the record or (N, 7) in its field order); returns
+        currents (N, 2) at control instants, else None."""
         if self.cp.ideal_sensing:
             if truth is None:
                 raise ValueError("ideal_sensing needs the ground truth")
         else:
-            valid = plausible(readings, self.cp)
-            if not valid.all():
-                self.rejected += int((~valid).sum())
-                self.bad_run = np.where(valid, 0, self.bad_run + 1)
-                self.estimator.update(readings, valid)
-            else:
-                if self.rejected:
-                    self.bad_run[:] = 0
-                self.estimator.update(readings)
+            self.update_estimates(readings)
         if k % self.control_every:
             return None
         est = Estimates.from_truth(truth) if self.cp.ideal_sensing else self.estimator.estimates
         return self.command(est)
+
+    def update_estimates(self, readings: SensorReadings | np.ndarray) -> None:
+        """The estimator's part of a sample (each one, control instant or not); rejected samples
+        are counted and timed (`blind`)."""
+        valid = self.estimator.update(readings)
+        if not valid.all():
+            self.rejected += int((~valid).sum())
+            self.bad_run = np.where(valid, 0, self.bad_run + 1)
+        elif self.rejected:
+            self.bad_run[:] = 0
 
     def command(self, est: Estimates) -> np.ndarray:
         """The control law on `est`, through the output guard (safety.safe_currents)."""

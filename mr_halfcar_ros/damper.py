@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from .backend import select
 from .params import BoucWenParams, TanhParams
 
 
@@ -58,19 +59,26 @@ TANH_GUARD = 1e-9
 
 def inverse_tanh_current(F_alg: np.ndarray, z_mr: np.ndarray, v_mr: np.ndarray, th: TanhParams,
                          i_max: float) -> np.ndarray:
-    """Eq. 7: the current for which the tanh model gives the axial force F_alg, in [0, i_max].
+    """Eq. 7: the current for which the tanh model gives the axial force F_alg, in [0, i_max]
+    (inverse_tanh on numpy arrays)."""
+    with np.errstate(invalid="ignore", over="ignore", divide="ignore"):
+        return inverse_tanh(F_alg, z_mr, v_mr, th.alpha0, th.alpha1, th.beta, th.gamma, th.c,
+                            th.k, i_max)
 
-    alpha1 sqrt(i) = (-F - c v - k z) / tanh(beta v + gamma sign(z)) - alpha0. Where that is
-    negative the damper cannot make F (it would have to push along the motion, or be softer than
-    at 0 A): the current is 0, never the square of a negative number. Where |tanh| < 1e-9 the
-    current has no effect on the force, and 0 A is returned. Non-finite inputs give 0 A."""
-    with np.errstate(invalid="ignore", over="ignore"):
-        tanh_arg = np.tanh(th.beta * v_mr + th.gamma * np.sign(z_mr))
-        small = np.abs(tanh_arg) < TANH_GUARD
-        safe = np.where(small, 1.0, tanh_arg)
-        root = (-F_alg - th.c * v_mr - th.k * z_mr) / safe - th.alpha0     # = alpha1 sqrt(i)
-        root = np.where(small | ~np.isfinite(root), 0.0, np.maximum(root, 0.0))
-        return np.minimum((root / th.alpha1) ** 2, i_max)      # overflow -> inf -> i_max
+
+def inverse_tanh(F_alg, z_mr, v_mr, alpha0: float, alpha1: float, beta: float, gamma: float,
+                 c: float, k: float, i_max: float):
+    """Eq. 7 inverted for the current: alpha1 sqrt(i) = (-F - c v - k z) / tanh(beta v +
+    gamma sign(z)) - alpha0. Where that is negative the damper cannot make F (it would have to
+    push along the motion, or be softer than at 0 A): the current is 0, never the square of a
+    negative number. Where |tanh| < 1e-9 the current has no effect on the force, and 0 A is
+    returned. Non-finite inputs give 0 A. Scalars (compiled kernel) or arrays."""
+    tanh_arg = np.tanh(beta * v_mr + gamma * np.sign(z_mr))
+    small = abs(tanh_arg) < TANH_GUARD
+    safe = select(small, 1.0, tanh_arg)
+    root = (-F_alg - c * v_mr - k * z_mr) / safe - alpha0     # = alpha1 sqrt(i)
+    root = select(small | ~np.isfinite(root), 0.0, np.maximum(root, 0.0))
+    return np.minimum((root / alpha1) ** 2, i_max)          # overflow -> inf -> i_max
 
 
 def average_damping_coefficient(th: TanhParams, i_max: float, v_ref: float, n_v: int = 401,

@@ -15,98 +15,139 @@ the velocities the control laws need (v_s, w_s, v_sf, v_sr, v_uf, v_ur, v_mr).
 from __future__ import annotations
 
 import math
+from typing import NamedTuple
 
 import numpy as np
 
+from .backend import compiled_kernels, select
 from .params import ControllerParams, ModelParams
+from .safety import readings_plausible
 from .signals import Estimates, SensorReadings
+
+# Estimator state, one row per scenario (`started` is 0.0 before the first usable sample, 1.0 after).
+STATE_NAMES = ("v_s", "a_s_prev", "w_s", "z_hat_f", "z_hat_r", "v_hat_f", "v_hat_r",
+               "a_rel_prev_f", "a_rel_prev_r", "stroke_f", "stroke_r", "started")
+N_EST_STATE = len(STATE_NAMES)
+N_ESTIMATES = len(Estimates.names())
+
+
+class EstimatorConstants(NamedTuple):
+    """Geometry, sample time, filter coefficients and plausibility limits as plain floats, for
+    the functions below and their compiled versions (kernels.py)."""
+    g: float
+    L_f: float
+    L_r: float
+    sin_f: float
+    sin_r: float
+    dt: float
+    leak: float          # leaky integrator pole, exp(-2 pi f_hp dt)
+    l1: float            # observer gains: error poles at z = r, r
+    l2: float
+    a_max: float         # safety.readings_plausible limits
+    w_max: float
+    z_max: float
+
+
+def estimator_constants(mp: ModelParams, cp: ControllerParams) -> EstimatorConstants:
+    v, dt = mp.vehicle, mp.timing.dt
+    r = math.exp(-2.0 * math.pi * cp.estimator_f_obs * dt)
+    return EstimatorConstants(v.g, v.L_f, v.L_r, v.sin_f, v.sin_r, dt,
+                              math.exp(-2.0 * math.pi * cp.estimator_f_hp * dt),
+                              1.0 - r * r, (1.0 - r) ** 2,
+                              cp.max_acceleration, cp.max_pitch_rate, cp.damper_travel)
+
+
+def estimator_update(e, m, valid, C: EstimatorConstants) -> None:
+    """One sample m (SensorReadings field order) into the state e (STATE_NAMES order), in place.
+    Entries are scalars (compiled kernel) or rows of N scenarios (numpy path), like
+    halfcar.half_car_rhs. Where `valid` is False the state is left as it was: the sample never
+    came (its values, possibly not finite, do not get in)."""
+    dt = C.dt
+    started = e[11] != 0.0
+    a_sf, a_sr = m[0] - C.g, m[1] - C.g
+    L = C.L_f + C.L_r
+    a_s = (C.L_r * a_sf + C.L_f * a_sr) / L
+    a_prev = select(started, e[1], a_s)
+    v_s = C.leak * e[0] + 0.5 * dt * (a_s + a_prev)
+    # stroke observers: predict with the relative acceleration (linear between samples), correct
+    a_rel_f = (a_sf - (m[3] - C.g)) * C.sin_f
+    a_rel_r = (a_sr - (m[4] - C.g)) * C.sin_r
+    z_f, z_r = m[5], m[6]
+    z_hat_f = select(started, e[3], z_f)          # the observer starts on the first stroke
+    z_hat_r = select(started, e[4], z_r)
+    a0_f = select(started, e[7], a_rel_f)
+    a0_r = select(started, e[8], a_rel_r)
+    z_pred_f = z_hat_f + dt * e[5] + (dt * dt / 6.0) * (2.0 * a0_f + a_rel_f)
+    z_pred_r = z_hat_r + dt * e[6] + (dt * dt / 6.0) * (2.0 * a0_r + a_rel_r)
+    v_pred_f = e[5] + (0.5 * dt) * (a0_f + a_rel_f)
+    v_pred_r = e[6] + (0.5 * dt) * (a0_r + a_rel_r)
+    innovation_f, innovation_r = z_f - z_pred_f, z_r - z_pred_r
+    (e[0], e[1], e[2], e[3], e[4], e[5], e[6], e[7], e[8], e[9], e[10], e[11]) = (
+        select(valid, v_s, e[0]), select(valid, a_s, e[1]), select(valid, m[2], e[2]),
+        select(valid, z_pred_f + C.l1 * innovation_f, e[3]),
+        select(valid, z_pred_r + C.l1 * innovation_r, e[4]),
+        select(valid, v_pred_f + (C.l2 / dt) * innovation_f, e[5]),
+        select(valid, v_pred_r + (C.l2 / dt) * innovation_r, e[6]),
+        select(valid, a_rel_f, e[7]), select(valid, a_rel_r, e[8]),
+        select(valid, z_f, e[9]), select(valid, z_r, e[10]), select(valid, 1.0, e[11]))
+
+
+def estimates_of(e, C: EstimatorConstants, out) -> None:
+    """The control laws' inputs (Estimates field order) from the state e; eq. 2 for the body
+    points, v_u = v_s{f,r} - v_mr / sin(alpha) for the wheels. Scalars or rows, like above."""
+    v_s, w_s, v_mr_f, v_mr_r = e[0], e[2], e[5], e[6]
+    v_sf = v_s - C.L_f * w_s
+    v_sr = v_s + C.L_r * w_s
+    (out[0], out[1], out[2], out[3], out[4], out[5], out[6], out[7], out[8], out[9]) = (
+        v_s, w_s, v_sf, v_sr, v_sf - v_mr_f / C.sin_f, v_sr - v_mr_r / C.sin_r, e[9], e[10],
+        v_mr_f, v_mr_r)
 
 
 class VelocityEstimator:
-    """Updated at every plant sample (1 kHz), read at every control instant."""
+    """Updated at every plant sample (1 kHz), read at every control instant. `backend` as for
+    HalfCarModel: 'numba' runs estimator_update compiled per scenario, 'numpy' on rows."""
 
-    def __init__(self, params: ModelParams, cp: ControllerParams, n: int) -> None:
-        v = params.vehicle
-        self.g, self.L_f, self.L_r = v.g, v.L_f, v.L_r
-        self.sin_f, self.sin_r = v.sin_f, v.sin_r
-        self.dt = params.timing.dt
+    def __init__(self, params: ModelParams, cp: ControllerParams, n: int,
+                 backend: str = "auto") -> None:
+        self.mp = params
         self.n = n
-        self.set_bandwidths(cp)
+        self._kernels = compiled_kernels(backend)
+        self.backend = "numba" if self._kernels is not None else "numpy"
+        self.set_params(cp)
         self.reset()
 
-    def set_bandwidths(self, cp: ControllerParams) -> None:
-        """Integrator corner and observer bandwidth; the estimates carry on."""
-        self.leak = math.exp(-2.0 * math.pi * cp.estimator_f_hp * self.dt)
-        r = math.exp(-2.0 * math.pi * cp.estimator_f_obs * self.dt)
-        self.l1, self.l2 = 1.0 - r * r, (1.0 - r) ** 2   # observer error poles at z = r, r
+    def set_params(self, cp: ControllerParams) -> None:
+        """Integrator corner, observer bandwidth and plausibility limits; the estimates carry on."""
+        self.C = estimator_constants(self.mp, cp)
 
     def reset(self, mask: np.ndarray | None = None) -> None:
         """Forget everything (mask: only those scenarios). The next sample starts from rest."""
         if mask is None:
-            self.v_s = np.zeros(self.n)
-            self.a_s_prev = np.zeros(self.n)
-            self.z_hat = np.zeros((self.n, 2))
-            self.v_hat = np.zeros((self.n, 2))
-            self.a_rel_prev = np.zeros((self.n, 2))
-            self.w_s = np.zeros(self.n)
-            self.stroke = np.zeros((self.n, 2))
-            self.started = np.zeros(self.n, dtype=bool)
+            self.state = np.zeros((self.n, N_EST_STATE))
+            self.est = np.zeros((self.n, N_ESTIMATES))
         else:
-            for arr in (self.v_s, self.a_s_prev, self.z_hat, self.v_hat, self.a_rel_prev, self.w_s,
-                        self.stroke):
-                arr[mask] = 0.0
-            self.started[mask] = False
+            self.state[mask] = 0.0
+            self.est[mask] = 0.0
 
-    _STATE = ("v_s", "a_s_prev", "z_hat", "v_hat", "a_rel_prev", "w_s", "stroke", "started")
-
-    def update(self, m: SensorReadings, valid: np.ndarray | None = None) -> None:
-        """Eat one sample of readings (N,) per field. `valid` (N,) bool (safety.plausible): a
-        scenario whose sample is not valid keeps its last good state, as if the sample had not
-        come (the estimates hold; nothing non-finite gets in)."""
-        if valid is None or valid.all():
-            self._update(m)
-            return
-        bad = ~np.asarray(valid, dtype=bool)
-        held = {name: getattr(self, name)[bad].copy() for name in self._STATE}
-        clean = type(m)(*[np.where(bad, 0.0, np.asarray(v, dtype=float)) for v in
-                          (getattr(m, n) for n in m.names())])
-        self._update(clean)
-        self.w_s = np.array(self.w_s, dtype=float)       # own array (it was the reading's)
-        for name, value in held.items():
-            getattr(self, name)[bad] = value
-
-    def _update(self, m: SensorReadings) -> None:
-        dt = self.dt
-        a_sf, a_sr = m.acc_body_f - self.g, m.acc_body_r - self.g
-        L = self.L_f + self.L_r
-        a_s = (self.L_r * a_sf + self.L_f * a_sr) / L
-        a_prev = np.where(self.started, self.a_s_prev, a_s)
-        self.v_s = self.leak * self.v_s + 0.5 * dt * (a_s + a_prev)
-        self.a_s_prev = a_s
-        self.w_s = m.gyro_pitch
-        # stroke observers, both dampers at once: predict with the relative acceleration, correct
-        a_rel = np.stack([(a_sf - (m.acc_axle_f - self.g)) * self.sin_f,
-                          (a_sr - (m.acc_axle_r - self.g)) * self.sin_r], axis=-1)
-        z = np.stack([m.stroke_f, m.stroke_r], axis=-1)
-        first = ~self.started
-        if np.any(first):                  # start the observer on the first stroke reading
-            self.z_hat[first] = z[first]
-            self.a_rel_prev[first] = a_rel[first]
-        a0 = self.a_rel_prev
-        z_pred = self.z_hat + dt * self.v_hat + (dt * dt / 6.0) * (2.0 * a0 + a_rel)
-        v_pred = self.v_hat + (0.5 * dt) * (a0 + a_rel)
-        self.a_rel_prev = a_rel
-        innovation = z - z_pred
-        self.z_hat = z_pred + self.l1 * innovation
-        self.v_hat = v_pred + (self.l2 / dt) * innovation
-        self.stroke = z
-        self.started[:] = True
+    def update(self, m: SensorReadings | np.ndarray) -> np.ndarray:
+        """Eat one sample of readings, (N, 7) in SensorReadings field order (or the record).
+        Returns (N,) bool, safety.readings_plausible: a scenario whose sample is not plausible
+        keeps its last good state, as if the sample had not come."""
+        if isinstance(m, SensorReadings):
+            m = m.as_matrix()
+        m = np.ascontiguousarray(m, dtype=float)
+        if m.shape != (self.n, len(SensorReadings.names())):
+            raise ValueError(f"readings of shape {m.shape}; expected ({self.n}, 7)")
+        if self._kernels is not None:
+            return self._kernels.estimator_step(self.state, self.est, m, self.C)
+        C, e, r = self.C, self.state.T, m.T
+        with np.errstate(invalid="ignore", over="ignore"):   # rejected samples may be inf/NaN
+            valid = readings_plausible(r, C.a_max, C.w_max, C.z_max)
+            estimator_update(e, r, valid, C)
+        estimates_of(e, C, self.est.T)
+        return valid
 
     @property
     def estimates(self) -> Estimates:
-        v_sf = self.v_s - self.L_f * self.w_s
-        v_sr = self.v_s + self.L_r * self.w_s
-        v_mr_f, v_mr_r = self.v_hat[:, 0], self.v_hat[:, 1]
-        return Estimates(self.v_s, self.w_s, v_sf, v_sr, v_sf - v_mr_f / self.sin_f,
-                         v_sr - v_mr_r / self.sin_r, self.stroke[:, 0], self.stroke[:, 1],
-                         v_mr_f, v_mr_r)
+        """The latest estimates (a copy: later samples do not change it)."""
+        return Estimates.from_matrix(self.est.copy())

@@ -1,20 +1,72 @@
-"""Filtered-x LMS of Section 3.3 (eq. 19) and the secondary-path model it filters through."""
+"""Filtered-x LMS of Section 3.3 (eq. 19) and the secondary-path model it filters through.
+
+The per-sample arithmetic is written once (state_space_step, fir_output, fxlms_update) for one
+channel's scalars or for rows of N channels, and compiled per channel in kernels.py. Sums run
+in tap order in an explicit loop, so a channel's numbers do not depend on N or on the backend."""
 from __future__ import annotations
 
 import numpy as np
 from scipy.linalg import expm
 
+from .backend import compiled_kernels
 from .halfcar import LQ_V_S, LQ_W_S, linear_model
 from .params import VehicleParams
+
+
+def state_space_step(x, A, B, C, D: float, u, work):
+    """y = C x + D u, then x <- A x + B u, for one channel (x[i] scalars) or N (x[i] rows)."""
+    n = A.shape[0]
+    y = C[0] * x[0]
+    for i in range(1, n):
+        y = y + C[i] * x[i]
+    y = y + D * u
+    for i in range(n):
+        acc = A[i, 0] * x[0]
+        for j in range(1, n):
+            acc = acc + A[i, j] * x[j]
+        work[i] = acc + B[i] * u
+    for i in range(n):
+        x[i] = work[i]
+    return y
+
+
+def fir_output(h, u_buf, r_buf, u, r):
+    """Shift the reference u and its filtered version r into the delay lines (newest first) and
+    return y = h' u_buf."""
+    for i in range(u_buf.shape[0] - 1, 0, -1):
+        u_buf[i] = u_buf[i - 1]
+        r_buf[i] = r_buf[i - 1]
+    u_buf[0] = u
+    r_buf[0] = r
+    y = h[0] * u_buf[0]
+    for i in range(1, h.shape[0]):
+        y = y + h[i] * u_buf[i]
+    return y
+
+
+def fxlms_update(h, r_buf, e, mu: float, leakage: float, zeta: float, limit: float):
+    """Eq. 19 in place: h <- gamma h - mu e r / (r'r + zeta). Returns whether the filter is still
+    sane: finite with every |tap| <= limit (NaN compares False)."""
+    norm = r_buf[0] * r_buf[0]
+    for i in range(1, r_buf.shape[0]):
+        norm = norm + r_buf[i] * r_buf[i]
+    step = mu * e / (norm + zeta)
+    ok = True
+    for i in range(h.shape[0]):
+        h[i] = leakage * h[i] - step * r_buf[i]
+        ok = ok & (abs(h[i]) <= limit)
+    return ok
 
 
 class StateSpaceFilter:
     """A discrete SISO state-space filter run on N independent channels."""
 
-    def __init__(self, A: np.ndarray, B: np.ndarray, C: np.ndarray, D: float, n: int) -> None:
-        self.A, self.B = np.asarray(A, float), np.asarray(B, float).ravel()
-        self.C, self.D = np.asarray(C, float).ravel(), float(np.asarray(D).ravel()[0])
+    def __init__(self, A: np.ndarray, B: np.ndarray, C: np.ndarray, D: float, n: int,
+                 backend: str = "auto") -> None:
+        self.A, self.B = np.ascontiguousarray(A, float), np.asarray(B, float).ravel().copy()
+        self.C, self.D = np.asarray(C, float).ravel().copy(), float(np.asarray(D).ravel()[0])
         self.n = n
+        self._kernels = compiled_kernels(backend)
         self.reset()
 
     def reset(self, mask: np.ndarray | None = None) -> None:
@@ -24,15 +76,16 @@ class StateSpaceFilter:
             self.x[mask] = 0.0
 
     def step(self, u: np.ndarray) -> np.ndarray:
-        # row-wise products and sums (not BLAS): each channel's arithmetic is the same for any N,
-        # so a batch of N reproduces N single runs bit for bit
-        y = np.sum(self.x * self.C, axis=1) + self.D * u
-        self.x = np.sum(self.x[:, None, :] * self.A, axis=2) + u[:, None] * self.B
-        return y
+        """y(n) for the inputs u(n) (N,); the state moves on."""
+        u = np.ascontiguousarray(u, dtype=float)
+        if self._kernels is not None:
+            return self._kernels.state_space_steps(self.x, self.A, self.B, self.C, self.D, u)
+        x = self.x.T
+        return state_space_step(x, self.A, self.B, self.C, self.D, u, np.empty_like(x))
 
     @classmethod
-    def identity(cls, n: int) -> "StateSpaceFilter":
-        return cls(np.zeros((1, 1)), np.zeros(1), np.zeros(1), 1.0, n)
+    def identity(cls, n: int, backend: str = "auto") -> "StateSpaceFilter":
+        return cls(np.zeros((1, 1)), np.zeros(1), np.zeros(1), 1.0, n, backend)
 
 
 def rear_secondary_path(vehicle: VehicleParams, c_avg: float, T: float) -> tuple[np.ndarray, ...]:
@@ -63,10 +116,13 @@ class FxLMS:
     h(n+1) = gamma h(n) - mu e(n) r(n) / (r(n)' r(n) + zeta), r = T_hat * u."""
 
     def __init__(self, n: int, taps: int, mu: float, leakage: float, zeta: float,
-                 secondary_path: StateSpaceFilter) -> None:
+                 secondary_path: StateSpaceFilter, weight_limit: float = np.inf,
+                 backend: str = "auto") -> None:
         self.n, self.taps = n, taps
         self.mu, self.leakage, self.zeta = mu, leakage, zeta
+        self.weight_limit = weight_limit
         self.path = secondary_path
+        self._kernels = compiled_kernels(backend)
         self.reset()
 
     def reset(self, mask: np.ndarray | None = None) -> None:
@@ -81,13 +137,20 @@ class FxLMS:
 
     def output(self, u: np.ndarray) -> np.ndarray:
         """Shift in the reference sample u(n) and return y(n) = h(n)' u(n)."""
-        self.u[:, 1:] = self.u[:, :-1]
-        self.u[:, 0] = u
-        self.r[:, 1:] = self.r[:, :-1]
-        self.r[:, 0] = self.path.step(u)
-        return np.sum(self.h * self.u, axis=1)
+        u = np.ascontiguousarray(u, dtype=float)
+        r = self.path.step(u)
+        if self._kernels is not None:
+            return self._kernels.fir_outputs(self.h, self.u, self.r, u, r)
+        return fir_output(self.h.T, self.u.T, self.r.T, u, r)
 
-    def update(self, e: np.ndarray) -> None:
-        """Adapt with the error e(n) measured at this instant."""
-        norm = np.sum(self.r * self.r, axis=1) + self.zeta
-        self.h = self.leakage * self.h - (self.mu * e / norm)[:, None] * self.r
+    def update(self, e: np.ndarray) -> np.ndarray:
+        """Adapt with the error e(n) measured at this instant. Returns (N,) bool: which filters
+        are still sane (finite, every |tap| <= weight_limit)."""
+        e = np.ascontiguousarray(e, dtype=float)
+        if self._kernels is not None:
+            return self._kernels.fxlms_updates(self.h, self.r, e, self.mu, self.leakage,
+                                               self.zeta, self.weight_limit)
+        with np.errstate(invalid="ignore", over="ignore"):
+            h = self.h.T
+            return np.broadcast_to(fxlms_update(h, self.r.T, e, self.mu, self.leakage, self.zeta,
+                                                self.weight_limit), (self.n,)).copy()

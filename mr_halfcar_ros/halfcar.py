@@ -7,6 +7,7 @@ from typing import NamedTuple
 
 import numpy as np
 
+from .backend import compiled_kernels
 from .damper import bouc_wen_coefficients, bouc_wen_force, bouc_wen_hysteresis_rate
 from .params import ModelParams, VehicleParams
 from .road import BumpTrain, road_accelerations, road_inputs
@@ -134,12 +135,8 @@ class HalfCarModel:
         self.P = plant_constants(params)
         self.g = params.vehicle.g
         self.bw = params.bouc_wen
-        if backend not in ("auto", "numba", "numpy"):
-            raise ValueError(f"backend must be auto, numba or numpy, not {backend!r}")
-        kernels = _compiled() if backend != "numpy" else None
-        if backend == "numba" and kernels is None:
-            raise RuntimeError("numba is not available")
-        self._kernels = kernels
+        kernels = compiled_kernels(backend)
+        self._kernels = (kernels.step, kernels.sample) if kernels is not None else None
         self.backend = "numba" if kernels is not None else "numpy"
 
     def step(self, x: np.ndarray, t: float, dt: float, substeps: int, road: BumpTrain,
@@ -169,15 +166,6 @@ class HalfCarModel:
 
 
 N_TRUTH, N_READINGS = 24, 7      # GroundTruth and SensorReadings fields (test_plant checks)
-def _compiled():
-    """The numba kernels (mr_halfcar_ros/kernels.py), or None where numba is missing."""
-    try:
-        from . import kernels
-    except ImportError:
-        return None
-    return kernels.step, kernels.sample
-
-
 # ---------------------------------------------------------------------------------------------
 # Linear model for the clipped-LQ design, eq. 11-15.
 LQ_STATE_NAMES = ("z_uf-z_rf", "v_uf", "z_ur-z_rr", "v_ur", "z_sf-z_uf", "z_sr-z_ur", "v_s", "w_s")

@@ -1,6 +1,9 @@
-"""The plant's equations compiled by numba: the SAME functions that halfcar.py runs on numpy
-arrays (half_car_rhs, rk4_step, sample_signals, the damper and road formulas), each compiled
-with its helpers rebound to their compiled versions; the kernels just loop over scenarios.
+"""The per-sample arithmetic compiled by numba: the SAME functions that the numpy path runs on
+rows of N scenarios, each compiled with its helpers rebound to their compiled versions; the
+kernels just loop over scenarios. Plant: half_car_rhs, rk4_step, sample_signals (halfcar.py) with
+the damper and road formulas. Controller: the plausibility check (safety.py), the estimator
+(estimator.py), the FxLMS filter and its secondary path (fxlms.py), the inverse tanh model
+(damper.py). One scenario's numbers do not depend on how many run beside it.
 
 Compiled code is cached on disk under a directory keyed by a hash of the source files involved,
 so an edit to any of them (not only to this file) recompiles instead of reusing stale code."""
@@ -14,12 +17,13 @@ from pathlib import Path
 import numba
 import numpy as np
 
-from . import damper, halfcar, road
+from . import damper, estimator, fxlms, halfcar, road, safety
 
 def _cache_dir() -> str:
     here = Path(__file__).resolve().parent
     digest = hashlib.sha256()
-    for name in ("damper.py", "road.py", "halfcar.py", "kernels.py"):
+    for name in ("backend.py", "damper.py", "road.py", "halfcar.py", "safety.py", "estimator.py", "fxlms.py",
+                 "kernels.py"):
         digest.update((here / name).read_bytes())
     base = os.environ.get("MR_HALFCAR_NUMBA_CACHE") or os.path.join(
         os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache"),
@@ -80,3 +84,66 @@ def _sample_loop(x, t, omega, antiphase, amplitude, currents, P, g):
 def sample(x, t, omega, antiphase, amplitude, currents, P, g):
     """HalfCarModel.sample for all scenarios: truth (N, 24) and clean readings (N, 7)."""
     return _sample_loop(x, float(t), omega, antiphase, amplitude, currents, P, g)
+
+
+# ------------------------------------------------------------------------------ controller
+@_jit
+def select(cond, a, b):
+    return a if cond else b
+
+
+readings_plausible = _jit(safety.readings_plausible)
+estimator_update = _jit(_rebind(estimator.estimator_update, select=select))
+estimates_of = _jit(estimator.estimates_of)
+state_space_step = _jit(fxlms.state_space_step)
+fir_output = _jit(fxlms.fir_output)
+fxlms_update = _jit(fxlms.fxlms_update)
+inverse_tanh = _jit(_rebind(damper.inverse_tanh, select=select))
+
+
+@_jit
+def estimator_step(state, est, m, C):
+    """VelocityEstimator.update for all scenarios: plausibility, update, estimates; -> valid."""
+    valid = np.empty(state.shape[0], dtype=np.bool_)
+    for j in range(state.shape[0]):
+        valid[j] = readings_plausible(m[j], C.a_max, C.w_max, C.z_max)
+        estimator_update(state[j], m[j], valid[j], C)
+        estimates_of(state[j], C, est[j])
+    return valid
+
+
+@_jit
+def state_space_steps(x, A, B, C, D, u):
+    y = np.empty(x.shape[0])
+    work = np.empty(x.shape[1])
+    for j in range(x.shape[0]):
+        y[j] = state_space_step(x[j], A, B, C, D, u[j], work)
+    return y
+
+
+@_jit
+def fir_outputs(h, u_buf, r_buf, u, r):
+    y = np.empty(h.shape[0])
+    for j in range(h.shape[0]):
+        y[j] = fir_output(h[j], u_buf[j], r_buf[j], u[j], r[j])
+    return y
+
+
+@_jit
+def fxlms_updates(h, r_buf, e, mu, leakage, zeta, limit):
+    ok = np.empty(h.shape[0], dtype=np.bool_)
+    for j in range(h.shape[0]):
+        ok[j] = fxlms_update(h[j], r_buf[j], e[j], mu, leakage, zeta, limit)
+    return ok
+
+
+@_jit
+def inverse_tanh_currents(F_f, F_r, z_f, z_r, v_f, v_r, th, i_max):
+    """Controller.currents for all scenarios: (N, 2) currents of eq. 7; th = (alpha0, alpha1,
+    beta, gamma, c, k) of the tanh model."""
+    out = np.empty((F_f.shape[0], 2))
+    a0, a1, beta, gamma, c, k = th
+    for j in range(F_f.shape[0]):
+        out[j, 0] = inverse_tanh(F_f[j], z_f[j], v_f[j], a0, a1, beta, gamma, c, k, i_max)
+        out[j, 1] = inverse_tanh(F_r[j], z_r[j], v_r[j], a0, a1, beta, gamma, c, k, i_max)
+    return out

@@ -43,8 +43,13 @@ class PlantSimulator:
         return self.k * self.dt
 
     def sample(self) -> tuple[SensorReadings, GroundTruth]:
+        readings, truth = self.sample_arrays()
+        return SensorReadings.from_matrix(readings), GroundTruth.from_matrix(truth)
+
+    def sample_arrays(self) -> tuple[np.ndarray, np.ndarray]:
+        """sample() as matrices: readings (N, 7) and truth (N, 24) in the records' field order."""
         truth, clean = self.model.sample(self.x, self.t, self.road, self.currents)
-        return self.sensors.read(clean), GroundTruth.from_matrix(truth)
+        return self.sensors.read(clean), truth
 
     def apply_currents(self, currents: np.ndarray) -> int:
         """Hold `currents` (N, 2), A, from now on; NaN keeps the previous command, values

@@ -45,6 +45,7 @@ from .evaluation import SIGNALS, quality_index, transmissibilities_from_sums
 from .fxlms import StateSpaceFilter, rear_secondary_path
 from .params import (ControllerParams, ModelParams, ParameterError, load_controller_params,
                      load_model_params)
+from .signals import GroundTruth
 from .results import (REFERENCE_LABEL, TransmissibilityRow, compute_indices, format_index_table)
 from .plots import save_png
 from .sweep import CliParser, UsageError, parse_freqs, positive_float
@@ -588,7 +589,8 @@ def run_instrumented(scenarios: Sequence[Scenario], mp: ModelParams, dwell: floa
     currents = np.zeros((N, 2))
     counter = {"n": 0}
     for k in range(n_samples):
-        readings, truth = plant.sample()
+        readings, truth_m = plant.sample_arrays()
+        truth = GroundTruth.from_matrix(truth_m)
         if k >= k_eval:
             for name in SIGNALS:
                 sums[name] += np.square(getattr(truth, name))
@@ -597,7 +599,7 @@ def run_instrumented(scenarios: Sequence[Scenario], mp: ModelParams, dwell: floa
             for _, rt in groups:
                 rt.controller._rec_row = counter["n"]
         for sl, rt in groups:
-            out = rt.on_sample(k, readings.take(sl), truth.take(sl))
+            out = rt.on_sample(k, readings[sl], truth.take(sl) if rt.cp.ideal_sensing else None)
             if out is not None:
                 currents[sl] = out
         if is_ctrl:
@@ -630,7 +632,7 @@ def _instrument(ctrl: MixedFxLMS, rec: dict[str, np.ndarray], sl: slice) -> None
 
     def update(e):
         rec["e"][ctrl._rec_row, sl] = e
-        upd0(e)
+        return upd0(e)
 
     def desired(est):
         F_f, F_r = des0(est)

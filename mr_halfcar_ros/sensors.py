@@ -4,7 +4,6 @@ from __future__ import annotations
 import numpy as np
 
 from .params import ModelParams, SensorParams
-from .signals import SensorReadings
 
 _CHUNK = 1024          # samples of noise drawn at once per scenario
 
@@ -22,6 +21,7 @@ class SensorModel:
         self._bias = np.array([self.cfg.accel_bias] * 2 + [self.cfg.gyro_bias]
                               + [self.cfg.accel_bias] * 2 + [self.cfg.stroke_bias] * 2)
         self._noisy = bool(np.any(self._std > 0))
+        self._biased = bool(np.any(self._bias != 0))
         self._ids = ids
         self.reset()
 
@@ -40,11 +40,12 @@ class SensorModel:
         self._pos += 1
         return out
 
-    def read(self, clean: np.ndarray) -> SensorReadings:
-        """Readings from the noise-free values (N, 7) of HalfCarModel.sample: noise, then bias."""
+    def read(self, clean: np.ndarray) -> np.ndarray:
+        """Readings (N, 7), SensorReadings field order, from the noise-free values of
+        HalfCarModel.sample: noise, then bias."""
         m = clean
         if self._noisy:
             m = m + self._noise()
-        if np.any(self._bias != 0):
+        if self._biased:
             m = m + self._bias
-        return SensorReadings.from_matrix(m)
+        return m

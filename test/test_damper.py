@@ -109,3 +109,18 @@ def test_c_avg_is_the_least_squares_slope_of_the_averaged_characteristic():
     m = 2.0 / 3.0 * np.sqrt(BW.i_max)
     assert c_avg == pytest.approx(TH.c + (TH.alpha0 + TH.alpha1 * m) * 1.5 / 0.5, rel=0.02)
     assert average_damping_coefficient(TH, BW.i_max, 2.0) < c_avg    # wider range: flatter line
+
+
+def test_compiled_inverse_tanh_agrees_with_numpy():
+    # numpy's vectorised tanh and the C library's (compiled path) may differ in the last bit
+    from mr_halfcar_ros import kernels
+    rng = np.random.default_rng(11)
+    n = 5000
+    F, z, v = rng.normal(0, 2000, n), rng.normal(0, 0.03, n), rng.normal(0, 0.5, n)
+    F_r, z_r, v_r = rng.normal(0, 2000, n), rng.normal(0, 0.03, n), rng.normal(0, 0.5, n)
+    th = (TH.alpha0, TH.alpha1, TH.beta, TH.gamma, TH.c, TH.k)
+    compiled = kernels.inverse_tanh_currents(F, F_r, z, z_r, v, v_r, th, BW.i_max)
+    reference = np.stack([inverse_tanh_current(F, z, v, TH, BW.i_max),
+                          inverse_tanh_current(F_r, z_r, v_r, TH, BW.i_max)], axis=-1)
+    assert np.allclose(compiled, reference, rtol=1e-12, atol=1e-12)
+    assert 0.1 < np.mean(reference > 0) < 0.9          # both branches of eq. 7 are exercised

@@ -63,3 +63,69 @@ def test_accelerometer_bias_gives_a_bounded_velocity_offset_not_a_drift():
     # the same bias on body and axle accelerometers cancels in the stroke observers
     j = Estimates.names().index("v_mr_f")
     assert np.max(np.abs(E1[:, j] - E0[:, j])) < 1e-9
+
+
+def _noisy_readings(n_samples=600, n=3):
+    """Readings of n plant scenarios with sensor noise and a few implausible samples mixed in."""
+    mp = load_model_params()
+    plant = PlantSimulator(mp, BumpTrain([2.0, 4.8, 7.0][:n], [False, True, False][:n],
+                                         mp.road.amplitude))
+    rows = []
+    for k in range(n_samples):
+        readings, _ = plant.sample_arrays()
+        rows.append(readings.copy())
+        plant.apply_currents(np.full((n, 2), 0.4))
+        plant.advance()
+    rows = np.array(rows)
+    rows[100, 1, 0] = np.nan          # scenario 1 glitches here and there
+    rows[101, 1, 5] = 0.5             # beyond the damper travel
+    rows[300, :, 2] = np.inf          # every gyro at once
+    return mp, rows
+
+
+def test_compiled_and_numpy_estimators_agree_bit_for_bit():
+    # the same source (estimator_update, readings_plausible) on rows and compiled per scenario:
+    # pure arithmetic, so the states must be identical, rejected samples included
+    mp, rows = _noisy_readings()
+    cp = load_controller_params()
+    a, b = VelocityEstimator(mp, cp, 3, "numba"), VelocityEstimator(mp, cp, 3, "numpy")
+    rejected = 0
+    for m in rows:
+        va, vb = a.update(m), b.update(m)
+        assert np.array_equal(va, vb)
+        assert np.array_equal(a.state, b.state)
+        assert np.array_equal(a.est, b.est)
+        rejected += int((~va).sum())
+    assert rejected == 5                       # the three glitches: 1 + 1 + 3 scenario-samples
+    assert np.all(np.isfinite(a.est))
+
+
+def test_a_scenario_estimates_the_same_alone_and_in_a_batch():
+    mp, rows = _noisy_readings()
+    cp = load_controller_params()
+    batch, single = VelocityEstimator(mp, cp, 3), VelocityEstimator(mp, cp, 1)
+    for m in rows:
+        batch.update(m)
+        single.update(m[1:2])
+        assert np.array_equal(batch.est[1], single.est[0])
+
+
+def test_compiled_and_numpy_controller_runtimes_agree_open_loop():
+    # the whole controller (estimator, each law, inverse tanh, output guard) on the same
+    # recorded readings: the estimates are identical, the commands agree to the last bits of
+    # tanh (numpy's vectorised tanh and the C library's may differ by one ulp)
+    from mr_halfcar_ros.control import ControllerRuntime
+    from mr_halfcar_ros.params import ALGORITHMS
+    mp, rows = _noisy_readings()
+    for algorithm in ALGORITHMS:
+        cp = load_controller_params().replace(algorithm=algorithm)
+        a, b = ControllerRuntime(cp, mp, 3, "numba"), ControllerRuntime(cp, mp, 3, "numpy")
+        n_cmd = 0
+        for k, m in enumerate(rows):
+            oa, ob = a.on_sample(k, m), b.on_sample(k, m)
+            assert (oa is None) == (ob is None)
+            if oa is not None:
+                assert np.allclose(oa, ob, rtol=1e-9, atol=1e-9), (algorithm, k)
+                n_cmd += 1
+        assert np.array_equal(a.estimator.state, b.estimator.state)
+        assert n_cmd == len(rows) // mp.timing.control_every and a.rejected == b.rejected == 5

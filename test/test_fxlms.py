@@ -108,3 +108,21 @@ def test_mixed_controller_front_is_skyhook_and_rear_starts_as_the_fictitious_dam
     F_f, F_r = ctrl.desired_forces(est)
     assert np.allclose(F_f, -cp.g_f * est.v_sf)
     assert np.allclose(F_r, -1500.0 * est.v_mr_r)          # h = 0 before any update
+
+
+def test_compiled_and_numpy_fxlms_agree_bit_for_bit():
+    # eq. 19 and the secondary path on rows (numpy) and compiled per channel: sums in tap order
+    # in both, so the filters and outputs must be identical; and a channel does not depend on N
+    cp = load_controller_params()
+    mixed = {b: MixedFxLMS(cp, MP, 3, b) for b in ("numba", "numpy")}
+    alone = MixedFxLMS(cp, MP, 1, "numba")
+    rng = np.random.default_rng(4)
+    for k in range(400):
+        est = Estimates.from_matrix(rng.normal(0.0, 0.2, (3, len(Estimates.names()))))
+        out = {b: ctrl.desired_forces(est) for b, ctrl in mixed.items()}
+        one = alone.desired_forces(est.take(slice(2, 3)))
+        assert np.array_equal(out["numba"][1], out["numpy"][1])
+        assert out["numba"][1][2] == one[1][0]
+    assert np.array_equal(mixed["numba"].fxlms.h, mixed["numpy"].fxlms.h)
+    assert np.array_equal(mixed["numba"].fxlms.path.x, mixed["numpy"].fxlms.path.x)
+    assert np.abs(mixed["numba"].fxlms.h).max() > 0          # it did adapt

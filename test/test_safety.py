@@ -52,18 +52,18 @@ GOOD = _good_rows()
 @pytest.mark.parametrize("field,value", [("acc_body_f", math.nan), ("gyro_pitch", math.inf),
                                          ("acc_axle_r", 51 * 9.81), ("stroke_f", 0.11),
                                          ("stroke_r", -math.inf)])
-def test_implausible_sample_rejected_estimator_holds(field, value):
-    rt = ControllerRuntime(CP, MP, 1)
+@pytest.mark.parametrize("backend", ["numba", "numpy"])
+def test_implausible_sample_rejected_estimator_holds(field, value, backend):
+    rt = ControllerRuntime(CP, MP, 1, backend)
     for k, row in enumerate(GOOD[:200]):
         rt.on_sample(k, _readings(row))
-    before = {n: np.copy(getattr(rt.estimator, n)) for n in rt.estimator._STATE}
+    before = rt.estimator.state.copy()
     est_before = rt.estimator.estimates.as_matrix()
     bad = dict(zip(SensorReadings.names(), GOOD[200]))
     bad[field] = value
     out = rt.on_sample(200, _readings([bad[n] for n in SensorReadings.names()]))
     assert rt.rejected == 1
-    for n, v in before.items():                       # held: exactly the last good state
-        assert np.array_equal(getattr(rt.estimator, n), v), n
+    assert np.array_equal(rt.estimator.state, before)   # held: exactly the last good state
     assert np.array_equal(rt.estimator.estimates.as_matrix(), est_before)
     assert out is not None and np.all(np.isfinite(out)) and np.all((out >= 0) & (out <= I_MAX))
     # and it carries on with the next good sample
