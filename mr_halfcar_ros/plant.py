@@ -55,6 +55,9 @@ class PlantSimulator:
         """Hold `currents` (N, 2), A, from now on; NaN keeps the previous command, values
         outside [0, i_max] are clipped. Returns how many entries were not usable as given."""
         currents = np.asarray(currents, dtype=float)
+        if np.all((currents >= 0.0) & (currents <= self.i_max)):     # False for NaN
+            self.currents = currents.copy()
+            return 0
         bad_nan = ~np.isfinite(currents)
         out_of_range = ~bad_nan & ((currents < 0.0) | (currents > self.i_max))
         n_bad = int(bad_nan.sum() + out_of_range.sum())

@@ -53,7 +53,7 @@ from rclpy.node import Node
 from ..contract import SENSOR_TOPICS, load_contract
 from ..control import ControllerRuntime, make_controller
 from ..params import ControllerParams, ParameterError, describe, load_controller_params, load_model_params
-from ..signals import Estimates, GroundTruth, SensorReadings
+from ..signals import Estimates, GroundTruth
 from . import common
 
 NODE_NAME = "controller"
@@ -336,13 +336,14 @@ class ControllerNode(Node):
         if self.seg_start is None:
             self.seg_start = stamp                    # no program: count from the first sample
         k = (stamp - self.seg_start) // self.dt_ns
-        readings = None if row is None else SensorReadings.from_matrix(row[None, :])
+        readings = None if row is None else row[None, :]      # (1, 7), SensorReadings order
         if self.trigger == "sample":
             out = self.runtime.on_sample(k, readings, truth)
             if out is not None:
                 self._publish_cmd(stamp, out, arrived)
-        else:
-            self.runtime.on_sample(1, readings, truth)   # estimator update only (k odd)
+        else:                                     # the 500 Hz timer runs the control law
+            if not self.cp.ideal_sensing:
+                self.runtime.update_estimates(readings)
             self.latest_stamp, self.latest_truth, self._latest_arrival = stamp, truth, arrived
         if (self.runtime.rejected != self._rejected_reported
                 and now_wall - self._last_diag_wall > 200_000_000):

@@ -43,7 +43,7 @@ from ..evaluation import SIGNALS, transmissibilities_from_sums
 from ..params import ControllerParams, describe, load_controller_params, load_model_params
 from ..plant import PlantSimulator
 from ..road import BumpTrain
-from ..signals import GroundTruth, SensorReadings
+from ..signals import GroundTruth
 from . import common
 
 NODE_NAME = "plant"
@@ -99,8 +99,7 @@ class PlantNode(Node):
                       "reliable": "reliable", "best_effort": "best_effort"}[g("sensor_qos").value]
         depth = 1000 if self.lockstep else 0     # room for a separate recorder process to lag
         self.sensor_codec = common.SensorCodec(c)
-        self._reading_names = SensorReadings.names()
-        self._truth_names = GroundTruth.names()
+        self._signal_columns = [(name, GroundTruth.names().index(name)) for name in SIGNALS]
         self.truth_codec = common.codec("truth")
         self.cmd_codec = common.codec("current_cmd")
         self.seg_codec = common.codec("segment")
@@ -109,6 +108,8 @@ class PlantNode(Node):
             common.msg_class(c[k].type), c[k].name,
             common.qos_profile(c[k].qos, reliability=sensor_rel, min_depth=depth)))
             for k in SENSOR_TOPICS]
+        self._sensor_out = [(k, pub, self.sensor_codec.codecs[k], self.sensor_codec.index[k])
+                            for k, pub in self.pub_sensors]
         self.pub_truth = self.create_publisher(common.msg_class(c["truth"].type), c["truth"].name,
                                                common.qos_profile(c["truth"].qos, min_depth=depth))
         self.pub_segment = self.create_publisher(common.msg_class(c["segment"].type), c["segment"].name,
@@ -391,23 +392,20 @@ class PlantNode(Node):
 
     # ------------------------------------------------------------------ one plant period
     def _publish_sample(self) -> int:
-        readings, truth = self.sim.sample()
+        readings, truth = self.sim.sample_arrays()       # (1, 7), (1, 24) in the records' order
         stamp = self.seg_start_ns + self.k * self.dt_ns
         if self.pub_clock is not None:
             self.pub_clock.publish(common.clock_cdr(stamp))
             self.published["clock"] += 1
-        # one scenario: each field is a (1,) array (cheaper than as_matrix for N = 1)
-        row = [getattr(readings, n)[0] for n in self._reading_names]
-        for key, pub in self.pub_sensors:
-            pub.publish(self.sensor_codec.codecs[key].encode(
-                stamp, [row[i] for i in self.sensor_codec.index[key]]))
-        self.pub_truth.publish(self.truth_codec.encode(
-            stamp, [getattr(truth, n)[0] for n in self._truth_names]))
+        row = readings[0].tolist()
+        for key, pub, codec, index in self._sensor_out:
+            pub.publish(codec.encode(stamp, [row[i] for i in index]))
+        self.pub_truth.publish(self.truth_codec.encode(stamp, truth[0]))
         self.published["sensors"] += 1
         self.published["truth"] += 1
         if self.k >= self.k_eval:
-            for name in SIGNALS:
-                self.sums[name] += np.square(getattr(truth, name))
+            for name, j in self._signal_columns:
+                self.sums[name] += np.square(truth[:, j])
         now = self.wall.now().nanoseconds
         self.step_stats.tick(now)
         if self.k % self.ce == 0:
