@@ -13,11 +13,13 @@ from .params import BoucWenParams, TanhParams
 
 def bouc_wen_coefficients(i_mr: np.ndarray, bw: BoucWenParams) -> tuple[np.ndarray, np.ndarray]:
     """alpha_bw(i), c_bw(i): the cubic polynomials of eq. 5."""
-    a0, a1, a2, a3 = bw.alpha_poly
-    c0, c1, c2, c3 = bw.c_poly
-    alpha = a0 + i_mr * (a1 + i_mr * (a2 + i_mr * a3))
-    c = c0 + i_mr * (c1 + i_mr * (c2 + i_mr * c3))
-    return alpha, c
+    return cubic(i_mr, bw.alpha_poly), cubic(i_mr, bw.c_poly)
+
+
+def cubic(x, coeffs: tuple[float, float, float, float]):
+    """c0 + c1 x + c2 x^2 + c3 x^3 by Horner's rule (scalars or arrays)."""
+    c0, c1, c2, c3 = coeffs
+    return c0 + x * (c1 + x * (c2 + x * c3))
 
 
 def bouc_wen_force(v_mr, z_mr, p, alpha_bw, c_bw, k_bw: float):

@@ -135,6 +135,7 @@ class HalfCarModel:
         self.P = plant_constants(params)
         self.g = params.vehicle.g
         self.bw = params.bouc_wen
+        self._polys = (tuple(map(float, self.bw.alpha_poly)), tuple(map(float, self.bw.c_poly)))
         kernels = compiled_kernels(backend)
         self._kernels = (kernels.step, kernels.sample) if kernels is not None else None
         self.backend = "numba" if kernels is not None else "numpy"
@@ -142,10 +143,10 @@ class HalfCarModel:
     def step(self, x: np.ndarray, t: float, dt: float, substeps: int, road: BumpTrain,
              currents: np.ndarray) -> np.ndarray:
         """Advance x (N, 12) from t to t + dt with fixed RK4 substeps, currents (N, 2) held."""
-        alpha_bw, c_bw = bouc_wen_coefficients(currents, self.bw)
         if self._kernels is not None:
             return self._kernels[0](x, t, dt, substeps, road.omega, road.antiphase_f, road.amplitude,
-                                    alpha_bw, c_bw, self.P)
+                                    currents, self._polys, self.P)
+        alpha_bw, c_bw = bouc_wen_coefficients(currents, self.bw)
         s = x.T.copy()
         work = [np.empty_like(s) for _ in range(5)]
         rk4_step(s, t, dt, substeps, road.omega, road.antiphase_f, road.amplitude,

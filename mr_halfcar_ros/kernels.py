@@ -41,6 +41,7 @@ def _rebind(fn, **names):
                               fn.__defaults__, fn.__closure__)
 
 
+cubic = _jit(damper.cubic)
 bouc_wen_force = _jit(damper.bouc_wen_force)
 bouc_wen_hysteresis_rate = _jit(damper.bouc_wen_hysteresis_rate)
 road_inputs = _jit(road.road_inputs)
@@ -53,21 +54,25 @@ sample_signals = _jit(_rebind(halfcar.sample_signals, road_inputs=road_inputs,
 
 
 @_jit
-def _step_loop(x, t, dt, substeps, omega, antiphase, amplitude, alpha_bw, c_bw, P):
+def _step_loop(x, t, dt, substeps, omega, antiphase, amplitude, currents, polys, P):
     # One scenario after the other. (A numba prange over scenarios gave no speed-up on the
     # 2-core machines here: the per-scenario work arrays serialise on the allocator.)
     out = x.copy()
     n = x.shape[1]
     k1, k2, k3, k4, tmp = np.empty(n), np.empty(n), np.empty(n), np.empty(n), np.empty(n)
+    alpha_poly, c_poly = polys
     for j in range(x.shape[0]):
+        i_f, i_r = currents[j, 0], currents[j, 1]
         rk4_step(out[j], t, dt, substeps, omega[j], antiphase[j], amplitude,
-                 alpha_bw[j, 0], c_bw[j, 0], alpha_bw[j, 1], c_bw[j, 1], P, k1, k2, k3, k4, tmp)
+                 cubic(i_f, alpha_poly), cubic(i_f, c_poly), cubic(i_r, alpha_poly),
+                 cubic(i_r, c_poly), P, k1, k2, k3, k4, tmp)
     return out
 
 
-def step(x, t, dt, substeps, omega, antiphase, amplitude, alpha_bw, c_bw, P):
-    """HalfCarModel.step for all scenarios: RK4 from t to t + dt."""
-    return _step_loop(x, float(t), dt, substeps, omega, antiphase, amplitude, alpha_bw, c_bw, P)
+def step(x, t, dt, substeps, omega, antiphase, amplitude, currents, polys, P):
+    """HalfCarModel.step for all scenarios: RK4 from t to t + dt, currents (N, 2) held;
+    polys = the Bouc-Wen coefficient polynomials (alpha_poly, c_poly) of eq. 5."""
+    return _step_loop(x, float(t), dt, substeps, omega, antiphase, amplitude, currents, polys, P)
 
 
 @_jit

@@ -404,7 +404,7 @@ class ControllerNode(Node):
         self.cmd_stats.tick(now_wall)
         self.lat_proc.add(now_wall - arrived)
         self.lat_stamp.add(self.get_clock().now().nanoseconds - stamp)
-        self.n_saturated += int(np.sum((cur <= 0.0) | (cur >= self.i_max)))
+        self.n_saturated += sum(1 for c in cur.tolist() if c <= 0.0 or c >= self.i_max)
         if self.last_cmd_stamp is not None:
             gap = (stamp - self.last_cmd_stamp) // (self.dt_ns * self.ce) - 1
             if gap > 0 and stamp - self.last_cmd_stamp < 10 * 10**9:

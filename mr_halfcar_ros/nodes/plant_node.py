@@ -30,6 +30,7 @@ from __future__ import annotations
 
 import math
 import sys
+import time
 from dataclasses import dataclass
 
 import numpy as np
@@ -47,6 +48,9 @@ from ..signals import GroundTruth
 from . import common
 
 NODE_NAME = "plant"
+# the wall clock of the node's timers (ROS steady time is CLOCK_MONOTONIC); read directly, it
+# costs 0.1 us instead of rclpy Clock.now()'s ~4 us, several times per sample
+wall_ns = time.monotonic_ns
 SPEC_SWEEP = [round(1.0 + 0.1 * j, 10) for j in range(91)]     # SPEC.md: 1.0 .. 10.0 Hz, 0.1 Hz
 
 
@@ -287,7 +291,7 @@ class PlantNode(Node):
         self.results = []
         self.seg_pos = -1
         self.k_global = 0
-        self.began_wall = self.wall.now().nanoseconds
+        self.began_wall = wall_ns()
         self.running_wall = None
         self.t0_ns = 0 if self.lockstep else self.get_clock().now().nanoseconds
         self.total_samples = sum(self._n_samples(s) for s in self.program)
@@ -315,7 +319,7 @@ class PlantNode(Node):
     def _discovery_over(self) -> bool:
         if self._controller_present():
             return True
-        if self.wall.now().nanoseconds >= self._discovery_deadline:
+        if wall_ns() >= self._discovery_deadline:
             if float(self.get_parameter("wait_for_controller").value) > 0:
                 self.get_logger().warning("no controller found; starting anyway")
             return True
@@ -350,10 +354,10 @@ class PlantNode(Node):
         self.get_logger().info(f"segment {seg.index}: {seg.frequency_hz:g} Hz, {seg.phase} phase, "
                                f"{seg.dwell:g} s, starts at {self.seg_start_ns * 1e-9:.3f} s")
         if self.running_wall is None:
-            self.running_wall = self.wall.now().nanoseconds
+            self.running_wall = wall_ns()
         if self.lockstep:
             self.state = WAIT_ACK
-            self.wait_since = self.wall.now().nanoseconds
+            self.wait_since = wall_ns()
         else:
             self.state = RUN
 
@@ -385,7 +389,7 @@ class PlantNode(Node):
             self.done_future.set_result(True)
         if self._rt_timer is not None:
             self._rt_timer.cancel()
-        wall = (self.wall.now().nanoseconds - self.began_wall) * 1e-9
+        wall = (wall_ns() - self.began_wall) * 1e-9
         self.get_logger().info(f"program done: {self.k_global} steps in {wall:.2f} s wall "
                                f"({self.k_global / max(wall, 1e-9):.0f} steps/s)")
         self.publish_diagnostics()
@@ -406,7 +410,7 @@ class PlantNode(Node):
         if self.k >= self.k_eval:
             for name, j in self._signal_columns:
                 self.sums[name] += np.square(truth[:, j])
-        now = self.wall.now().nanoseconds
+        now = wall_ns()
         self.step_stats.tick(now)
         if self.k % self.ce == 0:
             self.control_pub_wall[stamp] = now
@@ -446,7 +450,7 @@ class PlantNode(Node):
                 if not self.degraded:
                     self.state = WAIT_CMD
                     self.wait_stamp = stamp
-                    self.wait_since = self.wall.now().nanoseconds
+                    self.wait_since = wall_ns()
                     return
                 self._apply(self._fallback_currents())
             else:
@@ -476,7 +480,7 @@ class PlantNode(Node):
         except Exception:                 # a foreign publisher's junk: ignored, counted
             self.n_invalid_cmds += 1
             return
-        now = self.wall.now().nanoseconds
+        now = wall_ns()
         self.n_cmds += 1
         self.last_cmd_wall = now
         sent = self.control_pub_wall.pop(stamp, None)
@@ -502,7 +506,7 @@ class PlantNode(Node):
                 self.get_logger().info("commands resumed")
 
     def _watchdog(self) -> None:
-        now = self.wall.now().nanoseconds
+        now = wall_ns()
         timeout_ns = int(float(self.get_parameter("command_timeout").value) * 1e9)
         if self.state == "discovery" and self.lockstep:
             self._run()
@@ -575,7 +579,7 @@ class PlantNode(Node):
 
     # ------------------------------------------------------------------ diagnostics
     def publish_diagnostics(self) -> None:
-        now = self.wall.now().nanoseconds
+        now = wall_ns()
         s = self.step_stats.summary(now)
         vals = {"mode": self.mode, "state": self.state,
                 "segment": self.program[self.seg_pos].index if 0 <= self.seg_pos < len(self.program) else -1,
