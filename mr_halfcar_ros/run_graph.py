@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import gc
 import json
 import math
 import sys
@@ -291,6 +292,7 @@ def run(args: argparse.Namespace) -> dict:
                   f"({', '.join(c.name for c in configs)}) x {len(phases)} phase(s) x {len(freqs)} "
                   f"frequencies = {len(plan)} segments of {args.dwell:g} s"
                   + (f", bag {args.bag}" if args.bag else ""), file=sys.stderr, flush=True)
+        gc.freeze()          # the long-lived set-up out of the collector's scans (common.run_node)
         t0 = time.perf_counter()
         from rclpy.task import Future
         plant.done_future = Future()

@@ -548,6 +548,7 @@ def run_node(prog: str, argv, make_node, finished=lambda node: False, linger: fl
     messages reach late subscribers), destroy the node and release the context. Exit status 0;
     2 with one `prog: ...` line on stderr for a start-up error, a bad parameter or one of
     `user_errors`; `destroy(node)` (default node.destroy_node) may return a status of its own."""
+    import gc
     import time
     import sys
     import rclpy
@@ -564,6 +565,9 @@ def run_node(prog: str, argv, make_node, finished=lambda node: False, linger: fl
     rc = 0
     try:
         node = make_node()
+        # everything built so far (modules, compiled kernels, the node) lives until exit: keep it
+        # out of the cyclic collector's scans, whose full passes over it took whole plant periods
+        gc.freeze()
         from rclpy.experimental import EventsExecutor
         ex = EventsExecutor(context=ctx)
         ex.add_node(node)
