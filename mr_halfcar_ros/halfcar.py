@@ -135,7 +135,7 @@ class HalfCarModel:
         self.P = plant_constants(params)
         self.g = params.vehicle.g
         self.bw = params.bouc_wen
-        self._polys = (tuple(map(float, self.bw.alpha_poly)), tuple(map(float, self.bw.c_poly)))
+        self._polys = np.array([self.bw.alpha_poly, self.bw.c_poly], dtype=float)   # (2, 4)
         kernels = compiled_kernels(backend)
         self._kernels = (kernels.step, kernels.sample) if kernels is not None else None
         self.backend = "numba" if kernels is not None else "numpy"

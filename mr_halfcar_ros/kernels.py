@@ -33,6 +33,21 @@ def _cache_dir() -> str:
 
 numba.config.CACHE_DIR = _cache_dir()          # read by the cache locator at decoration time
 _jit = numba.njit(cache=True)
+_jit_parallel = numba.njit(cache=True, parallel=True)
+
+# Large batches run the plant kernels in chunks of scenarios on numba's threads (NUMBA_NUM_THREADS,
+# default: one per core); each scenario's arithmetic is the same either way, so are its numbers.
+# Small batches and the nodes' single scenario stay on the calling thread.
+MIN_CHUNK = 128
+
+
+def _n_chunks(n: int) -> int:
+    return max(1, min(numba.get_num_threads(), n // MIN_CHUNK))
+
+
+@_jit
+def _chunk(n, n_chunks, c):
+    return c * n // n_chunks, (c + 1) * n // n_chunks
 
 
 def _rebind(fn, **names):
@@ -55,12 +70,11 @@ sample_signals = _jit(_rebind(halfcar.sample_signals, road_inputs=road_inputs,
 
 @_jit
 def _step_loop(x, t, dt, substeps, omega, antiphase, amplitude, currents, polys, P):
-    # One scenario after the other. (A numba prange over scenarios gave no speed-up on the
-    # 2-core machines here: the per-scenario work arrays serialise on the allocator.)
     out = x.copy()
     n = x.shape[1]
     k1, k2, k3, k4, tmp = np.empty(n), np.empty(n), np.empty(n), np.empty(n), np.empty(n)
-    alpha_poly, c_poly = polys
+    alpha_poly = (polys[0, 0], polys[0, 1], polys[0, 2], polys[0, 3])
+    c_poly = (polys[1, 0], polys[1, 1], polys[1, 2], polys[1, 3])
     for j in range(x.shape[0]):
         i_f, i_r = currents[j, 0], currents[j, 1]
         rk4_step(out[j], t, dt, substeps, omega[j], antiphase[j], amplitude,
@@ -69,9 +83,23 @@ def _step_loop(x, t, dt, substeps, omega, antiphase, amplitude, currents, polys,
     return out
 
 
+@_jit_parallel
+def _step_chunks(x, t, dt, substeps, omega, antiphase, amplitude, currents, polys, P, n_chunks):
+    out = np.empty_like(x)
+    for c in numba.prange(n_chunks):
+        a, b = _chunk(x.shape[0], n_chunks, c)
+        out[a:b] = _step_loop(x[a:b], t, dt, substeps, omega[a:b], antiphase[a:b], amplitude,
+                              currents[a:b], polys, P)
+    return out
+
+
 def step(x, t, dt, substeps, omega, antiphase, amplitude, currents, polys, P):
     """HalfCarModel.step for all scenarios: RK4 from t to t + dt, currents (N, 2) held;
-    polys = the Bouc-Wen coefficient polynomials (alpha_poly, c_poly) of eq. 5."""
+    polys (2, 4) = the Bouc-Wen coefficient polynomials alpha_poly, c_poly of eq. 5."""
+    n_chunks = _n_chunks(x.shape[0])
+    if n_chunks > 1:
+        return _step_chunks(x, float(t), dt, substeps, omega, antiphase, amplitude, currents,
+                            polys, P, n_chunks)
     return _step_loop(x, float(t), dt, substeps, omega, antiphase, amplitude, currents, polys, P)
 
 
@@ -86,8 +114,22 @@ def _sample_loop(x, t, omega, antiphase, amplitude, currents, P, g):
     return truth, clean
 
 
+@_jit_parallel
+def _sample_chunks(x, t, omega, antiphase, amplitude, currents, P, g, n_chunks):
+    truth = np.empty((x.shape[0], halfcar.N_TRUTH))
+    clean = np.empty((x.shape[0], halfcar.N_READINGS))
+    for c in numba.prange(n_chunks):
+        a, b = _chunk(x.shape[0], n_chunks, c)
+        truth[a:b], clean[a:b] = _sample_loop(x[a:b], t, omega[a:b], antiphase[a:b], amplitude,
+                                              currents[a:b], P, g)
+    return truth, clean
+
+
 def sample(x, t, omega, antiphase, amplitude, currents, P, g):
     """HalfCarModel.sample for all scenarios: truth (N, 24) and clean readings (N, 7)."""
+    n_chunks = _n_chunks(x.shape[0])
+    if n_chunks > 1:
+        return _sample_chunks(x, float(t), omega, antiphase, amplitude, currents, P, g, n_chunks)
     return _sample_loop(x, float(t), omega, antiphase, amplitude, currents, P, g)
 
 

@@ -162,3 +162,26 @@ def test_compiled_and_numpy_samples_agree_and_follow_the_field_order():
     assert np.array_equal(truth.i_r, cur[:, 1])
     r = road.profile(0.7)
     assert np.allclose(truth.a_rr, r.a_rr) and np.allclose(truth.v_rr, r.v_rr)
+
+
+def test_chunked_parallel_kernels_give_the_serial_numbers_bit_for_bit():
+    # large batches run the plant kernels in chunks on numba's threads; a scenario's arithmetic
+    # must not depend on which chunk (or thread) it lands in
+    from mr_halfcar_ros import kernels
+    rng = np.random.default_rng(8)
+    N = 301
+    road = BumpTrain(np.linspace(1, 10, N), np.arange(N) % 3 == 0, 0.3)
+    x = rng.normal(size=(N, N_STATE)) * 1e-2
+    cur = rng.uniform(0, 1.33, (N, 2))
+    polys = np.array([MP.bouc_wen.alpha_poly, MP.bouc_wen.c_poly], dtype=float)
+    P = plant_constants(MP)
+    args = (x, 0.25, 1e-3, 4, road.omega, road.antiphase_f, road.amplitude, cur, polys, P)
+    serial = kernels._step_loop(*args)
+    for n_chunks in (2, 3):
+        assert np.array_equal(kernels._step_chunks(*args, n_chunks), serial)
+        t_c, r_c = kernels._sample_chunks(x, 0.25, road.omega, road.antiphase_f, road.amplitude,
+                                          cur, P, 9.81, n_chunks)
+        t_s, r_s = kernels._sample_loop(x, 0.25, road.omega, road.antiphase_f, road.amplitude,
+                                        cur, P, 9.81)
+        assert np.array_equal(t_c, t_s) and np.array_equal(r_c, r_s)
+    assert not np.array_equal(serial, x)                 # it did integrate
