@@ -28,9 +28,9 @@ import benchlib
 benchlib.reexec_in_venv(__file__)
 
 
-def run_cli(args, out):
+def run_cli(args, out, **env_overrides):
     cmd = benchlib.console('mr-halfcar-sweep', 'mr_halfcar_ros.sweep') + ['--out', out, '--quiet']
-    env = dict(os.environ)
+    env = dict(os.environ, **env_overrides)
     env['PYTHONPATH'] = os.pathsep.join([benchlib.ROOT, env.get('PYTHONPATH', '')]).rstrip(os.pathsep)
     t0 = time.perf_counter()
     p = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, env=env)
@@ -102,10 +102,11 @@ def main():
 
     runs = []
     with tempfile.TemporaryDirectory() as tmp:
-        # untimed: compiles the plant kernels once if this checkout's numba cache is cold
+        # untimed: compiles the kernels once if this checkout's numba cache is cold (364
+        # scenarios: the chunked parallel plant kernels too)
         subprocess.run(benchlib.console('mr-halfcar-sweep', 'mr_halfcar_ros.sweep') + [
-            '--out', os.path.join(tmp, 'warm'), '--quiet', '--controllers', 'passive',
-            '--phases', 'in', '--freqs', '2:2:1', '--dwell', '0.1', '--eval-window', '0.05'],
+            '--out', os.path.join(tmp, 'warm'), '--quiet', '--controllers', 'passive,mixed_fxlms',
+            '--phases', 'in,anti', '--dwell', '0.01', '--eval-window', '0.005'],
             capture_output=True, env=dict(os.environ, PYTHONPATH=benchlib.ROOT))
         for i in range(args.repeat):
             r = run_cli(args, os.path.join(tmp, f'run{i}'))
@@ -113,6 +114,9 @@ def main():
             print(f'sweep run {i + 1}: run_batch {r["batch_wall_s"]:.2f} s ({r["rate"]:.0f} scenario-s '
                   f'per wall-s), process {r["process_wall_s"]:.2f} s, peak RSS {r["peak_rss_mb"]:.0f} MB',
                   flush=True)
+        # side by side: the plant kernels on one thread (NUMBA_NUM_THREADS=1)
+        single = run_cli(args, os.path.join(tmp, 'single'), NUMBA_NUM_THREADS='1')
+        print(f'sweep, one numba thread: run_batch {single["batch_wall_s"]:.2f} s', flush=True)
     med = lambda k: benchlib.median([r[k] for r in runs])
     n = runs[0]['n']
     per_scn_batch = med('batch_wall_s') / n
@@ -153,6 +157,8 @@ def main():
     print(f'  scenario-s per wall-s                   {med("rate"):8.0f}')
     print(f'  process wall, start to exit [s]         {med("process_wall_s"):8.2f}')
     print(f'  peak RSS [MB]                           {max(r["peak_rss_mb"] for r in runs):8.0f}   target <= 1500')
+    print(f'  run_batch, one numba thread [s]         {single["batch_wall_s"]:8.2f}   '
+          f'(threads speed-up {single["batch_wall_s"] / med("batch_wall_s"):.2f}x)')
     print(f'paper\'s way: solve_ivp RK45 rtol {args.rtol:g}, passive 0 A, one scenario at a time ({k})')
     print(f'  batch wall per scenario [ms]            {per_scn_batch * 1e3:8.1f}   (full sweep run_batch / {n})')
     print(f'  solve_ivp, Python rhs: per scenario [s] {per_scn_py:8.2f}   speed ratio {per_scn_py / per_scn_batch:.0f}x')

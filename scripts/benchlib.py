@@ -35,7 +35,8 @@ def cpu_model() -> str:
 
 def machine() -> str:
     load = ' '.join(f'{x:.2f}' for x in os.getloadavg())
-    return f'nproc={os.cpu_count()}  cpu="{cpu_model()}"  loadavg={load}'
+    threads = os.environ.get('NUMBA_NUM_THREADS', 'default')
+    return f'nproc={os.cpu_count()}  cpu="{cpu_model()}"  loadavg={load}  numba_threads={threads}'
 
 
 def median(xs):
