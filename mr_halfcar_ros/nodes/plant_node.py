@@ -221,7 +221,9 @@ class PlantNode(Node):
                                                  "lockstep, the contract's best effort in realtime),"
                                                  " 'contract', 'reliable' or 'best_effort'",
                                      read_only=True)),
-            ("max_catchup", 3, d(description="realtime: most plant steps per timer tick when late",
+            ("max_catchup", 10, d(description="realtime: most plant steps per timer tick when late "
+                                              "(a tick up to this many periods late catches up; "
+                                              "later, the plant slips whole control periods)",
                                  integer_range=[IntegerRange(from_value=1, to_value=100, step=1)])),
             ("model_file", "", d(description="YAML overriding msg_configs/model.yaml ('' = the "
                                              "paper's model)", read_only=True)),
