@@ -7,10 +7,13 @@ A real-time plant (`mr-halfcar-plant -p mode:=realtime`, one long segment) runs 
 times, `mr-halfcar-controller` is started and an observer node here records the wall time from
 just before the controller's Popen to the arrival of the first command it publishes (the
 command's delivery, well under 1 ms, is included). Between runs the controller is stopped with
-SIGINT and the observer waits until its publisher is gone. Also printed: the controller's own
-import time (`python -X importtime`-style: time to `import mr_halfcar_ros.nodes.controller_node`).
+SIGINT and the observer waits until its publisher is gone. Also printed: when the node was up
+(the wall-clock stamp of its first log line, printed once parameters, gains and kernels are
+ready; the rest until the first command is DDS discovery and the first sample), and the
+controller's import time (time to `import mr_halfcar_ros.nodes.controller_node`).
 """
 import argparse
+import re
 import subprocess
 import sys
 import time
@@ -57,7 +60,7 @@ def main():
                                 '-p', 'dwell:=3600.0', '-p', 'eval_window:=1.0',
                                 '-p', 'wait_for_controller:=0.0'],
                              env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-    times = []
+    times, up = [], []
     try:
         end = time.monotonic() + 60
         while not seen and time.monotonic() < end:
@@ -66,22 +69,27 @@ def main():
             sys.exit('the plant did not start publishing')
         for i in range(args.repeat):
             first.clear()
-            t0 = time.perf_counter()
+            t0, wall0 = time.perf_counter(), time.time()
             ctrl = subprocess.Popen(
                 benchlib.console('mr-halfcar-controller', 'mr_halfcar_ros.nodes.controller_node')
                 + ['--ros-args', '-p', f'algorithm:={args.algorithm}'],
-                env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+                env=dict(env, RCUTILS_CONSOLE_OUTPUT_FORMAT='[{time}] [{name}]: {message}'),
+                stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
             end = time.monotonic() + 60
             while not first and time.monotonic() < end and ctrl.poll() is None:
                 ex.spin_once(timeout_sec=0.01)
             dt = first[0] - t0 if first else float('nan')
             times.append(dt)
-            print(f'start {i + 1}: first command after {dt:.3f} s', flush=True)
             ctrl.send_signal(2)
             try:
-                ctrl.wait(timeout=20)
+                log = ctrl.communicate(timeout=20)[0]
             except subprocess.TimeoutExpired:
                 ctrl.kill()
+                log = ctrl.communicate()[0]
+            m = re.search(r'^\[(\d+\.\d+)\] \[controller\]', log, re.M)
+            up.append(float(m.group(1)) - wall0 if m else float('nan'))
+            print(f'start {i + 1}: node up after {up[-1]:.3f} s, first command after {dt:.3f} s',
+                  flush=True)
             end = time.monotonic() + 10
             while node.count_publishers(con['current_cmd'].name) and time.monotonic() < end:
                 ex.spin_once(timeout_sec=0.05)
@@ -106,6 +114,7 @@ def main():
     print(f'# median over {len(times)} starts; {benchlib.machine()}')
     print(f'controller start -> first command [s]   {benchlib.median(times):6.3f}   (max {max(times):.3f})'
           f'   target <= 2')
+    print(f'  of which node up (first log line) [s]  {benchlib.median(up):6.3f}   (max {max(up):.3f})')
     print(f'  of which importing controller_node [s] {benchlib.median(imp):6.3f}')
     return 0
 
