@@ -113,8 +113,10 @@ class MixedFxLMS(Controller):
     def adopt(self, old: "MixedFxLMS") -> None:
         """Keep the learnt filter across a gain change when its length and path are unchanged."""
         if old.fxlms.taps == self.fxlms.taps and old.c_avg == self.c_avg and old.n == self.n:
-            self.fxlms.h, self.fxlms.u, self.fxlms.r = old.fxlms.h, old.fxlms.u, old.fxlms.r
-            self.fxlms.path.x = old.fxlms.path.x
+            # copies: the kernels update these arrays in place
+            self.fxlms.h, self.fxlms.u, self.fxlms.r = (old.fxlms.h.copy(), old.fxlms.u.copy(),
+                                                        old.fxlms.r.copy())
+            self.fxlms.path.x = old.fxlms.path.x.copy()
             self.weight_resets = old.weight_resets
 
 
@@ -218,3 +220,14 @@ class ControllerRuntime:
         """(N,) bool: every sample of the last `sensor_timeout` s was rejected; the estimates are
         stale and the commands are the fail-safe current until a good sample comes."""
         return self.bad_run * self.mp.timing.dt > self.cp.sensor_timeout
+
+
+def warm_up(mp: ModelParams, cp: ControllerParams) -> None:
+    """Load (or, on a fresh machine, compile) the kernels of a one-scenario controller before
+    its first real sample, which otherwise pays for them: ~0.1 s from numba's disk cache, ~2 s
+    without, longer than a plant's command timeout may allow. mixed_fxlms uses them all."""
+    rt = ControllerRuntime(cp.replace(algorithm="mixed_fxlms", ideal_sensing=False), mp, 1)
+    at_rest = np.zeros((1, 7))
+    at_rest[0, [0, 1, 3, 4]] = mp.vehicle.g        # the accelerometers read +g at rest
+    for k in range(mp.timing.control_every + 1):   # control instants and the samples between
+        rt.on_sample(k, at_rest)

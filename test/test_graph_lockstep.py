@@ -1,6 +1,9 @@
 """The one-process lockstep graph reproduces the batch engine (every message really goes through
 rclpy pub/sub; the controller's configuration is switched through its parameter interface)."""
 import json
+import os
+import signal
+import subprocess
 
 import numpy as np
 import pytest
@@ -8,6 +11,8 @@ import pytest
 from mr_halfcar_ros import run_graph
 from mr_halfcar_ros.batch import Scenario, run_batch
 from mr_halfcar_ros.params import load_model_params
+
+from helpers import console, env
 
 T_NAMES = ("T_vs", "T_ws", "T_as", "T_es")
 
@@ -77,3 +82,29 @@ def test_run_graph_rejects_bad_input(tmp_path, capsys):
     (tmp_path / "bag").mkdir()
     assert run_graph.main(["--controllers", "skyhook", "--bag", str(tmp_path / "bag"), "--quiet"]) == 2
     assert "refusing to overwrite" in capsys.readouterr().err
+
+
+def test_two_process_lockstep_with_a_cold_kernel_cache_loses_no_command(tmp_path):
+    # On a fresh machine the controller compiles its kernels (~2 s); it must do so before it
+    # joins the graph (control.warm_up), not at the first control instant, where a lockstep
+    # plant would time out (command_timeout 0.5 s) and run on without commands.
+    cold = dict(env(), MR_HALFCAR_NUMBA_CACHE=str(tmp_path / "numba"))
+    ctrl = subprocess.Popen(console("mr-halfcar-controller", "mr_halfcar_ros.nodes.controller_node")
+                            + ["--ros-args", "-p", "algorithm:=mixed_fxlms",
+                               "-p", "use_sim_time:=true"],
+                            env=cold, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    try:
+        plant = subprocess.run(console("mr-halfcar-plant", "mr_halfcar_ros.nodes.plant_node")
+                               + ["--ros-args", "-p", "mode:=lockstep", "-p", "frequencies:=[3.0]",
+                                  "-p", "dwell:=0.4", "-p", "eval_window:=0.2",
+                                  "-p", "wait_for_controller:=60.0"],
+                               env=cold, capture_output=True, text=True, timeout=180)
+    finally:
+        ctrl.send_signal(signal.SIGINT)
+        ctrl_out = ctrl.communicate(timeout=30)[0]
+    out = plant.stdout + plant.stderr
+    assert plant.returncode == 0, out
+    assert "program done: 400 steps" in out, out
+    assert "no command" not in out and "fallback" not in out, out
+    assert os.listdir(tmp_path / "numba"), "the kernels were not compiled into the cold cache"
+    assert ctrl.returncode == 0, ctrl_out

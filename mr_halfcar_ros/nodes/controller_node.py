@@ -39,7 +39,6 @@ the stamp of the sample they were computed from.
 from __future__ import annotations
 
 import dataclasses
-import math
 import sys
 import time
 
@@ -51,7 +50,7 @@ from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 
 from ..contract import SENSOR_TOPICS, load_contract
-from ..control import ControllerRuntime, make_controller
+from ..control import ControllerRuntime, make_controller, warm_up
 from ..params import ControllerParams, ParameterError, describe, load_controller_params, load_model_params
 from ..signals import Estimates, GroundTruth
 from . import common
@@ -116,6 +115,7 @@ class ControllerNode(Node):
             if self.get_parameter(name).value not in allowed:
                 raise ValueError(f"{name} = {self.get_parameter(name).value!r}: must be one of "
                                  f"{', '.join(allowed)}")
+        warm_up(self.mp, self.cp)          # before anyone sees this node: no slow first command
         self.runtime = ControllerRuntime(self.cp, self.mp, 1)
         self.dt_ns = int(round(self.mp.timing.dt * 1e9))
         self.ce = self.mp.timing.control_every
