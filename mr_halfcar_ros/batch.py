@@ -3,7 +3,6 @@ vectorised over a leading scenario axis, with the same plant and controller obje
 from __future__ import annotations
 
 import dataclasses
-import math
 from dataclasses import dataclass
 from typing import Iterable, Sequence
 

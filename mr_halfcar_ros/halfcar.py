@@ -128,7 +128,8 @@ def sample_signals(s, t: float, omega, antiphase, amplitude: float, i_f, i_r, P:
 
 class HalfCarModel:
     """The half car for N scenarios at once. `backend` 'numba' runs the RK4 loop compiled, one
-    scenario after the other ('numpy' runs the same source on arrays, the reference path)."""
+    scenario after the other (large batches in chunks on numba's threads); 'numpy' runs the same
+    source on arrays, the reference path."""
 
     def __init__(self, params: ModelParams, backend: str = "auto") -> None:
         self.params = params

@@ -340,6 +340,7 @@ def run(args: argparse.Namespace) -> dict:
             segs.append({"controller": cfg.name, "algorithm": cfg.cp.algorithm, **res})
         return {"summary": summary, "segments": segs, "configs": configs}
     finally:
+        gc.unfreeze()        # run() may be called again in this process (tests): let it all go
         write_error = None
         if recorder is not None:
             try:

@@ -4,6 +4,7 @@
   used: every reading finite, |acceleration| <= max_acceleration (each of the four
   accelerometers, specific force), |pitch rate| <= max_pitch_rate, |stroke| <= damper_travel.
   The estimator applies it to every sample; a rejected one leaves its state as it was.
+  `plausible(readings, cp)` is the same for a SensorReadings record, with cp's limits.
 - `safe_currents(out, i_max, failsafe)`: the last line before a command leaves the controller:
   a non-finite current becomes the fail-safe current, anything else is clipped to [0, i_max].
   Identity (bit for bit) on finite in-range currents, so fault-free runs are unchanged.
@@ -20,8 +21,8 @@ from .signals import SensorReadings
 
 def readings_plausible(m, a_max: float, w_max: float, z_max: float):
     """Whether the sample m (SensorReadings field order: body accelerometers, gyro, axle
-    accelerometers, strokes) is usable. NaN compares False, so `abs(x) <= limit` is False for NaN and for +-inf. Scalars
-    (compiled kernel) or rows of N scenarios, like the estimator that calls it."""
+    accelerometers, strokes) is usable. NaN compares False, so `abs(x) <= limit` is False for
+    NaN and for +-inf. Scalars (compiled kernel) or rows of N scenarios, like the estimator."""
     return ((abs(m[0]) <= a_max) & (abs(m[1]) <= a_max) & (abs(m[2]) <= w_max)
             & (abs(m[3]) <= a_max) & (abs(m[4]) <= a_max) & (abs(m[5]) <= z_max)
             & (abs(m[6]) <= z_max))

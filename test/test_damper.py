@@ -124,3 +124,11 @@ def test_compiled_inverse_tanh_agrees_with_numpy():
                           inverse_tanh_current(F_r, z_r, v_r, TH, BW.i_max)], axis=-1)
     assert np.allclose(compiled, reference, rtol=1e-12, atol=1e-12)
     assert 0.1 < np.mean(reference > 0) < 0.9          # both branches of eq. 7 are exercised
+    # the |tanh| < 1e-9 guard and non-finite inputs: the same currents exactly
+    edge = np.array([np.nan, np.inf, -np.inf, 0.0, -0.0, 1e-300, 1e308, -1e308, 5e-324, 1.0])
+    with np.errstate(over="ignore"):                    # 1e308 * 1e3 = inf: wanted
+        F, z, v = (g.ravel() for g in np.meshgrid(edge * 1e3, edge * 0.01, edge * 1e-10,
+                                                  indexing="ij"))
+    compiled = kernels.inverse_tanh_currents(F, F, z, z, v, v, th, BW.i_max)
+    reference = inverse_tanh_current(F, z, v, TH, BW.i_max)
+    assert np.array_equal(compiled[:, 0], reference) and np.array_equal(compiled[:, 1], reference)

@@ -80,6 +80,7 @@ def _noisy_readings(n_samples=600, n=3):
     rows[100, 1, 0] = np.nan          # scenario 1 glitches here and there
     rows[101, 1, 5] = 0.5             # beyond the damper travel
     rows[300, :, 2] = np.inf          # every gyro at once
+    rows[0, 2, 6] = np.nan            # scenario 2's very first sample is rejected
     return mp, rows
 
 
@@ -90,13 +91,18 @@ def test_compiled_and_numpy_estimators_agree_bit_for_bit():
     cp = load_controller_params()
     a, b = VelocityEstimator(mp, cp, 3, "numba"), VelocityEstimator(mp, cp, 3, "numpy")
     rejected = 0
-    for m in rows:
+    for k, m in enumerate(rows):
+        if k == 400:                            # scenario 0 starts afresh mid-run
+            for est in (a, b):
+                est.reset(np.array([True, False, False]))
         va, vb = a.update(m), b.update(m)
         assert np.array_equal(va, vb)
         assert np.array_equal(a.state, b.state)
         assert np.array_equal(a.est, b.est)
         rejected += int((~va).sum())
-    assert rejected == 5                       # the three glitches: 1 + 1 + 3 scenario-samples
+        if k == 0:                              # a rejected first sample does not start it
+            assert a.state[2, -1] == 0.0 and a.state[0, -1] == 1.0
+    assert rejected == 6                       # the glitches: 1 + 1 + 1 + 3 scenario-samples
     assert np.all(np.isfinite(a.est))
 
 
@@ -128,4 +134,4 @@ def test_compiled_and_numpy_controller_runtimes_agree_open_loop():
                 assert np.allclose(oa, ob, rtol=1e-9, atol=1e-9), (algorithm, k)
                 n_cmd += 1
         assert np.array_equal(a.estimator.state, b.estimator.state)
-        assert n_cmd == len(rows) // mp.timing.control_every and a.rejected == b.rejected == 5
+        assert n_cmd == len(rows) // mp.timing.control_every and a.rejected == b.rejected == 6

@@ -177,6 +177,7 @@ def test_chunked_parallel_kernels_give_the_serial_numbers_bit_for_bit():
     P = plant_constants(MP)
     args = (x, 0.25, 1e-3, 4, road.omega, road.antiphase_f, road.amplitude, cur, polys, P)
     serial = kernels._step_loop(*args)
+    assert np.array_equal(kernels.step(*args), serial)   # as HalfCarModel calls it
     for n_chunks in (2, 3):
         assert np.array_equal(kernels._step_chunks(*args, n_chunks), serial)
         t_c, r_c = kernels._sample_chunks(x, 0.25, road.omega, road.antiphase_f, road.amplitude,

@@ -18,7 +18,7 @@ from mr_halfcar_ros.params import load_controller_params, load_model_params
 from mr_halfcar_ros.plant import PlantSimulator
 from mr_halfcar_ros.road import BumpTrain
 from mr_halfcar_ros.safety import plausible, safe_currents
-from mr_halfcar_ros.signals import Estimates, SensorReadings
+from mr_halfcar_ros.signals import SensorReadings
 
 MP = load_model_params()
 CP = load_controller_params()
@@ -98,9 +98,10 @@ def test_output_guard_failsafe_on_nan_and_clip():
     assert safe_currents(x, I_MAX, 0.5) is x
 
 
-def test_diverged_fxlms_weights_are_reset_and_control_goes_on():
+@pytest.mark.parametrize("backend", ["numba", "numpy"])
+def test_diverged_fxlms_weights_are_reset_and_control_goes_on(backend):
     cp = CP.replace(algorithm="mixed_fxlms")
-    rt = ControllerRuntime(cp, MP, 1)
+    rt = ControllerRuntime(cp, MP, 1, backend)
     for k, row in enumerate(GOOD[:100]):
         rt.on_sample(k, _readings(row))
     f = rt.controller.fxlms
