@@ -6,7 +6,7 @@ sample stamp -> command published) and the resident set size (RSS) of both proce
 /proc. At the end: first vs last minute (drift of rates and latency, growth of RSS) and a
 PASS/FAIL verdict; --out FILE also writes the table as Markdown.
 
-  /work/venv/bin/python scripts/soak.py --minutes 30 [--algorithm skyhook] [--out soak.md]
+  scripts/setup_env && .venv/bin/python scripts/soak.py --minutes 30 [--algorithm skyhook] [--out soak.md]
 
 Isolation: unless set, ROS_DOMAIN_ID (from this PID) and ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST.
 """
