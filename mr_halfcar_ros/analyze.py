@@ -53,8 +53,8 @@ from .evaluation import TRANSMISSIBILITIES, transmissibility
 from .params import (ControllerParams, ModelParams, ParameterError, load_controller_params,
                      load_model_params)
 from .results import (J_COLUMNS, PHASES, REFERENCE_LABEL, T_COLUMNS, IndexRow, TransmissibilityRow,
-                      compute_indices, controller_label, format_index_table, write_indices_csv,
-                      write_transmissibility_csv)
+                      compute_indices, controller_label, format_index_table, out_dir_problem,
+                      write_indices_csv, write_transmissibility_csv)
 from .signals import GroundTruth
 
 MEASURED_REFERENCE_LABEL = REFERENCE_LABEL + "_measured"
@@ -607,16 +607,6 @@ def build_parser() -> argparse.ArgumentParser:
     return p
 
 
-def _check_out(out: Path) -> None:
-    if out.exists() and not out.is_dir():
-        raise AnalysisError(f"--out {out}: exists and is not a directory")
-    parent = out.parent
-    while not parent.exists():
-        parent = parent.parent
-    if not os.access(parent, os.W_OK):
-        raise AnalysisError(f"--out {out}: {parent} is not writable")
-
-
 def main(argv: Sequence[str] | None = None) -> int:
     try:
         try:
@@ -624,7 +614,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         except SystemExit as exc:       # --help
             return int(exc.code or 0)
         out = Path(args.out)
-        _check_out(out)
+        if problem := out_dir_problem(out):
+            raise AnalysisError(problem)
         progress = not args.quiet
         paths = list(dict.fromkeys(Path(b).resolve() for b in args.bags))
         analyses: list[BagAnalysis] = []

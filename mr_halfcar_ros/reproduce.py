@@ -46,7 +46,8 @@ from .fxlms import StateSpaceFilter, rear_secondary_path
 from .params import (ControllerParams, ModelParams, ParameterError, load_controller_params,
                      load_model_params)
 from .signals import GroundTruth
-from .results import (REFERENCE_LABEL, TransmissibilityRow, compute_indices, format_index_table)
+from .results import (REFERENCE_LABEL, TransmissibilityRow, compute_indices, format_index_table,
+                      out_dir_problem)
 from .plots import save_png
 from .sweep import CliParser, UsageError, parse_freqs, positive_float
 
@@ -1472,8 +1473,8 @@ def main(argv: Sequence[str] | None = None) -> int:
             raise UsageError(f"--eval-window {window:g}: must be at least {10 * mp.timing.dt:g} s")
         base = load_controller_params()
         out = Path(args.out)
-        if out.exists() and not out.is_dir():
-            raise UsageError(f"--out {out}: exists and is not a directory")
+        if problem := out_dir_problem(out):
+            raise UsageError(problem)
     except (UsageError, ParameterError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2

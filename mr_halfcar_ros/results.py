@@ -92,6 +92,19 @@ def _fmt(x: float) -> str:
     return repr(float(x))
 
 
+def out_dir_problem(out: Path) -> str | None:
+    """Why `out` cannot be an output directory (an existing file, or its nearest existing
+    parent not writable), or None: the CLIs check it before any long work."""
+    if out.exists() and not out.is_dir():
+        return f"--out {out}: exists and is not a directory"
+    parent = out if out.exists() else out.parent
+    while not parent.exists():
+        parent = parent.parent
+    if not os.access(parent, os.W_OK):
+        return f"--out {out}: {parent} is not writable"
+    return None
+
+
 def _atomic_write_text(path: str | Path, text: str) -> Path:
     path = Path(path)
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)

@@ -20,7 +20,8 @@ from .batch import PHASES, BatchResult, run_batch, sweep_scenarios
 from .params import (ALGORITHMS, ControllerParams, ParameterError, load_controller_params,
                      load_model_params)
 from .results import (REFERENCE_LABEL, TransmissibilityRow, compute_indices, controller_label,
-                      format_index_table, write_indices_csv, write_transmissibility_csv)
+                      format_index_table, out_dir_problem, write_indices_csv,
+                      write_transmissibility_csv)
 
 MAX_POINTS = 100_000
 
@@ -166,8 +167,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         base = load_controller_params(args.params_file, overrides=sets)
         configs = _configs(algorithms, base, args.ideal_sensing)
         out = Path(args.out)
-        if out.exists() and not out.is_dir():
-            raise UsageError(f"--out {out}: exists and is not a directory")
+        if problem := out_dir_problem(out):
+            raise UsageError(problem)
     except (UsageError, ParameterError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2

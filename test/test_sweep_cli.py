@@ -230,3 +230,14 @@ def test_results_has_no_rclpy_or_batch_dependency():
     mods = {n.module for n in ast.walk(tree) if isinstance(n, ast.ImportFrom)} | \
            {a.name for n in ast.walk(tree) if isinstance(n, ast.Import) for a in n.names}
     assert not any(m and ("rclpy" in m or "batch" in m) for m in mods)
+
+
+def test_out_dir_problem_refuses_a_file_and_accepts_a_new_nested_path(tmp_path, capsys):
+    f = tmp_path / "a_file"
+    f.write_text("x")
+    assert "exists and is not a directory" in results.out_dir_problem(f)
+    assert results.out_dir_problem(tmp_path / "new" / "deeper") is None
+    assert results.out_dir_problem(tmp_path) is None
+    assert main(["--out", str(f), "--quiet"]) == 2         # the sweep CLI uses it up front
+    assert "exists and is not a directory" in capsys.readouterr().err
+    assert f.read_text() == "x"
