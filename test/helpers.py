@@ -50,3 +50,24 @@ def spin_for(ex, seconds):
     end = time.monotonic() + seconds
     while time.monotonic() < end:
         ex.spin_once(timeout_sec=0.01)
+
+
+def plant_readings(n: int, freq: float = 2.0, current: float = 0.4) -> list:
+    """n consecutive sensor rows (SensorReadings field order) of a one-scenario plant driven by
+    in-phase bumps at `freq` Hz with both dampers held at `current` A: healthy input for
+    controller tests."""
+    import numpy as np
+
+    from mr_halfcar_ros.params import load_model_params
+    from mr_halfcar_ros.plant import PlantSimulator
+    from mr_halfcar_ros.road import BumpTrain
+    mp = load_model_params()
+    plant = PlantSimulator(mp, BumpTrain([freq], [False], mp.road.amplitude))
+    rows = []
+    for _ in range(n):
+        readings, _truth = plant.sample_arrays()
+        rows.append(readings[0].copy())
+        plant.apply_currents(np.full((1, 2), current))
+        plant.advance()
+    return rows
+

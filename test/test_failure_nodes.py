@@ -18,26 +18,13 @@ from mr_halfcar_ros.nodes import controller_node, plant_node
 from mr_halfcar_ros.nodes.controller_node import ControllerNode
 from mr_halfcar_ros.nodes.plant_node import PlantNode, make_program
 from mr_halfcar_ros.params import load_model_params
-from mr_halfcar_ros.plant import PlantSimulator
-from mr_halfcar_ros.road import BumpTrain
 from mr_halfcar_ros.signals import SensorReadings
 
-from helpers import spin_for, spin_until, start_process
+from helpers import plant_readings, spin_for, spin_until, start_process
 
 CON = load_contract()
 MP = load_model_params()
 I_MAX = MP.bouc_wen.i_max
-
-
-def _good_rows(n):
-    plant = PlantSimulator(MP, BumpTrain([2.0], [False], MP.road.amplitude))
-    rows = []
-    for _ in range(n):
-        r, _t = plant.sample()
-        rows.append(r.as_matrix()[0])
-        plant.apply_currents(np.full((1, 2), 0.4))
-        plant.advance()
-    return rows
 
 
 class _Sensors:
@@ -96,7 +83,7 @@ def _feed(ex, ctrl, fake, rows, k0):
 
 def test_glitched_samples_rejected_counted_commands_stay_safe(ros_context, graph):
     ctrl, fake, ex = _controller_graph(ros_context, graph, sensor_timeout=30.0)
-    rows = _good_rows(120)
+    rows = plant_readings(120)
     names = SensorReadings.names()
     for j, (field, value) in enumerate([("acc_body_f", math.nan), ("gyro_pitch", math.inf),
                                         ("acc_axle_f", 60 * 9.81), ("stroke_r", 0.25)]):
@@ -114,7 +101,7 @@ def test_glitched_samples_rejected_counted_commands_stay_safe(ros_context, graph
 
 def test_sensor_timeout_failsafe_error_and_recovery(ros_context, graph):
     ctrl, fake, ex = _controller_graph(ros_context, graph, sensor_timeout=0.1, failsafe_current=0.5)
-    rows = _good_rows(200)
+    rows = plant_readings(200)
     _feed(ex, ctrl, fake, rows[:60], 0)                # then silence
     spin_until(ex, lambda: ctrl.blind and len([c for c in fake.cmds if c[1] == (0.5, 0.5)]) >= 3,
                what="no fail-safe commands")

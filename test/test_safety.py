@@ -15,10 +15,10 @@ from mr_halfcar_ros.damper import inverse_tanh_current
 from mr_halfcar_ros.estimator import VelocityEstimator
 from mr_halfcar_ros.nodes import common
 from mr_halfcar_ros.params import load_controller_params, load_model_params
-from mr_halfcar_ros.plant import PlantSimulator
-from mr_halfcar_ros.road import BumpTrain
 from mr_halfcar_ros.safety import plausible, safe_currents
 from mr_halfcar_ros.signals import SensorReadings
+
+from helpers import plant_readings
 
 MP = load_model_params()
 CP = load_controller_params()
@@ -35,18 +35,7 @@ def _readings(row):
     return SensorReadings.from_matrix(np.array([row], dtype=float))
 
 
-def _good_rows(n=300, seed_freq=2.0):
-    plant = PlantSimulator(MP, BumpTrain([seed_freq], [False], MP.road.amplitude))
-    rows = []
-    for _ in range(n):
-        r, _t = plant.sample()
-        rows.append(r.as_matrix()[0])
-        plant.apply_currents(np.full((1, 2), 0.4))
-        plant.advance()
-    return rows
-
-
-GOOD = _good_rows()
+GOOD = plant_readings(300)
 
 
 @pytest.mark.parametrize("field,value", [("acc_body_f", math.nan), ("gyro_pitch", math.inf),
