@@ -4,7 +4,6 @@
   used: every reading finite, |acceleration| <= max_acceleration (each of the four
   accelerometers, specific force), |pitch rate| <= max_pitch_rate, |stroke| <= damper_travel.
   The estimator applies it to every sample; a rejected one leaves its state as it was.
-  `plausible(readings, cp)` is the same for a SensorReadings record, with cp's limits.
 - `safe_currents(out, i_max, failsafe)`: the last line before a command leaves the controller:
   a non-finite current becomes the fail-safe current, anything else is clipped to [0, i_max].
   Identity (bit for bit) on finite in-range currents, so fault-free runs are unchanged.
@@ -15,9 +14,6 @@ from __future__ import annotations
 
 import numpy as np
 
-from .params import ControllerParams
-from .signals import SensorReadings
-
 
 def readings_plausible(m, a_max: float, w_max: float, z_max: float):
     """Whether the sample m (SensorReadings field order: body accelerometers, gyro, axle
@@ -26,13 +22,6 @@ def readings_plausible(m, a_max: float, w_max: float, z_max: float):
     return ((abs(m[0]) <= a_max) & (abs(m[1]) <= a_max) & (abs(m[2]) <= w_max)
             & (abs(m[3]) <= a_max) & (abs(m[4]) <= a_max) & (abs(m[5]) <= z_max)
             & (abs(m[6]) <= z_max))
-
-
-def plausible(m: SensorReadings, cp: ControllerParams) -> np.ndarray:
-    """(N,) bool: which scenarios' readings are usable, with the limits of cp."""
-    with np.errstate(invalid="ignore"):
-        return readings_plausible(m.as_matrix().T, cp.max_acceleration, cp.max_pitch_rate,
-                                  cp.damper_travel)
 
 
 def safe_currents(out: np.ndarray, i_max: float, failsafe: float) -> np.ndarray:

@@ -15,7 +15,7 @@ from mr_halfcar_ros.damper import inverse_tanh_current
 from mr_halfcar_ros.estimator import VelocityEstimator
 from mr_halfcar_ros.nodes import common
 from mr_halfcar_ros.params import load_controller_params, load_model_params
-from mr_halfcar_ros.safety import plausible, safe_currents
+from mr_halfcar_ros.safety import safe_currents
 from mr_halfcar_ros.signals import SensorReadings
 
 from helpers import plant_readings
@@ -77,8 +77,8 @@ def test_rejection_is_per_scenario_and_fault_free_runs_are_unchanged():
 def test_plausibility_limits_come_from_the_parameters():
     row = list(GOOD[10])
     row[SensorReadings.names().index("stroke_f")] = 0.05
-    assert plausible(_readings(row), CP)[0]
-    assert not plausible(_readings(row), CP.replace(damper_travel=0.04))[0]
+    assert VelocityEstimator(MP, CP, 1).update(_readings(row))[0]
+    assert not VelocityEstimator(MP, CP.replace(damper_travel=0.04), 1).update(_readings(row))[0]
 
 
 def test_output_guard_failsafe_on_nan_and_clip():
