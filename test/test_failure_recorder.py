@@ -57,8 +57,11 @@ def test_sigkilled_recorder_leaves_a_bag_the_analysis_recovers(ros_context, grap
         ex = graph(EventsExecutor(context=ros_context))
         ex.add_node(plant)
         ex.add_node(ctrl)
+        # the controller's latched run_params too: matched late, they would be stamped late and
+        # could land in the chunk the kill cuts off (seen once in CI under load)
         spin_until(ex, lambda: plant.pub_truth.get_subscription_count() >= 1
-                   and all(p.get_subscription_count() >= 2 for _, p in plant.pub_sensors),
+                   and all(p.get_subscription_count() >= 2 for _, p in plant.pub_sensors)
+                   and ctrl.pub_params.get_subscription_count() >= 1,
                    40.0, "the recorder never subscribed", [proc])
         # ~2.3 kB per sample: 1.6 s of samples are ~3.5 MiB, three complete 1 MiB MCAP chunks
         plant.begin(make_program([2.0, 3.0], "in", 0.8, 0.4, 0.3))
