@@ -26,16 +26,16 @@ setup(
     license='Apache-2.0',
     entry_points={
         'console_scripts': [
-            'mr-halfcar-sweep = mr_halfcar_ros.sweep:main',
+            'mr-halfcar-sweep = mr_halfcar_ros.offline.sweep:main',
             'mr-halfcar-plant = mr_halfcar_ros.nodes.plant_node:main',
             'plant = mr_halfcar_ros.nodes.plant_node:main',
             'mr-halfcar-controller = mr_halfcar_ros.nodes.controller_node:main',
             'controller = mr_halfcar_ros.nodes.controller_node:main',
             'mr-halfcar-recorder = mr_halfcar_ros.nodes.recorder_node:main',
             'recorder = mr_halfcar_ros.nodes.recorder_node:main',
-            'mr-halfcar-run = mr_halfcar_ros.run_graph:main',
-            'mr-halfcar-analyze = mr_halfcar_ros.analyze:main',
-            'mr-halfcar-reproduce = mr_halfcar_ros.reproduce:main',
+            'mr-halfcar-run = mr_halfcar_ros.nodes.graph:main',
+            'mr-halfcar-analyze = mr_halfcar_ros.offline.analyze:main',
+            'mr-halfcar-reproduce = mr_halfcar_ros.offline.reproduce:main',
         ],
     },
 )

@@ -7,7 +7,7 @@ from pathlib import Path
 
 import yaml
 
-from .config import config_path
+from mr_halfcar_ros.config import config_path
 
 
 @dataclass(frozen=True)

@@ -10,7 +10,7 @@ from typing import Any, Mapping
 
 import yaml
 
-from .config import config_path
+from mr_halfcar_ros.config import config_path
 
 
 class ParameterError(ValueError):

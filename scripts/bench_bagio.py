@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""Benchmark of mr_halfcar_ros.bagio: fast (bulk numpy) vs slow (rosbags' deserializer) decoding
+"""Benchmark of mr_halfcar_ros.offline.bagio: fast (bulk numpy) vs slow (rosbags' deserializer) decoding
 of the ground-truth topic, side by side on the same bag.
 
     scripts/bench_bagio.py [--segments 10] [--dwell 5] [--bag DIR] [--keep DIR] [--repeat 3]
@@ -9,7 +9,7 @@ Default: records a REAL run, `mr-halfcar-run` lockstep (skyhook, sensor-based, -
 segments of --dwell s, in phase and antiphase) into an MCAP bag with all contract topics
 (10 x 5 s = 50,000 ground-truth messages among ~400,000), on a private ROS_DOMAIN_ID.
 --synthetic writes a synthetic recording in the contract's layout instead
-(mr_halfcar_ros.synthetic_bag; 25 x 8 s = 200,000 truth messages, 100,000 commands and, with
+(test/fixtures/synthetic_bag.py; 25 x 8 s = 200,000 truth messages, 100,000 commands and, with
 --sensors, the sensor topics); --bag reads an existing bag. Both paths decode the ground-truth
 topic; medians over --repeat passes each; the page cache is warm for both (the bag was just
 written, or a first untimed pass reads it).
@@ -30,13 +30,14 @@ VPY = os.path.join(VENV, 'bin', 'python')
 if os.path.realpath(sys.prefix) != os.path.realpath(VENV) and os.path.exists(VPY):
     os.execv(VPY, [VPY, os.path.abspath(__file__)] + sys.argv[1:])
 sys.path.insert(0, ROOT)
+sys.path.insert(0, os.path.join(ROOT, 'test'))     # the synthetic-bag fixture
 
 import numpy as np  # noqa: E402
 
-from mr_halfcar_ros.bagio import Bag  # noqa: E402
+from mr_halfcar_ros.offline.bagio import Bag  # noqa: E402
 from mr_halfcar_ros.contract import SENSOR_TOPICS, load_contract  # noqa: E402
 from mr_halfcar_ros.signals import GroundTruth  # noqa: E402
-from mr_halfcar_ros.synthetic_bag import SyntheticSegment, write_synthetic_run  # noqa: E402
+from fixtures.synthetic_bag import SyntheticSegment, write_synthetic_run  # noqa: E402
 
 
 def timed(fn, repeat):
@@ -56,7 +57,7 @@ def record_real_run(bag, segments, dwell):
     env.setdefault('ROS_LOG_DIR', os.path.join(tempfile.gettempdir(), 'mr_halfcar_bench_roslog'))
     env['PYTHONPATH'] = os.pathsep.join([ROOT, env.get('PYTHONPATH', '')]).rstrip(os.pathsep)
     exe = os.path.join(os.path.dirname(sys.executable), 'mr-halfcar-run')
-    cmd = ([exe] if os.path.exists(exe) else [sys.executable, '-m', 'mr_halfcar_ros.run_graph']) + [
+    cmd = ([exe] if os.path.exists(exe) else [sys.executable, '-m', 'mr_halfcar_ros.nodes.graph']) + [
         '--controllers', 'skyhook', '--phases', 'in,anti' if segments > 1 else 'in', '--freqs', freqs,
         '--dwell', repr(float(dwell)), '--eval-window', repr(float(dwell) / 2), '--bag', str(bag)]
     p = subprocess.run(cmd, env=env, capture_output=True, text=True)

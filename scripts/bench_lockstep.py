@@ -227,7 +227,7 @@ def case(name, args, tmp, round_):
     timeout = args.dwell * 20 + 60
     bag = os.path.join(tmp, f'{name}_{round_}')
     if name.startswith('graph') and name != 'graph-2proc':
-        cmd = benchlib.console('mr-halfcar-run', 'mr_halfcar_ros.run_graph') + [
+        cmd = benchlib.console('mr-halfcar-run', 'mr_halfcar_ros.nodes.graph') + [
             '--controllers', 'skyhook', '--phases', 'in', '--freqs', '2.0:2.0:1', '--dwell', dwell,
             '--eval-window', '1']
         if name == 'graph+rec':

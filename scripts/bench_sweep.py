@@ -29,7 +29,7 @@ benchlib.reexec_in_venv(__file__)
 
 
 def run_cli(args, out, **env_overrides):
-    cmd = benchlib.console('mr-halfcar-sweep', 'mr_halfcar_ros.sweep') + ['--out', out, '--quiet']
+    cmd = benchlib.console('mr-halfcar-sweep', 'mr_halfcar_ros.offline.sweep') + ['--out', out, '--quiet']
     env = dict(os.environ, **env_overrides)
     env['PYTHONPATH'] = os.pathsep.join([benchlib.ROOT, env.get('PYTHONPATH', '')]).rstrip(os.pathsep)
     t0 = time.perf_counter()
@@ -52,12 +52,12 @@ def ivp_passive(mp, f_hz, antiphase, dwell, eval_window, rtol, compiled=True):
     import numpy as np
     from scipy.integrate import solve_ivp
 
-    from mr_halfcar_ros import kernels
-    from mr_halfcar_ros.damper import bouc_wen_coefficients
-    from mr_halfcar_ros.evaluation import SIGNALS, transmissibilities_from_sums
-    from mr_halfcar_ros.halfcar import (N_STATE, N_TRUTH, N_READINGS, half_car_rhs, plant_constants,
+    from mr_halfcar_ros.accel import kernels
+    from mr_halfcar_ros.model.damper import bouc_wen_coefficients
+    from mr_halfcar_ros.offline.evaluation import SIGNALS, transmissibilities_from_sums
+    from mr_halfcar_ros.model.halfcar import (N_STATE, N_TRUTH, N_READINGS, half_car_rhs, plant_constants,
                                         sample_signals)
-    from mr_halfcar_ros.road import road_inputs
+    from mr_halfcar_ros.model.road import road_inputs
     from mr_halfcar_ros.signals import GroundTruth
 
     P = plant_constants(mp)
@@ -104,7 +104,7 @@ def main():
     with tempfile.TemporaryDirectory() as tmp:
         # untimed: compiles the kernels once if this checkout's numba cache is cold (364
         # scenarios: the chunked parallel plant kernels too)
-        subprocess.run(benchlib.console('mr-halfcar-sweep', 'mr_halfcar_ros.sweep') + [
+        subprocess.run(benchlib.console('mr-halfcar-sweep', 'mr_halfcar_ros.offline.sweep') + [
             '--out', os.path.join(tmp, 'warm'), '--quiet', '--controllers', 'passive,mixed_fxlms',
             '--phases', 'in,anti', '--dwell', '0.01', '--eval-window', '0.005'],
             capture_output=True, env=dict(os.environ, PYTHONPATH=benchlib.ROOT))
@@ -123,7 +123,7 @@ def main():
 
     import numpy as np
 
-    from mr_halfcar_ros.batch import Scenario, run_batch
+    from mr_halfcar_ros.offline.batch import Scenario, run_batch
     from mr_halfcar_ros.params import load_model_params
 
     mp = load_model_params()

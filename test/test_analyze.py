@@ -6,11 +6,11 @@ import shutil
 import numpy as np
 import pytest
 
-from mr_halfcar_ros import analyze
-from mr_halfcar_ros.evaluation import quality_index
-from mr_halfcar_ros.results import (J_COLUMNS, T_COLUMNS, read_indices_csv,
+from mr_halfcar_ros.offline import analyze
+from mr_halfcar_ros.offline.evaluation import quality_index
+from mr_halfcar_ros.offline.results import (J_COLUMNS, T_COLUMNS, read_indices_csv,
                                     read_transmissibility_csv)
-from mr_halfcar_ros.synthetic_bag import SyntheticSegment, write_synthetic_run
+from fixtures.synthetic_bag import SyntheticSegment, write_synthetic_run
 
 DWELL, EVAL = 1.0, 0.5
 POINTS = [(2.0, False), (4.8, True), (7.0, False), (7.0, True)]
@@ -29,7 +29,7 @@ def quick_plots(request, monkeypatch):
     Tests that ask for the `real_plots` fixture draw the real figures."""
     if "real_plots" in request.fixturenames:
         return
-    from mr_halfcar_ros import plots
+    from mr_halfcar_ros.offline import plots
 
     def fake_T(table, out_dir, f_range=(1.0, 10.0)):
         paths = [out_dir / f"transmissibility_{p}.png" for p in plots.phases_of(table)]
@@ -135,7 +135,7 @@ def test_own_passive_segments_are_the_reference(bags, tmp_path, capsys):
 
 
 def test_batch_reference_when_no_reference_is_given(bags, tmp_path, capsys):
-    from mr_halfcar_ros.batch import Scenario, run_batch
+    from mr_halfcar_ros.offline.batch import Scenario, run_batch
     from mr_halfcar_ros.params import load_controller_params, load_model_params
     out = tmp_path / "out"
     rc, stdout, err = _main([bags["run"], "--out", out], capsys)
@@ -156,7 +156,7 @@ def real_plots():
 
 
 def test_csv_columns_are_the_sweeps(bags, tmp_path, capsys, real_plots):
-    from mr_halfcar_ros import sweep
+    from mr_halfcar_ros.offline import sweep
     sw = tmp_path / "sweep"
     assert sweep.main(["--out", str(sw), "--controllers", "skyhook", "--phases", "in",
                        "--freqs", "2.0:2.0:1.0", "--dwell", "0.1", "--eval-window", "0.05",

@@ -1,11 +1,11 @@
-"""mr_halfcar_ros.bagio: the bulk CDR decoder against rosbags' deserializer, on real bags."""
+"""mr_halfcar_ros.offline.bagio: the bulk CDR decoder against rosbags' deserializer, on real bags."""
 import numpy as np
 import pytest
 
-from mr_halfcar_ros.bagio import Bag, BagError, JointStateLayout, TruncatedBagError
+from mr_halfcar_ros.offline.bagio import Bag, BagError, JointStateLayout, TruncatedBagError
 from mr_halfcar_ros.contract import load_contract
 from mr_halfcar_ros.signals import GroundTruth
-from mr_halfcar_ros.synthetic_bag import SyntheticSegment, truth_matrix, write_synthetic_run
+from fixtures.synthetic_bag import SyntheticSegment, truth_matrix, write_synthetic_run
 
 TRUTH = load_contract()["truth"].name
 NAMES = GroundTruth.names()

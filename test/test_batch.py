@@ -1,7 +1,7 @@
 """Batch engine: vectorisation and the shape of the passive sweep."""
 import numpy as np
 
-from mr_halfcar_ros.batch import Scenario, run_batch, sweep_scenarios
+from mr_halfcar_ros.offline.batch import Scenario, run_batch, sweep_scenarios
 from mr_halfcar_ros.params import load_controller_params, load_model_params
 
 MP = load_model_params()

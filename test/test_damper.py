@@ -2,7 +2,7 @@
 import numpy as np
 import pytest
 
-from mr_halfcar_ros.damper import (average_damping_coefficient, bouc_wen_coefficients,
+from mr_halfcar_ros.model.damper import (average_damping_coefficient, bouc_wen_coefficients,
                                    bouc_wen_force, bouc_wen_hysteresis_rate, hysteresis_bound,
                                    inverse_tanh_current, tanh_force)
 from mr_halfcar_ros.params import load_model_params
@@ -113,7 +113,7 @@ def test_c_avg_is_the_least_squares_slope_of_the_averaged_characteristic():
 
 def test_compiled_inverse_tanh_agrees_with_numpy():
     # numpy's vectorised tanh and the C library's (compiled path) may differ in the last bit
-    from mr_halfcar_ros import kernels
+    from mr_halfcar_ros.accel import kernels
     rng = np.random.default_rng(11)
     n = 5000
     F, z, v = rng.normal(0, 2000, n), rng.normal(0, 0.03, n), rng.normal(0, 0.5, n)

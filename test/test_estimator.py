@@ -1,10 +1,11 @@
 """Velocity estimator: from accelerometers, gyro and strokes to the control laws' velocities."""
 import numpy as np
 
-from mr_halfcar_ros.estimator import VelocityEstimator
+from mr_halfcar_ros.accel.backend import kernels_for
+from mr_halfcar_ros.control.estimator import VelocityEstimator
 from mr_halfcar_ros.params import load_controller_params, load_model_params
-from mr_halfcar_ros.plant import PlantSimulator
-from mr_halfcar_ros.road import BumpTrain
+from mr_halfcar_ros.model.plant import PlantSimulator
+from mr_halfcar_ros.model.road import BumpTrain
 from mr_halfcar_ros.signals import Estimates
 
 
@@ -89,7 +90,7 @@ def test_compiled_and_numpy_estimators_agree_bit_for_bit():
     # pure arithmetic, so the states must be identical, rejected samples included
     mp, rows = _noisy_readings()
     cp = load_controller_params()
-    a, b = VelocityEstimator(mp, cp, 3, "numba"), VelocityEstimator(mp, cp, 3, "numpy")
+    a, b = VelocityEstimator(mp, cp, 3, kernels_for("numba")), VelocityEstimator(mp, cp, 3, kernels_for("numpy"))
     rejected = 0
     for k, m in enumerate(rows):
         if k == 400:                            # scenario 0 starts afresh mid-run
@@ -120,12 +121,12 @@ def test_compiled_and_numpy_controller_runtimes_agree_open_loop():
     # the whole controller (estimator, each law, inverse tanh, output guard) on the same
     # recorded readings: the estimates are identical, the commands agree to the last bits of
     # tanh (numpy's vectorised tanh and the C library's may differ by one ulp)
-    from mr_halfcar_ros.control import ControllerRuntime
+    from mr_halfcar_ros.control.runtime import ControllerRuntime
     from mr_halfcar_ros.params import ALGORITHMS
     mp, rows = _noisy_readings()
     for algorithm in ALGORITHMS:
         cp = load_controller_params().replace(algorithm=algorithm)
-        a, b = ControllerRuntime(cp, mp, 3, "numba"), ControllerRuntime(cp, mp, 3, "numpy")
+        a, b = ControllerRuntime(cp, mp, 3, kernels_for("numba")), ControllerRuntime(cp, mp, 3, kernels_for("numpy"))
         n_cmd = 0
         for k, m in enumerate(rows):
             oa, ob = a.on_sample(k, m), b.on_sample(k, m)

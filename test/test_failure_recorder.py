@@ -15,7 +15,8 @@ from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 
-from mr_halfcar_ros import analyze, run_graph
+from mr_halfcar_ros.offline import analyze
+from mr_halfcar_ros.nodes import graph as run_graph
 from mr_halfcar_ros.contract import load_contract
 from mr_halfcar_ros.nodes import common
 from mr_halfcar_ros.nodes.controller_node import ControllerNode

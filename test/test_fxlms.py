@@ -2,9 +2,10 @@
 import numpy as np
 import pytest
 
-from mr_halfcar_ros.control import MixedFxLMS
-from mr_halfcar_ros.fxlms import FxLMS, StateSpaceFilter, rear_secondary_path
-from mr_halfcar_ros.halfcar import LQ_W_S, linear_model
+from mr_halfcar_ros.accel.backend import kernels_for
+from mr_halfcar_ros.control.laws import MixedFxLMS
+from mr_halfcar_ros.control.fxlms import FxLMS, StateSpaceFilter, rear_secondary_path
+from mr_halfcar_ros.model.linear import LQ_W_S, linear_model
 from mr_halfcar_ros.params import load_controller_params, load_model_params
 from mr_halfcar_ros.signals import Estimates
 
@@ -93,7 +94,7 @@ def test_secondary_path_is_the_linear_model_with_c_avg_at_the_rear():
 def test_zoh_is_scipy_cont2discrete_bit_for_bit():
     from scipy.signal import cont2discrete
 
-    from mr_halfcar_ros.fxlms import zoh
+    from mr_halfcar_ros.control.fxlms import zoh
     A, B_F, _ = linear_model(MP.vehicle)
     C, D = np.eye(8)[[LQ_W_S]], np.zeros((1, 1))
     ours = zoh(A, B_F[:, [1]], C, D, 0.002)
@@ -114,8 +115,8 @@ def test_compiled_and_numpy_fxlms_agree_bit_for_bit():
     # eq. 19 and the secondary path on rows (numpy) and compiled per channel: sums in tap order
     # in both, so the filters and outputs must be identical; and a channel does not depend on N
     cp = load_controller_params()
-    mixed = {b: MixedFxLMS(cp, MP, 3, b) for b in ("numba", "numpy")}
-    alone = MixedFxLMS(cp, MP, 1, "numba")
+    mixed = {b: MixedFxLMS(cp, MP, 3, kernels_for(b)) for b in ("numba", "numpy")}
+    alone = MixedFxLMS(cp, MP, 1, kernels_for("numba"))
     rng = np.random.default_rng(4)
     for k in range(400):
         est = Estimates.from_matrix(rng.normal(0.0, 0.2, (3, len(Estimates.names()))))

@@ -8,8 +8,8 @@ import subprocess
 import numpy as np
 import pytest
 
-from mr_halfcar_ros import run_graph
-from mr_halfcar_ros.batch import Scenario, run_batch
+from mr_halfcar_ros.nodes import graph as run_graph
+from mr_halfcar_ros.offline.batch import Scenario, run_batch
 from mr_halfcar_ros.params import load_model_params
 
 from helpers import console, env

@@ -2,12 +2,13 @@
 import numpy as np
 import pytest
 
-from mr_halfcar_ros.batch import run_batch, sweep_scenarios
-from mr_halfcar_ros.halfcar import (N_STATE, HalfCarModel, half_car_rhs, linear_model,
-                                    plant_constants)
+from mr_halfcar_ros.offline.batch import run_batch, sweep_scenarios
+from mr_halfcar_ros.accel.backend import kernels_for
+from mr_halfcar_ros.model.halfcar import N_STATE, HalfCarModel, half_car_rhs, plant_constants
+from mr_halfcar_ros.model.linear import linear_model
 from mr_halfcar_ros.params import load_controller_params, load_model_params
-from mr_halfcar_ros.plant import PlantSimulator
-from mr_halfcar_ros.road import BumpTrain
+from mr_halfcar_ros.model.plant import PlantSimulator
+from mr_halfcar_ros.model.road import BumpTrain
 
 MP = load_model_params()
 CP = load_controller_params()
@@ -17,7 +18,7 @@ def test_at_rest_on_a_flat_road_it_stays_exactly_at_rest():
     # the bump train is flat before t = 0: step from t = -2 s to -1 s with the dampers energised
     road = BumpTrain([2.0, 5.0], [False, True], 0.3)
     for backend in ("numpy", "numba"):
-        model = HalfCarModel(MP, backend)
+        model = HalfCarModel(MP, kernels_for(backend))
         x = np.zeros((2, N_STATE))
         for k in range(1000):
             x = model.step(x, -2.0 + k * 1e-3, 1e-3, 4, road, np.full((2, 2), 0.8))
@@ -100,8 +101,8 @@ def test_compiled_and_numpy_backends_agree():
     x[:, 8:10] *= 0.1
     x[:, 10:] *= 1e3
     cur = rng.uniform(0, 1.33, (N, 2))
-    a = HalfCarModel(MP, "numba").step(x, 0.3, 1e-3, 4, road, cur)
-    b = HalfCarModel(MP, "numpy").step(x, 0.3, 1e-3, 4, road, cur)
+    a = HalfCarModel(MP, kernels_for("numba")).step(x, 0.3, 1e-3, 4, road, cur)
+    b = HalfCarModel(MP, kernels_for("numpy")).step(x, 0.3, 1e-3, 4, road, cur)
     assert np.allclose(a, b, rtol=1e-13, atol=1e-15)
 
 
@@ -146,7 +147,7 @@ def test_commands_outside_the_range_are_clipped_and_counted():
 
 
 def test_compiled_and_numpy_samples_agree_and_follow_the_field_order():
-    from mr_halfcar_ros.halfcar import N_READINGS, N_TRUTH
+    from mr_halfcar_ros.model.halfcar import N_READINGS, N_TRUTH
     from mr_halfcar_ros.signals import GroundTruth, SensorReadings
     assert (N_TRUTH, N_READINGS) == (len(GroundTruth.names()), len(SensorReadings.names()))
     rng = np.random.default_rng(2)
@@ -154,8 +155,8 @@ def test_compiled_and_numpy_samples_agree_and_follow_the_field_order():
     road = BumpTrain(np.linspace(1, 10, N), np.arange(N) % 2 == 0, 0.3)
     x = rng.normal(size=(N, N_STATE)) * 1e-2
     cur = rng.uniform(0, 1.33, (N, 2))
-    t1, c1 = HalfCarModel(MP, "numba").sample(x, 0.7, road, cur)
-    t2, c2 = HalfCarModel(MP, "numpy").sample(x, 0.7, road, cur)
+    t1, c1 = HalfCarModel(MP, kernels_for("numba")).sample(x, 0.7, road, cur)
+    t2, c2 = HalfCarModel(MP, kernels_for("numpy")).sample(x, 0.7, road, cur)
     assert np.array_equal(t1, t2) and np.array_equal(c1, c2)
     truth = GroundTruth.from_matrix(t1)
     assert np.array_equal(truth.v_s, x[:, 4]) and np.array_equal(truth.F_r, x[:, 11])
@@ -167,7 +168,7 @@ def test_compiled_and_numpy_samples_agree_and_follow_the_field_order():
 def test_chunked_parallel_kernels_give_the_serial_numbers_bit_for_bit():
     # large batches run the plant kernels in chunks on numba's threads; a scenario's arithmetic
     # must not depend on which chunk (or thread) it lands in
-    from mr_halfcar_ros import kernels
+    from mr_halfcar_ros.accel import kernels
     rng = np.random.default_rng(8)
     N = 301
     road = BumpTrain(np.linspace(1, 10, N), np.arange(N) % 3 == 0, 0.3)

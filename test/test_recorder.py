@@ -14,9 +14,9 @@ from rclpy.parameter import Parameter
 from rosbags.highlevel import AnyReader
 from rosbags.typesys import Stores, get_typestore
 
-from mr_halfcar_ros import run_graph
+from mr_halfcar_ros.nodes import graph as run_graph
 from mr_halfcar_ros.contract import SENSOR_TOPICS, load_contract
-from mr_halfcar_ros.evaluation import transmissibility
+from mr_halfcar_ros.offline.evaluation import transmissibility
 from mr_halfcar_ros.nodes import common
 from mr_halfcar_ros.nodes.recorder_node import RecorderError, RecorderNode, main as recorder_main
 

@@ -10,12 +10,13 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from mr_halfcar_ros.control import ControllerRuntime
-from mr_halfcar_ros.damper import inverse_tanh_current
-from mr_halfcar_ros.estimator import VelocityEstimator
+from mr_halfcar_ros.accel.backend import kernels_for
+from mr_halfcar_ros.control.runtime import ControllerRuntime
+from mr_halfcar_ros.model.damper import inverse_tanh_current
+from mr_halfcar_ros.control.estimator import VelocityEstimator
 from mr_halfcar_ros.nodes import common
 from mr_halfcar_ros.params import load_controller_params, load_model_params
-from mr_halfcar_ros.safety import safe_currents
+from mr_halfcar_ros.control.safety import safe_currents
 from mr_halfcar_ros.signals import SensorReadings
 
 from helpers import plant_readings
@@ -43,7 +44,7 @@ GOOD = plant_readings(300)
                                          ("stroke_r", -math.inf)])
 @pytest.mark.parametrize("backend", ["numba", "numpy"])
 def test_implausible_sample_rejected_estimator_holds(field, value, backend):
-    rt = ControllerRuntime(CP, MP, 1, backend)
+    rt = ControllerRuntime(CP, MP, 1, kernels_for(backend))
     for k, row in enumerate(GOOD[:200]):
         rt.on_sample(k, _readings(row))
     before = rt.estimator.state.copy()
@@ -90,7 +91,7 @@ def test_output_guard_failsafe_on_nan_and_clip():
 @pytest.mark.parametrize("backend", ["numba", "numpy"])
 def test_diverged_fxlms_weights_are_reset_and_control_goes_on(backend):
     cp = CP.replace(algorithm="mixed_fxlms")
-    rt = ControllerRuntime(cp, MP, 1, backend)
+    rt = ControllerRuntime(cp, MP, 1, kernels_for(backend))
     for k, row in enumerate(GOOD[:100]):
         rt.on_sample(k, _readings(row))
     f = rt.controller.fxlms

@@ -27,8 +27,8 @@ import yaml
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.serialization import deserialize_message, serialize_message
 
-from ..contract import SENSOR_TOPICS, Contract, QosSpec, Topic, load_contract
-from ..signals import GroundTruth, SensorReadings
+from mr_halfcar_ros.contract import SENSOR_TOPICS, Contract, QosSpec, Topic, load_contract
+from mr_halfcar_ros.signals import GroundTruth, SensorReadings
 
 # ----------------------------------------------------------------------------- QoS, types, stamps
 

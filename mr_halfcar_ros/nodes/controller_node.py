@@ -49,11 +49,12 @@ from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescr
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 
-from ..contract import SENSOR_TOPICS, load_contract
-from ..control import ControllerRuntime, make_controller, warm_up
-from ..params import ControllerParams, ParameterError, describe, load_controller_params, load_model_params
-from ..signals import Estimates, GroundTruth
-from . import common
+from mr_halfcar_ros.contract import SENSOR_TOPICS, load_contract
+from mr_halfcar_ros.accel.backend import kernels_for, make_runtime, warm_up
+from mr_halfcar_ros.control.laws import make_controller
+from mr_halfcar_ros.params import ControllerParams, ParameterError, describe, load_controller_params, load_model_params
+from mr_halfcar_ros.signals import Estimates, GroundTruth
+from mr_halfcar_ros.nodes import common
 
 NODE_NAME = "controller"
 EXTRA = {"reset_on_segment", "trigger", "sensor_qos", "model_file"}
@@ -116,7 +117,7 @@ class ControllerNode(Node):
                 raise ValueError(f"{name} = {self.get_parameter(name).value!r}: must be one of "
                                  f"{', '.join(allowed)}")
         warm_up(self.mp, self.cp)          # before anyone sees this node: no slow first command
-        self.runtime = ControllerRuntime(self.cp, self.mp, 1)
+        self.runtime = make_runtime(self.cp, self.mp, 1)
         self.dt_ns = int(round(self.mp.timing.dt * 1e9))
         self.ce = self.mp.timing.control_every
         self.i_max = self.mp.bouc_wen.i_max
@@ -221,7 +222,7 @@ class ControllerNode(Node):
         if changes:
             try:
                 cp = self.cp.replace(**changes)
-                make_controller(cp, self.mp, 1)          # e.g. a Riccati solution must exist
+                make_controller(cp, self.mp, 1, kernels=kernels_for())   # e.g. a Riccati solution must exist
             except ParameterError as exc:
                 return SetParametersResult(successful=False, reason=str(exc))
             except (ValueError, ArithmeticError, np.linalg.LinAlgError) as exc:

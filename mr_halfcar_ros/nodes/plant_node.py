@@ -39,13 +39,14 @@ from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescri
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 
-from ..contract import SENSOR_TOPICS, load_contract
-from ..evaluation import SIGNALS, transmissibilities_from_sums
-from ..params import ControllerParams, describe, load_controller_params, load_model_params
-from ..plant import PlantSimulator
-from ..road import BumpTrain
-from ..signals import GroundTruth
-from . import common
+from mr_halfcar_ros.contract import SENSOR_TOPICS, load_contract
+from mr_halfcar_ros.offline.evaluation import SIGNALS, transmissibilities_from_sums
+from mr_halfcar_ros.params import ControllerParams, describe, load_controller_params, load_model_params
+from mr_halfcar_ros.accel.backend import make_plant
+from mr_halfcar_ros.model.plant import PlantSimulator
+from mr_halfcar_ros.model.road import BumpTrain
+from mr_halfcar_ros.signals import GroundTruth
+from mr_halfcar_ros.nodes import common
 
 NODE_NAME = "plant"
 # the wall clock of the node's timers (ROS steady time is CLOCK_MONOTONIC); read directly, it
@@ -92,7 +93,7 @@ class PlantNode(Node):
         self.dt_ns = int(round(self.dt * 1e9))
         self.ce = self.mp.timing.control_every
         self.i_max = self.mp.bouc_wen.i_max
-        warm = PlantSimulator(self.mp, BumpTrain([1.0], [False], 0.3))   # compile/warm the kernel
+        warm = make_plant(self.mp, BumpTrain([1.0], [False], 0.3))   # compile/warm the kernel
         warm.sample()
         warm.advance()
         self.mode = g("mode").value
@@ -340,7 +341,7 @@ class PlantNode(Node):
         # from rest; the sensor noise stream restarts too (stream 0 = batch Scenario's default
         # seed: every segment, and so every controller, meets the same noise)
         if self.sim is None:
-            self.sim = PlantSimulator(self.mp, road)
+            self.sim = make_plant(self.mp, road)
         else:
             self.sim.reset(road)
         self.seg_clipped0 = int(self.sim.clipped.sum())

@@ -35,8 +35,8 @@ from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.node import Node
 from rclpy.serialization import deserialize_message
 
-from ..contract import SENSOR_TOPICS, QosSpec, load_contract
-from . import common
+from mr_halfcar_ros.contract import SENSOR_TOPICS, QosSpec, load_contract
+from mr_halfcar_ros.nodes import common
 
 NODE_NAME = "recorder"
 

@@ -39,17 +39,18 @@ from typing import Callable, Mapping, Sequence
 
 import numpy as np
 
-from .batch import PHASES, Scenario, prepare, run_batch, sample_counts, sweep_scenarios
-from .control import MixedFxLMS, c_avg_of
-from .evaluation import SIGNALS, quality_index, transmissibilities_from_sums
-from .fxlms import StateSpaceFilter, rear_secondary_path
-from .params import (ControllerParams, ModelParams, ParameterError, load_controller_params,
+from mr_halfcar_ros.offline.batch import PHASES, Scenario, prepare, run_batch, sample_counts, sweep_scenarios
+from mr_halfcar_ros.control.laws import MixedFxLMS, c_avg_of
+from mr_halfcar_ros.offline.evaluation import SIGNALS, quality_index, transmissibilities_from_sums
+from mr_halfcar_ros.accel.backend import kernels_for
+from mr_halfcar_ros.control.fxlms import StateSpaceFilter, rear_secondary_path
+from mr_halfcar_ros.params import (ControllerParams, ModelParams, ParameterError, load_controller_params,
                      load_model_params)
-from .signals import GroundTruth
-from .results import (REFERENCE_LABEL, TransmissibilityRow, compute_indices, format_index_table,
+from mr_halfcar_ros.signals import GroundTruth
+from mr_halfcar_ros.offline.results import (REFERENCE_LABEL, TransmissibilityRow, compute_indices, format_index_table,
                       out_dir_problem)
-from .plots import save_png
-from .sweep import CliParser, UsageError, parse_freqs, positive_float
+from mr_halfcar_ros.offline.plots import save_png
+from mr_halfcar_ros.offline.sweep import CliParser, UsageError, parse_freqs, positive_float
 
 T_NAMES = ("T_vs", "T_ws", "T_as", "T_es")
 MODES = ("ideal", "estimator")                 # ideal_sensing True / False
@@ -536,7 +537,7 @@ def format_claims(claims: Sequence[Claim]) -> str:
 def body_modes(vehicle) -> dict[str, float]:
     """Undamped natural frequencies (Hz) of the linear model (eq. 12-15 with all c = 0, no MR
     damper) whose mode shapes are mostly body heave or body pitch."""
-    from .halfcar import LQ_V_S, LQ_W_S, linear_model
+    from mr_halfcar_ros.model.linear import LQ_V_S, LQ_W_S, linear_model
     v0 = dataclasses.replace(vehicle, c_sf=0.0, c_sr=0.0, c_uf=0.0, c_ur=0.0)
     A, _, _ = linear_model(v0)
     lam, vec = np.linalg.eig(A)
@@ -659,7 +660,7 @@ def lms_steady_state(u: np.ndarray, d: np.ndarray, cp: ControllerParams, mp: Mod
     M = cp.fxlms_taps
     c_avg = c_avg_of(cp, mp)
     path = StateSpaceFilter(*rear_secondary_path(mp.vehicle, c_avg, 1.0 / mp.timing.control_rate_hz),
-                            n=1)
+                            n=1, kernels=kernels_for())
     r = np.array([path.step(np.array([v]))[0] for v in u])
     Rm, Um = _lagged(r, M)[-n_eval:], _lagged(u, M)[-n_eval:]
     dd = d[-n_eval:]
@@ -1495,7 +1496,7 @@ def main(argv: Sequence[str] | None = None) -> int:
 
 
 if __name__ == "__main__":
-    # run the module's imported copy, so that objects belong to mr_halfcar_ros.reproduce, not
+    # run the module's imported copy, so that objects belong to mr_halfcar_ros.offline.reproduce, not
     # __main__ (pickles of MR_HALFCAR_REPRODUCE_DUMP stay loadable)
-    from mr_halfcar_ros.reproduce import main as _main
+    from mr_halfcar_ros.offline.reproduce import main as _main
     sys.exit(_main())

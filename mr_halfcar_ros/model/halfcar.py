@@ -1,16 +1,16 @@
-"""The 4-DOF half car with Bouc-Wen MR dampers (eq. 1-5), its fixed-step integrator, and the
-linear model of the clipped-LQ design (eq. 12-15). Pitch phi_s is positive nose-down."""
+"""The 4-DOF half car with Bouc-Wen MR dampers (eq. 1-5) and its fixed-step integrator. Pitch
+phi_s is positive nose-down. The linear model of the clipped-LQ design is in linear.py."""
 from __future__ import annotations
 
 from dataclasses import dataclass
+from types import ModuleType
 from typing import NamedTuple
 
 import numpy as np
 
-from .backend import compiled_kernels
-from .damper import bouc_wen_coefficients, bouc_wen_force, bouc_wen_hysteresis_rate
-from .params import ModelParams, VehicleParams
-from .road import BumpTrain, road_accelerations, road_inputs
+from mr_halfcar_ros.model.damper import bouc_wen_coefficients, bouc_wen_force, bouc_wen_hysteresis_rate
+from mr_halfcar_ros.params import ModelParams
+from mr_halfcar_ros.model.road import BumpTrain, road_accelerations, road_inputs
 
 # Plant state, one row per scenario: displacements, velocities, Bouc-Wen p, lagged forces F*.
 STATE_NAMES = ("z_s", "phi_s", "z_uf", "z_ur", "v_s", "w_s", "v_uf", "v_ur",
@@ -127,17 +127,16 @@ def sample_signals(s, t: float, omega, antiphase, amplitude: float, i_f, i_r, P:
 
 
 class HalfCarModel:
-    """The half car for N scenarios at once. `backend` 'numba' runs the RK4 loop compiled, one
-    scenario after the other (large batches in chunks on numba's threads); 'numpy' runs the same
-    source on arrays, the reference path."""
+    """The half car for N scenarios at once. With `kernels` (accel.backend.kernels_for) the RK4
+    loop runs compiled, one scenario after the other (large batches in chunks on numba's threads);
+    with None the same source runs on numpy arrays, the reference path."""
 
-    def __init__(self, params: ModelParams, backend: str = "auto") -> None:
+    def __init__(self, params: ModelParams, kernels: ModuleType | None = None) -> None:
         self.params = params
         self.P = plant_constants(params)
         self.g = params.vehicle.g
         self.bw = params.bouc_wen
         self._polys = np.array([self.bw.alpha_poly, self.bw.c_poly], dtype=float)   # (2, 4)
-        kernels = compiled_kernels(backend)
         self._kernels = (kernels.step, kernels.sample) if kernels is not None else None
         self.backend = "numba" if kernels is not None else "numpy"
 
@@ -168,34 +167,3 @@ class HalfCarModel:
 
 
 N_TRUTH, N_READINGS = 24, 7      # GroundTruth and SensorReadings fields (test_plant checks)
-# ---------------------------------------------------------------------------------------------
-# Linear model for the clipped-LQ design, eq. 11-15.
-LQ_STATE_NAMES = ("z_uf-z_rf", "v_uf", "z_ur-z_rr", "v_ur", "z_sf-z_uf", "z_sr-z_ur", "v_s", "w_s")
-LQ_V_S, LQ_W_S = 6, 7
-
-
-def linear_model(v: VehicleParams) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """A (8x8), B_F (8x2) and B_r (8x4) of eq. 12-15 for x of eq. 11 and u_r = [z_rf, v_rf,
-    z_rr, v_rr]. The columns of A are a_1..a_8 as printed in eq. 14; B_r follows from eq. 1."""
-    Lf, Lr, ms, I = v.L_f, v.L_r, v.m_s, v.I_sL
-    a1 = [0, -v.k_uf / v.m_uf, 0, 0, 0, 0, 0, 0]
-    a2 = [1, -v.c_uf / v.m_uf - v.c_sf / v.m_uf, 0, 0, -1, 0, v.c_sf / ms, -Lf * v.c_sf / I]
-    a3 = [0, 0, 0, -v.k_ur / v.m_ur, 0, 0, 0, 0]
-    a4 = [0, 0, 1, -v.c_ur / v.m_ur - v.c_sr / v.m_ur, 0, -1, v.c_sr / ms, Lr * v.c_sr / I]
-    a5 = [0, v.k_sf / v.m_uf, 0, 0, 0, 0, -v.k_sf / ms, Lf * v.k_sf / I]
-    a6 = [0, 0, 0, v.k_sr / v.m_ur, 0, 0, -v.k_sr / ms, -Lr * v.k_sr / I]
-    a7 = [0, v.c_sf / v.m_uf, 0, v.c_sr / v.m_ur, 1, 1, -v.c_sf / ms - v.c_sr / ms,
-          Lf * v.c_sf / I - Lr * v.c_sr / I]
-    a8 = [0, -Lf * v.c_sf / v.m_uf, 0, Lr * v.c_sr / v.m_ur, -Lf, Lr,
-          Lf * v.c_sf / ms - Lr * v.c_sr / ms, -Lf ** 2 * v.c_sf / I - Lr ** 2 * v.c_sr / I]
-    A = np.array([a1, a2, a3, a4, a5, a6, a7, a8], dtype=float).T
-    sf, sr = v.sin_f, v.sin_r
-    b1 = [0, -sf / v.m_uf, 0, 0, 0, 0, sf / ms, -Lf * sf / I]
-    b2 = [0, 0, 0, -sr / v.m_ur, 0, 0, sr / ms, Lr * sr / I]
-    B_F = np.array([b1, b2], dtype=float).T
-    B_r = np.zeros((8, 4))
-    B_r[0, 1] = -1.0                       # d(z_uf - z_rf)/dt = v_uf - v_rf
-    B_r[1, 1] = v.c_uf / v.m_uf
-    B_r[2, 3] = -1.0
-    B_r[3, 3] = v.c_ur / v.m_ur
-    return A, B_F, B_r

@@ -4,8 +4,8 @@ from __future__ import annotations
 import numpy as np
 from scipy.linalg import solve_continuous_are
 
-from .halfcar import LQ_V_S, LQ_W_S, linear_model
-from .params import VehicleParams
+from mr_halfcar_ros.model.linear import LQ_V_S, LQ_W_S, linear_model
+from mr_halfcar_ros.params import VehicleParams
 
 
 def lq_gain(A: np.ndarray, B: np.ndarray, Q: np.ndarray, R: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

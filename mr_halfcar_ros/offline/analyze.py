@@ -47,15 +47,15 @@ from typing import Any, Sequence
 import numpy as np
 import yaml
 
-from .bagio import Bag, BagError, Recoverable, TopicInfo, TruncatedBagError, VectorSeries
-from .contract import load_contract
-from .evaluation import TRANSMISSIBILITIES, transmissibility
-from .params import (ControllerParams, ModelParams, ParameterError, load_controller_params,
+from mr_halfcar_ros.offline.bagio import Bag, BagError, Recoverable, TopicInfo, TruncatedBagError, VectorSeries
+from mr_halfcar_ros.contract import load_contract
+from mr_halfcar_ros.offline.evaluation import TRANSMISSIBILITIES, transmissibility
+from mr_halfcar_ros.params import (ControllerParams, ModelParams, ParameterError, load_controller_params,
                      load_model_params)
-from .results import (J_COLUMNS, PHASES, REFERENCE_LABEL, T_COLUMNS, IndexRow, TransmissibilityRow,
+from mr_halfcar_ros.offline.results import (J_COLUMNS, PHASES, REFERENCE_LABEL, T_COLUMNS, IndexRow, TransmissibilityRow,
                       compute_indices, controller_label, format_index_table, out_dir_problem,
                       write_indices_csv, write_transmissibility_csv)
-from .signals import GroundTruth
+from mr_halfcar_ros.signals import GroundTruth
 
 MEASURED_REFERENCE_LABEL = REFERENCE_LABEL + "_measured"
 FREQ_ATOL = 1e-6
@@ -517,7 +517,7 @@ class Reference:
 
 def _batch_reference(needed: dict[tuple[str, float], list[Segment]],
                      runs: dict[str, RunInfo], progress: bool) -> Reference:
-    from .batch import Scenario, run_batch
+    from mr_halfcar_ros.offline.batch import Scenario, run_batch
     groups: dict[tuple, list[tuple[str, float]]] = {}
     models: dict[tuple, ModelParams] = {}
     for key, segs in needed.items():
@@ -547,7 +547,7 @@ def _batch_reference(needed: dict[tuple[str, float], list[Segment]],
             rows.append(TransmissibilityRow(REFERENCE_LABEL, sc.phase, sc.frequency_hz,
                                             *(float(res.T[n][j]) for n in TRANSMISSIBILITIES)))
         parts.append(f"{len(scen)} point(s), dwell {dwell:g} s, last {eval_s:g} s evaluated")
-    desc = ("computed with the batch engine (mr_halfcar_ros.batch.run_batch, passive 0 A, both "
+    desc = ("computed with the batch engine (mr_halfcar_ros.offline.batch.run_batch, passive 0 A, both "
             "dampers at i = 0) for the bags' frequencies, phases, dwell, evaluation window, "
             "amplitude and stored model parameters: " + "; ".join(parts) +
             ". No reference bag was given and the bags hold no complete passive 0 A run.")
@@ -772,7 +772,7 @@ def _publish(out: Path, report: Report) -> list[Path]:
     out.parent.mkdir(parents=True, exist_ok=True)
     tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.", suffix=".tmp", dir=out.parent))
     try:
-        from .plots import plot_indices, plot_transmissibilities
+        from mr_halfcar_ros.offline.plots import plot_indices, plot_transmissibilities
         files = [write_transmissibility_csv(tmp / "transmissibility.csv", report.table),
                  write_indices_csv(tmp / "indices.csv", report.indices)]
         files += plot_transmissibilities(report.table, tmp)

@@ -29,10 +29,10 @@ from typing import Sequence
 
 import yaml
 
-from .config import config_path
-from .params import ALGORITHMS, ControllerParams, ParameterError, load_controller_params, load_model_params
-from .evaluation import PHASES
-from .sweep import UsageError, parse_freqs
+from mr_halfcar_ros.config import config_path
+from mr_halfcar_ros.params import ALGORITHMS, ControllerParams, ParameterError, load_controller_params, load_model_params
+from mr_halfcar_ros.offline.evaluation import PHASES
+from mr_halfcar_ros.offline.sweep import UsageError, parse_freqs
 
 DEFAULT_CONTROLLERS = ("passive_0A", "skyhook", "skyhook2d_heave", "skyhook2d_pitch", "mixed_fxlms")
 
@@ -189,9 +189,9 @@ def run(args: argparse.Namespace) -> dict:
     import rclpy
     from rclpy.parameter import Parameter
 
-    from .nodes.controller_node import ControllerNode
-    from .nodes.plant_node import PlantNode, Segment
-    from .nodes.recorder_node import RecorderError, RecorderNode
+    from mr_halfcar_ros.nodes.controller_node import ControllerNode
+    from mr_halfcar_ros.nodes.plant_node import PlantNode, Segment
+    from mr_halfcar_ros.nodes.recorder_node import RecorderError, RecorderNode
 
     phases = [s.strip() for s in args.phases.split(",") if s.strip()]
     if not phases or any(p not in PHASES for p in phases):
@@ -227,7 +227,7 @@ def run(args: argparse.Namespace) -> dict:
     lockstep = args.mode == "lockstep"
     from rclpy.signals import SignalHandlerOptions
 
-    from .nodes.common import install_stop_handlers
+    from mr_halfcar_ros.nodes.common import install_stop_handlers
     ctx = rclpy.Context()
     rclpy.init(args=["mr-halfcar-run", *ros_args], context=ctx,
                signal_handler_options=SignalHandlerOptions.NO)
@@ -360,7 +360,7 @@ def run(args: argparse.Namespace) -> dict:
 
 
 def _write_outputs(args, out: dict) -> None:
-    from .results import (REFERENCE_LABEL, TransmissibilityRow, compute_indices,
+    from mr_halfcar_ros.offline.results import (REFERENCE_LABEL, TransmissibilityRow, compute_indices,
                           controller_label, format_index_table, write_indices_csv,
                           write_transmissibility_csv)
     rows = []
@@ -389,7 +389,7 @@ def _write_outputs(args, out: dict) -> None:
 def main(argv: Sequence[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     # one process: a private domain and localhost discovery unless the user set them
-    from .nodes import common
+    from mr_halfcar_ros.nodes import common
     common.isolation_defaults(private_domain=True)
     try:
         out = run(args)

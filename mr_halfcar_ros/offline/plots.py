@@ -13,7 +13,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from .results import (J_NAMES, PHASE_TITLES, REFERENCE_LABEL, T_NAMES, IndexRow,  # noqa: E402
+from mr_halfcar_ros.offline.results import (J_NAMES, PHASE_TITLES, REFERENCE_LABEL, T_NAMES, IndexRow,  # noqa: E402
                       TransmissibilityRow, controllers_of, curve, phases_of)
 
 T_LABELS = {"T_vs": r"$T_{v_r,v_s}$ (heave velocity)",

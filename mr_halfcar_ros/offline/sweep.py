@@ -16,10 +16,10 @@ from typing import Sequence
 
 import yaml
 
-from .batch import PHASES, BatchResult, run_batch, sweep_scenarios
-from .params import (ALGORITHMS, ControllerParams, ParameterError, load_controller_params,
+from mr_halfcar_ros.offline.batch import PHASES, BatchResult, run_batch, sweep_scenarios
+from mr_halfcar_ros.params import (ALGORITHMS, ControllerParams, ParameterError, load_controller_params,
                      load_model_params)
-from .results import (REFERENCE_LABEL, TransmissibilityRow, compute_indices, controller_label,
+from mr_halfcar_ros.offline.results import (REFERENCE_LABEL, TransmissibilityRow, compute_indices, controller_label,
                       format_index_table, out_dir_problem, write_indices_csv,
                       write_transmissibility_csv)
 
@@ -202,7 +202,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         out.mkdir(parents=True, exist_ok=True)
         written = [write_transmissibility_csv(out / "transmissibility.csv", table),
                    write_indices_csv(out / "indices.csv", rows)]
-        from .plots import plot_indices, plot_transmissibilities
+        from mr_halfcar_ros.offline.plots import plot_indices, plot_transmissibilities
         written += plot_transmissibilities(table, out)
         written.append(plot_indices(rows, out))
     except OSError as exc:

@@ -15,14 +15,15 @@ the velocities the control laws need (v_s, w_s, v_sf, v_sr, v_uf, v_ur, v_mr).
 from __future__ import annotations
 
 import math
+from types import ModuleType
 from typing import NamedTuple
 
 import numpy as np
 
-from .backend import compiled_kernels, select
-from .params import ControllerParams, ModelParams
-from .safety import readings_plausible
-from .signals import Estimates, SensorReadings
+from mr_halfcar_ros.elementwise import select
+from mr_halfcar_ros.params import ControllerParams, ModelParams
+from mr_halfcar_ros.control.safety import readings_plausible
+from mr_halfcar_ros.signals import Estimates, SensorReadings
 
 # Estimator state, one row per scenario (`started` is 0.0 before the first usable sample, 1.0 after).
 STATE_NAMES = ("v_s", "a_s_prev", "w_s", "z_hat_f", "z_hat_r", "v_hat_f", "v_hat_r",
@@ -105,14 +106,15 @@ def estimates_of(e, C: EstimatorConstants, out) -> None:
 
 class VelocityEstimator:
     """Updated at every plant sample (1 kHz), read at every control instant. `backend` as for
-    HalfCarModel: 'numba' runs estimator_update compiled per scenario, 'numpy' on rows."""
+    HalfCarModel: `kernels` (accel.backend.kernels_for) runs estimator_update compiled per
+    scenario, None runs it with numpy on rows."""
 
     def __init__(self, params: ModelParams, cp: ControllerParams, n: int,
-                 backend: str = "auto") -> None:
+                 kernels: ModuleType | None = None) -> None:
         self.mp = params
         self.n = n
-        self._kernels = compiled_kernels(backend)
-        self.backend = "numba" if self._kernels is not None else "numpy"
+        self._kernels = kernels
+        self.backend = "numba" if kernels is not None else "numpy"
         self.set_params(cp)
         self.reset()
 

@@ -7,8 +7,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from .backend import select
-from .params import BoucWenParams, TanhParams
+from mr_halfcar_ros.elementwise import select
+from mr_halfcar_ros.params import BoucWenParams, TanhParams
 
 
 def bouc_wen_coefficients(i_mr: np.ndarray, bw: BoucWenParams) -> tuple[np.ndarray, np.ndarray]:

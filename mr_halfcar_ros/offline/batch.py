@@ -8,13 +8,12 @@ from typing import Iterable, Sequence
 
 import numpy as np
 
-from .control import ControllerRuntime
-from .evaluation import PHASES, SIGNALS, transmissibilities_from_sums
-from .params import ControllerParams, ModelParams
-from .plant import PlantSimulator
-from .road import BumpTrain
-from .signals import GroundTruth
-
+from mr_halfcar_ros.accel.backend import make_plant, make_runtime
+from mr_halfcar_ros.control.runtime import ControllerRuntime
+from mr_halfcar_ros.offline.evaluation import PHASES, SIGNALS, transmissibilities_from_sums
+from mr_halfcar_ros.params import ControllerParams, ModelParams
+from mr_halfcar_ros.model.road import BumpTrain
+from mr_halfcar_ros.signals import GroundTruth
 
 
 @dataclass(frozen=True)
@@ -60,12 +59,12 @@ def prepare(scenarios: Sequence[Scenario], mp: ModelParams):
     ordered = [scenarios[j] for j in order]
     road = BumpTrain([s.frequency_hz for s in ordered], [s.phase == "anti" for s in ordered],
                      mp.road.amplitude)
-    plant = PlantSimulator(mp, road, scenario_ids=np.array([s.seed for s in ordered]))
+    plant = make_plant(mp, road, scenario_ids=np.array([s.seed for s in ordered]))
     groups: list[tuple[slice, ControllerRuntime]] = []
     start = 0
     for j in range(1, len(ordered) + 1):
         if j == len(ordered) or ordered[j].controller != ordered[start].controller:
-            groups.append((slice(start, j), ControllerRuntime(ordered[start].controller, mp, j - start)))
+            groups.append((slice(start, j), make_runtime(ordered[start].controller, mp, j - start)))
             start = j
     return order, ordered, plant, groups
 

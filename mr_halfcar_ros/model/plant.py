@@ -2,23 +2,27 @@
 batch engine, so that both run the very same arithmetic in the very same order."""
 from __future__ import annotations
 
+from types import ModuleType
+
 import numpy as np
 
-from .halfcar import N_STATE, HalfCarModel
-from .params import ModelParams
-from .road import BumpTrain
-from .sensors import SensorModel
-from .signals import GroundTruth, SensorReadings
+from mr_halfcar_ros.model.halfcar import N_STATE, HalfCarModel
+from mr_halfcar_ros.params import ModelParams
+from mr_halfcar_ros.model.road import BumpTrain
+from mr_halfcar_ros.model.sensors import SensorModel
+from mr_halfcar_ros.signals import GroundTruth, SensorReadings
 
 
 class PlantSimulator:
     """Half car + road + sensors. Per plant period k (t = k dt since the segment started):
     `sample()` gives the sensors' readings and the truth at t, `apply_currents()` sets the
-    zero-order-held command, `advance()` integrates to t + dt."""
+    zero-order-held command, `advance()` integrates to t + dt. `kernels`: as for HalfCarModel
+    (accel.backend.make_plant chooses them by name)."""
 
-    def __init__(self, params: ModelParams, road: BumpTrain, scenario_ids: np.ndarray | None = None) -> None:
+    def __init__(self, params: ModelParams, road: BumpTrain, scenario_ids: np.ndarray | None = None,
+                 kernels: ModuleType | None = None) -> None:
         self.params = params
-        self.model = HalfCarModel(params)
+        self.model = HalfCarModel(params, kernels)
         self.n = road.frequency_hz.size
         self.sensors = SensorModel(params, self.n, scenario_ids)
         self.dt = params.timing.dt

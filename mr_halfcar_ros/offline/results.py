@@ -36,7 +36,7 @@ from typing import Iterable, Sequence
 
 import numpy as np
 
-from .evaluation import INDICES, PHASES, TRANSMISSIBILITIES, quality_index
+from mr_halfcar_ros.offline.evaluation import INDICES, PHASES, TRANSMISSIBILITIES, quality_index
 
 PHASE_TITLES = {"in": "in phase (heave)", "anti": "antiphase (pitch)"}
 T_NAMES = tuple(TRANSMISSIBILITIES)                    # T_vs, T_ws, T_as, T_es

@@ -5,11 +5,15 @@ the damper and road formulas. Controller: the plausibility check (safety.py), th
 (estimator.py), the FxLMS filter and its secondary path (fxlms.py), the inverse tanh model
 (damper.py). One scenario's numbers do not depend on how many run beside it.
 
-Compiled code is cached on disk under a directory keyed by a hash of the source files involved,
-so an edit to any of them (not only to this file) recompiles instead of reusing stale code."""
+Compiled code is cached on disk under a directory keyed by a hash of the compiled formulas'
+source (`_cache_dir`), so an edit to any of them recompiles instead of reusing stale code, and an
+edit to anything else does not. The formulas' own `select` is np.where (elementwise.py); each is
+compiled here as a copy (`_rebind`) whose `select` is the scalar branch below: no module's
+globals are changed."""
 from __future__ import annotations
 
 import hashlib
+import inspect
 import os
 import types
 from pathlib import Path
@@ -17,14 +21,30 @@ from pathlib import Path
 import numba
 import numpy as np
 
-from . import damper, estimator, fxlms, halfcar, road, safety
+from mr_halfcar_ros.model import damper, halfcar, road
+from mr_halfcar_ros.control import estimator, fxlms, safety
+
+# The formulas compiled here, by module: the compiled cache is keyed by their source (and this
+# file's), so an edit elsewhere in those modules (a class, a docstring) keeps the cache.
+_FORMULAS = (
+    (damper, ("cubic", "bouc_wen_force", "bouc_wen_hysteresis_rate", "inverse_tanh")),
+    (road, ("road_inputs", "road_accelerations")),
+    (halfcar, ("PlantConstants", "half_car_rhs", "rk4_step", "sample_signals")),
+    (safety, ("readings_plausible",)),
+    (estimator, ("EstimatorConstants", "estimator_update", "estimates_of")),
+    (fxlms, ("state_space_step", "fir_output", "fxlms_update")),
+)
+
 
 def _cache_dir() -> str:
-    here = Path(__file__).resolve().parent
-    digest = hashlib.sha256()
-    for name in ("backend.py", "damper.py", "road.py", "halfcar.py", "safety.py", "estimator.py", "fxlms.py",
-                 "kernels.py"):
-        digest.update((here / name).read_bytes())
+    """numba's cache directory for this source: <base>/<hash of the compiled formulas' source,
+    of the constants they read as globals, and of this file>. numba itself also checks each
+    defining file's time stamp, so an edit to such a file recompiles its functions alone."""
+    digest = hashlib.sha256(Path(__file__).read_bytes())
+    for module, names in _FORMULAS:
+        for name in names:
+            digest.update(inspect.getsource(getattr(module, name)).encode())
+    digest.update(repr((halfcar.N_STATE, halfcar.N_TRUTH, halfcar.N_READINGS)).encode())
     base = os.environ.get("MR_HALFCAR_NUMBA_CACHE") or os.path.join(
         os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache"),
         "mr_halfcar_ros", "numba")

@@ -5,12 +5,13 @@ channel's scalars or for rows of N channels, and compiled per channel in kernels
 in tap order in an explicit loop, so a channel's numbers do not depend on N or on the backend."""
 from __future__ import annotations
 
+from types import ModuleType
+
 import numpy as np
 from scipy.linalg import expm
 
-from .backend import compiled_kernels
-from .halfcar import LQ_V_S, LQ_W_S, linear_model
-from .params import VehicleParams
+from mr_halfcar_ros.model.linear import LQ_V_S, LQ_W_S, linear_model
+from mr_halfcar_ros.params import VehicleParams
 
 
 def state_space_step(x, A, B, C, D: float, u, work):
@@ -62,11 +63,11 @@ class StateSpaceFilter:
     """A discrete SISO state-space filter run on N independent channels."""
 
     def __init__(self, A: np.ndarray, B: np.ndarray, C: np.ndarray, D: float, n: int,
-                 backend: str = "auto") -> None:
+                 kernels: ModuleType | None = None) -> None:
         self.A, self.B = np.ascontiguousarray(A, float), np.asarray(B, float).ravel().copy()
         self.C, self.D = np.asarray(C, float).ravel().copy(), float(np.asarray(D).ravel()[0])
         self.n = n
-        self._kernels = compiled_kernels(backend)
+        self._kernels = kernels
         self.reset()
 
     def reset(self, mask: np.ndarray | None = None) -> None:
@@ -84,8 +85,8 @@ class StateSpaceFilter:
         return state_space_step(x, self.A, self.B, self.C, self.D, u, np.empty_like(x))
 
     @classmethod
-    def identity(cls, n: int, backend: str = "auto") -> "StateSpaceFilter":
-        return cls(np.zeros((1, 1)), np.zeros(1), np.zeros(1), 1.0, n, backend)
+    def identity(cls, n: int, kernels: ModuleType | None = None) -> "StateSpaceFilter":
+        return cls(np.zeros((1, 1)), np.zeros(1), np.zeros(1), 1.0, n, kernels)
 
 
 def rear_secondary_path(vehicle: VehicleParams, c_avg: float, T: float) -> tuple[np.ndarray, ...]:
@@ -117,12 +118,12 @@ class FxLMS:
 
     def __init__(self, n: int, taps: int, mu: float, leakage: float, zeta: float,
                  secondary_path: StateSpaceFilter, weight_limit: float = np.inf,
-                 backend: str = "auto") -> None:
+                 kernels: ModuleType | None = None) -> None:
         self.n, self.taps = n, taps
         self.mu, self.leakage, self.zeta = mu, leakage, zeta
         self.weight_limit = weight_limit
         self.path = secondary_path
-        self._kernels = compiled_kernels(backend)
+        self._kernels = kernels
         self.reset()
 
     def reset(self, mask: np.ndarray | None = None) -> None:

@@ -3,7 +3,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .params import ModelParams, SensorParams
+from mr_halfcar_ros.params import ModelParams, SensorParams
 
 _CHUNK = 1024          # samples of noise drawn at once per scenario
 

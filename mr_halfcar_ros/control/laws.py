@@ -1,0 +1,142 @@
+"""Semi-active control laws of Section 3 behind one small interface (the controller runtime
+that runs them is in runtime.py).
+
+Every law turns Estimates (one entry per scenario) into desired axial damper forces F_alg and then
+currents through the inverse tanh model (eq. 7). All of them work on N scenarios at once;
+`kernels` (accel.backend.kernels_for: the compiled kernels, or None for numpy) runs the
+per-sample arithmetic.
+"""
+from __future__ import annotations
+
+from types import ModuleType
+
+import numpy as np
+
+from mr_halfcar_ros.model.damper import average_damping_coefficient, inverse_tanh_current
+from mr_halfcar_ros.control.fxlms import FxLMS, StateSpaceFilter, rear_secondary_path
+from mr_halfcar_ros.control.lq import skyhook2d_gains
+from mr_halfcar_ros.params import ALGORITHMS, ControllerParams, ModelParams
+from mr_halfcar_ros.signals import Estimates
+
+
+class Controller:
+    """Estimates in, two currents (N, 2) out; `reset` forgets adaptive state."""
+    name = "base"
+
+    def __init__(self, cp: ControllerParams, mp: ModelParams, n: int,
+                 kernels: ModuleType | None = None) -> None:
+        self.cp, self.mp, self.n, self.kernels = cp, mp, n, kernels
+        self.i_max = mp.bouc_wen.i_max
+        self._kernels = kernels
+        th = mp.tanh
+        self._tanh = (th.alpha0, th.alpha1, th.beta, th.gamma, th.c, th.k)
+
+    def desired_forces(self, est: Estimates) -> tuple[np.ndarray, np.ndarray]:
+        raise NotImplementedError
+
+    def step(self, est: Estimates) -> np.ndarray:
+        F_f, F_r = self.desired_forces(est)
+        if self._kernels is not None:
+            return self._kernels.inverse_tanh_currents(
+                np.ascontiguousarray(F_f, dtype=float), np.ascontiguousarray(F_r, dtype=float),
+                est.z_mr_f, est.z_mr_r, est.v_mr_f, est.v_mr_r, self._tanh, self.i_max)
+        th = self.mp.tanh
+        return np.stack([inverse_tanh_current(F_f, est.z_mr_f, est.v_mr_f, th, self.i_max),
+                         inverse_tanh_current(F_r, est.z_mr_r, est.v_mr_r, th, self.i_max)], axis=-1)
+
+    def reset(self, mask: np.ndarray | None = None) -> None:
+        pass
+
+
+class Passive(Controller):
+    """Constant current on both dampers (0 A: the soft reference of eq. 24-27)."""
+    name = "passive"
+
+    def step(self, est: Estimates) -> np.ndarray:
+        return np.full((self.n, 2), self.cp.passive_current)
+
+
+class Skyhook(Controller):
+    """Quarter-car Skyhook, eq. 8: F_alg = -g_vs v_s at each body point."""
+    name = "skyhook"
+
+    def desired_forces(self, est: Estimates) -> tuple[np.ndarray, np.ndarray]:
+        return -self.cp.g_f * est.v_sf, -self.cp.g_r * est.v_sr
+
+
+class Skyhook2D(Controller):
+    """2-D Skyhook (clipped LQ), eq. 18: F_alg = -g_vs v_s - g_ws w_s, gains from eq. 9-17."""
+
+    def __init__(self, cp: ControllerParams, mp: ModelParams, n: int, variant: str,
+                 kernels: ModuleType | None = None) -> None:
+        super().__init__(cp, mp, n, kernels)
+        self.name = f"skyhook2d_{variant}"
+        self.gains = skyhook2d_gains(mp.vehicle, variant, cp.s_vs, cp.s_ws, cp.s_F)
+
+    def desired_forces(self, est: Estimates) -> tuple[np.ndarray, np.ndarray]:
+        (g_vs_f, g_ws_f), (g_vs_r, g_ws_r) = self.gains
+        return (-g_vs_f * est.v_s - g_ws_f * est.w_s, -g_vs_r * est.v_s - g_ws_r * est.w_s)
+
+
+def c_avg_of(cp: ControllerParams, mp: ModelParams) -> float:
+    """The fictitious rear damper: the parameter, or (c_avg < 0) the tanh-model average."""
+    if cp.c_avg >= 0.0:
+        return cp.c_avg
+    return average_damping_coefficient(mp.tanh, mp.bouc_wen.i_max, cp.c_avg_v_ref)
+
+
+class MixedFxLMS(Controller):
+    """Section 3.3: front quarter-car Skyhook; rear F_alg,r = h' v_uf + F_avg with the FIR h
+    adapted by FxLMS (eq. 19) on the pitch rate w_s, F_avg = -c_avg v_mr,r."""
+    name = "mixed_fxlms"
+
+    def __init__(self, cp: ControllerParams, mp: ModelParams, n: int,
+                 kernels: ModuleType | None = None) -> None:
+        super().__init__(cp, mp, n, kernels)
+        self.c_avg = c_avg_of(cp, mp)
+        T = 1.0 / mp.timing.control_rate_hz
+        path = StateSpaceFilter(*rear_secondary_path(mp.vehicle, self.c_avg, T), n=n, kernels=kernels)
+        self.fxlms = FxLMS(n, cp.fxlms_taps, cp.fxlms_mu, cp.fxlms_leakage, cp.fxlms_zeta, path,
+                           cp.fxlms_weight_limit, kernels)
+        self.weight_resets = 0                # filters reset by the fxlms_weight_limit check
+
+    def desired_forces(self, est: Estimates) -> tuple[np.ndarray, np.ndarray]:
+        F_f = -self.cp.g_f * est.v_sf
+        F_r = self.fxlms.output(est.v_uf) - self.c_avg * est.v_mr_r
+        ok = self.fxlms.update(est.w_s)
+        if not ok.all():                  # diverged (or fed garbage): start that filter afresh
+            self.fxlms.reset(~ok)
+            self.weight_resets += int((~ok).sum())
+        return F_f, F_r
+
+    def reset(self, mask: np.ndarray | None = None) -> None:
+        self.fxlms.reset(mask)
+
+    def adopt(self, old: "MixedFxLMS") -> None:
+        """Keep the learnt filter across a gain change when its length and path are unchanged."""
+        if old.fxlms.taps == self.fxlms.taps and old.c_avg == self.c_avg and old.n == self.n:
+            # copies: the kernels update these arrays in place
+            self.fxlms.h, self.fxlms.u, self.fxlms.r = (old.fxlms.h.copy(), old.fxlms.u.copy(),
+                                                        old.fxlms.r.copy())
+            self.fxlms.path.x = old.fxlms.path.x.copy()
+            self.weight_resets = old.weight_resets
+
+
+def make_controller(cp: ControllerParams, mp: ModelParams, n: int,
+                    previous: Controller | None = None,
+                    kernels: ModuleType | None = None) -> Controller:
+    """The controller for `cp.algorithm`. With `previous` of the same algorithm, learnt state
+    (the FxLMS filter) carries over; any other switch starts that state from zero."""
+    if cp.algorithm not in ALGORITHMS:
+        raise ValueError(f"unknown algorithm {cp.algorithm!r}; allowed: {', '.join(ALGORITHMS)}")
+    if cp.algorithm == "passive":
+        ctrl: Controller = Passive(cp, mp, n, kernels)
+    elif cp.algorithm == "skyhook":
+        ctrl = Skyhook(cp, mp, n, kernels)
+    elif cp.algorithm.startswith("skyhook2d_"):
+        ctrl = Skyhook2D(cp, mp, n, cp.algorithm.removeprefix("skyhook2d_"), kernels)
+    else:
+        ctrl = MixedFxLMS(cp, mp, n, kernels)
+        if isinstance(previous, MixedFxLMS):
+            ctrl.adopt(previous)
+    return ctrl

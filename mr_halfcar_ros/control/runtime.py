@@ -1,0 +1,101 @@
+"""The embedded controller's loop, shared by the controller node and the batch engine: the
+velocity estimator at every plant sample, the control law at every control instant, and the
+safety checks around both."""
+from __future__ import annotations
+
+from types import ModuleType
+
+import numpy as np
+
+from mr_halfcar_ros.control.estimator import VelocityEstimator
+from mr_halfcar_ros.control.laws import make_controller
+from mr_halfcar_ros.control.safety import safe_currents
+from mr_halfcar_ros.params import ControllerParams, ModelParams
+from mr_halfcar_ros.signals import Estimates, GroundTruth, SensorReadings
+
+
+class ControllerRuntime:
+    """The embedded controller's loop: at every plant sample it updates the velocity estimator;
+    at every control instant (each `control_every`-th sample) it runs the control law.
+
+    Safety (safety.py): an implausible sample is rejected per scenario (counted in `rejected`,
+    the estimator holds its last good state); every command is finite and in [0, i_max] (a
+    non-finite one becomes cp.failsafe_current, counted in `unsafe_outputs`); a scenario whose
+    samples were all rejected for longer than cp.sensor_timeout is blind and gets the fail-safe
+    current (`blind_commands`); a diverged FxLMS filter is reset (MixedFxLMS.weight_resets).
+    None of it changes a fault-free run. `kernels`: the compiled kernels (accel.backend), or None
+    for the numpy path; accel.backend.make_runtime chooses them by name."""
+
+    def __init__(self, cp: ControllerParams, mp: ModelParams, n: int,
+                 kernels: ModuleType | None = None) -> None:
+        self.mp, self.n, self.kernels = mp, n, kernels
+        self.backend = "numba" if kernels is not None else "numpy"
+        self.control_every = mp.timing.control_every
+        self.estimator = VelocityEstimator(mp, cp, n, kernels)
+        self.cp = cp
+        self.controller = make_controller(cp, mp, n, kernels=kernels)
+        self.i_max = mp.bouc_wen.i_max
+        self.rejected = 0                     # scenario-samples rejected as implausible
+        self.bad_run = np.zeros(n, dtype=np.int64)   # consecutive rejected samples per scenario
+        self.blind_commands = 0               # commands replaced by the fail-safe current
+        self.unsafe_outputs = 0               # commands that were not finite or out of range
+
+    @property
+    def weight_resets(self) -> int:
+        return getattr(self.controller, "weight_resets", 0)
+
+    def set_params(self, cp: ControllerParams) -> None:
+        """Takes effect at the next control instant (see make_controller for adaptive state)."""
+        self.estimator.set_params(cp)
+        self.controller = make_controller(cp, self.mp, self.n, previous=self.controller,
+                                          kernels=self.kernels)
+        self.cp = cp
+
+    def reset(self) -> None:
+        """A new segment: estimator and adaptive state from rest."""
+        self.estimator.reset()
+        self.controller.reset()
+
+    def on_sample(self, k: int, readings: SensorReadings | np.ndarray | None,
+                  truth: GroundTruth | None = None) -> np.ndarray | None:
+        """Sample k of the segment (readings: the record or (N, 7) in its field order); returns
+        currents (N, 2) at control instants, else None."""
+        if self.cp.ideal_sensing:
+            if truth is None:
+                raise ValueError("ideal_sensing needs the ground truth")
+        else:
+            self.update_estimates(readings)
+        if k % self.control_every:
+            return None
+        est = Estimates.from_truth(truth) if self.cp.ideal_sensing else self.estimator.estimates
+        return self.command(est)
+
+    def update_estimates(self, readings: SensorReadings | np.ndarray) -> None:
+        """The estimator's part of a sample (each one, control instant or not); rejected samples
+        are counted and timed (`blind`)."""
+        valid = self.estimator.update(readings)
+        if not valid.all():
+            self.rejected += int((~valid).sum())
+            self.bad_run = np.where(valid, 0, self.bad_run + 1)
+        elif self.rejected:
+            self.bad_run[:] = 0
+
+    def command(self, est: Estimates) -> np.ndarray:
+        """The control law on `est`, through the output guard (safety.safe_currents)."""
+        out = self.controller.step(est)
+        safe = safe_currents(out, self.i_max, self.cp.failsafe_current)
+        if safe is not out:
+            self.unsafe_outputs += int(np.sum(~((out >= 0.0) & (out <= self.i_max))))
+        if self.rejected:
+            blind = self.blind
+            if blind.any():               # only rejected samples for sensor_timeout: blind
+                safe = np.where(blind[:, None], self.cp.failsafe_current, safe)
+                self.blind_commands += int(blind.sum())
+        return safe
+
+    @property
+    def blind(self) -> np.ndarray:
+        """(N,) bool: every sample of the last `sensor_timeout` s was rejected; the estimates are
+        stale and the commands are the fail-safe current until a good sample comes."""
+        return self.bad_run * self.mp.timing.dt > self.cp.sensor_timeout
+
