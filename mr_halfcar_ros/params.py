@@ -4,9 +4,10 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass, field, fields
 from pathlib import Path
-from typing import Any, Mapping
+from typing import Any
 
 import yaml
 
@@ -227,7 +228,7 @@ class ControllerParams:
     fxlms_weight_limit: float = _spec(1.0, 1e9, doc="FxLMS filter taps beyond "
                                       "|h| > this (or non-finite) are reset to zero, N s/m")
 
-    def replace(self, **changes: Any) -> "ControllerParams":
+    def replace(self, **changes: Any) -> ControllerParams:
         """A copy with `changes`, validated like a file."""
         return build(ControllerParams, dataclasses.asdict(self) | changes)
 

@@ -19,7 +19,7 @@ class _Record:
             cls._names = tuple(f.name for f in fields(cls))
             return cls._names
 
-    def take(self, index: slice | np.ndarray) -> "_Record":
+    def take(self, index: slice | np.ndarray) -> _Record:
         return type(self)(*[v[index] for v in self.__dict__.values()])   # fields, in order
 
     def as_matrix(self) -> np.ndarray:
@@ -27,7 +27,7 @@ class _Record:
         return np.stack([np.asarray(getattr(self, n), dtype=float) for n in self.names()], axis=-1)
 
     @classmethod
-    def from_matrix(cls, m: np.ndarray) -> "_Record":
+    def from_matrix(cls, m: np.ndarray) -> _Record:
         m = np.asarray(m, dtype=float)
         if m.shape[-1] != len(cls.names()):
             raise ValueError(f"{cls.__name__}: expected {len(cls.names())} values, got {m.shape[-1]}")
@@ -91,5 +91,5 @@ class Estimates(_Record):
     v_mr_r: np.ndarray
 
     @classmethod
-    def from_truth(cls, t: GroundTruth) -> "Estimates":
+    def from_truth(cls, t: GroundTruth) -> Estimates:
         return cls(*(getattr(t, n) for n in cls.names()))

@@ -58,9 +58,9 @@ def plant_readings(n: int, freq: float = 2.0, current: float = 0.4) -> list:
     controller tests."""
     import numpy as np
 
-    from mr_halfcar_ros.params import load_model_params
     from mr_halfcar_ros.model.plant import PlantSimulator
     from mr_halfcar_ros.model.road import BumpTrain
+    from mr_halfcar_ros.params import load_model_params
     mp = load_model_params()
     plant = PlantSimulator(mp, BumpTrain([freq], [False], mp.road.amplitude))
     rows = []

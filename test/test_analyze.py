@@ -5,12 +5,16 @@ import shutil
 
 import numpy as np
 import pytest
+from fixtures.synthetic_bag import SyntheticSegment, write_synthetic_run
 
 from mr_halfcar_ros.offline import analyze
 from mr_halfcar_ros.offline.evaluation import quality_index
-from mr_halfcar_ros.offline.results import (J_COLUMNS, T_COLUMNS, read_indices_csv,
-                                    read_transmissibility_csv)
-from fixtures.synthetic_bag import SyntheticSegment, write_synthetic_run
+from mr_halfcar_ros.offline.results import (
+    J_COLUMNS,
+    T_COLUMNS,
+    read_indices_csv,
+    read_transmissibility_csv,
+)
 
 DWELL, EVAL = 1.0, 0.5
 POINTS = [(2.0, False), (4.8, True), (7.0, False), (7.0, True)]

@@ -4,14 +4,20 @@ test_graph_lockstep.py), with the fast decoder on the real rclpy-serialized byte
 import numpy as np
 import pytest
 
-from mr_halfcar_ros.offline import analyze
+from mr_halfcar_ros.contract import load_contract
 from mr_halfcar_ros.nodes import graph as run_graph
+from mr_halfcar_ros.offline import analyze
 from mr_halfcar_ros.offline.bagio import Bag
 from mr_halfcar_ros.offline.batch import Scenario, run_batch
-from mr_halfcar_ros.contract import load_contract
+from mr_halfcar_ros.offline.results import (
+    REFERENCE_LABEL,
+    TransmissibilityRow,
+    compute_indices,
+    controller_label,
+    read_indices_csv,
+    read_transmissibility_csv,
+)
 from mr_halfcar_ros.params import load_model_params
-from mr_halfcar_ros.offline.results import (REFERENCE_LABEL, TransmissibilityRow, compute_indices,
-                                    controller_label, read_indices_csv, read_transmissibility_csv)
 from mr_halfcar_ros.signals import GroundTruth
 
 T_NAMES = ("T_vs", "T_ws", "T_as", "T_es")

@@ -1,11 +1,11 @@
 """mr_halfcar_ros.offline.bagio: the bulk CDR decoder against rosbags' deserializer, on real bags."""
 import numpy as np
 import pytest
-
-from mr_halfcar_ros.offline.bagio import Bag, BagError, JointStateLayout, TruncatedBagError
-from mr_halfcar_ros.contract import load_contract
-from mr_halfcar_ros.signals import GroundTruth
 from fixtures.synthetic_bag import SyntheticSegment, truth_matrix, write_synthetic_run
+
+from mr_halfcar_ros.contract import load_contract
+from mr_halfcar_ros.offline.bagio import Bag, BagError, JointStateLayout, TruncatedBagError
+from mr_halfcar_ros.signals import GroundTruth
 
 TRUTH = load_contract()["truth"].name
 NAMES = GroundTruth.names()

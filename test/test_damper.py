@@ -2,9 +2,15 @@
 import numpy as np
 import pytest
 
-from mr_halfcar_ros.model.damper import (average_damping_coefficient, bouc_wen_coefficients,
-                                   bouc_wen_force, bouc_wen_hysteresis_rate, hysteresis_bound,
-                                   inverse_tanh_current, tanh_force)
+from mr_halfcar_ros.model.damper import (
+    average_damping_coefficient,
+    bouc_wen_coefficients,
+    bouc_wen_force,
+    bouc_wen_hysteresis_rate,
+    hysteresis_bound,
+    inverse_tanh_current,
+    tanh_force,
+)
 from mr_halfcar_ros.params import load_model_params
 
 MP = load_model_params()

@@ -3,9 +3,9 @@ import numpy as np
 
 from mr_halfcar_ros.accel.backend import kernels_for
 from mr_halfcar_ros.control.estimator import VelocityEstimator
-from mr_halfcar_ros.params import load_controller_params, load_model_params
 from mr_halfcar_ros.model.plant import PlantSimulator
 from mr_halfcar_ros.model.road import BumpTrain
+from mr_halfcar_ros.params import load_controller_params, load_model_params
 from mr_halfcar_ros.signals import Estimates
 
 

@@ -8,19 +8,17 @@ import sys
 
 import numpy as np
 import pytest
+from helpers import plant_readings, spin_for, spin_until, start_process
 from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 
 from mr_halfcar_ros.contract import SENSOR_TOPICS, load_contract
-from mr_halfcar_ros.nodes import common
-from mr_halfcar_ros.nodes import controller_node, plant_node
+from mr_halfcar_ros.nodes import common, controller_node, plant_node
 from mr_halfcar_ros.nodes.controller_node import ControllerNode
 from mr_halfcar_ros.nodes.plant_node import PlantNode, make_program
 from mr_halfcar_ros.params import load_model_params
 from mr_halfcar_ros.signals import SensorReadings
-
-from helpers import plant_readings, spin_for, spin_until, start_process
 
 CON = load_contract()
 MP = load_model_params()

@@ -11,19 +11,19 @@ import time
 
 import numpy as np
 import pytest
+from helpers import spin_until, start_process
 from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 
-from mr_halfcar_ros.offline import analyze
-from mr_halfcar_ros.nodes import graph as run_graph
 from mr_halfcar_ros.contract import load_contract
 from mr_halfcar_ros.nodes import common
+from mr_halfcar_ros.nodes import graph as run_graph
 from mr_halfcar_ros.nodes.controller_node import ControllerNode
 from mr_halfcar_ros.nodes.plant_node import PlantNode, make_program
-from mr_halfcar_ros.nodes.recorder_node import RecorderNode, RecorderWriteError, main as recorder_main
-
-from helpers import spin_until, start_process
+from mr_halfcar_ros.nodes.recorder_node import RecorderNode, RecorderWriteError
+from mr_halfcar_ros.nodes.recorder_node import main as recorder_main
+from mr_halfcar_ros.offline import analyze
 
 
 @pytest.fixture

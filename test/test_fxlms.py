@@ -3,8 +3,8 @@ import numpy as np
 import pytest
 
 from mr_halfcar_ros.accel.backend import kernels_for
-from mr_halfcar_ros.control.laws import MixedFxLMS
 from mr_halfcar_ros.control.fxlms import FxLMS, StateSpaceFilter, rear_secondary_path
+from mr_halfcar_ros.control.laws import MixedFxLMS
 from mr_halfcar_ros.model.linear import LQ_W_S, linear_model
 from mr_halfcar_ros.params import load_controller_params, load_model_params
 from mr_halfcar_ros.signals import Estimates

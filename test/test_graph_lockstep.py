@@ -7,12 +7,11 @@ import subprocess
 
 import numpy as np
 import pytest
+from helpers import console, env
 
 from mr_halfcar_ros.nodes import graph as run_graph
 from mr_halfcar_ros.offline.batch import Scenario, run_batch
 from mr_halfcar_ros.params import load_model_params
-
-from helpers import console, env
 
 T_NAMES = ("T_vs", "T_ws", "T_as", "T_es")
 

@@ -4,13 +4,12 @@ commands (rates checked loosely; timing figures belong to the benchmark)."""
 import signal
 import time
 
+from helpers import console, start_process
 from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
 
 from mr_halfcar_ros.contract import load_contract
 from mr_halfcar_ros.nodes import common
-
-from helpers import console, start_process
 
 DWELL = 3.0
 

@@ -4,9 +4,9 @@ and whatever the user set is kept."""
 import os
 from pathlib import Path
 
-from mr_halfcar_ros.nodes import graph as run_graph
 from mr_halfcar_ros.nodes import common
-from mr_halfcar_ros.offline.sweep import UsageError
+from mr_halfcar_ros.nodes import graph as run_graph
+from mr_halfcar_ros.offline.cli import UsageError
 
 ROOT = Path(__file__).resolve().parents[1]
 

@@ -2,10 +2,10 @@
 import numpy as np
 import pytest
 
+from mr_halfcar_ros.control.lq import bryson_weights, care_residual, lq_gain, skyhook2d_gains
+from mr_halfcar_ros.model.linear import LQ_V_S, LQ_W_S, linear_model
 from mr_halfcar_ros.offline.batch import run_batch, sweep_scenarios
 from mr_halfcar_ros.offline.evaluation import quality_index
-from mr_halfcar_ros.model.linear import LQ_V_S, LQ_W_S, linear_model
-from mr_halfcar_ros.control.lq import bryson_weights, care_residual, lq_gain, skyhook2d_gains
 from mr_halfcar_ros.params import load_controller_params, load_model_params
 
 MP = load_model_params()

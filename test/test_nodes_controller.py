@@ -4,6 +4,7 @@ import time
 
 import numpy as np
 import pytest
+from helpers import spin_for, spin_until
 from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter, parameter_value_to_python
@@ -13,8 +14,6 @@ from mr_halfcar_ros.contract import load_contract
 from mr_halfcar_ros.nodes import common
 from mr_halfcar_ros.nodes.controller_node import ControllerNode
 from mr_halfcar_ros.nodes.plant_node import PlantNode, make_program
-
-from helpers import spin_for, spin_until
 
 DT_NS = 1_000_000
 
@@ -123,6 +122,7 @@ def test_bad_startup_parameter_is_a_clear_error(ros_context):
                                   "mixed_fxlms"])
 def test_paper_params_files_load_with_ros_params_file(ros_context, graph, name):
     import yaml
+
     from mr_halfcar_ros.config import config_path
     path = config_path(f"params_{name}.yaml")
     values = yaml.safe_load(path.read_text())["controller"]["ros__parameters"]

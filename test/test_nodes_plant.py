@@ -2,7 +2,6 @@
 fallback and finishes (never hangs); the segment announcement and sample stamps."""
 import time
 
-
 from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter

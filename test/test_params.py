@@ -3,8 +3,14 @@ import dataclasses
 
 import pytest
 
-from mr_halfcar_ros.params import (ALGORITHMS, ControllerParams, ParameterError, describe,
-                                   load_controller_params, load_model_params)
+from mr_halfcar_ros.params import (
+    ALGORITHMS,
+    ControllerParams,
+    ParameterError,
+    describe,
+    load_controller_params,
+    load_model_params,
+)
 
 
 def test_defaults_are_the_papers_values():

@@ -2,13 +2,13 @@
 import numpy as np
 import pytest
 
-from mr_halfcar_ros.offline.batch import run_batch, sweep_scenarios
 from mr_halfcar_ros.accel.backend import kernels_for
 from mr_halfcar_ros.model.halfcar import N_STATE, HalfCarModel, half_car_rhs, plant_constants
 from mr_halfcar_ros.model.linear import linear_model
-from mr_halfcar_ros.params import load_controller_params, load_model_params
 from mr_halfcar_ros.model.plant import PlantSimulator
 from mr_halfcar_ros.model.road import BumpTrain
+from mr_halfcar_ros.offline.batch import run_batch, sweep_scenarios
+from mr_halfcar_ros.params import load_controller_params, load_model_params
 
 MP = load_model_params()
 CP = load_controller_params()

@@ -8,19 +8,19 @@ from pathlib import Path
 import numpy as np
 import pytest
 import yaml
+from helpers import console, start_process
 from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rosbags.highlevel import AnyReader
 from rosbags.typesys import Stores, get_typestore
 
-from mr_halfcar_ros.nodes import graph as run_graph
 from mr_halfcar_ros.contract import SENSOR_TOPICS, load_contract
-from mr_halfcar_ros.offline.evaluation import transmissibility
 from mr_halfcar_ros.nodes import common
-from mr_halfcar_ros.nodes.recorder_node import RecorderError, RecorderNode, main as recorder_main
-
-from helpers import console, start_process
+from mr_halfcar_ros.nodes import graph as run_graph
+from mr_halfcar_ros.nodes.recorder_node import RecorderError, RecorderNode
+from mr_halfcar_ros.nodes.recorder_node import main as recorder_main
+from mr_halfcar_ros.offline.evaluation import transmissibility
 
 TYPESTORE = get_typestore(Stores.ROS2_JAZZY)
 

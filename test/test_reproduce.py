@@ -10,8 +10,8 @@ import pytest
 
 from mr_halfcar_ros.offline import reproduce as rp
 from mr_halfcar_ros.offline.batch import Scenario, run_batch
-from mr_halfcar_ros.params import load_controller_params, load_model_params
 from mr_halfcar_ros.offline.results import REFERENCE_LABEL
+from mr_halfcar_ros.params import load_controller_params, load_model_params
 
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
 FIGURES = [f"{stem}{sfx}.png" for stem in ("fig06_time_domain", "fig07_quarter_skyhook_gains",

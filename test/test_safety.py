@@ -7,19 +7,18 @@ import struct
 
 import numpy as np
 import pytest
+from helpers import plant_readings
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from mr_halfcar_ros.accel.backend import kernels_for
-from mr_halfcar_ros.control.runtime import ControllerRuntime
-from mr_halfcar_ros.model.damper import inverse_tanh_current
 from mr_halfcar_ros.control.estimator import VelocityEstimator
+from mr_halfcar_ros.control.runtime import ControllerRuntime
+from mr_halfcar_ros.control.safety import safe_currents
+from mr_halfcar_ros.model.damper import inverse_tanh_current
 from mr_halfcar_ros.nodes import common
 from mr_halfcar_ros.params import load_controller_params, load_model_params
-from mr_halfcar_ros.control.safety import safe_currents
 from mr_halfcar_ros.signals import SensorReadings
-
-from helpers import plant_readings
 
 MP = load_model_params()
 CP = load_controller_params()

@@ -7,11 +7,20 @@ import pytest
 
 from mr_halfcar_ros.offline import results
 from mr_halfcar_ros.offline.evaluation import quality_index
-from mr_halfcar_ros.offline.results import (J_COLUMNS, REFERENCE_LABEL, T_COLUMNS, IndexRow,
-                                    TransmissibilityRow, compute_indices, controller_label,
-                                    format_index_table, read_indices_csv,
-                                    read_transmissibility_csv, write_indices_csv,
-                                    write_transmissibility_csv)
+from mr_halfcar_ros.offline.results import (
+    J_COLUMNS,
+    REFERENCE_LABEL,
+    T_COLUMNS,
+    IndexRow,
+    TransmissibilityRow,
+    compute_indices,
+    controller_label,
+    format_index_table,
+    read_indices_csv,
+    read_transmissibility_csv,
+    write_indices_csv,
+    write_transmissibility_csv,
+)
 from mr_halfcar_ros.offline.sweep import main, parse_freqs
 
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"

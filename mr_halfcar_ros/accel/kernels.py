@@ -21,8 +21,8 @@ from pathlib import Path
 import numba
 import numpy as np
 
-from mr_halfcar_ros.model import damper, halfcar, road
 from mr_halfcar_ros.control import estimator, fxlms, safety
+from mr_halfcar_ros.model import damper, halfcar, road
 
 # The formulas compiled here, by module: the compiled cache is keyed by their source (and this
 # file's), so an edit elsewhere in those modules (a class, a docstring) keeps the cache.

@@ -20,9 +20,9 @@ from typing import NamedTuple
 
 import numpy as np
 
+from mr_halfcar_ros.control.safety import readings_plausible
 from mr_halfcar_ros.elementwise import select
 from mr_halfcar_ros.params import ControllerParams, ModelParams
-from mr_halfcar_ros.control.safety import readings_plausible
 from mr_halfcar_ros.signals import Estimates, SensorReadings
 
 # Estimator state, one row per scenario (`started` is 0.0 before the first usable sample, 1.0 after).

@@ -85,7 +85,7 @@ class StateSpaceFilter:
         return state_space_step(x, self.A, self.B, self.C, self.D, u, np.empty_like(x))
 
     @classmethod
-    def identity(cls, n: int, kernels: ModuleType | None = None) -> "StateSpaceFilter":
+    def identity(cls, n: int, kernels: ModuleType | None = None) -> StateSpaceFilter:
         return cls(np.zeros((1, 1)), np.zeros(1), np.zeros(1), 1.0, n, kernels)
 
 

@@ -12,9 +12,9 @@ from types import ModuleType
 
 import numpy as np
 
-from mr_halfcar_ros.model.damper import average_damping_coefficient, inverse_tanh_current
 from mr_halfcar_ros.control.fxlms import FxLMS, StateSpaceFilter, rear_secondary_path
 from mr_halfcar_ros.control.lq import skyhook2d_gains
+from mr_halfcar_ros.model.damper import average_damping_coefficient, inverse_tanh_current
 from mr_halfcar_ros.params import ALGORITHMS, ControllerParams, ModelParams
 from mr_halfcar_ros.signals import Estimates
 
@@ -112,7 +112,7 @@ class MixedFxLMS(Controller):
     def reset(self, mask: np.ndarray | None = None) -> None:
         self.fxlms.reset(mask)
 
-    def adopt(self, old: "MixedFxLMS") -> None:
+    def adopt(self, old: MixedFxLMS) -> None:
         """Keep the learnt filter across a gain change when its length and path are unchanged."""
         if old.fxlms.taps == self.fxlms.taps and old.c_avg == self.c_avg and old.n == self.n:
             # copies: the kernels update these arrays in place

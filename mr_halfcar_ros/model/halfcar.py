@@ -2,15 +2,18 @@
 phi_s is positive nose-down. The linear model of the clipped-LQ design is in linear.py."""
 from __future__ import annotations
 
-from dataclasses import dataclass
 from types import ModuleType
 from typing import NamedTuple
 
 import numpy as np
 
-from mr_halfcar_ros.model.damper import bouc_wen_coefficients, bouc_wen_force, bouc_wen_hysteresis_rate
-from mr_halfcar_ros.params import ModelParams
+from mr_halfcar_ros.model.damper import (
+    bouc_wen_coefficients,
+    bouc_wen_force,
+    bouc_wen_hysteresis_rate,
+)
 from mr_halfcar_ros.model.road import BumpTrain, road_accelerations, road_inputs
+from mr_halfcar_ros.params import ModelParams
 
 # Plant state, one row per scenario: displacements, velocities, Bouc-Wen p, lagged forces F*.
 STATE_NAMES = ("z_s", "phi_s", "z_uf", "z_ur", "v_s", "w_s", "v_uf", "v_ur",

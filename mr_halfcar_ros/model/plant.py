@@ -7,9 +7,9 @@ from types import ModuleType
 import numpy as np
 
 from mr_halfcar_ros.model.halfcar import N_STATE, HalfCarModel
-from mr_halfcar_ros.params import ModelParams
 from mr_halfcar_ros.model.road import BumpTrain
 from mr_halfcar_ros.model.sensors import SensorModel
+from mr_halfcar_ros.params import ModelParams
 from mr_halfcar_ros.signals import GroundTruth, SensorReadings
 
 

@@ -17,10 +17,10 @@ from __future__ import annotations
 import importlib
 import math
 import struct
-from dataclasses import dataclass
-from functools import lru_cache
+from collections.abc import Iterable, Sequence
+from functools import cache
 from operator import attrgetter
-from typing import Any, Iterable, Sequence
+from typing import Any
 
 import numpy as np
 import yaml
@@ -48,7 +48,7 @@ def qos_profile(spec: QosSpec, *, reliability: str | None = None, min_depth: int
                       durability=_DURABILITY[spec.durability])
 
 
-@lru_cache(maxsize=None)
+@cache
 def msg_class(type_name: str) -> type:
     """'sensor_msgs/msg/Imu' -> the rclpy message class."""
     try:
@@ -351,7 +351,7 @@ class SensorCodec:
         return stamp
 
 
-@lru_cache(maxsize=None)
+@cache
 def codec(key: str) -> TopicCodec:
     """The codec of a JointState vector topic of the contract (truth, current_cmd, ...), or of a
     sensor topic."""
@@ -549,8 +549,9 @@ def run_node(prog: str, argv, make_node, finished=lambda node: False, linger: fl
     2 with one `prog: ...` line on stderr for a start-up error, a bad parameter or one of
     `user_errors`; `destroy(node)` (default node.destroy_node) may return a status of its own."""
     import gc
-    import time
     import sys
+    import time
+
     import rclpy
     import rclpy.exceptions
     import rclpy.executors

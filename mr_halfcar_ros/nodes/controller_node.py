@@ -43,18 +43,27 @@ import sys
 import time
 
 import numpy as np
-import rclpy
-from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor,
-                                SetParametersResult)
+from rcl_interfaces.msg import (
+    FloatingPointRange,
+    IntegerRange,
+    ParameterDescriptor,
+    SetParametersResult,
+)
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 
-from mr_halfcar_ros.contract import SENSOR_TOPICS, load_contract
 from mr_halfcar_ros.accel.backend import kernels_for, make_runtime, warm_up
+from mr_halfcar_ros.contract import SENSOR_TOPICS, load_contract
 from mr_halfcar_ros.control.laws import make_controller
-from mr_halfcar_ros.params import ControllerParams, ParameterError, describe, load_controller_params, load_model_params
-from mr_halfcar_ros.signals import Estimates, GroundTruth
 from mr_halfcar_ros.nodes import common
+from mr_halfcar_ros.params import (
+    ControllerParams,
+    ParameterError,
+    describe,
+    load_controller_params,
+    load_model_params,
+)
+from mr_halfcar_ros.signals import Estimates, GroundTruth
 
 NODE_NAME = "controller"
 EXTRA = {"reset_on_segment", "trigger", "sensor_qos", "model_file"}

@@ -23,16 +23,22 @@ import json
 import math
 import sys
 import time
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Sequence
 
 import yaml
 
 from mr_halfcar_ros.config import config_path
-from mr_halfcar_ros.params import ALGORITHMS, ControllerParams, ParameterError, load_controller_params, load_model_params
+from mr_halfcar_ros.offline.cli import UsageError, parse_freqs, run_command
 from mr_halfcar_ros.offline.evaluation import PHASES
-from mr_halfcar_ros.offline.sweep import UsageError, parse_freqs
+from mr_halfcar_ros.params import (
+    ALGORITHMS,
+    ControllerParams,
+    ParameterError,
+    load_controller_params,
+    load_model_params,
+)
 
 DEFAULT_CONTROLLERS = ("passive_0A", "skyhook", "skyhook2d_heave", "skyhook2d_pitch", "mixed_fxlms")
 
@@ -360,9 +366,15 @@ def run(args: argparse.Namespace) -> dict:
 
 
 def _write_outputs(args, out: dict) -> None:
-    from mr_halfcar_ros.offline.results import (REFERENCE_LABEL, TransmissibilityRow, compute_indices,
-                          controller_label, format_index_table, write_indices_csv,
-                          write_transmissibility_csv)
+    from mr_halfcar_ros.offline.results import (
+        REFERENCE_LABEL,
+        TransmissibilityRow,
+        compute_indices,
+        controller_label,
+        format_index_table,
+        write_indices_csv,
+        write_transmissibility_csv,
+    )
     rows = []
     for s in out["segments"]:
         cp = next(c.cp for c in out["configs"] if c.name == s["controller"])
@@ -387,18 +399,15 @@ def _write_outputs(args, out: dict) -> None:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
+    return run_command("mr-halfcar-run", lambda: _run_command(argv))
+
+
+def _run_command(argv: Sequence[str] | None) -> int:
     args = build_parser().parse_args(argv)
     # one process: a private domain and localhost discovery unless the user set them
     from mr_halfcar_ros.nodes import common
     common.isolation_defaults(private_domain=True)
-    try:
-        out = run(args)
-    except UsageError as exc:
-        print(f"mr-halfcar-run: error: {exc}", file=sys.stderr)
-        return 2
-    except KeyboardInterrupt:
-        print("mr-halfcar-run: interrupted", file=sys.stderr)
-        return 130
+    out = run(args)
     s = out["summary"]
     if not args.quiet:
         print(f"mr-halfcar-run: {s['steps']} steps in {s['wall_s']:.1f} s wall = "

@@ -34,19 +34,28 @@ import time
 from dataclasses import dataclass
 
 import numpy as np
-import rclpy
-from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, SetParametersResult
+from rcl_interfaces.msg import (
+    FloatingPointRange,
+    IntegerRange,
+    ParameterDescriptor,
+    SetParametersResult,
+)
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 
-from mr_halfcar_ros.contract import SENSOR_TOPICS, load_contract
-from mr_halfcar_ros.offline.evaluation import SIGNALS, transmissibilities_from_sums
-from mr_halfcar_ros.params import ControllerParams, describe, load_controller_params, load_model_params
 from mr_halfcar_ros.accel.backend import make_plant
+from mr_halfcar_ros.contract import SENSOR_TOPICS, load_contract
 from mr_halfcar_ros.model.plant import PlantSimulator
 from mr_halfcar_ros.model.road import BumpTrain
-from mr_halfcar_ros.signals import GroundTruth
 from mr_halfcar_ros.nodes import common
+from mr_halfcar_ros.offline.evaluation import SIGNALS, transmissibilities_from_sums
+from mr_halfcar_ros.params import (
+    ControllerParams,
+    describe,
+    load_controller_params,
+    load_model_params,
+)
+from mr_halfcar_ros.signals import GroundTruth
 
 NODE_NAME = "plant"
 # the wall clock of the node's timers (ROS steady time is CLOCK_MONOTONIC); read directly, it

@@ -29,7 +29,6 @@ import sys
 from datetime import datetime
 from pathlib import Path
 
-import rclpy
 import yaml
 from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.node import Node
@@ -50,7 +49,14 @@ class RecorderWriteError(RecorderError):
 
 
 def _rosbags_qos(spec: QosSpec, reliability: str | None = None):
-    from rosbags.interfaces import Qos, QosDurability, QosHistory, QosLiveliness, QosReliability, QosTime
+    from rosbags.interfaces import (
+        Qos,
+        QosDurability,
+        QosHistory,
+        QosLiveliness,
+        QosReliability,
+        QosTime,
+    )
     zero = QosTime(0, 0)
     rel = reliability or spec.reliability
     return Qos(QosHistory.KEEP_LAST if spec.history == "keep_last" else QosHistory.KEEP_ALL,

@@ -40,21 +40,44 @@ import shutil
 import sys
 import tempfile
 import time
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Sequence
+from typing import Any
 
 import numpy as np
 import yaml
 
-from mr_halfcar_ros.offline.bagio import Bag, BagError, Recoverable, TopicInfo, TruncatedBagError, VectorSeries
 from mr_halfcar_ros.contract import load_contract
+from mr_halfcar_ros.offline.bagio import (
+    Bag,
+    BagError,
+    Recoverable,
+    TopicInfo,
+    VectorSeries,
+)
 from mr_halfcar_ros.offline.evaluation import TRANSMISSIBILITIES, transmissibility
-from mr_halfcar_ros.params import (ControllerParams, ModelParams, ParameterError, load_controller_params,
-                     load_model_params)
-from mr_halfcar_ros.offline.results import (J_COLUMNS, PHASES, REFERENCE_LABEL, T_COLUMNS, IndexRow, TransmissibilityRow,
-                      compute_indices, controller_label, format_index_table, out_dir_problem,
-                      write_indices_csv, write_transmissibility_csv)
+from mr_halfcar_ros.offline.results import (
+    J_COLUMNS,
+    PHASES,
+    REFERENCE_LABEL,
+    T_COLUMNS,
+    IndexRow,
+    TransmissibilityRow,
+    compute_indices,
+    controller_label,
+    format_index_table,
+    out_dir_problem,
+    write_indices_csv,
+    write_transmissibility_csv,
+)
+from mr_halfcar_ros.params import (
+    ControllerParams,
+    ModelParams,
+    ParameterError,
+    load_controller_params,
+    load_model_params,
+)
 from mr_halfcar_ros.signals import GroundTruth
 
 MEASURED_REFERENCE_LABEL = REFERENCE_LABEL + "_measured"
@@ -668,7 +691,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     return 0
 
 
-def fault_lines(report: "Report") -> list[str]:
+def fault_lines(report: Report) -> list[str]:
     """One line per fault that touched an evaluated segment."""
     out = []
     for a in _all_bags(report):
@@ -682,7 +705,7 @@ def fault_lines(report: "Report") -> list[str]:
     return out
 
 
-def _all_bags(report: "Report") -> list[BagAnalysis]:
+def _all_bags(report: Report) -> list[BagAnalysis]:
     return list(report.analyses) + ([report.reference_bag] if report.reference_bag else [])
 
 

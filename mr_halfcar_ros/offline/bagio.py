@@ -33,9 +33,9 @@ import mmap
 import os
 import struct
 import zlib
+from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Callable, Iterable, Sequence
 
 import numpy as np
 import yaml
@@ -62,7 +62,7 @@ class BagError(Exception):
 class TruncatedBagError(BagError):
     """An MCAP file that was cut off. `recoverable` describes what `recover=True` would read."""
 
-    def __init__(self, message: str, recoverable: "Recoverable"):
+    def __init__(self, message: str, recoverable: Recoverable):
         super().__init__(message)
         self.recoverable = recoverable
 
@@ -438,7 +438,7 @@ class JointStateLayout:
         return True, mask, np.frombuffer(self.template, dtype="<u4") & mask
 
     @classmethod
-    def parse(cls, data: bytes) -> "JointStateLayout | None":
+    def parse(cls, data: bytes) -> JointStateLayout | None:
         """None if `data` is not a little-endian CDR JointState this decoder understands."""
         ranges: list[list[int]] = [[0, 2]]          # encapsulation kind (options: padding)
 
@@ -749,7 +749,7 @@ class Bag:
             mf.close()
         self._mcap = []
 
-    def __enter__(self) -> "Bag":
+    def __enter__(self) -> Bag:
         return self
 
     def __exit__(self, *exc) -> None:

@@ -2,17 +2,16 @@
 vectorised over a leading scenario axis, with the same plant and controller objects the nodes use."""
 from __future__ import annotations
 
-import dataclasses
+from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
-from typing import Iterable, Sequence
 
 import numpy as np
 
 from mr_halfcar_ros.accel.backend import make_plant, make_runtime
 from mr_halfcar_ros.control.runtime import ControllerRuntime
+from mr_halfcar_ros.model.road import BumpTrain
 from mr_halfcar_ros.offline.evaluation import PHASES, SIGNALS, transmissibilities_from_sums
 from mr_halfcar_ros.params import ControllerParams, ModelParams
-from mr_halfcar_ros.model.road import BumpTrain
 from mr_halfcar_ros.signals import GroundTruth
 
 

@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import os
 import tempfile
+from collections.abc import Sequence
 from pathlib import Path
-from typing import Sequence
 
 import matplotlib
 
@@ -13,8 +13,17 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from mr_halfcar_ros.offline.results import (J_NAMES, PHASE_TITLES, REFERENCE_LABEL, T_NAMES, IndexRow,  # noqa: E402
-                      TransmissibilityRow, controllers_of, curve, phases_of)
+from mr_halfcar_ros.offline.results import (  # noqa: E402
+    J_NAMES,
+    PHASE_TITLES,
+    REFERENCE_LABEL,
+    T_NAMES,
+    IndexRow,
+    TransmissibilityRow,
+    controllers_of,
+    curve,
+    phases_of,
+)
 
 T_LABELS = {"T_vs": r"$T_{v_r,v_s}$ (heave velocity)",
             "T_ws": r"$T_{v_r,\omega_s}$ (pitch velocity)",

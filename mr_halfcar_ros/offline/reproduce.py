@@ -33,24 +33,41 @@ import os
 import sys
 import tempfile
 import time
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Callable, Mapping, Sequence
 
 import numpy as np
 
-from mr_halfcar_ros.offline.batch import PHASES, Scenario, prepare, run_batch, sample_counts, sweep_scenarios
-from mr_halfcar_ros.control.laws import MixedFxLMS, c_avg_of
-from mr_halfcar_ros.offline.evaluation import SIGNALS, quality_index, transmissibilities_from_sums
 from mr_halfcar_ros.accel.backend import kernels_for
 from mr_halfcar_ros.control.fxlms import StateSpaceFilter, rear_secondary_path
-from mr_halfcar_ros.params import (ControllerParams, ModelParams, ParameterError, load_controller_params,
-                     load_model_params)
-from mr_halfcar_ros.signals import GroundTruth
-from mr_halfcar_ros.offline.results import (REFERENCE_LABEL, TransmissibilityRow, compute_indices, format_index_table,
-                      out_dir_problem)
+from mr_halfcar_ros.control.laws import MixedFxLMS, c_avg_of
+from mr_halfcar_ros.offline.batch import (
+    PHASES,
+    Scenario,
+    prepare,
+    run_batch,
+    sample_counts,
+    sweep_scenarios,
+)
+from mr_halfcar_ros.offline.cli import CliParser, UsageError, parse_freqs, positive_float
+from mr_halfcar_ros.offline.evaluation import SIGNALS, quality_index, transmissibilities_from_sums
 from mr_halfcar_ros.offline.plots import save_png
-from mr_halfcar_ros.offline.sweep import CliParser, UsageError, parse_freqs, positive_float
+from mr_halfcar_ros.offline.results import (
+    REFERENCE_LABEL,
+    TransmissibilityRow,
+    compute_indices,
+    format_index_table,
+    out_dir_problem,
+)
+from mr_halfcar_ros.params import (
+    ControllerParams,
+    ModelParams,
+    ParameterError,
+    load_controller_params,
+    load_model_params,
+)
+from mr_halfcar_ros.signals import GroundTruth
 
 T_NAMES = ("T_vs", "T_ws", "T_as", "T_es")
 MODES = ("ideal", "estimator")                 # ideal_sensing True / False
@@ -373,7 +390,7 @@ def claim_inputs_from(freqs: np.ndarray, curves: Mapping[str, Mapping[str, Mappi
                        equal_flat=(eq_lo, eq_hi), flat_box=(box[0], box[1]))
 
 
-def claim_inputs(ev: "Evaluator", final: Mapping[str, ControllerParams],
+def claim_inputs(ev: Evaluator, final: Mapping[str, ControllerParams],
                  paper_cfg: ControllerParams, quarter: PatternSearch,
                  equal: Sequence[tuple[float, dict]], noise: float) -> ClaimInputs:
     """ClaimInputs straight from an Evaluator's runs (`final` maps FINAL_LABELS to configs)."""

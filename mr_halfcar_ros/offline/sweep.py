@@ -8,56 +8,39 @@ indices.png into --out, and prints the J table and the throughput.
 from __future__ import annotations
 
 import argparse
-import math
 import sys
 import time
+from collections.abc import Sequence
 from pathlib import Path
-from typing import Sequence
 
 import yaml
 
 from mr_halfcar_ros.offline.batch import PHASES, BatchResult, run_batch, sweep_scenarios
-from mr_halfcar_ros.params import (ALGORITHMS, ControllerParams, ParameterError, load_controller_params,
-                     load_model_params)
-from mr_halfcar_ros.offline.results import (REFERENCE_LABEL, TransmissibilityRow, compute_indices, controller_label,
-                      format_index_table, out_dir_problem, write_indices_csv,
-                      write_transmissibility_csv)
-
-MAX_POINTS = 100_000
-
-
-class UsageError(Exception):
-    """Bad command-line input: reported as one `error: ...` line, exit code 2."""
-
-
-class CliParser(argparse.ArgumentParser):
-    """argparse that raises UsageError instead of exiting (one-line errors, exit 2)."""
-    def error(self, message: str):  # type: ignore[override]
-        raise UsageError(message)
-
-
-def parse_freqs(text: str) -> list[float]:
-    """`START:STOP:STEP` -> the inclusive grid, each point rounded to 9 decimals so that
-    1.0:10.0:0.1 gives exactly 91 points 1.0, 1.1, ..., 10.0 (floating-point safe)."""
-    parts = text.split(":")
-    if len(parts) != 3:
-        raise UsageError(f"--freqs {text!r}: expected START:STOP:STEP, e.g. 1.0:10.0:0.1")
-    try:
-        start, stop, step = (float(p) for p in parts)
-    except ValueError:
-        raise UsageError(f"--freqs {text!r}: START, STOP and STEP must be numbers") from None
-    if not all(math.isfinite(v) for v in (start, stop, step)):
-        raise UsageError(f"--freqs {text!r}: values must be finite")
-    if start <= 0.0:
-        raise UsageError(f"--freqs {text!r}: START must be > 0 Hz")
-    if step <= 0.0:
-        raise UsageError(f"--freqs {text!r}: STEP must be > 0")
-    if stop < start:
-        raise UsageError(f"--freqs {text!r}: STOP must be >= START")
-    n = math.floor((stop - start) / step + 1e-6) + 1
-    if n > MAX_POINTS:
-        raise UsageError(f"--freqs {text!r}: {n} points is too many (at most {MAX_POINTS})")
-    return [round(start + k * step, 9) for k in range(n)]
+from mr_halfcar_ros.offline.cli import (
+    CliParser,
+    CommandError,
+    UsageError,
+    parse_freqs,
+    positive_float,
+    run_command,
+)
+from mr_halfcar_ros.offline.results import (
+    REFERENCE_LABEL,
+    TransmissibilityRow,
+    compute_indices,
+    controller_label,
+    format_index_table,
+    out_dir_problem,
+    write_indices_csv,
+    write_transmissibility_csv,
+)
+from mr_halfcar_ros.params import (
+    ALGORITHMS,
+    ControllerParams,
+    ParameterError,
+    load_controller_params,
+    load_model_params,
+)
 
 
 def _parse_list(text: str, allowed: Sequence[str], option: str) -> list[str]:
@@ -82,17 +65,6 @@ def _parse_set(items: Sequence[str]) -> dict[str, object]:
         except yaml.YAMLError:
             raise UsageError(f"--set {item!r}: VALUE is not a YAML scalar") from None
     return out
-
-
-def positive_float(text: str) -> float:
-    """argparse type: a finite number > 0."""
-    try:
-        v = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
-    if not (math.isfinite(v) and v > 0.0):
-        raise argparse.ArgumentTypeError(f"must be a finite number > 0, not {text!r}")
-    return v
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -147,34 +119,28 @@ def table_from_batch(labels: Sequence[str], result: BatchResult) -> list[Transmi
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    try:
-        try:
-            args = build_parser().parse_args(argv)
-        except SystemExit as exc:          # --help
-            return int(exc.code or 0)
-        algorithms = _parse_list(args.controllers, ALGORITHMS, "--controllers")
-        phases = _parse_list(args.phases, PHASES, "--phases")
-        freqs = parse_freqs(args.freqs)
-        if not any(1.0 - 1e-9 <= f <= 10.0 + 1e-9 for f in freqs):
-            raise UsageError(f"--freqs {args.freqs!r}: no point inside 1-10 Hz, the range of J")
-        if args.eval_window > args.dwell:
-            raise UsageError(f"--eval-window {args.eval_window:g} must be <= --dwell {args.dwell:g}")
-        sets = _parse_set(args.sets)
-        mp = load_model_params(args.model_params)
-        if args.eval_window < mp.timing.dt or args.dwell < mp.timing.dt:
-            raise UsageError(f"--dwell and --eval-window must be at least one plant period "
-                             f"({mp.timing.dt:g} s)")
-        base = load_controller_params(args.params_file, overrides=sets)
-        configs = _configs(algorithms, base, args.ideal_sensing)
-        out = Path(args.out)
-        if problem := out_dir_problem(out):
-            raise UsageError(problem)
-    except (UsageError, ParameterError) as exc:
-        print(f"error: {exc}", file=sys.stderr)
-        return 2
-    except OSError as exc:
-        print(f"error: {exc}", file=sys.stderr)
-        return 2
+    return run_command("mr-halfcar-sweep", lambda: _sweep(argv), (ParameterError, OSError))
+
+
+def _sweep(argv: Sequence[str] | None) -> int:
+    args = build_parser().parse_args(argv)
+    algorithms = _parse_list(args.controllers, ALGORITHMS, "--controllers")
+    phases = _parse_list(args.phases, PHASES, "--phases")
+    freqs = parse_freqs(args.freqs)
+    if not any(1.0 - 1e-9 <= f <= 10.0 + 1e-9 for f in freqs):
+        raise UsageError(f"--freqs {args.freqs!r}: no point inside 1-10 Hz, the range of J")
+    if args.eval_window > args.dwell:
+        raise UsageError(f"--eval-window {args.eval_window:g} must be <= --dwell {args.dwell:g}")
+    sets = _parse_set(args.sets)
+    mp = load_model_params(args.model_params)
+    if args.eval_window < mp.timing.dt or args.dwell < mp.timing.dt:
+        raise UsageError(f"--dwell and --eval-window must be at least one plant period "
+                         f"({mp.timing.dt:g} s)")
+    base = load_controller_params(args.params_file, overrides=sets)
+    configs = _configs(algorithms, base, args.ideal_sensing)
+    out = Path(args.out)
+    if problem := out_dir_problem(out):
+        raise UsageError(problem)
 
     labels: list[str] = []
     scenarios = []
@@ -188,12 +154,8 @@ def main(argv: Sequence[str] | None = None) -> int:
               f"{len(phases)} phases x {len(freqs)} frequencies = {n_points} scenarios, "
               f"{args.dwell:g} s each", file=sys.stderr)
     t0 = time.perf_counter()
-    try:
-        result = run_batch(scenarios, mp, dwell=args.dwell, eval_window=args.eval_window,
-                           progress=not args.quiet, desc="sweep")
-    except ParameterError as exc:
-        print(f"error: {exc}", file=sys.stderr)
-        return 2
+    result = run_batch(scenarios, mp, dwell=args.dwell, eval_window=args.eval_window,
+                       progress=not args.quiet, desc="sweep")
     wall = time.perf_counter() - t0
 
     table = table_from_batch(labels, result)
@@ -206,11 +168,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         written += plot_transmissibilities(table, out)
         written.append(plot_indices(rows, out))
     except OSError as exc:
-        print(f"error: writing results to {out}: {exc}", file=sys.stderr)
-        return 2
+        raise CommandError(f"writing results to {out}: {exc}") from None
 
     print(format_index_table(rows))
-    print(f"J < 1: better than passive 0 A. Heave: J_vs, J_as (in); pitch: J_ws, J_es (anti).")
+    print("J < 1: better than passive 0 A. Heave: J_vs, J_as (in); pitch: J_ws, J_es (anti).")
     clipped = int(result.clipped.sum())
     if clipped:
         print(f"current commands clipped to [0, i_max]: {clipped}")

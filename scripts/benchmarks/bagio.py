@@ -2,8 +2,8 @@
 """Benchmark of mr_halfcar_ros.offline.bagio: fast (bulk numpy) vs slow (rosbags' deserializer) decoding
 of the ground-truth topic, side by side on the same bag.
 
-    scripts/bench_bagio.py [--segments 10] [--dwell 5] [--bag DIR] [--keep DIR] [--repeat 3]
-    scripts/bench_bagio.py --synthetic [--segments 25] [--dwell 8] [--sensors]
+    scripts/benchmarks/bagio.py [--segments 10] [--dwell 5] [--bag DIR] [--keep DIR] [--repeat 3]
+    scripts/benchmarks/bagio.py --synthetic [--segments 25] [--dwell 8] [--sensors]
 
 Default: records a REAL run, `mr-halfcar-run` lockstep (skyhook, sensor-based, --segments
 segments of --dwell s, in phase and antiphase) into an MCAP bag with all contract topics
@@ -24,20 +24,18 @@ import tempfile
 import time
 from pathlib import Path
 
-ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-VENV = os.environ.get('MR_HALFCAR_VENV') or os.path.join(ROOT, '.venv')
-VPY = os.path.join(VENV, 'bin', 'python')
-if os.path.realpath(sys.prefix) != os.path.realpath(VENV) and os.path.exists(VPY):
-    os.execv(VPY, [VPY, os.path.abspath(__file__)] + sys.argv[1:])
-sys.path.insert(0, ROOT)
+import benchlib  # noqa: E402
+
+benchlib.reexec_in_venv(__file__)
+ROOT = benchlib.ROOT
 sys.path.insert(0, os.path.join(ROOT, 'test'))     # the synthetic-bag fixture
 
 import numpy as np  # noqa: E402
-
-from mr_halfcar_ros.offline.bagio import Bag  # noqa: E402
-from mr_halfcar_ros.contract import SENSOR_TOPICS, load_contract  # noqa: E402
-from mr_halfcar_ros.signals import GroundTruth  # noqa: E402
 from fixtures.synthetic_bag import SyntheticSegment, write_synthetic_run  # noqa: E402
+
+from mr_halfcar_ros.contract import SENSOR_TOPICS, load_contract  # noqa: E402
+from mr_halfcar_ros.offline.bagio import Bag  # noqa: E402
+from mr_halfcar_ros.signals import GroundTruth  # noqa: E402
 
 
 def timed(fn, repeat):

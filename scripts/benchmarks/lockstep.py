@@ -1,7 +1,7 @@
 #!/usr/bin/env python3
 """Benchmark: the lockstep graph against a bare-bones rclpy graph with the same message traffic.
 
-    scripts/bench_lockstep.py [--dwell 10] [--repeat 3]
+    scripts/benchmarks/lockstep.py [--dwell 10] [--repeat 3]
 
 Per round, each case a fresh subprocess on a private ROS_DOMAIN_ID (rounds interleave the cases,
 so machine load hits them alike); the figure is simulated steps per wall second (1 step = 1 ms):

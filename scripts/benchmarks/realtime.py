@@ -1,8 +1,8 @@
 #!/usr/bin/env python3
 """Benchmark: the real-time graph, plant and controller as two OS processes on the wall clock.
 
-    scripts/bench_realtime.py [--duration 60] [--repeat 3] [--algorithm mixed_fxlms]
-    scripts/bench_realtime.py --soak 600          # RSS growth only, one long run
+    scripts/benchmarks/realtime.py [--duration 60] [--repeat 3] [--algorithm mixed_fxlms]
+    scripts/benchmarks/realtime.py --soak 600          # RSS growth only, one long run
 
 Starts `mr-halfcar-plant --ros-args -p mode:=realtime` (one segment of --duration s) and
 `mr-halfcar-controller` (sensor-based, trigger 'sample') on a private ROS_DOMAIN_ID with
@@ -72,10 +72,10 @@ def run_once(args, domain, bare=False):
     ex.add_node(node)
 
     kw = dict(env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
-    if bare:      # the bare-bones pair of bench_lockstep.py: same topics, types, QoS, rates; no model
+    if bare:      # the bare-bones pair of benchmarks/lockstep.py: same topics, types, QoS, rates; no model
         import os
         import tempfile
-        me = [sys.executable, os.path.join(os.path.dirname(os.path.abspath(__file__)), 'bench_lockstep.py')]
+        me = [sys.executable, os.path.join(os.path.dirname(os.path.abspath(__file__)), 'benchmarks/lockstep.py')]
         stop_file = os.path.join(tempfile.gettempdir(), f'mr_halfcar_bench_rt_stop_{os.getpid()}')
         if os.path.exists(stop_file):
             os.remove(stop_file)

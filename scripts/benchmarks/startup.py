@@ -1,7 +1,7 @@
 #!/usr/bin/env python3
 """Benchmark: `mr-halfcar-controller` start-up, process start to the first command published.
 
-    scripts/bench_startup.py [--repeat 5] [--algorithm mixed_fxlms]
+    scripts/benchmarks/startup.py [--repeat 5] [--algorithm mixed_fxlms]
 
 A real-time plant (`mr-halfcar-plant -p mode:=realtime`, one long segment) runs first; then, --repeat
 times, `mr-halfcar-controller` is started and an observer node here records the wall time from

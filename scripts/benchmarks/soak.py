@@ -6,7 +6,7 @@ sample stamp -> command published) and the resident set size (RSS) of both proce
 /proc. At the end: first vs last minute (drift of rates and latency, growth of RSS) and a
 PASS/FAIL verdict; --out FILE also writes the table as Markdown.
 
-  scripts/setup_env && .venv/bin/python scripts/soak.py --minutes 30 [--algorithm skyhook] [--out soak.md]
+  scripts/setup_env && .venv/bin/python scripts/benchmarks/soak.py --minutes 30 [--algorithm skyhook] [--out soak.md]
 
 Isolation: unless set, ROS_DOMAIN_ID (from this PID) and ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST.
 """
@@ -21,7 +21,7 @@ import sys
 import time
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 os.environ.setdefault("ROS_DOMAIN_ID", str(150 + os.getpid() % 50))
 os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
 sys.path.insert(0, str(ROOT))
@@ -56,6 +56,7 @@ def main(argv=None) -> int:
     import rclpy
     from rclpy.experimental import EventsExecutor
     from rclpy.node import Node
+
     from mr_halfcar_ros.contract import load_contract
     from mr_halfcar_ros.nodes import common
 

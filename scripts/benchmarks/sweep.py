@@ -1,7 +1,7 @@
 #!/usr/bin/env python3
 """Benchmark: the paper's full batch sweep, and the paper's way (scipy solve_ivp RK45) side by side.
 
-    scripts/bench_sweep.py [--repeat 3] [--ivp-scenarios 6] [--rtol 1e-6]
+    scripts/benchmarks/sweep.py [--repeat 3] [--ivp-scenarios 6] [--rtol 1e-6]
 
 1. `mr-halfcar-sweep --out TMP --quiet` (910 scenarios = 5 controllers x 2 phases x 91
    frequencies, 8 s each, 4 RK4 substeps per 1 ms) as a subprocess, --repeat times: the sweep's
@@ -54,10 +54,16 @@ def ivp_passive(mp, f_hz, antiphase, dwell, eval_window, rtol, compiled=True):
 
     from mr_halfcar_ros.accel import kernels
     from mr_halfcar_ros.model.damper import bouc_wen_coefficients
-    from mr_halfcar_ros.offline.evaluation import SIGNALS, transmissibilities_from_sums
-    from mr_halfcar_ros.model.halfcar import (N_STATE, N_TRUTH, N_READINGS, half_car_rhs, plant_constants,
-                                        sample_signals)
+    from mr_halfcar_ros.model.halfcar import (
+        N_READINGS,
+        N_STATE,
+        N_TRUTH,
+        half_car_rhs,
+        plant_constants,
+        sample_signals,
+    )
     from mr_halfcar_ros.model.road import road_inputs
+    from mr_halfcar_ros.offline.evaluation import SIGNALS, transmissibilities_from_sums
     from mr_halfcar_ros.signals import GroundTruth
 
     P = plant_constants(mp)
