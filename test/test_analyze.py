@@ -194,7 +194,8 @@ def test_faults_are_reported_per_segment(tmp_path, capsys):
              (2.5, [("controller", 1, "fallback active", {"fallback_active": "True"})])]
     bag = write_synthetic_run(tmp_path / "faulty", _segments(GAINS), dwell=DWELL, eval_s=EVAL,
                               diagnostics=diags,
-                              current_cmd_fn=lambda k, j: [2.0 if (k == 3 and j == 10) else 0.5, 0.25])
+                              current_cmd_fn=lambda k, j: [2.0 if (k == 3 and j == 10) else 0.5,
+                                                           0.25])
     out = tmp_path / "out"
     rc, stdout, err = _main([bag, "--out", out], capsys)
     assert rc == 0, err
@@ -237,7 +238,8 @@ def _bad_cases(bags, d):
                                                    eval_s=EVAL, omit=("run_params",))],
                               "no controller parameters stored"),
         "segment too short": ([write_synthetic_run(d / "short", _segments(GAINS), dwell=DWELL,
-                                                   eval_s=EVAL, drop=lambda k, j: k == 1 and j >= 900)],
+                                                   eval_s=EVAL,
+                                                   drop=lambda k, j: k == 1 and j >= 900)],
                               r"segment 1 \(skyhook, 4.8 Hz anti\) is too short to evaluate: "
                               r"400 of the 500 ground-truth samples"),
         "reference without passive 0 A": ([bags["run"], "--reference", bags["run"]],

@@ -45,8 +45,9 @@ def test_analysis_of_a_lockstep_bag_equals_the_batch_engine(graph_bag, tmp_path,
 
     cps = {c.name: c.cp for c in out["configs"]}
     segs = out["segments"]
-    batch = run_batch([Scenario(cps[s["controller"]], s["phase"], s["frequency_hz"], seed=s["seed"])
-                       for s in segs], load_model_params(), dwell=DWELL, eval_window=EVAL)
+    scenarios = [Scenario(cps[s["controller"]], s["phase"], s["frequency_hz"], seed=s["seed"])
+                 for s in segs]
+    batch = run_batch(scenarios, load_model_params(), dwell=DWELL, eval_window=EVAL)
     table = {(r.controller, r.phase, r.frequency_hz): r
              for r in read_transmissibility_csv(res / "transmissibility.csv")}
     assert len(table) == len(segs) == 8
