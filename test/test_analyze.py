@@ -279,6 +279,21 @@ def test_bad_input_one_line_error_and_nothing_written(bags, tmp_path, capsys):
     assert sorted(p.name for p in tmp_path.iterdir()) == ["existing", "inputs"]
 
 
+def test_python_dash_m_is_the_command(tmp_path):
+    """`python -m mr_halfcar_ros.offline.analyze` runs mr-halfcar-analyze: --help exits 0, a
+    usage error is one line with exit 2."""
+    import subprocess
+    import sys
+    cmd = [sys.executable, "-m", "mr_halfcar_ros.offline.analyze"]
+    ok = subprocess.run(cmd + ["--help"], capture_output=True, text=True, timeout=60)
+    assert ok.returncode == 0 and ok.stdout.startswith("usage: mr-halfcar-analyze")
+    bad = subprocess.run(cmd + ["--out", str(tmp_path / "x")], capture_output=True, text=True,
+                         timeout=60)
+    assert bad.returncode == 2 and bad.stdout == ""
+    assert bad.stderr.splitlines() == ["error: the following arguments are required: BAG"]
+    assert list(tmp_path.iterdir()) == []
+
+
 def test_out_is_a_file(bags, tmp_path, capsys):
     f = tmp_path / "file"
     f.write_text("x")

@@ -83,3 +83,31 @@ def test_fast_and_slow_decoding_agree_on_rclpy_bytes(graph_bag):
             assert np.array_equal(fast.values, slow.values), key
             assert np.array_equal(fast.stamp, slow.stamp), key
             assert np.array_equal(fast.log_time, slow.log_time), key
+
+
+def test_ctrl_c_is_one_line_exit_130_and_nothing_written(graph_bag, tmp_path):
+    """SIGINT while the bag is being read (the progress bar is up): exit 130, one line, no
+    output directory and no temporary one left beside it."""
+    import os
+    import signal
+    import subprocess
+    import sys
+    bag, _ = graph_bag
+    out = tmp_path / "res"
+    proc = subprocess.Popen([sys.executable, "-m", "mr_halfcar_ros.offline.analyze", str(bag),
+                             "--out", str(out), "--slow"],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    seen = b""
+    try:
+        while b"reading" not in seen:
+            chunk = os.read(proc.stderr.fileno(), 256)
+            assert chunk, (b"exited before reading: " + seen).decode()
+            seen += chunk
+        proc.send_signal(signal.SIGINT)
+        _, err = proc.communicate(timeout=60)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert proc.returncode == 130, (seen + err).decode()
+    assert (seen + err).decode().rstrip().endswith("mr-halfcar-analyze: interrupted")
+    assert list(tmp_path.iterdir()) == []
