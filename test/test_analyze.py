@@ -194,7 +194,8 @@ def test_faults_are_reported_per_segment(tmp_path, capsys):
              (2.5, [("controller", 1, "fallback active", {"fallback_active": "True"})])]
     bag = write_synthetic_run(tmp_path / "faulty", _segments(GAINS), dwell=DWELL, eval_s=EVAL,
                               diagnostics=diags,
-                              current_cmd_fn=lambda k, j: [2.0 if (k == 3 and j == 10) else 0.5, 0.25])
+                              current_cmd_fn=lambda k, j: [2.0 if (k == 3 and j == 10) else 0.5,
+                                                           0.25])
     out = tmp_path / "out"
     rc, stdout, err = _main([bag, "--out", out], capsys)
     assert rc == 0, err
@@ -237,7 +238,8 @@ def _bad_cases(bags, d):
                                                    eval_s=EVAL, omit=("run_params",))],
                               "no controller parameters stored"),
         "segment too short": ([write_synthetic_run(d / "short", _segments(GAINS), dwell=DWELL,
-                                                   eval_s=EVAL, drop=lambda k, j: k == 1 and j >= 900)],
+                                                   eval_s=EVAL,
+                                                   drop=lambda k, j: k == 1 and j >= 900)],
                               r"segment 1 \(skyhook, 4.8 Hz anti\) is too short to evaluate: "
                               r"400 of the 500 ground-truth samples"),
         "reference without passive 0 A": ([bags["run"], "--reference", bags["run"]],
@@ -275,6 +277,21 @@ def test_bad_input_one_line_error_and_nothing_written(bags, tmp_path, capsys):
             assert not (tmp_path / "new").exists(), what
             assert sorted(p.name for p in existing.iterdir()) == ["keep.txt"], what
     assert sorted(p.name for p in tmp_path.iterdir()) == ["existing", "inputs"]
+
+
+def test_python_dash_m_is_the_command(tmp_path):
+    """`python -m mr_halfcar_ros.offline.analyze` runs mr-halfcar-analyze: --help exits 0, a
+    usage error is one line with exit 2."""
+    import subprocess
+    import sys
+    cmd = [sys.executable, "-m", "mr_halfcar_ros.offline.analyze"]
+    ok = subprocess.run(cmd + ["--help"], capture_output=True, text=True, timeout=60)
+    assert ok.returncode == 0 and ok.stdout.startswith("usage: mr-halfcar-analyze")
+    bad = subprocess.run(cmd + ["--out", str(tmp_path / "x")], capture_output=True, text=True,
+                         timeout=60)
+    assert bad.returncode == 2 and bad.stdout == ""
+    assert bad.stderr.splitlines() == ["error: the following arguments are required: BAG"]
+    assert list(tmp_path.iterdir()) == []
 
 
 def test_out_is_a_file(bags, tmp_path, capsys):
