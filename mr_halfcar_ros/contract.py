@@ -1,4 +1,10 @@
-"""The topic contract of msg_configs/topics.yaml, as plain data (no rclpy here)."""
+"""The topic contract of msg_configs/topics.yaml, as plain data (no rclpy here).
+
+The loader checks the contract's own consistency: topic names unique, QoS profiles known, every
+Imu field that carries a signal names it in a structured `signal:` entry, no signal carried twice,
+a vector's `names` unique. That the vectors match the signal records (`signals.GroundTruth`,
+`signals.SensorReadings`) is checked where both are known, `nodes.codec.check_contract`, before
+any codec is built (this module and `signals` are independent layers, see .importlinter)."""
 from __future__ import annotations
 
 from dataclasses import dataclass, field
@@ -29,7 +35,8 @@ class Topic:
     publisher: str
     frame_id: str = ""
     names: tuple[str, ...] = ()   # JointState name order of a stamped named vector
-    fields: dict = field(default_factory=dict, compare=False, hash=False)
+    fields: dict = field(default_factory=dict, compare=False, hash=False)   # path -> description
+    signals: tuple[tuple[str, str], ...] = ()   # (field path, signal name) of an Imu topic
 
 
 @dataclass(frozen=True)
@@ -49,6 +56,22 @@ class Contract:
 SENSOR_TOPICS = ("imu_body_front", "imu_body_rear", "accel_axle_front", "accel_axle_rear", "damper_stroke")
 
 
+def _fields(key: str, raw: dict) -> tuple[dict[str, str], tuple[tuple[str, str], ...]]:
+    """A topic's `fields`: path -> description (a signal field as 'signal: doc', the form of the
+    README table), and the (path, signal) pairs of the fields given as {signal:, doc:}."""
+    fields, signals = {}, []
+    for path, desc in (raw or {}).items():
+        if isinstance(desc, dict):
+            if set(desc) != {"signal", "doc"} or not str(desc["signal"]).isidentifier():
+                raise ValueError(f"topic {key}: field {path} must be {{signal: <name>, doc: "
+                                 f"<text>}}, not {desc!r}")
+            signals.append((str(path), str(desc["signal"])))
+            fields[str(path)] = f"{desc['signal']}: {desc['doc']}"
+        else:
+            fields[str(path)] = str(desc)
+    return fields, tuple(signals)
+
+
 @lru_cache(maxsize=4)
 def load_contract(path: str | None = None) -> Contract:
     data = yaml.safe_load(Path(path or config_path("topics.yaml")).read_text())
@@ -57,13 +80,22 @@ def load_contract(path: str | None = None) -> Contract:
     for key, t in data["topics"].items():
         if t["qos"] not in profiles:
             raise ValueError(f"topic {key}: unknown QoS profile {t['qos']!r}")
+        fields, signals = _fields(key, t.get("fields"))
+        names = tuple(t.get("names", ()))
+        if len(set(names)) != len(names):
+            raise ValueError(f"topic {key}: `names` must be unique")
+        if t["type"] == "sensor_msgs/msg/Imu" and not signals:
+            raise ValueError(f"topic {key}: an Imu topic needs at least one field with a signal")
         topics[key] = Topic(key=key, name=t["name"], type=t["type"], qos=profiles[t["qos"]],
-                            qos_name=t["qos"], rate_hz=float(t["rate_hz"]), publisher=t["publisher"],
-                            frame_id=t.get("frame_id", ""), names=tuple(t.get("names", ())),
-                            fields=t.get("fields", {}))
+                            qos_name=t["qos"], rate_hz=float(t["rate_hz"]),
+                            publisher=t["publisher"], frame_id=t.get("frame_id", ""),
+                            names=names, fields=fields, signals=signals)
     names = [t.name for t in topics.values()]
     if len(set(names)) != len(names):
         raise ValueError("topic names in the contract must be unique")
+    carried = [s for t in topics.values() for _, s in t.signals]
+    if len(set(carried)) != len(carried):
+        raise ValueError(f"a signal is carried by two Imu fields: {carried}")
     return Contract(topics)
 
 

@@ -3,6 +3,8 @@
 # Every message's header.stamp is the time of the plant sample it belongs to.
 # JointState topics marked `vector: true` are stamped named vectors: name[j] labels position[j]
 # (velocity and effort are empty); their `names` list below is the exact order.
+# An Imu field that carries a signal of mr_halfcar_ros.signals.SensorReadings says which:
+# {signal: <field name of SensorReadings>, doc: <description>} (nodes/codec.py maps by it).
 qos_profiles:
   sensor_data: {reliability: best_effort, history: keep_last, depth: 5}     # rclpy qos_profile_sensor_data
   reliable: {reliability: reliable, history: keep_last, depth: 100}
@@ -18,8 +20,8 @@ topics:
     publisher: plant
     frame_id: body_front
     fields:
-      linear_acceleration.z: "acc_body_f: specific force at the body above the front axle, m/s^2, +g at rest"
-      angular_velocity.y: "gyro_pitch: body pitch rate omega_s, rad/s, positive nose-down"
+      linear_acceleration.z: {signal: acc_body_f, doc: "specific force at the body above the front axle, m/s^2, +g at rest"}
+      angular_velocity.y: {signal: gyro_pitch, doc: "body pitch rate omega_s, rad/s, positive nose-down"}
       other: "orientation_covariance[0] = -1 (no orientation); x, y components 0"
   imu_body_rear:
     name: /halfcar/sensors/imu_body_rear
@@ -29,7 +31,7 @@ topics:
     publisher: plant
     frame_id: body_rear
     fields:
-      linear_acceleration.z: "acc_body_r: specific force at the body above the rear axle, m/s^2"
+      linear_acceleration.z: {signal: acc_body_r, doc: "specific force at the body above the rear axle, m/s^2"}
       other: "orientation_covariance[0] = -1, angular_velocity_covariance[0] = -1 (accelerometer only)"
   accel_axle_front:
     name: /halfcar/sensors/accel_axle_front
@@ -39,7 +41,7 @@ topics:
     publisher: plant
     frame_id: axle_front
     fields:
-      linear_acceleration.z: "acc_axle_f: specific force at the front wheel carrier, m/s^2"
+      linear_acceleration.z: {signal: acc_axle_f, doc: "specific force at the front wheel carrier, m/s^2"}
       other: "orientation_covariance[0] = -1, angular_velocity_covariance[0] = -1"
   accel_axle_rear:
     name: /halfcar/sensors/accel_axle_rear
@@ -49,7 +51,7 @@ topics:
     publisher: plant
     frame_id: axle_rear
     fields:
-      linear_acceleration.z: "acc_axle_r: specific force at the rear wheel carrier, m/s^2"
+      linear_acceleration.z: {signal: acc_axle_r, doc: "specific force at the rear wheel carrier, m/s^2"}
       other: "orientation_covariance[0] = -1, angular_velocity_covariance[0] = -1"
   damper_stroke:
     name: /halfcar/sensors/damper_stroke
@@ -79,7 +81,7 @@ topics:
     rate_hz: 1000.0
     publisher: plant
     vector: true
-    # = mr_halfcar_ros.signals.GroundTruth field order (checked by a test)
+    # = mr_halfcar_ros.signals.GroundTruth field order (nodes.codec.check_contract refuses others)
     names: [z_s, phi_s, v_s, w_s, a_s, eps_s, v_sf, v_sr, v_uf, v_ur, z_mr_f, z_mr_r, v_mr_f, v_mr_r,
             z_rf, v_rf, a_rf, z_rr, v_rr, a_rr, i_f, i_r, F_f, F_r]
     fields:
