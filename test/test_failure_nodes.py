@@ -14,7 +14,7 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 
 from mr_halfcar_ros.contract import SENSOR_TOPICS, load_contract
-from mr_halfcar_ros.nodes import common, controller_node, plant_node
+from mr_halfcar_ros.nodes import codec, controller_node, endpoints, plant_node
 from mr_halfcar_ros.nodes.controller_node import ControllerNode
 from mr_halfcar_ros.nodes.plant_node import PlantNode, make_program
 from mr_halfcar_ros.params import load_model_params
@@ -31,20 +31,20 @@ class _Sensors:
 
     def __init__(self, ctx, add):
         self.node = add(Node("fake_sensors", context=ctx))
-        self.codec = common.SensorCodec()
-        self.pubs = {k: self.node.create_publisher(common.msg_class(CON[k].type), CON[k].name,
-                                                   common.qos_profile(CON[k].qos, reliability="reliable",
+        self.codec = codec.SensorCodec()
+        self.pubs = {k: self.node.create_publisher(endpoints.msg_class(CON[k].type), CON[k].name,
+                                                   endpoints.qos_profile(CON[k].qos, reliability="reliable",
                                                                       min_depth=100))
                      for k in SENSOR_TOPICS}
         self.cmds, self.diag = [], []
-        cc = common.codec("current_cmd")
+        cc = codec.codec("current_cmd")
         t = CON["current_cmd"]
-        self.node.create_subscription(common.msg_class(t.type), t.name,
+        self.node.create_subscription(endpoints.msg_class(t.type), t.name,
                                       lambda d: self.cmds.append(cc.decode(d)),
-                                      common.qos_profile(t.qos, min_depth=10000), raw=True)
+                                      endpoints.qos_profile(t.qos, min_depth=10000), raw=True)
         t = CON["diagnostics"]
-        self.node.create_subscription(common.msg_class(t.type), t.name, self._on_diag,
-                                      common.qos_profile(t.qos, min_depth=100))
+        self.node.create_subscription(endpoints.msg_class(t.type), t.name, self._on_diag,
+                                      endpoints.qos_profile(t.qos, min_depth=100))
 
     def _on_diag(self, msg):
         for st in msg.status:
@@ -167,12 +167,12 @@ def test_plant_counts_and_clips_bad_commands(ros_context, graph):
         Parameter("mode", value="lockstep"), Parameter("command_timeout", value=0.5),
         Parameter("wait_for_controller", value=5.0)]))
     bad = graph(Node("bad_controller", context=ros_context))
-    cc, ac = common.codec("current_cmd"), common.codec("segment_ack")
-    sc, tc = common.codec("segment"), common.codec("truth")
-    cmd_pub = bad.create_publisher(common.msg_class(CON["current_cmd"].type), CON["current_cmd"].name,
-                                   common.qos_profile(CON["current_cmd"].qos))
-    ack_pub = bad.create_publisher(common.msg_class(CON["segment_ack"].type), CON["segment_ack"].name,
-                                   common.qos_profile(CON["segment_ack"].qos))
+    cc, ac = codec.codec("current_cmd"), codec.codec("segment_ack")
+    sc, tc = codec.codec("segment"), codec.codec("truth")
+    cmd_pub = bad.create_publisher(endpoints.msg_class(CON["current_cmd"].type), CON["current_cmd"].name,
+                                   endpoints.qos_profile(CON["current_cmd"].qos))
+    ack_pub = bad.create_publisher(endpoints.msg_class(CON["segment_ack"].type), CON["segment_ack"].name,
+                                   endpoints.qos_profile(CON["segment_ack"].qos))
     answers = iter([(0.2, 0.3), (math.nan, 0.4), (-1.0, 5.0), "junk", (0.6, math.inf)] + [(0.1, 0.1)] * 100)
     truth = []
     i_f, i_r = CON["truth"].names.index("i_f"), CON["truth"].names.index("i_r")
@@ -183,19 +183,19 @@ def test_plant_counts_and_clips_bad_commands(ros_context, graph):
         if (stamp // 1_000_000) % 2 == 0:
             a = next(answers)
             if a == "junk":                          # a JointState with the wrong names
-                m = common.msg_class(CON["current_cmd"].type)()
-                m.header.stamp = common.ns_to_time(stamp)
+                m = endpoints.msg_class(CON["current_cmd"].type)()
+                m.header.stamp = codec.ns_to_time(stamp)
                 m.name, m.position = ["x"], [1.0]
                 cmd_pub.publish(m)
                 cmd_pub.publish(cc.encode(stamp, [0.5, 0.5]))
             else:
                 cmd_pub.publish(cc.encode(stamp, list(a)))
 
-    bad.create_subscription(common.msg_class(CON["truth"].type), CON["truth"].name, on_truth,
-                            common.qos_profile(CON["truth"].qos, min_depth=1000), raw=True)
-    bad.create_subscription(common.msg_class(CON["segment"].type), CON["segment"].name,
+    bad.create_subscription(endpoints.msg_class(CON["truth"].type), CON["truth"].name, on_truth,
+                            endpoints.qos_profile(CON["truth"].qos, min_depth=1000), raw=True)
+    bad.create_subscription(endpoints.msg_class(CON["segment"].type), CON["segment"].name,
                             lambda d: ack_pub.publish(ac.encode(sc.decode(d)[0], [sc.decode(d)[1][0]])),
-                            common.qos_profile(CON["segment"].qos), raw=True)
+                            endpoints.qos_profile(CON["segment"].qos), raw=True)
     ex = graph(EventsExecutor(context=ros_context))
     ex.add_node(plant)
     ex.add_node(bad)
@@ -214,10 +214,10 @@ def test_plant_counts_and_clips_bad_commands(ros_context, graph):
     assert int(plant.sim.clipped.sum()) == 4
     diag = {}
     dn = graph(Node("diag_probe", context=ros_context))
-    dn.create_subscription(common.msg_class(CON["diagnostics"].type), CON["diagnostics"].name,
+    dn.create_subscription(endpoints.msg_class(CON["diagnostics"].type), CON["diagnostics"].name,
                            lambda m: diag.update({kv.key: kv.value for st in m.status
                                                   if st.name.startswith("plant") for kv in st.values}),
-                           common.qos_profile(CON["diagnostics"].qos))
+                           endpoints.qos_profile(CON["diagnostics"].qos))
     ex.add_node(dn)
     spin_until(ex, lambda: dn.count_publishers(CON["diagnostics"].name) > 0, what="no diag")
     spin_for(ex, 0.1)
@@ -242,11 +242,11 @@ def test_sigkilled_controller_plant_falls_back_and_a_new_controller_takes_over(r
                 diag.update({kv.key: kv.value for kv in st.values})
                 diag["_level"] = st.level[0] if isinstance(st.level, bytes) else int(st.level)
 
-    obs.create_subscription(common.msg_class(con["diagnostics"].type), con["diagnostics"].name,
-                            on_diag, common.qos_profile(con["diagnostics"].qos, min_depth=100))
-    obs.create_subscription(common.msg_class(con["current_cmd"].type), con["current_cmd"].name,
+    obs.create_subscription(endpoints.msg_class(con["diagnostics"].type), con["diagnostics"].name,
+                            on_diag, endpoints.qos_profile(con["diagnostics"].qos, min_depth=100))
+    obs.create_subscription(endpoints.msg_class(con["current_cmd"].type), con["current_cmd"].name,
                             lambda d: cmds.__setitem__(0, cmds[0] + 1),
-                            common.qos_profile(con["current_cmd"].qos, min_depth=1000), raw=True)
+                            endpoints.qos_profile(con["current_cmd"].qos, min_depth=1000), raw=True)
     ex = graph(EventsExecutor(context=ros_context))
     ex.add_node(obs)
     ctrl = _controller_proc()

@@ -17,7 +17,7 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 
 from mr_halfcar_ros.contract import load_contract
-from mr_halfcar_ros.nodes import common
+from mr_halfcar_ros.nodes import codec, endpoints
 from mr_halfcar_ros.nodes import graph as run_graph
 from mr_halfcar_ros.nodes.controller_node import ControllerNode
 from mr_halfcar_ros.nodes.plant_node import PlantNode, make_program
@@ -126,12 +126,12 @@ def test_full_disk_sets_the_bag_aside_with_a_clear_error(ros_context, graph, tmp
     storage.bio = _FullDisk(storage.bio, 10_000)
     node = graph(Node("feeder", context=ros_context))
     t = load_contract()["truth"]
-    pub = node.create_publisher(common.msg_class(t.type), t.name, common.qos_profile(t.qos, min_depth=1000))
+    pub = node.create_publisher(endpoints.msg_class(t.type), t.name, endpoints.qos_profile(t.qos, min_depth=1000))
     ex = graph(EventsExecutor(context=ros_context))
     ex.add_node(node)
     ex.add_node(rec)
     spin_until(ex, lambda: pub.get_subscription_count() > 0, 20.0, "no match")
-    tc = common.codec("truth")
+    tc = codec.codec("truth")
     for k in range(100):
         pub.publish(tc.encode(k * 1_000_000, np.zeros(tc.n)))
     spin_until(ex, lambda: rec.counts["truth"] == 100, 20.0, "not received")
@@ -158,12 +158,12 @@ def test_full_tmpfs_recorder_process_exits_3_and_sets_the_bag_aside(ros_context,
         try:
             node = graph(Node("feeder", context=ros_context))
             t = load_contract()["truth"]
-            pub = node.create_publisher(common.msg_class(t.type), t.name,
-                                        common.qos_profile(t.qos, min_depth=1000))
+            pub = node.create_publisher(endpoints.msg_class(t.type), t.name,
+                                        endpoints.qos_profile(t.qos, min_depth=1000))
             ex = graph(EventsExecutor(context=ros_context))
             ex.add_node(node)
             spin_until(ex, lambda: pub.get_subscription_count() > 0, 30.0, "no match", [proc])
-            tc = common.codec("truth")
+            tc = codec.codec("truth")
             for k in range(1000):                        # ~0.5 MB: far more than 64 kB
                 pub.publish(tc.encode(k * 1_000_000, np.zeros(tc.n)))
                 if k % 50 == 0:

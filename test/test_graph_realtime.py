@@ -9,7 +9,7 @@ from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
 
 from mr_halfcar_ros.contract import load_contract
-from mr_halfcar_ros.nodes import common
+from mr_halfcar_ros.nodes import endpoints
 
 DWELL = 3.0
 
@@ -26,11 +26,11 @@ def test_realtime_plant_and_controller_processes(ros_context, graph, tmp_path):
 
     for key, name in (("truth", "truth"), ("current_cmd", "cmd")):
         t = con[key]
-        node.create_subscription(common.msg_class(t.type), t.name,
+        node.create_subscription(endpoints.msg_class(t.type), t.name,
                                  lambda d, name=name: counts.__setitem__(name, counts[name] + 1),
-                                 common.qos_profile(t.qos, min_depth=1000), raw=True)
+                                 endpoints.qos_profile(t.qos, min_depth=1000), raw=True)
     t = con["diagnostics"]
-    node.create_subscription(common.msg_class(t.type), t.name, on_diag, common.qos_profile(t.qos))
+    node.create_subscription(endpoints.msg_class(t.type), t.name, on_diag, endpoints.qos_profile(t.qos))
     ex = graph(EventsExecutor(context=ros_context))
     ex.add_node(node)
     ctrl = start_process(console("mr-halfcar-controller", "mr_halfcar_ros.nodes.controller_node")

@@ -4,7 +4,7 @@ and whatever the user set is kept."""
 import os
 from pathlib import Path
 
-from mr_halfcar_ros.nodes import common
+from mr_halfcar_ros.nodes import process
 from mr_halfcar_ros.nodes import graph as run_graph
 from mr_halfcar_ros.offline.cli import UsageError
 
@@ -13,13 +13,13 @@ ROOT = Path(__file__).resolve().parents[1]
 
 def test_isolation_defaults_and_user_values_kept():
     env = {}
-    common.isolation_defaults(env)
+    process.isolation_defaults(env)
     assert env == {"ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST"}
     env = {}
-    common.isolation_defaults(env, private_domain=True)
+    process.isolation_defaults(env, private_domain=True)
     assert env["ROS_AUTOMATIC_DISCOVERY_RANGE"] == "LOCALHOST" and 82 <= int(env["ROS_DOMAIN_ID"]) <= 101
     env = {"ROS_AUTOMATIC_DISCOVERY_RANGE": "SUBNET", "ROS_DOMAIN_ID": "7"}
-    common.isolation_defaults(env, private_domain=True)
+    process.isolation_defaults(env, private_domain=True)
     assert env == {"ROS_AUTOMATIC_DISCOVERY_RANGE": "SUBNET", "ROS_DOMAIN_ID": "7"}
 
 
@@ -44,7 +44,7 @@ def test_node_processes_default_to_localhost(monkeypatch):
     calls = []
     monkeypatch.setattr(rclpy, "init", lambda **kw: calls.append(
         os.environ.get("ROS_AUTOMATIC_DISCOVERY_RANGE")))
-    stop = common.init_process(["x"])
+    stop = process.init_process(["x"])
     stop.restore()
     assert calls == ["LOCALHOST"]
 

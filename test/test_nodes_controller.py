@@ -11,7 +11,7 @@ from rclpy.parameter import Parameter, parameter_value_to_python
 from rclpy.parameter_client import AsyncParameterClient
 
 from mr_halfcar_ros.contract import load_contract
-from mr_halfcar_ros.nodes import common
+from mr_halfcar_ros.nodes import codec, endpoints
 from mr_halfcar_ros.nodes.controller_node import ControllerNode
 from mr_halfcar_ros.nodes.plant_node import PlantNode, make_program
 
@@ -27,10 +27,10 @@ def _graph(ctx, add, **ctrl):
     client_node = add(Node("test_param_client", context=ctx))
     cmds = []
     t = load_contract()["current_cmd"]
-    codec = common.codec("current_cmd")
-    client_node.create_subscription(common.msg_class(t.type), t.name,
-                                    lambda d: cmds.append(codec.decode(d)),
-                                    common.qos_profile(t.qos, min_depth=10000), raw=True)
+    cmd_codec = codec.codec("current_cmd")
+    client_node.create_subscription(endpoints.msg_class(t.type), t.name,
+                                    lambda d: cmds.append(cmd_codec.decode(d)),
+                                    endpoints.qos_profile(t.qos, min_depth=10000), raw=True)
     ex = add(EventsExecutor(context=ctx))
     for n in (plant, controller, client_node):
         ex.add_node(n)
@@ -144,15 +144,15 @@ def test_timer_trigger_drives_a_realtime_plant_at_the_control_rate(ros_context, 
         Parameter("trigger", value="timer"), Parameter("algorithm", value="skyhook")]))
     probe = graph(Node("probe", context=ctx))
     cmds, truth = [], {}
-    cc, tc = common.codec("current_cmd"), common.codec("truth")
+    cc, tc = codec.codec("current_cmd"), codec.codec("truth")
     i_f, i_r = con["truth"].names.index("i_f"), con["truth"].names.index("i_r")
 
     def on_truth(data):
         stamp, v = tc.decode(data)
         truth[stamp] = (v[i_f], v[i_r])         # the current held over the period ending here
 
-    subs = [probe.create_subscription(common.msg_class(con[key].type), con[key].name, cb,
-                                      common.qos_profile(con[key].qos, min_depth=10000), raw=True)
+    subs = [probe.create_subscription(endpoints.msg_class(con[key].type), con[key].name, cb,
+                                      endpoints.qos_profile(con[key].qos, min_depth=10000), raw=True)
             for key, cb in (("current_cmd", lambda d: cmds.append(cc.decode(d))), ("truth", on_truth))]
     ex = graph(EventsExecutor(context=ctx))
     for n in (plant, controller, probe):

@@ -7,7 +7,7 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 
 from mr_halfcar_ros.contract import load_contract
-from mr_halfcar_ros.nodes import common
+from mr_halfcar_ros.nodes import codec, endpoints
 from mr_halfcar_ros.nodes.plant_node import PlantNode, make_program
 
 
@@ -20,13 +20,13 @@ def test_lockstep_without_controller_falls_back_and_finishes(ros_context, graph)
     con = load_contract()
     probe = graph(Node("probe", context=ctx))
     truth, segments = [], []
-    tc, sc = common.codec("truth"), common.codec("segment")
-    probe.create_subscription(common.msg_class(con["truth"].type), con["truth"].name,
+    tc, sc = codec.codec("truth"), codec.codec("segment")
+    probe.create_subscription(endpoints.msg_class(con["truth"].type), con["truth"].name,
                               lambda d: truth.append(tc.decode(d)),
-                              common.qos_profile(con["truth"].qos, min_depth=10000), raw=True)
-    probe.create_subscription(common.msg_class(con["segment"].type), con["segment"].name,
+                              endpoints.qos_profile(con["truth"].qos, min_depth=10000), raw=True)
+    probe.create_subscription(endpoints.msg_class(con["segment"].type), con["segment"].name,
                               lambda d: segments.append(sc.decode(d)),
-                              common.qos_profile(con["segment"].qos), raw=True)
+                              endpoints.qos_profile(con["segment"].qos), raw=True)
     ex = graph(EventsExecutor(context=ctx))
     ex.add_node(plant)
     ex.add_node(probe)

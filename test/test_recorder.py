@@ -16,7 +16,7 @@ from rosbags.highlevel import AnyReader
 from rosbags.typesys import Stores, get_typestore
 
 from mr_halfcar_ros.contract import SENSOR_TOPICS, load_contract
-from mr_halfcar_ros.nodes import common
+from mr_halfcar_ros.nodes import codec, endpoints
 from mr_halfcar_ros.nodes import graph as run_graph
 from mr_halfcar_ros.nodes.recorder_node import RecorderError, RecorderNode
 from mr_halfcar_ros.nodes.recorder_node import main as recorder_main
@@ -52,7 +52,7 @@ def test_bag_holds_every_contract_topic_with_expected_counts(tmp_path, storage):
     assert counts["segment"] == counts["segment_ack"] == len(freqs)
     assert counts["run_params"] >= 2 and counts["diagnostics"] >= 2
     # raw CDR, bag time = header stamp = sample time; deserialisable by rosbags
-    tc = common.codec("truth")
+    tc = codec.codec("truth")
     rows = []
     for t, raw, conn in msgs[con["truth"].name]:
         stamp, values = tc.decode(raw)
@@ -60,7 +60,7 @@ def test_bag_holds_every_contract_topic_with_expected_counts(tmp_path, storage):
         rows.append(values)
     assert [t for t, _, _ in msgs[con["truth"].name]] == [k * 1_000_000 for k in range(n)]
     one = TYPESTORE.deserialize_cdr(msgs[con["imu_body_front"].name][7][1], "sensor_msgs/msg/Imu")
-    assert common.stamp_ns(one) == 7_000_000 and one.header.frame_id == "body_front"
+    assert codec.stamp_ns(one) == 7_000_000 and one.header.frame_id == "body_front"
     # the bag reproduces the run's transmissibilities (eq. 20-23 over the evaluation window)
     truth = np.array(rows).reshape(len(freqs), int(dwell * 1000), -1)
     names = con["truth"].names
@@ -107,7 +107,7 @@ def test_recorder_process_leaves_a_complete_bag_on_signal(tmp_path, ros_context,
         con = load_contract()
         node = graph(Node("feeder", context=ros_context))
         t = con["truth"]
-        pub = node.create_publisher(common.msg_class(t.type), t.name, common.qos_profile(t.qos, min_depth=1000))
+        pub = node.create_publisher(endpoints.msg_class(t.type), t.name, endpoints.qos_profile(t.qos, min_depth=1000))
         ex = graph(EventsExecutor(context=ros_context))
         ex.add_node(node)
         end = time.monotonic() + 30.0
@@ -115,7 +115,7 @@ def test_recorder_process_leaves_a_complete_bag_on_signal(tmp_path, ros_context,
             assert proc.poll() is None, proc.communicate()[0]
             assert time.monotonic() < end, "recorder never subscribed"
             ex.spin_once(timeout_sec=0.05)
-        tc = common.codec("truth")
+        tc = codec.codec("truth")
         for k in range(300):
             pub.publish(tc.encode(k * 1_000_000, np.full(tc.n, float(k))))
             if k % 50 == 0:

@@ -16,7 +16,7 @@ from mr_halfcar_ros.control.estimator import VelocityEstimator
 from mr_halfcar_ros.control.runtime import ControllerRuntime
 from mr_halfcar_ros.control.safety import safe_currents
 from mr_halfcar_ros.model.damper import inverse_tanh_current
-from mr_halfcar_ros.nodes import common
+from mr_halfcar_ros.nodes import codec
 from mr_halfcar_ros.params import load_controller_params, load_model_params
 from mr_halfcar_ros.signals import SensorReadings
 
@@ -142,7 +142,7 @@ STAMPS = st.integers(min_value=0, max_value=(2**31 - 1) * 10**9 + 999_999_999)
 @given(stamp=STAMPS, data=st.data())
 def test_codecs_round_trip_any_values_bit_for_bit(stamp, data):
     for key in ("current_cmd", "truth", "imu_body_front", "damper_stroke"):
-        c = common.codec(key)
+        c = codec.codec(key)
         values = data.draw(st.lists(any_float, min_size=c.n, max_size=c.n))
         s, back = c.decode(c.encode(stamp, values))
         assert s == stamp
@@ -155,7 +155,7 @@ def test_codecs_round_trip_any_values_bit_for_bit(stamp, data):
 @given(names=st.lists(st.sampled_from(["i_f", "i_r", "x", ""]), max_size=4),
        pos=st.lists(any_float, max_size=4))
 def test_command_decoding_of_foreign_messages_is_a_value_error_or_a_full_vector(names, pos):
-    c = common.codec("current_cmd")
+    c = codec.codec("current_cmd")
     msg = c.cls()
     msg.name, msg.position = names, pos
     try:
@@ -168,7 +168,7 @@ def test_command_decoding_of_foreign_messages_is_a_value_error_or_a_full_vector(
 @PROP
 @given(row=any_row)
 def test_sensor_codec_then_runtime_never_commands_nan(row):
-    sc = common.SensorCodec()
+    sc = codec.SensorCodec()
     back = np.full(7, np.nan)
     for key, data in sc.encode(5_000_000, list(row)).items():
         sc.decode_into(key, data, back)

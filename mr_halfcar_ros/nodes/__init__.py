@@ -1,6 +1,11 @@
-"""The ROS 2 nodes of mr_halfcar_ros: plant, controller, recorder (thin wrappers around the core).
+"""The ROS 2 side of mr_halfcar_ros: the plant, controller and recorder nodes (thin wrappers
+around model/, control/ and accel/) and the one-process graph `mr-halfcar-run` (graph.py).
 
-`common` holds the rclpy-side helpers: QoS and message classes from the topic contract, the
-message <-> signal codecs (the one place that maps message fields to signals), stamps and
-diagnostics.
+What the nodes share, one concern per module:
+- endpoints: message class, QoS and publisher / subscription of a contract topic key;
+- codec: message <-> signal codecs (the one place that maps message fields to signals), stamps;
+- diagnostics: period and latency statistics, DiagnosticArray;
+- parameters, declarations: the declaration table of each node and its use;
+- scheduler: when the plant publishes, advances and waits (lockstep, real time), no rclpy;
+- process: signal handling, discovery isolation, a node executable's main loop.
 """

@@ -43,19 +43,17 @@ import sys
 import time
 
 import numpy as np
-from rcl_interfaces.msg import (
-    FloatingPointRange,
-    IntegerRange,
-    ParameterDescriptor,
-    SetParametersResult,
-)
+from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 
 from mr_halfcar_ros.accel.backend import kernels_for, make_runtime, warm_up
-from mr_halfcar_ros.contract import SENSOR_TOPICS, load_contract
+from mr_halfcar_ros.contract import SENSOR_TOPICS
 from mr_halfcar_ros.control.laws import make_controller
-from mr_halfcar_ros.nodes import common
+from mr_halfcar_ros.nodes import declarations, parameters, process
+from mr_halfcar_ros.nodes.codec import SensorCodec, codec, truth_from_row
+from mr_halfcar_ros.nodes.diagnostics import PeriodStats, Stats, diagnostic_array, latency_summary
+from mr_halfcar_ros.nodes.endpoints import publisher, subscription
 from mr_halfcar_ros.params import (
     ControllerParams,
     ParameterError,
@@ -66,29 +64,13 @@ from mr_halfcar_ros.params import (
 from mr_halfcar_ros.signals import Estimates, GroundTruth
 
 NODE_NAME = "controller"
-EXTRA = {"reset_on_segment", "trigger", "sensor_qos", "model_file"}
 
 
-def controller_descriptors(read_only=("ideal_sensing",)) -> dict[str, ParameterDescriptor]:
-    """ROS descriptors for every ControllerParams field, from params.describe (one source of
-    ranges and documentation)."""
-    out = {}
-    for name, meta in describe(ControllerParams).items():
-        doc = meta.get("doc") or name
-        kw = {"description": doc, "read_only": name in read_only}
-        lo, hi = meta.get("lo"), meta.get("hi")
-        if meta.get("choices"):
-            kw["additional_constraints"] = "one of: " + ", ".join(meta["choices"])
-            kw["description"] = f"{doc} ({' | '.join(meta['choices'])})"
-        if meta["type"] in ("float", float) and lo is not None and hi is not None:
-            kw["floating_point_range"] = [FloatingPointRange(from_value=float(lo), to_value=float(hi),
-                                                             step=0.0)]
-            if meta.get("lo_open"):
-                kw["additional_constraints"] = f"> {lo}"
-        elif meta["type"] in ("int", int) and lo is not None and hi is not None:
-            kw["integer_range"] = [IntegerRange(from_value=int(lo), to_value=int(hi), step=1)]
-        out[name] = ParameterDescriptor(**kw)
-    return out
+def controller_descriptors() -> dict[str, ParameterDescriptor]:
+    """ROS descriptors of every ControllerParams field (from params.describe, via the node's
+    declaration table: one source of ranges and documentation)."""
+    return {p.name: p.descriptor() for p in declarations.controller_table()
+            if p.name in describe(ControllerParams)}
 
 
 class ControllerNode(Node):
@@ -96,35 +78,15 @@ class ControllerNode(Node):
                  node_name: str = NODE_NAME) -> None:
         super().__init__(node_name, context=context, parameter_overrides=parameter_overrides,
                          cli_args=cli_args)
-        defaults = load_controller_params()
-        for name, desc in controller_descriptors().items():
-            self.declare_parameter(name, getattr(defaults, name), desc)
-        d = ParameterDescriptor
-        self.declare_parameter("reset_on_segment", True, d(
-            description="reset estimator and adaptive state at each announced excitation segment "
-                        "(emulation; false on a real vehicle)"))
-        self.declare_parameter("trigger", "sample", d(
-            description="'sample': control at every control instant of the sensor stream "
-                        "(deterministic); 'timer': 500 Hz timer on the latest estimate",
-            additional_constraints="one of: sample, timer"))
-        self.declare_parameter("sensor_qos", "auto", d(
-            description="sensor subscriptions: 'auto' (reliable with use_sim_time, else best "
-                        "effort), 'best_effort' or 'reliable'", read_only=True))
-        self.declare_parameter("model_file", "", d(
-            description="YAML overriding msg_configs/model.yaml ('' = the paper's model)",
-            read_only=True))
-        common.refuse_unknown_overrides(self, common.PLANT_PARAMETERS + common.RECORDER_PARAMETERS)
+        self.table = declarations.controller_table()
+        parameters.declare(self, self.table,
+                           known_elsewhere=declarations.known_to_others("controller"))
         try:
             self.cp = load_controller_params(overrides={
                 n: self.get_parameter(n).value for n in describe(ControllerParams)})
             self.mp = load_model_params(self.get_parameter("model_file").value or None)
         except ParameterError as exc:
             raise ValueError(str(exc)) from None
-        for name, allowed in (("trigger", ("sample", "timer")),
-                              ("sensor_qos", ("auto", "best_effort", "reliable"))):
-            if self.get_parameter(name).value not in allowed:
-                raise ValueError(f"{name} = {self.get_parameter(name).value!r}: must be one of "
-                                 f"{', '.join(allowed)}")
         warm_up(self.mp, self.cp)          # before anyone sees this node: no slow first command
         self.runtime = make_runtime(self.cp, self.mp, 1)
         self.dt_ns = int(round(self.mp.timing.dt * 1e9))
@@ -133,24 +95,17 @@ class ControllerNode(Node):
         self.ideal = bool(self.cp.ideal_sensing)
         self.reset_on_segment = bool(self.get_parameter("reset_on_segment").value)
         self.trigger = self.get_parameter("trigger").value
-        c = self.contract = load_contract()
         use_sim = bool(self.get_parameter("use_sim_time").value)
         qos_choice = self.get_parameter("sensor_qos").value
         sensor_rel = {"auto": "reliable" if use_sim else "best_effort",
                       "best_effort": "best_effort", "reliable": "reliable"}[qos_choice]
-        self.sensor_codec = common.SensorCodec(c)
-        self.truth_codec = common.codec("truth")
-        self.cmd_codec = common.codec("current_cmd")
-        self.seg_codec = common.codec("segment")
-        self.ack_codec = common.codec("segment_ack")
-        self.pub_cmd = self.create_publisher(common.msg_class(c["current_cmd"].type),
-                                             c["current_cmd"].name, common.qos_profile(c["current_cmd"].qos))
-        self.pub_ack = self.create_publisher(common.msg_class(c["segment_ack"].type),
-                                             c["segment_ack"].name, common.qos_profile(c["segment_ack"].qos))
-        self.pub_params = self.create_publisher(common.msg_class(c["run_params"].type),
-                                                c["run_params"].name, common.qos_profile(c["run_params"].qos))
-        self.pub_diag = self.create_publisher(common.msg_class(c["diagnostics"].type),
-                                              c["diagnostics"].name, common.qos_profile(c["diagnostics"].qos))
+        self.sensor_codec = SensorCodec()
+        self.truth_codec, self.cmd_codec = codec("truth"), codec("current_cmd")
+        self.seg_codec, self.ack_codec = codec("segment"), codec("segment_ack")
+        self.pub_cmd = publisher(self, "current_cmd")
+        self.pub_ack = publisher(self, "segment_ack")
+        self.pub_params = publisher(self, "run_params")
+        self.pub_diag = publisher(self, "diagnostics")
         # sample synchronisation and segment state
         self.pending: dict[int, list] = {}        # stamp -> [row, mask, first arrival wall ns]
         self.seg_starts: list[tuple[int, int]] = []   # armed (start stamp, index), sorted
@@ -162,22 +117,15 @@ class ControllerNode(Node):
         self.unacked: list[tuple[int, int]] = []
         self.acked: set[tuple[int, int]] = set()
         self._pending_cp: ControllerParams | None = None
-        self.inputs = []
+        depth = 1000 if use_sim else 0
         if self.ideal:
-            t = c["truth"]
-            self.inputs.append(self.create_subscription(
-                common.msg_class(t.type), t.name, self._on_truth,
-                common.qos_profile(t.qos, min_depth=1000 if use_sim else 0), raw=True))
+            self.inputs = [subscription(self, "truth", self._on_truth, min_depth=depth)]
         else:
             self._full = (1 << len(SENSOR_TOPICS)) - 1
-            for bit, key in enumerate(SENSOR_TOPICS):
-                t = c[key]
-                self.inputs.append(self.create_subscription(
-                    common.msg_class(t.type), t.name, self._sensor_cb(key, 1 << bit),
-                    common.qos_profile(t.qos, reliability=sensor_rel, min_depth=1000 if use_sim else 0),
-                    raw=True))
-        self.create_subscription(common.msg_class(c["segment"].type), c["segment"].name,
-                                 self._on_segment, common.qos_profile(c["segment"].qos), raw=True)
+            self.inputs = [subscription(self, key, self._sensor_cb(key, 1 << bit),
+                                        reliability=sensor_rel, min_depth=depth)
+                           for bit, key in enumerate(SENSOR_TOPICS)]
+        subscription(self, "segment", self._on_segment)
         # statistics
         self.wall = Clock(clock_type=ClockType.STEADY_TIME)
         self.n_samples = 0
@@ -186,10 +134,10 @@ class ControllerNode(Node):
         self.n_saturated = 0
         self.n_missed_periods = 0
         self.last_cmd_stamp: int | None = None
-        self.sample_stats = common.PeriodStats(self.mp.timing.dt)
-        self.cmd_stats = common.PeriodStats(1.0 / self.mp.timing.control_rate_hz)
-        self.lat_stamp = common.Stats()
-        self.lat_proc = common.Stats()
+        self.sample_stats = PeriodStats(self.mp.timing.dt)
+        self.cmd_stats = PeriodStats(1.0 / self.mp.timing.control_rate_hz)
+        self.lat_stamp = Stats()
+        self.lat_proc = Stats()
         self.create_timer(1.0, self.publish_diagnostics, clock=self.wall)
         self.create_timer(0.01, self._ack_pending, clock=self.wall)
         # safety: sensor watchdog (wall clock; not in lockstep) and fault counters
@@ -225,6 +173,9 @@ class ControllerNode(Node):
         changes, other = {}, {}
         for p in params:
             (changes if p.name in self.cp.__dataclass_fields__ else other)[p.name] = p.value
+        reasons = parameters.problems(self.table, {**changes, **other})
+        if reasons:
+            return SetParametersResult(successful=False, reason="; ".join(reasons))
         if "trigger" in other and other["trigger"] != self.trigger:
             return SetParametersResult(successful=False, reason="trigger can only be set at start-up "
                                        "(allowed: sample, timer)")
@@ -256,7 +207,7 @@ class ControllerNode(Node):
         self.publish_run_params()
 
     def publish_run_params(self) -> None:
-        self.pub_params.publish(common.string_msg(common.parameters_yaml(self)))
+        self.pub_params.publish(parameters.run_params_msg(self))
 
     # ------------------------------------------------------------------ inputs
     def _sensor_cb(self, key: str, bit: int):
@@ -296,7 +247,7 @@ class ControllerNode(Node):
         except Exception:
             self.n_invalid_msgs += 1
             return
-        self._process(stamp, None, common.truth_from_row(values), time.monotonic_ns())
+        self._process(stamp, None, truth_from_row(values), time.monotonic_ns())
 
     def _on_segment(self, data: bytes) -> None:
         stamp, values = self.seg_codec.decode(data)
@@ -433,8 +384,8 @@ class ControllerNode(Node):
                 "sample_rate_hz": s["rate_hz"], "command_rate_hz": cs["rate_hz"],
                 "command_period_p99_ms": cs["period_p99_ms"],
                 "command_period_jitter_p99_ms": cs["jitter_p99_ms"],
-                **common.latency_summary(self.lat_stamp, "stamp_to_command_latency"),
-                **common.latency_summary(self.lat_proc, "processing_latency"),
+                **latency_summary(self.lat_stamp, "stamp_to_command_latency"),
+                **latency_summary(self.lat_proc, "processing_latency"),
                 "samples": self.n_samples, "commands": self.n_cmds,
                 "dropped_samples": self.n_dropped,
                 "missed_periods": self.n_missed_periods,
@@ -460,13 +411,13 @@ class ControllerNode(Node):
             level, msg = 1, "no sensor data yet"
         else:
             level, msg = 0, "ok"
-        self.pub_diag.publish(common.diagnostic_array(
+        self.pub_diag.publish(diagnostic_array(
             self.get_clock().now().nanoseconds, f"{self.get_name()}: MR damper controller",
             "mr_halfcar_controller", level, msg, vals))
 
 
 def main(argv=None) -> int:
-    return common.run_node("mr-halfcar-controller", argv, ControllerNode)
+    return process.run_node("mr-halfcar-controller", argv, ControllerNode)
 
 
 if __name__ == "__main__":

@@ -233,7 +233,7 @@ def run(args: argparse.Namespace) -> dict:
     lockstep = args.mode == "lockstep"
     from rclpy.signals import SignalHandlerOptions
 
-    from mr_halfcar_ros.nodes.common import install_stop_handlers
+    from mr_halfcar_ros.nodes.process import install_stop_handlers
     ctx = rclpy.Context()
     rclpy.init(args=["mr-halfcar-run", *ros_args], context=ctx,
                signal_handler_options=SignalHandlerOptions.NO)
@@ -298,7 +298,7 @@ def run(args: argparse.Namespace) -> dict:
                   f"({', '.join(c.name for c in configs)}) x {len(phases)} phase(s) x {len(freqs)} "
                   f"frequencies = {len(plan)} segments of {args.dwell:g} s"
                   + (f", bag {args.bag}" if args.bag else ""), file=sys.stderr, flush=True)
-        gc.freeze()          # the long-lived set-up out of the collector's scans (common.run_node)
+        gc.freeze()          # the long-lived set-up out of the collector's scans (process.run_node)
         t0 = time.perf_counter()
         from rclpy.task import Future
         plant.done_future = Future()
@@ -405,8 +405,8 @@ def main(argv: Sequence[str] | None = None) -> int:
 def _run_command(argv: Sequence[str] | None) -> int:
     args = build_parser().parse_args(argv)
     # one process: a private domain and localhost discovery unless the user set them
-    from mr_halfcar_ros.nodes import common
-    common.isolation_defaults(private_domain=True)
+    from mr_halfcar_ros.nodes.process import isolation_defaults
+    isolation_defaults(private_domain=True)
     out = run(args)
     s = out["summary"]
     if not args.quiet:

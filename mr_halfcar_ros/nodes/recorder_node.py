@@ -30,12 +30,13 @@ from datetime import datetime
 from pathlib import Path
 
 import yaml
-from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.node import Node
 from rclpy.serialization import deserialize_message
 
 from mr_halfcar_ros.contract import SENSOR_TOPICS, QosSpec, load_contract
-from mr_halfcar_ros.nodes import common
+from mr_halfcar_ros.nodes import declarations, parameters, process
+from mr_halfcar_ros.nodes.codec import has_leading_stamp, stamp_from_cdr
+from mr_halfcar_ros.nodes.endpoints import msg_class, subscription
 
 NODE_NAME = "recorder"
 
@@ -76,28 +77,14 @@ class RecorderNode(Node):
                  node_name: str = NODE_NAME) -> None:
         super().__init__(node_name, context=context, parameter_overrides=parameter_overrides,
                          cli_args=cli_args)
-        d = ParameterDescriptor
         contract = load_contract()
-        self.declare_parameter("bag", "", d(description="bag directory to create (must not exist); "
-                                                         "'' = halfcar_<date>_<time>", read_only=True))
-        self.declare_parameter("storage", "mcap", d(description="'mcap' (default) or 'sqlite3'",
-                                                    read_only=True))
-        self.declare_parameter("stamp", "header", d(description="bag timestamps: 'header' (sample "
-                                                                "stamp) or 'receive'", read_only=True))
-        self.declare_parameter("sensor_qos", "best_effort", d(
-            description="sensor subscriptions: 'best_effort' (matches any plant) or 'reliable' "
-                        "(lossless with a lockstep plant)", read_only=True))
-        self.declare_parameter("record_clock", False, d(description="also record /clock",
-                                                        read_only=True))
-        self.declare_parameter("topics", [""], d(description="contract topic keys to record "
-                                                             "([''] = all but clock)", read_only=True))
-        g = lambda n: self.get_parameter(n).value     # noqa: E731
+        try:
+            # (other names are accepted, as they always were: the recorder takes any section)
+            parameters.declare(self, declarations.RECORDER_TABLE, known_elsewhere=None)
+        except ValueError as exc:          # e.g. storage = 'zip': the recorder's own error
+            raise RecorderError(str(exc)) from None
+        g = lambda n: self.get_parameter(n).value
         storage, stamp, sensor_qos = g("storage"), g("stamp"), g("sensor_qos")
-        for name, val, allowed in (("storage", storage, ("mcap", "sqlite3")),
-                                   ("stamp", stamp, ("header", "receive")),
-                                   ("sensor_qos", sensor_qos, ("best_effort", "reliable"))):
-            if val not in allowed:
-                raise RecorderError(f"{name} = {val!r}: must be one of {', '.join(allowed)}")
         keys = [k for k in g("topics") if k]
         if not keys:
             keys = [k for k in contract.topics if k != "clock" or g("record_clock")]
@@ -140,18 +127,14 @@ class RecorderNode(Node):
                                               offered_qos_profiles=[_rosbags_qos(t.qos)])
             self.counts[key] = 0
             latched = t.qos.durability == "transient_local"
-            self.create_subscription(common.msg_class(t.type), t.name,
-                                     self._callback(key, conn, common.has_leading_stamp(t.type),
-                                                    latched),
-                                     common.qos_profile(t.qos, reliability=rel, min_depth=1000),
-                                     raw=True)
+            subscription(self, key, self._callback(key, conn, has_leading_stamp(t.type), latched),
+                         reliability=rel, min_depth=1000)
         self.get_logger().info(f"recording {len(keys)} topics to {self.path} ({storage})")
 
     def _callback(self, key: str, conn, leading_stamp: bool, latched: bool):
         write = self.writer.write
         counts = self.counts
         header = self.header_stamps
-        stamp_from_cdr = common.stamp_from_cdr
         is_params = key == "run_params"
         seen: set[bytes] = set()
 
@@ -186,7 +169,7 @@ class RecorderNode(Node):
 
     def _remember_params(self, data: bytes) -> None:
         try:
-            text = deserialize_message(data, common.msg_class("std_msgs/msg/String")).data
+            text = deserialize_message(data, msg_class("std_msgs/msg/String")).data
             doc = yaml.safe_load(text)
             if isinstance(doc, dict):
                 self.run_params.update(doc)
@@ -275,7 +258,7 @@ def main(argv=None) -> int:
             print(f"mr-halfcar-recorder: {exc}", file=sys.stderr)
             return 3
         return 0
-    return common.run_node("mr-halfcar-recorder", argv, RecorderNode,
+    return process.run_node("mr-halfcar-recorder", argv, RecorderNode,
                            finished=lambda n: n.failed is not None, user_errors=(RecorderError,),
                            destroy=close)
 

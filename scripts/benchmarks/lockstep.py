@@ -73,10 +73,10 @@ def bare_nodes(ctx, con, role, steps, bag, args_realtime=False):
     from rclpy.parameter import Parameter
 
     from mr_halfcar_ros.contract import SENSOR_TOPICS
-    from mr_halfcar_ros.nodes import common
+    from mr_halfcar_ros.nodes import endpoints
     tpl = _templates(con)
-    qos = lambda key, rel=None: common.qos_profile(con[key].qos, reliability=rel, min_depth=1000)
-    cls = lambda key: common.msg_class(con[key].type)
+    qos = lambda key, rel=None: endpoints.qos_profile(con[key].qos, reliability=rel, min_depth=1000)
+    cls = lambda key: endpoints.msg_class(con[key].type)
     state = {'done': False, 'k': 0, 't_start': None, 't_end': None}
     nodes = []
     if role == 'rtplant':          # real-time: a 1 kHz wall timer publishes, commands are counted
@@ -104,7 +104,7 @@ def bare_nodes(ctx, con, role, steps, bag, args_realtime=False):
     if role in ('all', 'plant'):
         plant = Node('plant', context=ctx)
         pub_clock = plant.create_publisher(cls('clock'), con['clock'].name,
-                                           common.qos_profile(con['clock'].qos))
+                                           endpoints.qos_profile(con['clock'].qos))
         pubs = [plant.create_publisher(cls(k), con[k].name, qos(k, 'reliable')) for k in SENSOR_TOPICS]
         pub_truth = plant.create_publisher(cls('truth'), con['truth'].name, qos('truth'))
         sensor_tpl = [tpl[k] for k in SENSOR_TOPICS]

@@ -38,7 +38,7 @@ def run_once(args, domain, bare=False):
     from rclpy.node import Node
 
     from mr_halfcar_ros.contract import load_contract
-    from mr_halfcar_ros.nodes import common
+    from mr_halfcar_ros.nodes import endpoints
 
     env = benchlib.ros_env(domain)
     benchlib.set_ros_env(domain)
@@ -52,13 +52,13 @@ def run_once(args, domain, bare=False):
     stamp = benchlib.stamp_ns
 
     t = con['damper_stroke']
-    node.create_subscription(common.msg_class(t.type), t.name,
+    node.create_subscription(endpoints.msg_class(t.type), t.name,
                              lambda d: samples.append((mono(), stamp(d))),
-                             common.qos_profile(t.qos, min_depth=1000), raw=True)
+                             endpoints.qos_profile(t.qos, min_depth=1000), raw=True)
     t = con['current_cmd']
-    node.create_subscription(common.msg_class(t.type), t.name,
+    node.create_subscription(endpoints.msg_class(t.type), t.name,
                              lambda d: cmds.append((mono(), stamp(d))),
-                             common.qos_profile(t.qos, min_depth=1000), raw=True)
+                             endpoints.qos_profile(t.qos, min_depth=1000), raw=True)
 
     def on_diag(msg):
         for st in msg.status:
@@ -67,7 +67,7 @@ def run_once(args, domain, bare=False):
                 diag[key].append((mono(), {kv.key: kv.value for kv in st.values}))
 
     t = con['diagnostics']
-    node.create_subscription(common.msg_class(t.type), t.name, on_diag, common.qos_profile(t.qos))
+    node.create_subscription(endpoints.msg_class(t.type), t.name, on_diag, endpoints.qos_profile(t.qos))
     ex = EventsExecutor(context=ctx)
     ex.add_node(node)
 

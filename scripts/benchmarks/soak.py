@@ -58,7 +58,7 @@ def main(argv=None) -> int:
     from rclpy.node import Node
 
     from mr_halfcar_ros.contract import load_contract
-    from mr_halfcar_ros.nodes import common
+    from mr_halfcar_ros.nodes import endpoints
 
     env = dict(os.environ)
     env["PYTHONPATH"] = os.pathsep.join([str(ROOT), env.get("PYTHONPATH", "")]).rstrip(os.pathsep)
@@ -94,7 +94,7 @@ def main(argv=None) -> int:
                 window[key].append(vals)
 
     t = con["diagnostics"]
-    node.create_subscription(common.msg_class(t.type), t.name, on_diag, common.qos_profile(t.qos))
+    node.create_subscription(endpoints.msg_class(t.type), t.name, on_diag, endpoints.qos_profile(t.qos))
     ex = EventsExecutor(context=ctx)
     ex.add_node(node)
     rows = []

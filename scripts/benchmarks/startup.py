@@ -33,7 +33,7 @@ def main():
     from rclpy.node import Node
 
     from mr_halfcar_ros.contract import load_contract
-    from mr_halfcar_ros.nodes import common
+    from mr_halfcar_ros.nodes import endpoints
 
     domain = benchlib.private_domain() + 3
     env = benchlib.ros_env(domain)
@@ -46,13 +46,13 @@ def main():
     node = Node('bench_startup_observer', context=ctx)
     first = []
     t = con['current_cmd']
-    node.create_subscription(common.msg_class(t.type), t.name,
+    node.create_subscription(endpoints.msg_class(t.type), t.name,
                              lambda d: first.append(time.perf_counter()) if not first else None,
-                             common.qos_profile(t.qos), raw=True)
+                             endpoints.qos_profile(t.qos), raw=True)
     seen = []
     t = con['damper_stroke']
-    node.create_subscription(common.msg_class(t.type), t.name, lambda d: seen.append(1) if not seen else None,
-                             common.qos_profile(t.qos), raw=True)
+    node.create_subscription(endpoints.msg_class(t.type), t.name, lambda d: seen.append(1) if not seen else None,
+                             endpoints.qos_profile(t.qos), raw=True)
     ex = EventsExecutor(context=ctx)
     ex.add_node(node)
     plant = subprocess.Popen(benchlib.console('mr-halfcar-plant', 'mr_halfcar_ros.nodes.plant_node')

@@ -1,0 +1,123 @@
+"""The declaration tables of the package's three nodes (see `nodes.parameters`): every parameter's
+name, default, range or choices, description and whether it is read-only, in one place per node.
+A '/**' section of a --params-file reaches every node, so each node accepts the others' names
+(`known_elsewhere`) and refuses only names that no node knows."""
+from __future__ import annotations
+
+from functools import cache
+
+from mr_halfcar_ros.nodes.parameters import Param, names, positive_floats
+from mr_halfcar_ros.params import (
+    ControllerParams,
+    describe,
+    load_controller_params,
+    load_model_params,
+)
+
+# the paper's sweep (docs/model.md): 1.0 .. 10.0 Hz in steps of 0.1 Hz
+PAPER_SWEEP = [round(1.0 + 0.1 * j, 10) for j in range(91)]
+BACKENDS = ("auto", "numba", "numpy")
+MODEL_FILE = Param("model_file", "", "YAML overriding msg_configs/model.yaml ('' = the paper's "
+                   "model)", read_only=True)
+
+
+@cache
+def plant_table() -> tuple[Param, ...]:
+    mp = load_model_params()
+    return (
+        Param("frequencies", PAPER_SWEEP, "bump frequencies of the program, Hz, in order (each "
+              "> 0); one segment each", check=positive_floats("frequencies", "Hz")),
+        Param("phase", "in", "rear wheel excitation: 'in' (in phase) or 'anti' (antiphase, "
+              "delayed by 1/(2f))", choices=("in", "anti")),
+        Param("dwell", 8.0, "segment length, s (each segment starts from rest)",
+              lo=0.002, hi=3600.0),
+        Param("eval_window", 4.0, "evaluation window at the end of each segment, s "
+              "(0 < eval_window <= dwell)", lo=0.001, hi=3600.0),
+        Param("amplitude", mp.road.amplitude, "bump velocity amplitude A, m/s",
+              lo=1e-6, hi=100.0),
+        Param("mode", "realtime", "'realtime' (1 kHz wall timer) or 'lockstep' (publishes "
+              "/clock, waits for each command)", choices=("realtime", "lockstep"),
+              read_only=True),
+        Param("backend", "auto", "the plant's arithmetic: 'numba' (compiled kernels), 'numpy' "
+              "(reference, several times slower) or 'auto' (numba where it imports); real time "
+              "refuses a numpy plant that was not asked for by name", choices=BACKENDS,
+              read_only=True),
+        Param("command_timeout", 0.5, "wall-clock time without the expected command before "
+              "the fallback applies, s", lo=0.001, hi=600.0),
+        Param("fallback", "hold", "on command timeout: 'hold' the last command or 'failsafe' "
+              "(apply failsafe_current)", choices=("hold", "failsafe")),
+        Param("failsafe_current", load_controller_params().failsafe_current,
+              "current of the 'failsafe' fallback, A (default: the controller's "
+              "failsafe_current, a medium current that keeps the car damped)",
+              lo=0.0, hi=mp.bouc_wen.i_max),
+        Param("wait_for_controller", 10.0, "before the first segment, wait up to this long "
+              "(wall, s) for a controller to match the topics; 0: do not wait",
+              lo=0.0, hi=3600.0),
+        Param("sensor_qos", "auto", "sensor topic reliability: 'auto' (reliable in lockstep, "
+              "the contract's best effort in realtime), 'contract', 'reliable' or 'best_effort'",
+              choices=("auto", "contract", "reliable", "best_effort"), read_only=True),
+        Param("max_catchup", 10, "realtime: most plant steps per timer tick when late (a tick "
+              "up to this many periods late catches up; later, the plant slips whole control "
+              "periods)", lo=1, hi=100),
+        MODEL_FILE,
+    )
+
+
+CONTROLLER_EXTRA = (
+    Param("reset_on_segment", True, "reset estimator and adaptive state at each announced "
+          "excitation segment (emulation; false on a real vehicle)"),
+    Param("trigger", "sample", "'sample': control at every control instant of the sensor stream "
+          "(deterministic); 'timer': 500 Hz timer on the latest estimate",
+          choices=("sample", "timer")),
+    Param("sensor_qos", "auto", "sensor subscriptions: 'auto' (reliable with use_sim_time, else "
+          "best effort), 'best_effort' or 'reliable'", choices=("auto", "best_effort", "reliable"),
+          read_only=True),
+    MODEL_FILE,
+)
+
+
+def _controller_param(name: str, meta: dict, default, read_only: bool) -> Param:
+    doc = meta.get("doc") or name
+    choices = tuple(meta.get("choices") or ())
+    lo, hi = meta.get("lo"), meta.get("hi")
+    if meta["type"] not in ("float", float, "int", int) or lo is None or hi is None:
+        lo = hi = None
+    constraints = f"> {lo}" if meta.get("lo_open") and lo is not None and meta["type"] in (
+        "float", float) else ""
+    if choices:
+        doc = f"{doc} ({' | '.join(choices)})"
+    return Param(name, default, doc, lo=lo, hi=hi, choices=choices, read_only=read_only,
+                 constraints=constraints)
+
+
+@cache
+def controller_table() -> tuple[Param, ...]:
+    """Every ControllerParams field (ranges and text from `params.describe`, defaults from
+    msg_configs/controller.yaml; `ideal_sensing` fixed at start-up), then the node's own."""
+    defaults = load_controller_params()
+    fields = tuple(_controller_param(n, meta, getattr(defaults, n), n == "ideal_sensing")
+                   for n, meta in describe(ControllerParams).items())
+    return fields + CONTROLLER_EXTRA
+
+
+RECORDER_TABLE = (
+    Param("bag", "", "bag directory to create (must not exist); '' = halfcar_<date>_<time>",
+          read_only=True),
+    Param("storage", "mcap", "'mcap' (default) or 'sqlite3'", choices=("mcap", "sqlite3"),
+          read_only=True),
+    Param("stamp", "header", "bag timestamps: 'header' (sample stamp) or 'receive'",
+          choices=("header", "receive"), read_only=True),
+    Param("sensor_qos", "best_effort", "sensor subscriptions: 'best_effort' (matches any plant) "
+          "or 'reliable' (lossless with a lockstep plant)", choices=("best_effort", "reliable"),
+          read_only=True),
+    Param("record_clock", False, "also record /clock", read_only=True),
+    Param("topics", [""], "contract topic keys to record ([''] = all but clock)", read_only=True),
+)
+
+
+def known_to_others(node: str) -> tuple[str, ...]:
+    """The parameter names of the package's other nodes than `node` ('plant', 'controller',
+    'recorder')."""
+    tables = {"plant": plant_table, "controller": controller_table,
+              "recorder": lambda: RECORDER_TABLE}
+    return tuple(n for key, table in tables.items() if key != node for n in names(table()))

@@ -1,0 +1,63 @@
+"""The contract's topics as rclpy endpoints: message class and QoS profile of a topic key, and
+one helper each for its publisher and its subscription (msg_configs/topics.yaml via
+`contract.load_contract`; docs/ros_platform.md has the QoS reasoning)."""
+from __future__ import annotations
+
+import importlib
+from collections.abc import Callable
+from functools import cache
+from typing import Any
+
+from rclpy.node import Node
+from rclpy.publisher import Publisher
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.subscription import Subscription
+
+from mr_halfcar_ros.contract import Contract, QosSpec, load_contract
+
+_RELIABILITY = {"reliable": ReliabilityPolicy.RELIABLE,
+                "best_effort": ReliabilityPolicy.BEST_EFFORT}
+_HISTORY = {"keep_last": HistoryPolicy.KEEP_LAST, "keep_all": HistoryPolicy.KEEP_ALL}
+_DURABILITY = {"volatile": DurabilityPolicy.VOLATILE,
+               "transient_local": DurabilityPolicy.TRANSIENT_LOCAL}
+
+
+def qos_profile(spec: QosSpec, *, reliability: str | None = None, min_depth: int = 0) -> QoSProfile:
+    """rclpy QoSProfile of a contract QoS spec; `reliability` overrides it ('reliable' or
+    'best_effort'), `min_depth` raises the history depth (depth never affects matching)."""
+    rel = reliability or spec.reliability
+    if rel not in _RELIABILITY:
+        raise ValueError(f"reliability must be one of {', '.join(_RELIABILITY)}, not {rel!r}")
+    return QoSProfile(reliability=_RELIABILITY[rel], history=_HISTORY[spec.history],
+                      depth=max(int(spec.depth), int(min_depth)),
+                      durability=_DURABILITY[spec.durability])
+
+
+@cache
+def msg_class(type_name: str) -> type:
+    """'sensor_msgs/msg/Imu' -> the rclpy message class."""
+    try:
+        pkg, kind, name = type_name.split("/")
+    except ValueError:
+        raise ValueError(f"message type must look like pkg/msg/Name, not {type_name!r}") from None
+    return getattr(importlib.import_module(f"{pkg}.{kind}"), name)
+
+
+def publisher(node: Node, key: str, *, reliability: str | None = None, min_depth: int = 0,
+              contract: Contract | None = None) -> Publisher:
+    """A publisher of contract topic `key` (its name, type and QoS; see `qos_profile` for the
+    overrides)."""
+    t = (contract or load_contract())[key]
+    return node.create_publisher(msg_class(t.type), t.name,
+                                 qos_profile(t.qos, reliability=reliability, min_depth=min_depth))
+
+
+def subscription(node: Node, key: str, callback: Callable[[Any], None], *, raw: bool = True,
+                 reliability: str | None = None, min_depth: int = 0,
+                 contract: Contract | None = None) -> Subscription:
+    """A subscription to contract topic `key`; by default raw (the callback gets the serialized
+    CDR bytes, decoded with `codec.codec(key)`), `raw=False` for message objects."""
+    t = (contract or load_contract())[key]
+    return node.create_subscription(msg_class(t.type), t.name, callback,
+                                    qos_profile(t.qos, reliability=reliability,
+                                                min_depth=min_depth), raw=raw)

@@ -1,0 +1,125 @@
+"""Process control of a node executable: flag-based SIGINT/SIGTERM handling, discovery kept on
+this machine, rclpy init and the spin loop of a node's main() with its exit statuses."""
+from __future__ import annotations
+
+
+class StopFlag:
+    """Set by SIGINT / SIGTERM (see install_stop_handlers)."""
+
+    def __init__(self) -> None:
+        self.signum: int | None = None
+        self.previous: dict = {}
+
+    def __bool__(self) -> bool:
+        return self.signum is not None
+
+    def restore(self) -> None:
+        """Put the previous signal handlers back."""
+        import signal
+        for s, h in self.previous.items():
+            signal.signal(s, h)
+        self.previous = {}
+
+
+def install_stop_handlers() -> StopFlag:
+    """SIGINT and SIGTERM only set a flag that the spin loop checks. Use with
+    rclpy.init(signal_handler_options=SignalHandlerOptions.NO): rclpy's own handler chains to
+    Python's KeyboardInterrupt, which can be raised inside a callback that the EventsExecutor
+    runs from C++ and then aborts the process (measured here) instead of closing a bag cleanly.
+    A second signal interrupts for good."""
+    import signal
+
+    flag = StopFlag()
+
+    def handler(signum, frame):
+        if flag.signum is not None:
+            signal.signal(signum, signal.SIG_DFL)
+            raise KeyboardInterrupt
+        flag.signum = signum
+
+    for s in (signal.SIGINT, signal.SIGTERM):
+        flag.previous[s] = signal.signal(s, handler)
+    return flag
+
+
+def isolation_defaults(env=None, *, private_domain: bool = False) -> dict[str, str]:
+    """Keep discovery on this machine unless the user chose otherwise: ROS_AUTOMATIC_DISCOVERY_RANGE
+    defaults to LOCALHOST (Jazzy's own default is SUBNET) and, with `private_domain` (a
+    one-process graph that nothing else needs to find), ROS_DOMAIN_ID to one of 82..101 from the
+    PID. Values already set are kept. Returns what is in effect. LOCALHOST alone does not isolate
+    two graphs on one machine (docs/ros_platform.md): that is what the domain id is for."""
+    import os
+    env = os.environ if env is None else env
+    env.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+    if private_domain:
+        env.setdefault("ROS_DOMAIN_ID", str(101 - os.getpid() % 20))
+    return {k: env.get(k, "") for k in ("ROS_DOMAIN_ID", "ROS_AUTOMATIC_DISCOVERY_RANGE")}
+
+
+def release_default_context(ctx) -> None:
+    """End of a node main(): shut the default context down and drop it, so that another main()
+    in the same process (tests, embedding) starts from a fresh one."""
+    import rclpy.utilities
+    if ctx.ok():
+        ctx.shutdown()
+    if rclpy.utilities.get_default_context() is ctx:
+        rclpy.utilities.get_default_context(shutting_down=True)
+
+
+def init_process(args) -> StopFlag:
+    """rclpy.init for a node process (discovery on this machine unless the user set
+    ROS_AUTOMATIC_DISCOVERY_RANGE), with flag-based SIGINT/SIGTERM handling."""
+    isolation_defaults()
+    import rclpy
+    from rclpy.signals import SignalHandlerOptions
+    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    return install_stop_handlers()
+
+
+def run_node(prog: str, argv, make_node, finished=lambda node: False, linger: float = 0.0,
+             user_errors: tuple = (), destroy=None) -> int:
+    """The body of a node executable's main(): init (flag-based SIGINT/SIGTERM), build the node,
+    spin an EventsExecutor until a signal or `finished(node)`, spin `linger` s more (so the last
+    messages reach late subscribers), destroy the node and release the context. Exit status 0;
+    2 with one `prog: ...` line on stderr for a start-up error, a bad parameter or one of
+    `user_errors`; `destroy(node)` (default node.destroy_node) may return a status of its own."""
+    import gc
+    import sys
+    import time
+
+    import rclpy
+    import rclpy.exceptions
+    import rclpy.executors
+    args = sys.argv if argv is None else argv
+    try:
+        stop = init_process(args)
+    except Exception as exc:         # RCLError: e.g. a --params-file that is not valid YAML
+        print(f"{prog}: cannot start: {exc}", file=sys.stderr)
+        return 2
+    ctx = rclpy.get_default_context()
+    node = None
+    rc = 0
+    try:
+        node = make_node()
+        # everything built so far (modules, compiled kernels, the node) lives until exit: keep it
+        # out of the cyclic collector's scans, whose full passes over it took whole plant periods
+        gc.freeze()
+        from rclpy.experimental import EventsExecutor
+        ex = EventsExecutor(context=ctx)
+        ex.add_node(node)
+        while ctx.ok() and not stop and not finished(node):
+            ex.spin_once(timeout_sec=0.1)
+        end = time.monotonic() + linger
+        while ctx.ok() and time.monotonic() < end and not stop:
+            ex.spin_once(timeout_sec=0.05)
+    except (KeyboardInterrupt, rclpy.executors.ExternalShutdownException):
+        pass
+    except (ValueError, rclpy.exceptions.ParameterException, *user_errors) as exc:
+        print(f"{prog}: {exc}", file=sys.stderr)
+        rc = 2
+    finally:
+        if node is not None:
+            rc = (destroy(node) if destroy else node.destroy_node()) or rc
+        release_default_context(ctx)
+        stop.restore()
+    return rc

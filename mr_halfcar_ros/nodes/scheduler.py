@@ -1,0 +1,322 @@
+"""When the plant node publishes, advances and waits: its two schedulers as plain state machines.
+
+A scheduler owns the program's time line (segment-local sample k, global sample count, the stamp
+of every sample: segment start + k*dt on one global ROS time line) and the plant's waiting
+states (`State`). It takes events - `begin`, `kick` (run on), `ack` (a segment acknowledgement),
+`command` (a current command with its stamp), `tick` (the real-time timer), `poll` (the watchdog)
+and `stop` - and returns the `Action`s the node carries out in order: publish sample k, advance
+the plant one period with some currents, announce / evaluate a segment, log, finish. No rclpy here
+(docs/ros_platform.md describes the modes; test/test_scheduler.py drives them without DDS).
+
+- `LockstepScheduler` (the plant is the clock): after announcing a segment it waits for the
+  controller's acknowledgement (WAIT_ACK); at a control instant (k % control_every == 0) it
+  publishes sample k and waits for the command stamped with sample k (WAIT_CMD) before advancing
+  past it. Without an answer within `command_timeout_ns` (wall clock) it warns, applies the
+  fallback and runs on without waiting, one step per `kick`, until commands arrive again.
+- `RealtimeScheduler` (the wall clock): each `tick` publishes and advances every sample that is
+  due, at most `max_catchup` per tick; what is still behind then is slipped in whole control
+  periods (counted as missed periods), so that stamps stay on the control grid. No command for
+  `command_timeout_ns` -> warning and fallback until commands resume.
+"""
+from __future__ import annotations
+
+import time
+from collections.abc import Callable, Sequence
+from enum import Enum
+from typing import NamedTuple
+
+
+class State(Enum):
+    IDLE = "idle"                  # no program yet
+    DISCOVERY = "discovery"        # waiting (bounded) for a controller to match
+    WAIT_ACK = "wait_ack"          # lockstep: the segment is announced, its acknowledgement due
+    WAIT_CMD = "wait_cmd"          # lockstep: sample k of a control instant is out, its command due
+    RUN = "run"
+    DONE = "done"
+
+
+class Do(Enum):
+    PUBLISH = "publish"            # publish sample `k` of the segment, stamped `stamp`
+    ADVANCE = "advance"            # hold `currents` and advance the plant one period
+    ANNOUNCE = "announce"          # start program segment `segment` from rest, announce at `stamp`
+    END_SEGMENT = "end_segment"    # segment `segment` is complete: evaluate it
+    FALLBACK = "fallback"          # real time: the fallback replaces the held command
+    KICK = "kick"                  # lockstep: call `kick` again at the executor's next turn
+    FINISH = "finish"              # the program is over (or stopped)
+    INFO = "info"                  # log `text`
+    WARN = "warn"
+
+
+class Currents(Enum):
+    COMMAND = "command"            # the command just received (lockstep) / the latest (real time)
+    HOLD = "hold"                  # the plant's present currents (between control instants)
+    FALLBACK = "fallback"          # the fallback: hold the last command or the fail-safe current
+
+
+class Action(NamedTuple):
+    do: Do
+    k: int = 0
+    stamp: int = 0
+    currents: Currents | None = None
+    segment: int = -1
+    text: str = ""
+
+
+def _info(text: str) -> Action:
+    return Action(Do.INFO, text=text)
+
+
+def _warn(text: str) -> Action:
+    return Action(Do.WARN, text=text)
+
+
+class _Scheduler:
+    """The program's time line and discovery, shared by both modes."""
+
+    def __init__(self, dt_ns: int, control_every: int, *, command_timeout_ns: int,
+                 fallback: str = "hold", wall: Callable[[], int] = time.monotonic_ns,
+                 controller_present: Callable[[], bool] = lambda: True) -> None:
+        self.dt_ns, self.ce = int(dt_ns), int(control_every)
+        self.command_timeout_ns = int(command_timeout_ns)
+        self.fallback = fallback                     # its name, for the log
+        self.wall, self.controller_present = wall, controller_present
+        self.state = State.IDLE
+        self.segments: list[tuple[int, int]] = []    # (index, samples) of the program
+        self.seg_pos = -1                            # position in `segments`
+        self.k = 0                                   # segment-local sample index
+        self.k_global = 0                            # samples since the program started
+        self.n_samples = 0                           # samples of the current segment
+        self.t0_ns = 0                               # stamp of k_global = 0
+        self.seg_start_ns = 0
+        self.n_timeouts = 0
+        self.running_wall: int | None = None         # wall time the first segment started
+        self._wait_s = 0.0
+        self._deadline = 0
+
+    @property
+    def done(self) -> bool:
+        return self.state is State.DONE
+
+    @property
+    def index(self) -> int:
+        """The current segment's index, -1 outside the program."""
+        return self.segments[self.seg_pos][0] if 0 <= self.seg_pos < len(self.segments) else -1
+
+    def begin(self, segments: Sequence[tuple[int, int]], *, wait_s: float,
+              t0_ns: int = 0) -> list[Action]:
+        """Start a program of (segment index, samples); look for a controller up to `wait_s`."""
+        if not segments or any(n <= 0 for _, n in segments):
+            raise ValueError("a program needs at least one segment of at least one sample")
+        self.segments = [(int(i), int(n)) for i, n in segments]
+        self.seg_pos, self.k, self.k_global, self.t0_ns = -1, 0, 0, int(t0_ns)
+        self.running_wall = None
+        self._wait_s = float(wait_s)
+        self._deadline = self.wall() + int(self._wait_s * 1e9)
+        self.state = State.DISCOVERY
+        if self._wait_s > 0 and not self.controller_present():
+            return [_info(f"waiting up to {self._wait_s:.1f} s for a controller")]
+        return []
+
+    def stop(self) -> list[Action]:
+        """End the program now (e.g. on Ctrl-C): no further samples."""
+        if self.state is State.DONE:
+            return []
+        out = [_info(f"stopped after {self.k_global} steps")]
+        self._finish(out)
+        return out
+
+    def _discovery_over(self, out: list[Action]) -> bool:
+        if self.controller_present():
+            return True
+        if self.wall() >= self._deadline:
+            if self._wait_s > 0:
+                out.append(_warn("no controller found; starting anyway"))
+            return True
+        return False
+
+    def _start_segment(self, out: list[Action]) -> None:
+        """The next segment from rest (or the end of the program)."""
+        self.seg_pos += 1
+        if self.seg_pos >= len(self.segments):
+            self._finish(out)
+            return
+        self.k = 0
+        self.n_samples = self.segments[self.seg_pos][1]
+        self.seg_start_ns = self.t0_ns + self.k_global * self.dt_ns
+        out.append(Action(Do.ANNOUNCE, stamp=self.seg_start_ns, segment=self.seg_pos))
+        if self.running_wall is None:
+            self.running_wall = self.wall()
+        self._segment_started()
+
+    def _segment_started(self) -> None:
+        self.state = State.RUN
+
+    def _sample(self, out: list[Action]) -> int:
+        stamp = self.seg_start_ns + self.k * self.dt_ns
+        out.append(Action(Do.PUBLISH, k=self.k, stamp=stamp))
+        return stamp
+
+    def _advance(self, out: list[Action], currents: Currents) -> None:
+        out.append(Action(Do.ADVANCE, k=self.k, currents=currents))
+        self.k += 1
+        self.k_global += 1
+
+    def _end_segment(self, out: list[Action]) -> None:
+        out.append(Action(Do.END_SEGMENT, segment=self.seg_pos))
+        self._start_segment(out)
+
+    def _finish(self, out: list[Action]) -> None:
+        self.state = State.DONE
+        out.append(Action(Do.FINISH))
+
+
+class LockstepScheduler(_Scheduler):
+    """The plant as the clock: every control instant waits for its command."""
+
+    def __init__(self, *args, **kw) -> None:
+        super().__init__(*args, **kw)
+        self.degraded = False            # the controller timed out: not waiting for it
+        self.wait_stamp = -1             # the stamp whose command is awaited
+        self.wait_since = 0              # wall time the wait began
+        self.n_late = 0                  # commands that came for no awaited stamp
+
+    def begin(self, segments: Sequence[tuple[int, int]], *, wait_s: float,
+              t0_ns: int = 0) -> list[Action]:
+        self.degraded = False
+        return super().begin(segments, wait_s=wait_s, t0_ns=t0_ns) + [Action(Do.KICK)]
+
+    def _segment_started(self) -> None:
+        self.state = State.WAIT_ACK
+        self.wait_since = self.wall()
+
+    def kick(self) -> list[Action]:
+        out: list[Action] = []
+        self._run(out)
+        return out
+
+    def ack(self, stamp: int, index: int) -> list[Action]:
+        """The controller acknowledged the announcement of segment `index` starting at `stamp`."""
+        out: list[Action] = []
+        if self.state is State.WAIT_ACK and stamp == self.seg_start_ns and index == self.index:
+            self.state = State.RUN
+            self._run(out)
+        return out
+
+    def command(self, stamp: int) -> list[Action]:
+        """A (valid) current command stamped `stamp` arrived."""
+        out: list[Action] = []
+        if self.state is State.WAIT_CMD and stamp == self.wait_stamp:
+            self._advance(out, Currents.COMMAND)
+            self.state = State.RUN
+            self._run(out)
+        else:
+            self.n_late += 1
+            if self.degraded:
+                self.degraded = False
+                out.append(_info("commands are arriving again; waiting for each one"))
+        return out
+
+    def poll(self) -> list[Action]:
+        """The watchdog: discovery, and the timeouts of the acknowledgement and command waits."""
+        out: list[Action] = []
+        waited = self.wall() - self.wait_since
+        timeout_s = self.command_timeout_ns * 1e-9
+        if self.state is State.DISCOVERY:
+            self._run(out)
+        elif self.state is State.WAIT_ACK and waited > self.command_timeout_ns:
+            out.append(_warn(f"no segment acknowledgement from the controller within "
+                             f"{timeout_s:g} s; starting segment {self.index} anyway (the "
+                             f"controller may not have reset)"))
+            self.state = State.RUN
+            self._run(out)
+        elif self.state is State.WAIT_CMD and waited > self.command_timeout_ns:
+            self.n_timeouts += 1
+            out.append(_warn(f"no command for t = {self.wait_stamp * 1e-9:.3f} s within "
+                             f"{timeout_s:g} s: fallback '{self.fallback}', running on without "
+                             f"waiting until commands arrive again"))
+            self.degraded = True
+            self._advance(out, Currents.FALLBACK)
+            self.state = State.RUN
+            self._run(out)
+        return out
+
+    def _run(self, out: list[Action]) -> None:
+        """Publish and advance until the next wait (command or acknowledgement)."""
+        if self.state is State.DISCOVERY:
+            if self._discovery_over(out):        # else the watchdog polls again
+                self._start_segment(out)
+            return
+        while self.state is State.RUN:
+            if self.k >= self.n_samples:
+                self._end_segment(out)
+                return
+            stamp = self._sample(out)
+            if self.k % self.ce == 0:
+                if not self.degraded:
+                    self.state = State.WAIT_CMD
+                    self.wait_stamp = stamp
+                    self.wait_since = self.wall()
+                    return
+                self._advance(out, Currents.FALLBACK)
+            else:
+                self._advance(out, Currents.HOLD)
+            if self.degraded:                    # one step per executor turn: others keep up
+                out.append(Action(Do.KICK))
+                return
+
+
+class RealtimeScheduler(_Scheduler):
+    """The wall clock: a timer ticks once a plant period; late ticks catch up or slip."""
+
+    def __init__(self, *args, max_catchup: int = 10, **kw) -> None:
+        super().__init__(*args, **kw)
+        self.max_catchup = int(max_catchup)
+        self.fallback_active = False
+        self.last_cmd_wall: int | None = None
+        self.n_missed = 0                        # slipped plant periods
+
+    def tick(self, now_ns: int) -> list[Action]:
+        """The timer fired at `now_ns` (the node clock of the stamps)."""
+        out: list[Action] = []
+        if self.state is State.DISCOVERY:
+            if self._discovery_over(out):
+                self.t0_ns = int(now_ns)         # announced one period before its first sample
+                self._start_segment(out)
+            return out
+        if self.state is not State.RUN:
+            return out
+        due = (now_ns - self.t0_ns) // self.dt_ns        # the latest sample that is due
+        steps = 0
+        while self.k_global <= due and steps < self.max_catchup and self.state is State.RUN:
+            self._sample(out)
+            self._advance(out, Currents.FALLBACK if self.fallback_active else Currents.COMMAND)
+            steps += 1
+            if self.k >= self.n_samples:
+                self._end_segment(out)
+        behind = due - self.k_global + 1
+        if behind > 0 and self.state is State.RUN:
+            slip = -(-behind // self.ce) * self.ce       # whole control periods
+            self.t0_ns += slip * self.dt_ns
+            self.seg_start_ns += slip * self.dt_ns
+            self.n_missed += slip
+        return out
+
+    def command(self) -> list[Action]:
+        """A (valid) current command arrived; it is applied from the next sample on."""
+        self.last_cmd_wall = self.wall()
+        if self.fallback_active:
+            self.fallback_active = False
+            return [_info("commands resumed")]
+        return []
+
+    def poll(self) -> list[Action]:
+        """The watchdog: no command for `command_timeout_ns` -> the fallback."""
+        if self.state is not State.RUN or self.fallback_active:
+            return []
+        last = self.last_cmd_wall if self.last_cmd_wall is not None else self.running_wall
+        if last is None or self.wall() - last <= self.command_timeout_ns:
+            return []
+        self.fallback_active = True
+        self.n_timeouts += 1
+        return [_warn(f"no command for {self.command_timeout_ns * 1e-9:g} s: fallback "
+                      f"'{self.fallback}'"), Action(Do.FALLBACK)]
