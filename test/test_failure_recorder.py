@@ -24,6 +24,7 @@ from mr_halfcar_ros.nodes.plant_node import PlantNode, make_program
 from mr_halfcar_ros.nodes.recorder_node import RecorderNode, RecorderWriteError
 from mr_halfcar_ros.nodes.recorder_node import main as recorder_main
 from mr_halfcar_ros.offline import analyze
+from mr_halfcar_ros.offline.bagio import BagError
 
 
 @pytest.fixture
@@ -47,6 +48,16 @@ def _recorder(bag, *extra):
                           "-p", f"bag:={bag}", *extra])
 
 
+def _evaluable_on_disk(bag, index):
+    """True once the bag as it is on disk now (no footer while the recorder runs: its complete
+    MCAP chunks, read by the recovery reader) holds what evaluating segment `index` needs."""
+    try:
+        result = analyze.analyze_bag(bag, recover=True)
+    except (BagError, analyze.AnalysisError, FileNotFoundError):
+        return False                   # nothing yet, or not this segment's window yet
+    return any(s.index == index for s in result.segments)
+
+
 def test_sigkilled_recorder_leaves_a_bag_the_analysis_recovers(ros_context, graph, tmp_path):
     bag = tmp_path / "killed"
     proc = _recorder(bag, "-p", "sensor_qos:=reliable")
@@ -58,18 +69,28 @@ def test_sigkilled_recorder_leaves_a_bag_the_analysis_recovers(ros_context, grap
         ex = graph(EventsExecutor(context=ros_context))
         ex.add_node(plant)
         ex.add_node(ctrl)
-        # the controller's latched run_params too: matched late, they would be stamped late and
-        # could land in the chunk the kill cuts off (seen once in CI under load)
+        # the recorder has matched every publisher it needs before the first sample: the
+        # latched segment announcements (depth 1: matched late, segment 0's is lost once
+        # segment 1 is announced) and run_params (matched late, stamped late)
         spin_until(ex, lambda: plant.pub_truth.get_subscription_count() >= 1
                    and all(p.get_subscription_count() >= 2 for _, p in plant.pub_sensors)
-                   and ctrl.pub_params.get_subscription_count() >= 1,
+                   and plant.pub_segment.get_subscription_count() >= 2
+                   and plant.pub_params.get_subscription_count() >= 1
+                   and ctrl.pub_params.get_subscription_count() >= 1
+                   and ctrl.pub_cmd.get_subscription_count() >= 2,
                    40.0, "the recorder never subscribed", [proc])
-        # ~2.3 kB per sample: 1.6 s of samples are ~3.5 MiB, three complete 1 MiB MCAP chunks
+        # ~2.3 kB per sample: 1.6 s of samples are ~3.5 MiB, three complete 1 MiB MCAP chunks,
+        # which hold segment 0; segment 1's end stays in the open chunk that the kill cuts off
         plant.begin(make_program([2.0, 3.0], "in", 0.8, 0.4, 0.3))
         spin_until(ex, lambda: plant.done, 60.0, "the plant did not finish", [proc])
-        end = time.monotonic() + 2.5                 # the recorder takes them; its flush timer runs
-        while time.monotonic() < end:
-            ex.spin_once(timeout_sec=0.05)
+        # kill only once segment 0 is on disk (the recorder hands complete chunks to the OS at
+        # least once a second); polled between executor turns, bounded
+        end = time.monotonic() + 60.0
+        while not _evaluable_on_disk(bag, 0):
+            assert proc.poll() is None, proc.communicate()[0]
+            assert time.monotonic() < end, "segment 0 never reached the bag on disk"
+            for _ in range(10):
+                ex.spin_once(timeout_sec=0.02)
         proc.send_signal(signal.SIGKILL)
         proc.communicate(timeout=20)
     finally:
@@ -125,8 +146,7 @@ def test_full_disk_sets_the_bag_aside_with_a_clear_error(ros_context, graph, tmp
     storage = rec.writer.storage
     storage.bio = _FullDisk(storage.bio, 10_000)
     node = graph(Node("feeder", context=ros_context))
-    t = load_contract()["truth"]
-    pub = node.create_publisher(endpoints.msg_class(t.type), t.name, endpoints.qos_profile(t.qos, min_depth=1000))
+    pub = endpoints.publisher(node, "truth", min_depth=1000)
     ex = graph(EventsExecutor(context=ros_context))
     ex.add_node(node)
     ex.add_node(rec)
@@ -145,7 +165,8 @@ def test_full_disk_sets_the_bag_aside_with_a_clear_error(ros_context, graph, tmp
         rec.destroy_node()
 
 
-@pytest.mark.skipif(os.geteuid() != 0 or shutil.which("mount") is None, reason="needs root to mount a tmpfs")
+@pytest.mark.skipif(os.geteuid() != 0 or shutil.which("mount") is None,
+                    reason="needs root to mount a tmpfs")
 def test_full_tmpfs_recorder_process_exits_3_and_sets_the_bag_aside(ros_context, graph, tmp_path):
     mnt = tmp_path / "tiny"
     mnt.mkdir()
@@ -184,13 +205,15 @@ def test_full_tmpfs_recorder_process_exits_3_and_sets_the_bag_aside(ros_context,
 
 def test_analysis_reports_the_faults_of_a_run_with_a_broken_stroke_sensor(tmp_path):
     """A real faulty run: a front stroke sensor 0.2 m off (beyond the damper's 0.1 m travel), so
-    the controller rejects every sample; the analysis flags the segment instead of staying silent."""
+    the controller rejects every sample; the analysis flags the segment instead of staying
+    silent."""
     model = tmp_path / "broken_sensor.yaml"
     model.write_text("sensors:\n  stroke_bias: 0.2\n")
     bag = tmp_path / "faulty"
     run_graph.run(run_graph.build_parser().parse_args([
         "--quiet", "--controllers", "skyhook", "--phases", "in", "--freqs", "2:2:1",
-        "--dwell", "0.3", "--eval-window", "0.1", "--bag", str(bag), "--model-params", str(model)]))
+        "--dwell", "0.3", "--eval-window", "0.1", "--bag", str(bag),
+        "--model-params", str(model)]))
     out = tmp_path / "res"
     assert analyze.main([str(bag), "--out", str(out), "--quiet"]) == 0
     summary = (out / "summary.md").read_text()
