@@ -47,13 +47,16 @@ class Contract:
         try:
             return self.topics[key]
         except KeyError:
-            raise KeyError(f"no topic {key!r} in the contract; known: {', '.join(self.topics)}") from None
+            raise KeyError(f"no topic {key!r} in the contract; known: "
+                           f"{', '.join(self.topics)}") from None
 
     def published_by(self, node: str) -> list[Topic]:
-        return [t for t in self.topics.values() if node in [p.strip() for p in t.publisher.split(",")]]
+        return [t for t in self.topics.values()
+                if node in [p.strip() for p in t.publisher.split(",")]]
 
 
-SENSOR_TOPICS = ("imu_body_front", "imu_body_rear", "accel_axle_front", "accel_axle_rear", "damper_stroke")
+SENSOR_TOPICS = ("imu_body_front", "imu_body_rear", "accel_axle_front", "accel_axle_rear",
+                 "damper_stroke")
 
 
 def _fields(key: str, raw: dict) -> tuple[dict[str, str], tuple[tuple[str, str], ...]]:

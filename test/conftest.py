@@ -2,8 +2,8 @@
 
 Runs at import time, i.e. before any test module (and so rclpy) is imported:
 - ROS_LOG_DIR -> a fresh temp dir unless already set (no logs under ~/.ros/log);
-- ROS_DOMAIN_ID -> MR_HALFCAR_TEST_DOMAIN_BASE (default: from the master's PID) + xdist worker number
-  (gwN -> N, no xdist -> 0), so parallel workers and concurrent runs don't cross-talk.
+- ROS_DOMAIN_ID -> MR_HALFCAR_TEST_DOMAIN_BASE (default: from the master's PID) + xdist worker
+  number (gwN -> N, no xdist -> 0), so parallel workers and concurrent runs don't cross-talk.
   ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST alone does NOT isolate (docs/ros_platform.md).
 """
 import os

@@ -10,7 +10,8 @@ def test_contract_names_match_the_signal_records():
     assert c["truth"].names == GroundTruth.names()
     assert c["current_cmd"].names == ("i_f", "i_r")
     assert all(c[k].qos_name == "sensor_data" for k in SENSOR_TOPICS)
-    assert c["truth"].qos.reliability == "reliable" and c["current_cmd"].qos.reliability == "reliable"
+    assert c["truth"].qos.reliability == "reliable"
+    assert c["current_cmd"].qos.reliability == "reliable"
 
 
 def test_readme_carries_the_current_contract_table():

@@ -32,9 +32,7 @@ class _Sensors:
     def __init__(self, ctx, add):
         self.node = add(Node("fake_sensors", context=ctx))
         self.codec = codec.SensorCodec()
-        self.pubs = {k: self.node.create_publisher(endpoints.msg_class(CON[k].type), CON[k].name,
-                                                   endpoints.qos_profile(CON[k].qos, reliability="reliable",
-                                                                      min_depth=100))
+        self.pubs = {k: endpoints.publisher(self.node, k, reliability="reliable", min_depth=100)
                      for k in SENSOR_TOPICS}
         self.cmds, self.diag = [], []
         cc = codec.codec("current_cmd")
@@ -75,7 +73,7 @@ def _feed(ex, ctrl, fake, rows, k0):
     for j, row in enumerate(rows):
         n = ctrl.n_samples
         fake.publish((k0 + j) * 1_000_000, row)
-        spin_until(ex, lambda: ctrl.n_samples > n, 5.0, f"sample {k0 + j} not processed")
+        spin_until(ex, lambda n=n: ctrl.n_samples > n, 5.0, f"sample {k0 + j} not processed")
     spin_for(ex, 0.05)
 
 
@@ -98,7 +96,8 @@ def test_glitched_samples_rejected_counted_commands_stay_safe(ros_context, graph
 
 
 def test_sensor_timeout_failsafe_error_and_recovery(ros_context, graph):
-    ctrl, fake, ex = _controller_graph(ros_context, graph, sensor_timeout=0.1, failsafe_current=0.5)
+    ctrl, fake, ex = _controller_graph(ros_context, graph, sensor_timeout=0.1,
+                                       failsafe_current=0.5)
     rows = plant_readings(200)
     _feed(ex, ctrl, fake, rows[:60], 0)                # then silence
     spin_until(ex, lambda: ctrl.blind and len([c for c in fake.cmds if c[1] == (0.5, 0.5)]) >= 3,
@@ -117,7 +116,8 @@ def test_sensor_timeout_failsafe_error_and_recovery(ros_context, graph):
 def test_safety_parameters_have_ranges_and_bad_values_keep_the_old_one(ros_context):
     ctrl = ControllerNode(context=ros_context)
     try:
-        for name, bad in [("failsafe_current", 2.0), ("damper_travel", -0.1), ("sensor_timeout", 0.0),
+        for name, bad in [("failsafe_current", 2.0), ("damper_travel", -0.1),
+                          ("sensor_timeout", 0.0),
                           ("max_acceleration", 1e9), ("algorithm", "bang_bang")]:
             old = ctrl.get_parameter(name).value
             res = ctrl.set_parameters([Parameter(name, value=bad)])[0]
@@ -139,14 +139,17 @@ BAD_FILES = {
 }
 
 
-@pytest.mark.parametrize("which,case", [(w, c) for w in ("controller", "plant") for c in sorted(BAD_FILES)]
+@pytest.mark.parametrize("which,case", [(w, c) for w in ("controller", "plant")
+                                        for c in sorted(BAD_FILES)]
                          + [("controller", "unknown_algorithm"), ("plant", "bad_fallback")])
 def test_malformed_params_file_refused_at_start(which, case, tmp_path, capsys):
     main = controller_node.main if which == "controller" else plant_node.main
     if case == "unknown_algorithm":
-        text, expect = "controller:\n  ros__parameters:\n    algorithm: foo\n", "must be one of passive"
+        text = "controller:\n  ros__parameters:\n    algorithm: foo\n"
+        expect = "must be one of passive"
     elif case == "bad_fallback":
-        text, expect = "plant:\n  ros__parameters:\n    fallback: maybe\n", "must be 'hold' or 'failsafe'"
+        text = "plant:\n  ros__parameters:\n    fallback: maybe\n"
+        expect = "must be 'hold' or 'failsafe'"
     else:
         text, expect = BAD_FILES[case]
         text = text.format(node=which, float_param="g_f" if which == "controller" else "dwell")
@@ -169,11 +172,10 @@ def test_plant_counts_and_clips_bad_commands(ros_context, graph):
     bad = graph(Node("bad_controller", context=ros_context))
     cc, ac = codec.codec("current_cmd"), codec.codec("segment_ack")
     sc, tc = codec.codec("segment"), codec.codec("truth")
-    cmd_pub = bad.create_publisher(endpoints.msg_class(CON["current_cmd"].type), CON["current_cmd"].name,
-                                   endpoints.qos_profile(CON["current_cmd"].qos))
-    ack_pub = bad.create_publisher(endpoints.msg_class(CON["segment_ack"].type), CON["segment_ack"].name,
-                                   endpoints.qos_profile(CON["segment_ack"].qos))
-    answers = iter([(0.2, 0.3), (math.nan, 0.4), (-1.0, 5.0), "junk", (0.6, math.inf)] + [(0.1, 0.1)] * 100)
+    cmd_pub = endpoints.publisher(bad, "current_cmd")
+    ack_pub = endpoints.publisher(bad, "segment_ack")
+    answers = iter([(0.2, 0.3), (math.nan, 0.4), (-1.0, 5.0), "junk", (0.6, math.inf)]
+                   + [(0.1, 0.1)] * 100)
     truth = []
     i_f, i_r = CON["truth"].names.index("i_f"), CON["truth"].names.index("i_r")
 
@@ -194,7 +196,8 @@ def test_plant_counts_and_clips_bad_commands(ros_context, graph):
     bad.create_subscription(endpoints.msg_class(CON["truth"].type), CON["truth"].name, on_truth,
                             endpoints.qos_profile(CON["truth"].qos, min_depth=1000), raw=True)
     bad.create_subscription(endpoints.msg_class(CON["segment"].type), CON["segment"].name,
-                            lambda d: ack_pub.publish(ac.encode(sc.decode(d)[0], [sc.decode(d)[1][0]])),
+                            lambda d: ack_pub.publish(ac.encode(sc.decode(d)[0],
+                                                                [sc.decode(d)[1][0]])),
                             endpoints.qos_profile(CON["segment"].qos), raw=True)
     ex = graph(EventsExecutor(context=ros_context))
     ex.add_node(plant)
@@ -216,7 +219,8 @@ def test_plant_counts_and_clips_bad_commands(ros_context, graph):
     dn = graph(Node("diag_probe", context=ros_context))
     dn.create_subscription(endpoints.msg_class(CON["diagnostics"].type), CON["diagnostics"].name,
                            lambda m: diag.update({kv.key: kv.value for st in m.status
-                                                  if st.name.startswith("plant") for kv in st.values}),
+                                                  if st.name.startswith("plant")
+                                                  for kv in st.values}),
                            endpoints.qos_profile(CON["diagnostics"].qos))
     ex.add_node(dn)
     spin_until(ex, lambda: dn.count_publishers(CON["diagnostics"].name) > 0, what="no diag")
@@ -246,7 +250,8 @@ def test_sigkilled_controller_plant_falls_back_and_a_new_controller_takes_over(r
                             on_diag, endpoints.qos_profile(con["diagnostics"].qos, min_depth=100))
     obs.create_subscription(endpoints.msg_class(con["current_cmd"].type), con["current_cmd"].name,
                             lambda d: cmds.__setitem__(0, cmds[0] + 1),
-                            endpoints.qos_profile(con["current_cmd"].qos, min_depth=1000), raw=True)
+                            endpoints.qos_profile(con["current_cmd"].qos, min_depth=1000),
+                            raw=True)
     ex = graph(EventsExecutor(context=ros_context))
     ex.add_node(obs)
     ctrl = _controller_proc()

@@ -79,7 +79,8 @@ def test_run_graph_rejects_bad_input(tmp_path, capsys):
     assert run_graph.main(["--controllers", "nonsense", "--quiet"]) == 2
     assert "unknown configuration 'nonsense'" in capsys.readouterr().err
     (tmp_path / "bag").mkdir()
-    assert run_graph.main(["--controllers", "skyhook", "--bag", str(tmp_path / "bag"), "--quiet"]) == 2
+    assert run_graph.main(["--controllers", "skyhook", "--bag", str(tmp_path / "bag"),
+                           "--quiet"]) == 2
     assert "refusing to overwrite" in capsys.readouterr().err
 
 
@@ -88,7 +89,8 @@ def test_two_process_lockstep_with_a_cold_kernel_cache_loses_no_command(tmp_path
     # joins the graph (control.warm_up), not at the first control instant, where a lockstep
     # plant would time out (command_timeout 0.5 s) and run on without commands.
     cold = dict(env(), MR_HALFCAR_NUMBA_CACHE=str(tmp_path / "numba"))
-    ctrl = subprocess.Popen(console("mr-halfcar-controller", "mr_halfcar_ros.nodes.controller_node")
+    ctrl = subprocess.Popen(console("mr-halfcar-controller",
+                                    "mr_halfcar_ros.nodes.controller_node")
                             + ["--ros-args", "-p", "algorithm:=mixed_fxlms",
                                "-p", "use_sim_time:=true"],
                             env=cold, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)

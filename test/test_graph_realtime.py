@@ -30,7 +30,7 @@ def test_realtime_plant_and_controller_processes(ros_context, graph, tmp_path):
                                  lambda d, name=name: counts.__setitem__(name, counts[name] + 1),
                                  endpoints.qos_profile(t.qos, min_depth=1000), raw=True)
     t = con["diagnostics"]
-    node.create_subscription(endpoints.msg_class(t.type), t.name, on_diag, endpoints.qos_profile(t.qos))
+    endpoints.subscription(node, "diagnostics", on_diag, raw=False)
     ex = graph(EventsExecutor(context=ros_context))
     ex.add_node(node)
     ctrl = start_process(console("mr-halfcar-controller", "mr_halfcar_ros.nodes.controller_node")

@@ -4,8 +4,8 @@ and whatever the user set is kept."""
 import os
 from pathlib import Path
 
-from mr_halfcar_ros.nodes import process
 from mr_halfcar_ros.nodes import graph as run_graph
+from mr_halfcar_ros.nodes import process
 from mr_halfcar_ros.offline.cli import UsageError
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -17,7 +17,8 @@ def test_isolation_defaults_and_user_values_kept():
     assert env == {"ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST"}
     env = {}
     process.isolation_defaults(env, private_domain=True)
-    assert env["ROS_AUTOMATIC_DISCOVERY_RANGE"] == "LOCALHOST" and 82 <= int(env["ROS_DOMAIN_ID"]) <= 101
+    assert env["ROS_AUTOMATIC_DISCOVERY_RANGE"] == "LOCALHOST"
+    assert 82 <= int(env["ROS_DOMAIN_ID"]) <= 101
     env = {"ROS_AUTOMATIC_DISCOVERY_RANGE": "SUBNET", "ROS_DOMAIN_ID": "7"}
     process.isolation_defaults(env, private_domain=True)
     assert env == {"ROS_AUTOMATIC_DISCOVERY_RANGE": "SUBNET", "ROS_DOMAIN_ID": "7"}
@@ -29,12 +30,14 @@ def test_run_graph_main_isolates_before_starting_ros(monkeypatch):
     seen = {}
 
     def fake_run(args):
-        seen.update({k: os.environ.get(k) for k in ("ROS_DOMAIN_ID", "ROS_AUTOMATIC_DISCOVERY_RANGE")})
+        seen.update({k: os.environ.get(k)
+                     for k in ("ROS_DOMAIN_ID", "ROS_AUTOMATIC_DISCOVERY_RANGE")})
         raise UsageError("stop here")
 
     monkeypatch.setattr(run_graph, "run", fake_run)
     assert run_graph.main(["--quiet"]) == 2
-    assert seen["ROS_AUTOMATIC_DISCOVERY_RANGE"] == "LOCALHOST" and seen["ROS_DOMAIN_ID"] is not None
+    assert seen["ROS_AUTOMATIC_DISCOVERY_RANGE"] == "LOCALHOST"
+    assert seen["ROS_DOMAIN_ID"] is not None
 
 
 def test_node_processes_default_to_localhost(monkeypatch):

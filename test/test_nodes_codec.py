@@ -9,7 +9,8 @@ from mr_halfcar_ros.nodes import codec, endpoints
 from mr_halfcar_ros.params import ControllerParams, describe
 from mr_halfcar_ros.signals import GroundTruth, SensorReadings
 
-VECTOR_TOPICS = [k for k, t in load_contract().topics.items() if t.type == "sensor_msgs/msg/JointState"]
+VECTOR_TOPICS = [k for k, t in load_contract().topics.items()
+                 if t.type == "sensor_msgs/msg/JointState"]
 
 
 def test_contract_matches_signals():
@@ -39,7 +40,8 @@ def test_sensor_codec_roundtrip_and_message_fields():
     acc = deserialize_message(msgs["accel_axle_rear"], endpoints.msg_class("sensor_msgs/msg/Imu"))
     assert acc.linear_acceleration.z == row[r.index("acc_axle_r")]
     assert acc.angular_velocity_covariance[0] == -1.0
-    js = deserialize_message(msgs["damper_stroke"], endpoints.msg_class("sensor_msgs/msg/JointState"))
+    js = deserialize_message(msgs["damper_stroke"],
+                             endpoints.msg_class("sensor_msgs/msg/JointState"))
     assert list(js.name) == ["stroke_f", "stroke_r"]
     assert list(js.position) == [row[r.index("stroke_f")], row[r.index("stroke_r")]]
 
@@ -81,10 +83,11 @@ def test_qos_stamps_and_types():
     latched = endpoints.qos_profile(con["segment"].qos)
     assert latched.durability == DurabilityPolicy.TRANSIENT_LOCAL
     assert codec.time_to_ns(codec.ns_to_time(12_000_000_123)) == 12_000_000_123
-    clock = deserialize_message(codec.clock_cdr(7_500_000_000), endpoints.msg_class("rosgraph_msgs/msg/Clock"))
+    clock = deserialize_message(codec.clock_cdr(7_500_000_000),
+                                endpoints.msg_class("rosgraph_msgs/msg/Clock"))
     assert codec.time_to_ns(clock.clock) == 7_500_000_000
     assert codec.stamp_from_cdr(codec.clock_cdr(42)) == 42
-    for key, t in con.topics.items():
+    for t in con.topics.values():
         assert endpoints.msg_class(t.type).__name__ == t.type.split("/")[-1]
         assert codec.has_leading_stamp(t.type) == (t.type != "std_msgs/msg/String")
 

@@ -55,7 +55,8 @@ def test_algorithm_switch_takes_effect_at_next_control_period(ros_context, graph
     plant, controller, client, cmds, ex = _graph(ros_context, graph, algorithm="passive",
                                                  passive_current=0.7)
     applied_at = []
-    controller.add_post_set_parameters_callback(lambda ps: applied_at.append(controller.last_stamp))
+    controller.add_post_set_parameters_callback(
+        lambda ps: applied_at.append(controller.last_stamp))
     plant.begin(make_program([2.0], "in", 4.0, 1.0, 0.3))
     spin_until(ex, lambda: len(cmds) >= 300)
     results = _set(ex, client, algorithm="skyhook")
@@ -115,7 +116,8 @@ def test_invalid_values_rejected_with_reason_and_old_value_kept(ros_context, gra
 
 def test_bad_startup_parameter_is_a_clear_error(ros_context):
     with pytest.raises(Exception, match="algorithm|must be one of"):
-        ControllerNode(context=ros_context, parameter_overrides=[Parameter("algorithm", value="nope")])
+        ControllerNode(context=ros_context,
+                       parameter_overrides=[Parameter("algorithm", value="nope")])
 
 
 @pytest.mark.parametrize("name", ["passive_0A", "skyhook", "skyhook2d_heave", "skyhook2d_pitch",
@@ -126,7 +128,8 @@ def test_paper_params_files_load_with_ros_params_file(ros_context, graph, name):
     from mr_halfcar_ros.config import config_path
     path = config_path(f"params_{name}.yaml")
     values = yaml.safe_load(path.read_text())["controller"]["ros__parameters"]
-    node = graph(ControllerNode(context=ros_context, cli_args=["--ros-args", "--params-file", str(path)]))
+    node = graph(ControllerNode(context=ros_context,
+                                cli_args=["--ros-args", "--params-file", str(path)]))
     for k, v in values.items():
         assert node.get_parameter(k).value == v
         assert getattr(node.cp, k) == v
@@ -139,7 +142,8 @@ def test_timer_trigger_drives_a_realtime_plant_at_the_control_rate(ros_context, 
     published (in order, none twice), about one per control period of plant time, finite and
     in [0, i_max]; skyhook follows the motion; and what the plant applied was commanded."""
     ctx, con = ros_context, load_contract()
-    plant = graph(PlantNode(context=ctx, parameter_overrides=[Parameter("mode", value="realtime")]))
+    plant = graph(PlantNode(context=ctx,
+                            parameter_overrides=[Parameter("mode", value="realtime")]))
     controller = graph(ControllerNode(context=ctx, parameter_overrides=[
         Parameter("trigger", value="timer"), Parameter("algorithm", value="skyhook")]))
     probe = graph(Node("probe", context=ctx))
@@ -151,9 +155,9 @@ def test_timer_trigger_drives_a_realtime_plant_at_the_control_rate(ros_context, 
         stamp, v = tc.decode(data)
         truth[stamp] = (v[i_f], v[i_r])         # the current held over the period ending here
 
-    subs = [probe.create_subscription(endpoints.msg_class(con[key].type), con[key].name, cb,
-                                      endpoints.qos_profile(con[key].qos, min_depth=10000), raw=True)
-            for key, cb in (("current_cmd", lambda d: cmds.append(cc.decode(d))), ("truth", on_truth))]
+    subs = [endpoints.subscription(probe, key, cb, min_depth=10000)
+            for key, cb in (("current_cmd", lambda d: cmds.append(cc.decode(d))),
+                            ("truth", on_truth))]
     ex = graph(EventsExecutor(context=ctx))
     for n in (plant, controller, probe):
         ex.add_node(n)
@@ -174,14 +178,16 @@ def test_timer_trigger_drives_a_realtime_plant_at_the_control_rate(ros_context, 
     s0 = min(truth)
     on_grid = [(s - s0) % plant.dt_ns == 0 for s, _ in cmds]
     ctl = [sc for sc, g in zip(cmds, on_grid) if g]
-    assert all(c == (controller.cp.failsafe_current,) * 2 for (_, c), g in zip(cmds, on_grid) if not g)
+    failsafe = (controller.cp.failsafe_current,) * 2
+    assert all(c == failsafe for (_, c), g in zip(cmds, on_grid) if not g)
     stamps = [s for s, _ in ctl]
     assert stamps == sorted(set(stamps))         # in order, never the same sample twice
     assert set(stamps) <= set(truth)
     assert controller.n_cmds <= controller.n_samples <= n     # at most one command per sample
     # rate: about one command per control period of plant time (generous: a loaded machine
     # delays the timer), and no more than the 500 Hz timer can fire in the wall time taken
-    assert 0.2 * n / ce <= controller.n_cmds <= 1.5 * wall * controller.mp.timing.control_rate_hz + 10, \
+    rate = controller.mp.timing.control_rate_hz
+    assert 0.2 * n / ce <= controller.n_cmds <= 1.5 * wall * rate + 10, \
         (controller.n_cmds, n, wall)
     assert len(ctl) >= 0.9 * controller.n_cmds, (len(ctl), controller.n_cmds)
 

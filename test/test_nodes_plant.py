@@ -1,5 +1,6 @@
 """Plant node on its own: a lockstep plant whose controller never answers warns, applies its
-fallback and finishes (never hangs); the segment announcement and sample stamps."""
+fallback and finishes (never hangs); the segment announcement and sample stamps; the backend
+parameter and the refusal of a real-time plant on a numpy backend nobody asked for."""
 import time
 
 from rclpy.experimental import EventsExecutor
@@ -7,8 +8,8 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 
 from mr_halfcar_ros.contract import load_contract
-from mr_halfcar_ros.nodes import codec, endpoints
-from mr_halfcar_ros.nodes.plant_node import PlantNode, make_program
+from mr_halfcar_ros.nodes import codec, endpoints, plant_node
+from mr_halfcar_ros.nodes.plant_node import PlantNode, make_program, realtime_backend_refusal
 
 
 def test_lockstep_without_controller_falls_back_and_finishes(ros_context, graph):
@@ -50,3 +51,33 @@ def test_lockstep_without_controller_falls_back_and_finishes(ros_context, graph)
     # (a latched sample may be delivered twice to a late-matching reader: compare the set)
     assert sorted({(s, v[0], v[1], v[2]) for s, v in segments}) == [
         (0, 0.0, 3.0, 1.0), (100_000_000, 1.0, 5.0, 1.0)]
+
+
+def test_realtime_refuses_a_numpy_plant_that_was_not_asked_for():
+    # the rule on the resolved backend (the fallback of 'auto' itself needs a machine without
+    # numba): real time on numpy only when asked for by name; lockstep runs on either
+    assert "backend:=numpy" in realtime_backend_refusal("realtime", "auto", "numpy")
+    assert realtime_backend_refusal("realtime", "numpy", "numpy") is None
+    assert realtime_backend_refusal("realtime", "auto", "numba") is None
+    assert realtime_backend_refusal("lockstep", "auto", "numpy") is None
+
+
+def test_backend_parameter_is_read_only_and_numpy_by_name_runs_real_time(ros_context, graph):
+    plant = graph(PlantNode(context=ros_context, parameter_overrides=[
+        Parameter("mode", value="realtime"), Parameter("backend", value="numpy")]))
+    assert plant.backend == "numpy" and plant.sim.model.backend == "numpy"
+    res = plant.set_parameters([Parameter("backend", value="numba")])[0]
+    assert not res.successful and "read-only" in res.reason
+    d = plant.describe_parameters(["backend"])[0]
+    assert d.read_only and "numba" in d.additional_constraints
+
+
+def test_unknown_backend_is_one_line_and_exit_2(capsys):
+    import rclpy.utilities
+    try:
+        rc = plant_node.main(["plant", "--ros-args", "-p", "backend:=fortran"])
+    finally:                      # main() used (and shut down) the default context: a fresh one
+        rclpy.utilities.get_default_context(shutting_down=True)
+    assert rc == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err == ["mr-halfcar-plant: backend = 'fortran': must be one of auto, numba, numpy"]

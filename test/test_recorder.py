@@ -54,7 +54,7 @@ def test_bag_holds_every_contract_topic_with_expected_counts(tmp_path, storage):
     # raw CDR, bag time = header stamp = sample time; deserialisable by rosbags
     tc = codec.codec("truth")
     rows = []
-    for t, raw, conn in msgs[con["truth"].name]:
+    for t, raw, _conn in msgs[con["truth"].name]:
         stamp, values = tc.decode(raw)
         assert t == stamp
         rows.append(values)
@@ -95,7 +95,8 @@ def test_run_graph_records_a_topic_subset(tmp_path):
 def test_recorder_refuses_to_overwrite(tmp_path, ros_context):
     (tmp_path / "bag").mkdir()
     with pytest.raises(RecorderError, match="refusing to overwrite"):
-        RecorderNode(context=ros_context, parameter_overrides=[Parameter("bag", value=str(tmp_path / "bag"))])
+        RecorderNode(context=ros_context,
+                     parameter_overrides=[Parameter("bag", value=str(tmp_path / "bag"))])
 
 
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
@@ -106,8 +107,7 @@ def test_recorder_process_leaves_a_complete_bag_on_signal(tmp_path, ros_context,
     try:
         con = load_contract()
         node = graph(Node("feeder", context=ros_context))
-        t = con["truth"]
-        pub = node.create_publisher(endpoints.msg_class(t.type), t.name, endpoints.qos_profile(t.qos, min_depth=1000))
+        pub = endpoints.publisher(node, "truth", min_depth=1000)
         ex = graph(EventsExecutor(context=ros_context))
         ex.add_node(node)
         end = time.monotonic() + 30.0

@@ -196,7 +196,8 @@ class TopicCodec:
             packed = struct.pack("<d", s)
             off = probe.find(packed)
             if off < 0 or probe.find(packed, off + 1) >= 0:
-                raise RuntimeError(f"{topic.key}: cannot locate the field offsets in the CDR template")
+                raise RuntimeError(f"{topic.key}: cannot locate the field offsets in the CDR "
+                                   f"template")
             offsets.append(off)
         self._fill(tmpl, [0.0] * self.n)
         self.template = _zero_padding(tmpl, serialize_message(tmpl))
@@ -296,7 +297,8 @@ class SensorCodec:
 
     def encode(self, stamp: int, row: Sequence[float]) -> dict[str, bytes]:
         """SensorReadings row -> serialized message per topic key."""
-        return {k: self.codecs[k].encode(stamp, [row[i] for i in self.index[k]]) for k in self.keys}
+        return {k: self.codecs[k].encode(stamp, [row[i] for i in self.index[k]])
+                for k in self.keys}
 
     def decode_into(self, key: str, data: bytes, row: np.ndarray) -> int:
         """Decode topic `key`'s message into `row` (a SensorReadings row); returns the stamp."""

@@ -177,17 +177,19 @@ class ControllerNode(Node):
         if reasons:
             return SetParametersResult(successful=False, reason="; ".join(reasons))
         if "trigger" in other and other["trigger"] != self.trigger:
-            return SetParametersResult(successful=False, reason="trigger can only be set at start-up "
-                                       "(allowed: sample, timer)")
+            return SetParametersResult(successful=False, reason="trigger can only be set at "
+                                       "start-up (allowed: sample, timer)")
         if changes:
             try:
                 cp = self.cp.replace(**changes)
-                make_controller(cp, self.mp, 1, kernels=kernels_for())   # e.g. a Riccati solution must exist
+                # can it be built? (e.g. a Riccati solution must exist)
+                make_controller(cp, self.mp, 1, kernels=kernels_for())
             except ParameterError as exc:
                 return SetParametersResult(successful=False, reason=str(exc))
             except (ValueError, ArithmeticError, np.linalg.LinAlgError) as exc:
                 return SetParametersResult(successful=False,
-                                           reason=f"controller cannot be built with these values: {exc}")
+                                           reason=f"controller cannot be built with these "
+                                                  f"values: {exc}")
             self._pending_cp = cp
         return SetParametersResult(successful=True)
 
@@ -200,7 +202,8 @@ class ControllerNode(Node):
             changed = {k: v for k, v in dataclasses.asdict(self.cp).items()
                        if getattr(old, k) != v}
             if changed:
-                self.get_logger().info("parameters: " + ", ".join(f"{k} = {v}" for k, v in changed.items()))
+                self.get_logger().info("parameters: " + ", ".join(
+                    f"{k} = {v}" for k, v in changed.items()))
         for p in params:
             if p.name == "reset_on_segment":
                 self.reset_on_segment = bool(p.value)
@@ -379,7 +382,8 @@ class ControllerNode(Node):
         self._rejected_reported = self.runtime.rejected
         s = self.sample_stats.summary(now)
         cs = self.cmd_stats.summary(now)
-        vals = {"algorithm": self.cp.algorithm, "ideal_sensing": self.ideal, "trigger": self.trigger,
+        vals = {"algorithm": self.cp.algorithm, "ideal_sensing": self.ideal,
+                "trigger": self.trigger,
                 "segment": self.seg_index,
                 "sample_rate_hz": s["rate_hz"], "command_rate_hz": cs["rate_hz"],
                 "command_period_p99_ms": cs["period_p99_ms"],

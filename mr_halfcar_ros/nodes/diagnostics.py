@@ -86,7 +86,8 @@ def diagnostic_array(stamp_ns_: int, name: str, hardware_id: str, level: int, me
     from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
     arr = DiagnosticArray()
     arr.header.stamp = ns_to_time(stamp_ns_)
-    st = DiagnosticStatus(level=bytes([level]), name=name, message=message, hardware_id=hardware_id)
+    st = DiagnosticStatus(level=bytes([level]), name=name, message=message,
+                          hardware_id=hardware_id)
     st.values = [KeyValue(key=k, value=_fmt_value(v)) for k, v in values.items()]
     arr.status = [st]
     return arr

@@ -22,7 +22,8 @@ _DURABILITY = {"volatile": DurabilityPolicy.VOLATILE,
                "transient_local": DurabilityPolicy.TRANSIENT_LOCAL}
 
 
-def qos_profile(spec: QosSpec, *, reliability: str | None = None, min_depth: int = 0) -> QoSProfile:
+def qos_profile(spec: QosSpec, *, reliability: str | None = None,
+                min_depth: int = 0) -> QoSProfile:
     """rclpy QoSProfile of a contract QoS spec; `reliability` overrides it ('reliable' or
     'best_effort'), `min_depth` raises the history depth (depth never affects matching)."""
     rel = reliability or spec.reliability

@@ -40,7 +40,8 @@ from mr_halfcar_ros.params import (
     load_model_params,
 )
 
-DEFAULT_CONTROLLERS = ("passive_0A", "skyhook", "skyhook2d_heave", "skyhook2d_pitch", "mixed_fxlms")
+DEFAULT_CONTROLLERS = ("passive_0A", "skyhook", "skyhook2d_heave", "skyhook2d_pitch",
+                       "mixed_fxlms")
 
 
 @dataclass
@@ -174,7 +175,8 @@ class _Progress:
         self.done = 0
         if not quiet and sys.stderr.isatty():
             from tqdm import tqdm
-            self.bar = tqdm(total=total, unit="step", unit_scale=True, desc="lockstep", leave=False)
+            self.bar = tqdm(total=total, unit="step", unit_scale=True, desc="lockstep",
+                            leave=False)
 
     def update(self, done: int) -> None:
         if self.bar is not None:
@@ -248,7 +250,8 @@ def run(args: argparse.Namespace) -> dict:
         nodes.append(plant)
 
         def ctrl_params(cp: ControllerParams, first: bool) -> list:
-            vals = {k: v for k, v in dataclasses.asdict(cp).items() if first or k != "ideal_sensing"}
+            vals = {k: v for k, v in dataclasses.asdict(cp).items()
+                    if first or k != "ideal_sensing"}
             return [Parameter(k, value=v) for k, v in vals.items()]
 
         controller = ControllerNode(context=ctx, parameter_overrides=[
@@ -258,7 +261,8 @@ def run(args: argparse.Namespace) -> dict:
         if args.bag:
             try:
                 recorder = RecorderNode(context=ctx, parameter_overrides=[
-                    Parameter("bag", value=str(args.bag)), Parameter("storage", value=args.storage),
+                    Parameter("bag", value=str(args.bag)),
+                    Parameter("storage", value=args.storage),
                     Parameter("sensor_qos", value="reliable" if lockstep else "best_effort"),
                     Parameter("topics", value=[t.strip() for t in args.record_topics.split(",")
                                                if t.strip()] or [""])])
@@ -295,10 +299,11 @@ def run(args: argparse.Namespace) -> dict:
         progress = _Progress(sum(int(round(s.dwell / mp.timing.dt)) for _, s in plan), args.quiet)
         if not args.quiet:
             print(f"mr-halfcar-run: {args.mode}, {len(configs)} controller configuration(s) "
-                  f"({', '.join(c.name for c in configs)}) x {len(phases)} phase(s) x {len(freqs)} "
+                  f"({', '.join(c.name for c in configs)}) x {len(phases)} phase(s) x "
+                  f"{len(freqs)} "
                   f"frequencies = {len(plan)} segments of {args.dwell:g} s"
                   + (f", bag {args.bag}" if args.bag else ""), file=sys.stderr, flush=True)
-        gc.freeze()          # the long-lived set-up out of the collector's scans (process.run_node)
+        gc.freeze()       # the long-lived set-up out of the collector's scans (process.run_node)
         t0 = time.perf_counter()
         from rclpy.task import Future
         plant.done_future = Future()
@@ -338,7 +343,8 @@ def run(args: argparse.Namespace) -> dict:
                    "wall_s": wall, "steps_per_s": steps / wall if wall > 0 else math.nan,
                    "realtime_factor": steps * mp.timing.dt / wall if wall > 0 else math.nan,
                    "command_timeouts": plant.n_timeouts, "clipped_commands": plant.clipped_total,
-                   "dropped_samples": controller.n_dropped, "bag": str(args.bag) if args.bag else None,
+                   "dropped_samples": controller.n_dropped,
+                   "bag": str(args.bag) if args.bag else None,
                    "recorded": dict(recorder.counts) if recorder is not None else None}
         segs = []
         for res in plant.results:
@@ -378,8 +384,9 @@ def _write_outputs(args, out: dict) -> None:
     rows = []
     for s in out["segments"]:
         cp = next(c.cp for c in out["configs"] if c.name == s["controller"])
-        rows.append(TransmissibilityRow(controller_label(cp.algorithm, cp.passive_current), s["phase"],
-                                        s["frequency_hz"], s["T_vs"], s["T_ws"], s["T_as"], s["T_es"]))
+        rows.append(TransmissibilityRow(controller_label(cp.algorithm, cp.passive_current),
+                                        s["phase"], s["frequency_hz"], s["T_vs"], s["T_ws"],
+                                        s["T_as"], s["T_es"]))
     if args.out:
         d = Path(args.out)
         d.mkdir(parents=True, exist_ok=True)

@@ -3,7 +3,8 @@ ground truth, holding the last current command (zero-order hold).
 
 Excitation program (parameters): `frequencies` x one `phase`, each segment `dwell` s long and
 starting from rest. A segment is announced on the segment topic, stamped with its start on the
-global ROS time line (which keeps running across segments); segment-local time k*dt drives the road.
+global ROS time line (which keeps running across segments); segment-local time k*dt drives the
+road.
 
 Modes (`mode`, read-only; the scheduling itself is `nodes.scheduler`, this node wires it to rclpy)
 - `lockstep` (deterministic, faster than real time): the plant is the clock. It publishes /clock

@@ -43,11 +43,12 @@ def install_stop_handlers() -> StopFlag:
 
 
 def isolation_defaults(env=None, *, private_domain: bool = False) -> dict[str, str]:
-    """Keep discovery on this machine unless the user chose otherwise: ROS_AUTOMATIC_DISCOVERY_RANGE
-    defaults to LOCALHOST (Jazzy's own default is SUBNET) and, with `private_domain` (a
-    one-process graph that nothing else needs to find), ROS_DOMAIN_ID to one of 82..101 from the
-    PID. Values already set are kept. Returns what is in effect. LOCALHOST alone does not isolate
-    two graphs on one machine (docs/ros_platform.md): that is what the domain id is for."""
+    """Keep discovery on this machine unless the user chose otherwise:
+    ROS_AUTOMATIC_DISCOVERY_RANGE defaults to LOCALHOST (Jazzy's own default is SUBNET) and,
+    with `private_domain` (a one-process graph that nothing else needs to find), ROS_DOMAIN_ID
+    to one of 82..101 from the PID. Values already set are kept. Returns what is in effect.
+    LOCALHOST alone does not isolate two graphs on one machine (docs/ros_platform.md): that is
+    what the domain id is for."""
     import os
     env = os.environ if env is None else env
     env.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")

@@ -92,7 +92,8 @@ class RecorderNode(Node):
             keys.append("clock")
         unknown = [k for k in keys if k not in contract.topics]
         if unknown:
-            raise RecorderError(f"unknown topic key(s) {unknown}; known: {', '.join(contract.topics)}")
+            raise RecorderError(f"unknown topic key(s) {unknown}; known: "
+                                f"{', '.join(contract.topics)}")
         self.path = Path(g("bag") or default_bag_path())
         if self.path.exists():
             raise RecorderError(f"bag {self.path} exists already; refusing to overwrite it "
@@ -100,8 +101,8 @@ class RecorderNode(Node):
         from rosbags.rosbag2 import StoragePlugin, Writer
         from rosbags.typesys import Stores, get_typestore
         self.typestore = get_typestore(Stores.ROS2_JAZZY)
-        self.writer = Writer(self.path, version=9,
-                             storage_plugin=StoragePlugin.MCAP if storage == "mcap" else StoragePlugin.SQLITE3)
+        plugin = StoragePlugin.MCAP if storage == "mcap" else StoragePlugin.SQLITE3
+        self.writer = Writer(self.path, version=9, storage_plugin=plugin)
         self.failed: str | None = None
         try:
             self.writer.open()
@@ -109,8 +110,9 @@ class RecorderNode(Node):
             created = self.path.exists()
             if created:
                 self._set_aside()
+            aside = f" (set aside as {self.incomplete_path})" if created else ""
             raise RecorderError(f"cannot create bag {self.path}: {exc.strerror or exc}"
-                                + (f" (set aside as {self.incomplete_path})" if created else "")) from None
+                                f"{aside}") from None
         self.create_timer(1.0, self._flush)
         self.header_stamps = stamp == "header"
         self.last_stamp = 0

@@ -30,7 +30,7 @@ class State(Enum):
     IDLE = "idle"                  # no program yet
     DISCOVERY = "discovery"        # waiting (bounded) for a controller to match
     WAIT_ACK = "wait_ack"          # lockstep: the segment is announced, its acknowledgement due
-    WAIT_CMD = "wait_cmd"          # lockstep: sample k of a control instant is out, its command due
+    WAIT_CMD = "wait_cmd"          # lockstep: a control instant's sample is out, its command due
     RUN = "run"
     DONE = "done"
 
