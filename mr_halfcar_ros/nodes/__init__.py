@@ -6,6 +6,7 @@ What the nodes share, one concern per module:
 - codec: message <-> signal codecs (the one place that maps message fields to signals), stamps;
 - diagnostics: period and latency statistics, DiagnosticArray;
 - parameters, declarations: the declaration table of each node and its use;
-- scheduler: when the plant publishes, advances and waits (lockstep, real time), no rclpy;
+- scheduler, program: when the plant publishes, advances and waits (lockstep, real time), and
+  its excitation program; no rclpy;
 - process: signal handling, discovery isolation, a node executable's main loop.
 """

@@ -30,7 +30,6 @@ from __future__ import annotations
 
 import sys
 import time
-from dataclasses import dataclass
 
 import numpy as np
 from rcl_interfaces.msg import SetParametersResult
@@ -44,6 +43,7 @@ from mr_halfcar_ros.nodes import declarations, parameters, process
 from mr_halfcar_ros.nodes.codec import SensorCodec, clock_cdr, codec
 from mr_halfcar_ros.nodes.diagnostics import PeriodStats, Stats, diagnostic_array, latency_summary
 from mr_halfcar_ros.nodes.endpoints import publisher, subscription
+from mr_halfcar_ros.nodes.program import Segment, make_program, realtime_backend_refusal
 from mr_halfcar_ros.nodes.scheduler import (
     Action,
     Currents,
@@ -60,39 +60,6 @@ NODE_NAME = "plant"
 # the wall clock of the node's timers (ROS steady time is CLOCK_MONOTONIC); read directly, it
 # costs 0.1 us instead of rclpy Clock.now()'s ~4 us, several times per sample
 wall_ns = time.monotonic_ns
-
-
-@dataclass(frozen=True)
-class Segment:
-    index: int
-    frequency_hz: float
-    antiphase: bool
-    amplitude: float
-    dwell: float
-    eval_window: float
-
-    @property
-    def phase(self) -> str:
-        return "anti" if self.antiphase else "in"
-
-
-def make_program(freqs, phase: str, dwell: float, eval_window: float, amplitude: float,
-                 first_index: int = 0) -> list[Segment]:
-    if phase not in ("in", "anti"):
-        raise ValueError(f"phase must be 'in' or 'anti', not {phase!r}")
-    return [Segment(first_index + j, float(f), phase == "anti", float(amplitude), float(dwell),
-                    float(eval_window)) for j, f in enumerate(freqs)]
-
-
-def realtime_backend_refusal(mode: str, requested: str, resolved: str) -> str | None:
-    """Why the plant must not start: real time on the numpy backend that was not asked for by
-    name (`backend: auto` fell back because numba is missing; ~several times too slow for
-    1 kHz). None if it may."""
-    if mode == "realtime" and resolved == "numpy" and requested != "numpy":
-        return (f"backend = {requested!r} resolved to numpy (numba is not available), too slow "
-                f"for a 1 kHz real-time plant; install numba, or set backend:=numpy to run it "
-                f"anyway")
-    return None
 
 
 class PlantNode(Node):
