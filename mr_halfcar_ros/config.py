@@ -20,8 +20,8 @@ def config_dir() -> Path:
     for c in candidates:
         if (c / "model.yaml").is_file():
             return c
-    raise FileNotFoundError(f"msg_configs/ not found (looked in {', '.join(map(str, candidates[:3]))}, ...); "
-                            f"set {_ENV}")
+    looked = ", ".join(map(str, candidates[:3]))
+    raise FileNotFoundError(f"msg_configs/ not found (looked in {looked}, ...); set {_ENV}")
 
 
 def config_path(name: str) -> Path:

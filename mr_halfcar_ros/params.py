@@ -53,7 +53,8 @@ def _check(section: str, f: dataclasses.Field, value: Any) -> Any:
         raise ParameterError(f"{name} = {value!r}: must be one of {', '.join(meta['choices'])}")
     lo, hi = meta.get("lo"), meta.get("hi")
     if lo is not None and (value < lo or (meta.get("lo_open") and value == lo)):
-        raise ParameterError(f"{name} = {value!r}: must be {'>' if meta.get('lo_open') else '>='} {lo}")
+        op = ">" if meta.get("lo_open") else ">="
+        raise ParameterError(f"{name} = {value!r}: must be {op} {lo}")
     if hi is not None and value > hi:
         raise ParameterError(f"{name} = {value!r}: must be <= {hi}")
     return value
@@ -65,12 +66,13 @@ def build(cls: type, values: Mapping[str, Any], section: str = "") -> Any:
         raise ParameterError(f"{section or cls.__name__}: expected a mapping, got {values!r}")
     names = {f.name for f in fields(cls)}
     unknown = sorted(set(values) - names)
+    where = section or cls.__name__
     if unknown:
-        raise ParameterError(f"{section or cls.__name__}: unknown parameter(s) {', '.join(unknown)}; "
+        raise ParameterError(f"{where}: unknown parameter(s) {', '.join(unknown)}; "
                              f"known: {', '.join(sorted(names))}")
     missing = sorted(names - set(values))
     if missing:
-        raise ParameterError(f"{section or cls.__name__}: missing parameter(s) {', '.join(missing)}")
+        raise ParameterError(f"{where}: missing parameter(s) {', '.join(missing)}")
     return cls(**{f.name: _check(section, f, values[f.name]) for f in fields(cls)})
 
 
@@ -151,7 +153,8 @@ class TimingParams:
     def __post_init__(self) -> None:
         ratio = self.plant_rate_hz / self.control_rate_hz
         if abs(ratio - round(ratio)) > 1e-9 or round(ratio) < 1:
-            raise ParameterError("timing: plant_rate_hz must be a whole multiple of control_rate_hz")
+            raise ParameterError("timing: plant_rate_hz must be a whole multiple of "
+                                 "control_rate_hz")
 
     @property
     def dt(self) -> float:
@@ -218,13 +221,14 @@ class ControllerParams:
     # safety (mr_halfcar_ros/safety.py; defaults and reasons in msg_configs/controller.yaml)
     max_acceleration: float = _spec(1.0, 1e4, doc="plausibility limit |a| of each accelerometer "
                                     "reading, m/s^2 (a larger reading is rejected)")
-    max_pitch_rate: float = _spec(1e-2, 1e3, doc="plausibility limit |w| of the gyro reading, rad/s")
+    max_pitch_rate: float = _spec(1e-2, 1e3, doc="plausibility limit |w| of the gyro reading, "
+                                  "rad/s")
     damper_travel: float = _spec(1e-3, 1.0, doc="damper travel from its static position, m "
                                  "(|stroke| beyond it is rejected as implausible)")
     sensor_timeout: float = _spec(1e-3, 60.0, doc="no sensor sample for this long (wall, s): the "
                                   "controller commands failsafe_current and reports ERROR")
-    failsafe_current: float = _spec(0.0, 1.33, doc="current commanded when the controller is blind "
-                                    "(sensor timeout) or its output is not finite, A")
+    failsafe_current: float = _spec(0.0, 1.33, doc="current commanded when the controller is "
+                                    "blind (sensor timeout) or its output is not finite, A")
     fxlms_weight_limit: float = _spec(1.0, 1e9, doc="FxLMS filter taps beyond "
                                       "|h| > this (or non-finite) are reset to zero, N s/m")
 
@@ -251,7 +255,8 @@ def _merge(base: dict, override: Mapping, where: str) -> dict:
     out = dict(base)
     for key, value in override.items():
         if key not in base:
-            raise ParameterError(f"{where}: unknown parameter {key!r}; known: {', '.join(sorted(base))}")
+            raise ParameterError(f"{where}: unknown parameter {key!r}; "
+                                 f"known: {', '.join(sorted(base))}")
         if isinstance(base[key], dict):
             if not isinstance(value, Mapping):
                 raise ParameterError(f"{where}.{key}: expected a mapping")
@@ -274,7 +279,8 @@ def load_model_params(path: str | Path | None = None,
 
 def load_controller_params(path: str | Path | None = None,
                            overrides: Mapping[str, Any] | None = None) -> ControllerParams:
-    """Controller defaults (msg_configs/controller.yaml), with a user file and/or mapping on top."""
+    """Controller defaults (msg_configs/controller.yaml), with a user file and/or a mapping on
+    top."""
     data = _read_yaml(config_path("controller.yaml"))
     if path is not None:
         data = _merge(data, _read_yaml(Path(path)), "")

@@ -30,7 +30,8 @@ class _Record:
     def from_matrix(cls, m: np.ndarray) -> _Record:
         m = np.asarray(m, dtype=float)
         if m.shape[-1] != len(cls.names()):
-            raise ValueError(f"{cls.__name__}: expected {len(cls.names())} values, got {m.shape[-1]}")
+            raise ValueError(f"{cls.__name__}: expected {len(cls.names())} values, "
+                             f"got {m.shape[-1]}")
         return cls(*(m[..., j] for j in range(m.shape[-1])))
 
 

@@ -9,9 +9,11 @@ CP = load_controller_params()
 
 
 def test_n_scenarios_at_once_give_the_same_numbers_as_n_single_runs():
-    noisy = load_model_params(overrides={"sensors": {"accel_noise_std": 0.05, "gyro_noise_std": 0.002,
+    noisy = load_model_params(overrides={"sensors": {"accel_noise_std": 0.05,
+                                                     "gyro_noise_std": 0.002,
                                                      "stroke_noise_std": 1e-4}})
-    ctrls = [CP.replace(algorithm=a) for a in ("passive", "skyhook", "skyhook2d_pitch", "mixed_fxlms")]
+    ctrls = [CP.replace(algorithm=a)
+             for a in ("passive", "skyhook", "skyhook2d_pitch", "mixed_fxlms")]
     ctrls.append(CP.replace(algorithm="skyhook", ideal_sensing=True, g_f=900.0))
     sc = sweep_scenarios(ctrls, ["in", "anti"], [1.7, 4.8])
     sc.append(Scenario(ctrls[1], "in", 3.0, seed=5))
@@ -33,5 +35,6 @@ def test_results_come_back_in_the_callers_order():
 
 def test_transmissibility_of_a_stiff_slow_car_tends_to_one_at_low_frequency():
     # limit: far below the heave mode the body follows the road, v_s ~ v_r, T_vs -> 1
-    res = run_batch([Scenario(CP.replace(algorithm="passive"), "in", 0.3)], MP, dwell=20.0, eval_window=10.0)
+    res = run_batch([Scenario(CP.replace(algorithm="passive"), "in", 0.3)], MP, dwell=20.0,
+                    eval_window=10.0)
     assert abs(res.T["T_vs"][0] - 1.0) < 0.05

@@ -111,7 +111,8 @@ def test_current_always_within_range_and_finite_for_any_input():
 def test_c_avg_is_the_least_squares_slope_of_the_averaged_characteristic():
     c_avg = average_damping_coefficient(TH, BW.i_max, 0.5)
     # closed form for the tanh model at z = 0: mean sqrt(i) over [0, i_max] = (2/3) sqrt(i_max);
-    # tanh(beta v) ~ sign(v) except in |v| < few/beta, so slope ~ c + (alpha0 + alpha1 m) * 1.5/v_ref
+    # tanh(beta v) ~ sign(v) except in |v| < few/beta, so
+    # slope ~ c + (alpha0 + alpha1 m) * 1.5/v_ref
     m = 2.0 / 3.0 * np.sqrt(BW.i_max)
     assert c_avg == pytest.approx(TH.c + (TH.alpha0 + TH.alpha1 * m) * 1.5 / 0.5, rel=0.02)
     assert average_damping_coefficient(TH, BW.i_max, 2.0) < c_avg    # wider range: flatter line

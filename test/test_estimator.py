@@ -72,7 +72,7 @@ def _noisy_readings(n_samples=600, n=3):
     plant = PlantSimulator(mp, BumpTrain([2.0, 4.8, 7.0][:n], [False, True, False][:n],
                                          mp.road.amplitude))
     rows = []
-    for k in range(n_samples):
+    for _ in range(n_samples):
         readings, _ = plant.sample_arrays()
         rows.append(readings.copy())
         plant.apply_currents(np.full((n, 2), 0.4))
@@ -90,7 +90,8 @@ def test_compiled_and_numpy_estimators_agree_bit_for_bit():
     # pure arithmetic, so the states must be identical, rejected samples included
     mp, rows = _noisy_readings()
     cp = load_controller_params()
-    a, b = VelocityEstimator(mp, cp, 3, kernels_for("numba")), VelocityEstimator(mp, cp, 3, kernels_for("numpy"))
+    a = VelocityEstimator(mp, cp, 3, kernels_for("numba"))
+    b = VelocityEstimator(mp, cp, 3, kernels_for("numpy"))
     rejected = 0
     for k, m in enumerate(rows):
         if k == 400:                            # scenario 0 starts afresh mid-run
@@ -126,7 +127,8 @@ def test_compiled_and_numpy_controller_runtimes_agree_open_loop():
     mp, rows = _noisy_readings()
     for algorithm in ALGORITHMS:
         cp = load_controller_params().replace(algorithm=algorithm)
-        a, b = ControllerRuntime(cp, mp, 3, kernels_for("numba")), ControllerRuntime(cp, mp, 3, kernels_for("numpy"))
+        a = ControllerRuntime(cp, mp, 3, kernels_for("numba"))
+        b = ControllerRuntime(cp, mp, 3, kernels_for("numpy"))
         n_cmd = 0
         for k, m in enumerate(rows):
             oa, ob = a.on_sample(k, m), b.on_sample(k, m)

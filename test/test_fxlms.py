@@ -50,7 +50,8 @@ def test_without_the_filtered_reference_it_fails_to_cancel():
 
 
 def test_all_zero_reference_gives_no_nan():
-    f = FxLMS(3, taps=128, mu=0.007, leakage=0.997, zeta=1e-15, secondary_path=StateSpaceFilter.identity(3))
+    f = FxLMS(3, taps=128, mu=0.007, leakage=0.997, zeta=1e-15,
+              secondary_path=StateSpaceFilter.identity(3))
     for _ in range(50):
         y = f.output(np.zeros(3))
         f.update(np.array([1.0, -1.0, 0.0]))
@@ -62,7 +63,8 @@ def test_leakage_keeps_the_weights_bounded_when_the_error_cannot_be_reduced():
     # mu max|e| max|r|/(r'r) / (1 - gamma); without leakage they drift away
     rng = np.random.default_rng(0)
     def final_norm(leak):
-        f = FxLMS(1, taps=8, mu=0.007, leakage=leak, zeta=1e-15, secondary_path=StateSpaceFilter.identity(1))
+        f = FxLMS(1, taps=8, mu=0.007, leakage=leak, zeta=1e-15,
+                  secondary_path=StateSpaceFilter.identity(1))
         for _ in range(20000):
             f.output(np.array([1.0 + 0.1 * rng.standard_normal()]))   # biased reference
             f.update(np.array([1.0]))
@@ -73,7 +75,6 @@ def test_leakage_keeps_the_weights_bounded_when_the_error_cannot_be_reduced():
 
 
 def test_secondary_path_is_the_linear_model_with_c_avg_at_the_rear():
-    cp = load_controller_params()
     c_avg, T = 2000.0, 0.002
     Ad, Bd, Cd, Dd = rear_secondary_path(MP.vehicle, c_avg, T)
     # DC gain of the discrete path equals the continuous one: -C (A_avg)^-1 B
@@ -118,7 +119,7 @@ def test_compiled_and_numpy_fxlms_agree_bit_for_bit():
     mixed = {b: MixedFxLMS(cp, MP, 3, kernels_for(b)) for b in ("numba", "numpy")}
     alone = MixedFxLMS(cp, MP, 1, kernels_for("numba"))
     rng = np.random.default_rng(4)
-    for k in range(400):
+    for _ in range(400):
         est = Estimates.from_matrix(rng.normal(0.0, 0.2, (3, len(Estimates.names()))))
         out = {b: ctrl.desired_forces(est) for b, ctrl in mixed.items()}
         one = alone.desired_forces(est.take(slice(2, 3)))

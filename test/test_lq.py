@@ -42,7 +42,8 @@ def test_gains_depend_only_on_the_ratio_of_brysons_limits():
     g2 = skyhook2d_gains(MP.vehicle, "heave", 0.4, 1.0, 2000.0)
     assert np.allclose(g1, g2, rtol=1e-8)
     # a tighter limit on v_s (more weight) gives larger heave gains
-    assert np.all(np.abs(skyhook2d_gains(MP.vehicle, "heave", 0.1, 1.0, 1000.0)[:, 0]) > np.abs(g1[:, 0]))
+    tighter = skyhook2d_gains(MP.vehicle, "heave", 0.1, 1.0, 1000.0)
+    assert np.all(np.abs(tighter[:, 0]) > np.abs(g1[:, 0]))
 
 
 def test_heave_variant_beats_pitch_variant_on_heave_and_vice_versa():

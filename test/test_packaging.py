@@ -97,7 +97,8 @@ def test_installed_controller_executable_starts_a_node(tmp_path):
     where = subprocess.run(
         ['bash', '-c', f'source {ws}/install/setup.bash && {sys.executable} -c '
          '"import mr_halfcar_ros, mr_halfcar_ros.config as c; print(mr_halfcar_ros.__file__); '
-         'print(c.config_dir())"'], env=env, capture_output=True, text=True, timeout=60, cwd=tmp_path)
+         'print(c.config_dir())"'],
+        env=env, capture_output=True, text=True, timeout=60, cwd=tmp_path)
     assert where.returncode == 0, where.stderr
     module_file, config_dir = where.stdout.split()
     assert Path(module_file).is_relative_to(ws / 'install'), module_file

@@ -15,7 +15,8 @@ from mr_halfcar_ros.params import (
 
 def test_defaults_are_the_papers_values():
     mp = load_model_params()
-    assert (mp.vehicle.m_s, mp.vehicle.I_sL, mp.vehicle.k_sf, mp.vehicle.c_sr) == (348.0, 175.2, 28000.0, 2464.0)
+    v = mp.vehicle
+    assert (v.m_s, v.I_sL, v.k_sf, v.c_sr) == (348.0, 175.2, 28000.0, 2464.0)
     assert mp.bouc_wen.alpha_poly == (93506.0, 888021.0, 27374.0, -294583.0)
     assert (mp.bouc_wen.t_mr, mp.bouc_wen.i_max, mp.tanh.alpha1) == (0.012, 1.33, 1215.0)
     assert (mp.timing.dt, mp.timing.control_every) == (0.001, 2)

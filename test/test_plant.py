@@ -46,8 +46,10 @@ def test_linear_model_eq_13_15_is_the_jacobian_of_the_equations_of_motion():
     T[6, 4] = 1                                    # v_s
     T[7, 5] = 1                                    # w_s
     h = 1e-6
-    J = np.column_stack([(f(h * e, np.zeros(2)) - f(-h * e, np.zeros(2))) / (2 * h) for e in np.eye(8)])
-    JF = np.column_stack([(f(np.zeros(8), h * e) - f(np.zeros(8), -h * e)) / (2 * h) for e in np.eye(2)])
+    J = np.column_stack([(f(h * e, np.zeros(2)) - f(-h * e, np.zeros(2))) / (2 * h)
+                         for e in np.eye(8)])
+    JF = np.column_stack([(f(np.zeros(8), h * e) - f(np.zeros(8), -h * e)) / (2 * h)
+                          for e in np.eye(2)])
     A, B_F, _ = linear_model(v)
     Ti = np.linalg.inv(T)
     assert np.allclose(T @ J @ Ti, A, rtol=1e-6, atol=1e-6 * np.abs(A).max())
@@ -69,8 +71,8 @@ def test_linear_heave_and_pitch_modes_match_the_simulated_passive_resonances():
     # the MR dampers at 0 A add damping and a little hysteretic stiffness: peaks near the modes
     assert f_heave == pytest.approx(f_n["heave"], rel=0.1)
     assert f_pitch == pytest.approx(f_n["pitch"], rel=0.2)
-    assert 1.8 <= f_heave <= 2.4                                     # paper, Section 4
-    assert 4.3 <= f_pitch <= 5.2                                     # paper: pitch differs most at 4.8 Hz
+    assert 1.8 <= f_heave <= 2.4          # paper, Section 4
+    assert 4.3 <= f_pitch <= 5.2          # paper: pitch differs most at 4.8 Hz
 
 
 def test_halving_the_substep_changes_transmissibility_by_less_than_0_1_percent():
@@ -80,7 +82,8 @@ def test_halving_the_substep_changes_transmissibility_by_less_than_0_1_percent()
     # the percent level, substep or sensor noise alike; see README "Numerical notes".)
     default = MP.timing.substeps
     fine = load_model_params(overrides={"timing": {"substeps": 2 * default}})
-    ctrls = [CP.replace(algorithm=a) for a in ("passive", "skyhook", "skyhook2d_pitch", "mixed_fxlms")]
+    ctrls = [CP.replace(algorithm=a)
+             for a in ("passive", "skyhook", "skyhook2d_pitch", "mixed_fxlms")]
     ctrls += [CP.replace(algorithm="passive", passive_current=i) for i in (0.6, 1.33)]
     sc = sweep_scenarios(ctrls, ["in", "anti"], [2.0, 3.3, 4.8, 9.0])
     closed = run_batch(sc, MP, dwell=4.0, eval_window=2.0, record=("i_f", "i_r"))
@@ -120,15 +123,16 @@ def test_sensors_read_specific_force_and_stroke_consistent_with_the_truth():
     assert readings.acc_body_r[0] == pytest.approx(truth.a_s[0] + v.L_r * truth.eps_s[0] + v.g)
     assert readings.gyro_pitch[0] == truth.w_s[0]
     assert (readings.stroke_f[0], readings.stroke_r[0]) == (truth.z_mr_f[0], truth.z_mr_r[0])
-    # eq. 2 and the damper projection (SPEC.md)
-    assert truth.v_mr_f[0] == pytest.approx((truth.v_s[0] - v.L_f * truth.w_s[0] - truth.v_uf[0]) * v.sin_f)
+    # eq. 2 and the damper projection (docs/model.md, "Damper kinematics")
+    v_sf = truth.v_s[0] - v.L_f * truth.w_s[0]
+    assert truth.v_mr_f[0] == pytest.approx((v_sf - truth.v_uf[0]) * v.sin_f)
 
 
 def test_sensor_noise_is_seeded_per_scenario():
     noisy = load_model_params(overrides={"sensors": {"accel_noise_std": 0.1, "gyro_bias": 0.01}})
     def run(ids):
-        plant = PlantSimulator(noisy, BumpTrain(np.full(len(ids), 2.0), np.zeros(len(ids), bool), 0.3),
-                               scenario_ids=np.array(ids))
+        road = BumpTrain(np.full(len(ids), 2.0), np.zeros(len(ids), bool), 0.3)
+        plant = PlantSimulator(noisy, road, scenario_ids=np.array(ids))
         return np.array([plant.sample()[0].as_matrix() for _ in range(5)])
     both = run([0, 1])
     assert np.array_equal(both[:, 1], run([1])[:, 0])            # same seed: same stream

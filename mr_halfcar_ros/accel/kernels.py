@@ -206,8 +206,8 @@ def fxlms_updates(h, r_buf, e, mu, leakage, zeta, limit):
 
 @_jit
 def inverse_tanh_currents(F_f, F_r, z_f, z_r, v_f, v_r, th, i_max):
-    """Controller.step's currents for all scenarios: (N, 2) currents of eq. 7; th = (alpha0, alpha1,
-    beta, gamma, c, k) of the tanh model."""
+    """Controller.step's currents for all scenarios: (N, 2) currents of eq. 7; th = (alpha0,
+    alpha1, beta, gamma, c, k) of the tanh model."""
     out = np.empty((F_f.shape[0], 2))
     a0, a1, beta, gamma, c, k = th
     for j in range(F_f.shape[0]):

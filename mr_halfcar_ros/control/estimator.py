@@ -25,7 +25,8 @@ from mr_halfcar_ros.elementwise import select
 from mr_halfcar_ros.params import ControllerParams, ModelParams
 from mr_halfcar_ros.signals import Estimates, SensorReadings
 
-# Estimator state, one row per scenario (`started` is 0.0 before the first usable sample, 1.0 after).
+# Estimator state, one row per scenario (`started` is 0.0 before the first usable sample, 1.0
+# after).
 STATE_NAMES = ("v_s", "a_s_prev", "w_s", "z_hat_f", "z_hat_r", "v_hat_f", "v_hat_r",
                "a_rel_prev_f", "a_rel_prev_r", "stroke_f", "stroke_r", "started")
 N_EST_STATE = len(STATE_NAMES)
@@ -119,7 +120,7 @@ class VelocityEstimator:
         self.reset()
 
     def set_params(self, cp: ControllerParams) -> None:
-        """Integrator corner, observer bandwidth and plausibility limits; the estimates carry on."""
+        """Integrator corner, observer bandwidth, plausibility limits; the estimates carry on."""
         self.C = estimator_constants(self.mp, cp)
 
     def reset(self, mask: np.ndarray | None = None) -> None:

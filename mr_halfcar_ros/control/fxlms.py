@@ -95,7 +95,8 @@ def rear_secondary_path(vehicle: VehicleParams, c_avg: float, T: float) -> tuple
     A, B_F, _ = linear_model(vehicle)
     # F_avg = -c_avg v_mr,r, v_mr,r = sin(alpha_r) (v_s + L_r w_s - v_ur); state 3 is v_ur
     v_mr_r = np.zeros(8)
-    v_mr_r[LQ_V_S], v_mr_r[LQ_W_S], v_mr_r[3] = vehicle.sin_r, vehicle.sin_r * vehicle.L_r, -vehicle.sin_r
+    v_mr_r[LQ_V_S], v_mr_r[LQ_W_S], v_mr_r[3] = (vehicle.sin_r, vehicle.sin_r * vehicle.L_r,
+                                                 -vehicle.sin_r)
     A_avg = A - c_avg * np.outer(B_F[:, 1], v_mr_r)
     C = np.zeros((1, 8))
     C[0, LQ_W_S] = 1.0

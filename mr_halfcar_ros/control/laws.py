@@ -42,7 +42,8 @@ class Controller:
                 est.z_mr_f, est.z_mr_r, est.v_mr_f, est.v_mr_r, self._tanh, self.i_max)
         th = self.mp.tanh
         return np.stack([inverse_tanh_current(F_f, est.z_mr_f, est.v_mr_f, th, self.i_max),
-                         inverse_tanh_current(F_r, est.z_mr_r, est.v_mr_r, th, self.i_max)], axis=-1)
+                         inverse_tanh_current(F_r, est.z_mr_r, est.v_mr_r, th, self.i_max)],
+                        axis=-1)
 
     def reset(self, mask: np.ndarray | None = None) -> None:
         pass
@@ -95,7 +96,8 @@ class MixedFxLMS(Controller):
         super().__init__(cp, mp, n, kernels)
         self.c_avg = c_avg_of(cp, mp)
         T = 1.0 / mp.timing.control_rate_hz
-        path = StateSpaceFilter(*rear_secondary_path(mp.vehicle, self.c_avg, T), n=n, kernels=kernels)
+        path = StateSpaceFilter(*rear_secondary_path(mp.vehicle, self.c_avg, T), n=n,
+                                kernels=kernels)
         self.fxlms = FxLMS(n, cp.fxlms_taps, cp.fxlms_mu, cp.fxlms_leakage, cp.fxlms_zeta, path,
                            cp.fxlms_weight_limit, kernels)
         self.weight_resets = 0                # filters reset by the fxlms_weight_limit check

@@ -8,7 +8,8 @@ from mr_halfcar_ros.model.linear import LQ_V_S, LQ_W_S, linear_model
 from mr_halfcar_ros.params import VehicleParams
 
 
-def lq_gain(A: np.ndarray, B: np.ndarray, Q: np.ndarray, R: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def lq_gain(A: np.ndarray, B: np.ndarray, Q: np.ndarray,
+            R: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """G = R^-1 B' P (eq. 17) with P from A'P + PA - P B R^-1 B' P + Q = 0 (eq. 16, the standard
     sign; the paper prints + before the quadratic term)."""
     P = solve_continuous_are(A, B, Q, R)
@@ -16,7 +17,9 @@ def lq_gain(A: np.ndarray, B: np.ndarray, Q: np.ndarray, R: np.ndarray) -> tuple
     return G, P
 
 
-def care_residual(A: np.ndarray, B: np.ndarray, Q: np.ndarray, R: np.ndarray, P: np.ndarray) -> np.ndarray:
+def care_residual(A: np.ndarray, B: np.ndarray, Q: np.ndarray, R: np.ndarray,
+                  P: np.ndarray) -> np.ndarray:
+    """Left side of the CARE of eq. 16, A'P + PA - P B R^-1 B' P + Q (zero at the solution)."""
     return A.T @ P + P @ A - P @ B @ np.linalg.solve(R, B.T @ P) + Q
 
 

@@ -52,7 +52,8 @@ def hysteresis_bound(bw: BoucWenParams) -> float:
 def tanh_force(i_mr: np.ndarray, z_mr: np.ndarray, v_mr: np.ndarray, th: TanhParams) -> np.ndarray:
     """Eq. 6: F = -(alpha0 + alpha1 sqrt(i)) tanh(beta v + gamma sign(z)) - c v - k z."""
     i_mr = np.maximum(i_mr, 0.0)
-    return (-(th.alpha0 + th.alpha1 * np.sqrt(i_mr)) * np.tanh(th.beta * v_mr + th.gamma * np.sign(z_mr))
+    return (-(th.alpha0 + th.alpha1 * np.sqrt(i_mr))
+            * np.tanh(th.beta * v_mr + th.gamma * np.sign(z_mr))
             - th.c * v_mr - th.k * z_mr)
 
 

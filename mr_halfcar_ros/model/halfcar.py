@@ -50,12 +50,13 @@ class PlantConstants(NamedTuple):
 
 def plant_constants(mp: ModelParams) -> PlantConstants:
     v, bw = mp.vehicle, mp.bouc_wen
-    return PlantConstants(v.L_f, v.L_r, v.m_s, v.I_sL, v.k_sf, v.k_sr, v.c_sf, v.c_sr, v.m_uf, v.m_ur,
-                          v.k_uf, v.k_ur, v.c_uf, v.c_ur, v.sin_f, v.sin_r, bw.k_bw, bw.gamma,
-                          bw.beta, bw.A, float(bw.n), bw.t_mr)
+    return PlantConstants(v.L_f, v.L_r, v.m_s, v.I_sL, v.k_sf, v.k_sr, v.c_sf, v.c_sr,
+                          v.m_uf, v.m_ur, v.k_uf, v.k_ur, v.c_uf, v.c_ur, v.sin_f, v.sin_r,
+                          bw.k_bw, bw.gamma, bw.beta, bw.A, float(bw.n), bw.t_mr)
 
 
-def half_car_rhs(s, z_rf, v_rf, z_rr, v_rr, alpha_f, c_f, alpha_r, c_r, P: PlantConstants, out) -> None:
+def half_car_rhs(s, z_rf, v_rf, z_rr, v_rr, alpha_f, c_f, alpha_r, c_r, P: PlantConstants,
+                 out) -> None:
     """Eq. 1-5: writes ds/dt into `out`. `s` holds the 12 states in STATE_NAMES order: s[i] is a
     scalar (compiled kernel) or a row of N scenarios (numpy path); the same source serves both."""
     z_s, phi, z_uf, z_ur, v_s, w_s, v_uf, v_ur = s[0], s[1], s[2], s[3], s[4], s[5], s[6], s[7]
@@ -63,7 +64,8 @@ def half_car_rhs(s, z_rf, v_rf, z_rr, v_rr, alpha_f, c_f, alpha_r, c_r, P: Plant
     # eq. 2: body points above the axles
     z_sf, z_sr = z_s - P.L_f * phi, z_s + P.L_r * phi
     v_sf, v_sr = v_s - P.L_f * w_s, v_s + P.L_r * w_s
-    # vertical force of each suspension on the body; the lagged damper force F* acts through sin(alpha)
+    # vertical force of each suspension on the body; the lagged damper force F* acts through
+    # sin(alpha)
     F_susp_f = -P.k_sf * (z_sf - z_uf) - P.c_sf * (v_sf - v_uf) + F_f * P.sin_f
     F_susp_r = -P.k_sr * (z_sr - z_ur) - P.c_sr * (v_sr - v_ur) + F_r * P.sin_r
     # eq. 1
@@ -76,8 +78,10 @@ def half_car_rhs(s, z_rf, v_rf, z_rr, v_rr, alpha_f, c_f, alpha_r, c_r, P: Plant
     v_mr_f, v_mr_r = (v_sf - v_uf) * P.sin_f, (v_sr - v_ur) * P.sin_r
     out[8] = bouc_wen_hysteresis_rate(v_mr_f, p_f, P.gamma, P.beta, P.A, P.n)
     out[9] = bouc_wen_hysteresis_rate(v_mr_r, p_r, P.gamma, P.beta, P.A, P.n)
-    out[10] = (bouc_wen_force(v_mr_f, (z_sf - z_uf) * P.sin_f, p_f, alpha_f, c_f, P.k_bw) - F_f) / P.t_mr
-    out[11] = (bouc_wen_force(v_mr_r, (z_sr - z_ur) * P.sin_r, p_r, alpha_r, c_r, P.k_bw) - F_r) / P.t_mr
+    out[10] = (bouc_wen_force(v_mr_f, (z_sf - z_uf) * P.sin_f, p_f, alpha_f, c_f, P.k_bw)
+               - F_f) / P.t_mr
+    out[11] = (bouc_wen_force(v_mr_r, (z_sr - z_ur) * P.sin_r, p_r, alpha_r, c_r, P.k_bw)
+               - F_r) / P.t_mr
 
 
 def rk4_step(s, t: float, dt: float, substeps: int, omega, antiphase, amplitude: float,
@@ -126,7 +130,8 @@ def sample_signals(s, t: float, omega, antiphase, amplitude: float, i_f, i_r, P:
         (v_sf - v_uf) * P.sin_f, (v_sr - v_ur) * P.sin_r, z_rf, v_rf, a_rf, z_rr, v_rr, a_rr,
         i_f, i_r, s[10], s[11])
     (clean[0], clean[1], clean[2], clean[3], clean[4], clean[5], clean[6]) = (
-        a_s - P.L_f * eps_s + g, a_s + P.L_r * eps_s + g, w_s, ds[6] + g, ds[7] + g, z_mr_f, z_mr_r)
+        a_s - P.L_f * eps_s + g, a_s + P.L_r * eps_s + g, w_s, ds[6] + g, ds[7] + g, z_mr_f,
+        z_mr_r)
 
 
 class HalfCarModel:
@@ -147,8 +152,8 @@ class HalfCarModel:
              currents: np.ndarray) -> np.ndarray:
         """Advance x (N, 12) from t to t + dt with fixed RK4 substeps, currents (N, 2) held."""
         if self._kernels is not None:
-            return self._kernels[0](x, t, dt, substeps, road.omega, road.antiphase_f, road.amplitude,
-                                    currents, self._polys, self.P)
+            return self._kernels[0](x, t, dt, substeps, road.omega, road.antiphase_f,
+                                    road.amplitude, currents, self._polys, self.P)
         alpha_bw, c_bw = bouc_wen_coefficients(currents, self.bw)
         s = x.T.copy()
         work = [np.empty_like(s) for _ in range(5)]
@@ -158,7 +163,8 @@ class HalfCarModel:
 
     def sample(self, x: np.ndarray, t: float, road: BumpTrain,
                currents: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Truth (N, 24) and noise-free sensor readings (N, 7) at state x, time t (sample_signals)."""
+        """Truth (N, 24) and noise-free sensor readings (N, 7) at state x, time t
+        (sample_signals)."""
         if self._kernels is not None:
             return self._kernels[1](x, t, road.omega, road.antiphase_f, road.amplitude, currents,
                                     self.P, self.g)

@@ -19,7 +19,8 @@ class PlantSimulator:
     zero-order-held command, `advance()` integrates to t + dt. `kernels`: as for HalfCarModel
     (accel.backend.make_plant chooses them by name)."""
 
-    def __init__(self, params: ModelParams, road: BumpTrain, scenario_ids: np.ndarray | None = None,
+    def __init__(self, params: ModelParams, road: BumpTrain,
+                 scenario_ids: np.ndarray | None = None,
                  kernels: ModuleType | None = None) -> None:
         self.params = params
         self.model = HalfCarModel(params, kernels)

@@ -16,9 +16,10 @@ def bump_profile(t, omega, amplitude: float):
 
 
 def road_inputs(t, omega, antiphase, amplitude: float):
-    """(z_rf, v_rf, z_rr, v_rr) at time t, what eq. 1 needs. The rear is the front delayed by half a
-    period when in antiphase: from 1/(2f) on, its cos and sin are the front's with flipped signs,
-    so one sin and one cos serve both wheels. Scalars or arrays (the compiled kernel calls it)."""
+    """(z_rf, v_rf, z_rr, v_rr) at time t, what eq. 1 needs. The rear is the front delayed by half
+    a period when in antiphase: from 1/(2f) on, its cos and sin are the front's with flipped
+    signs, so one sin and one cos serve both wheels. Scalars or arrays (the compiled kernel calls
+    it)."""
     wt = omega * t
     c, s = np.cos(wt), np.sin(wt)
     on_f = 1.0 * (t >= 0.0)
@@ -30,7 +31,8 @@ def road_inputs(t, omega, antiphase, amplitude: float):
 
 
 def road_accelerations(t, omega, antiphase, amplitude: float):
-    """(a_rf, a_rr): the time derivatives of v_rf, v_rr of road_inputs (zero before each starts)."""
+    """(a_rf, a_rr): the time derivatives of v_rf, v_rr of road_inputs (zero before each
+    starts)."""
     c = np.cos(omega * t)
     on_f = 1.0 * (t >= 0.0)
     on_r = 1.0 * (t >= antiphase * (np.pi / omega))

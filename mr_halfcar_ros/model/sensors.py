@@ -12,7 +12,8 @@ class SensorModel:
     """Truth -> readings for N scenarios. Noise is white, seeded per scenario (seed + index), and
     drawn in chunks, so scenario j reads the same noise in a batch of N as in a run of its own."""
 
-    def __init__(self, params: ModelParams, n: int, scenario_ids: np.ndarray | None = None) -> None:
+    def __init__(self, params: ModelParams, n: int,
+                 scenario_ids: np.ndarray | None = None) -> None:
         self.cfg: SensorParams = params.sensors
         self.n = n
         ids = np.arange(n) if scenario_ids is None else np.asarray(scenario_ids)
@@ -33,8 +34,9 @@ class SensorModel:
 
     def _noise(self) -> np.ndarray:
         if self._pos == _CHUNK:
-            self._block = np.stack([r.standard_normal((_CHUNK, self._std.size)) for r in self._rngs],
-                                   axis=1) * self._std
+            self._block = np.stack(
+                [r.standard_normal((_CHUNK, self._std.size)) for r in self._rngs], axis=1
+            ) * self._std
             self._pos = 0
         out = self._block[self._pos]
         self._pos += 1

@@ -1,5 +1,6 @@
 """Offline batch engine: many scenarios (frequencies x phases x controllers) simulated at once,
-vectorised over a leading scenario axis, with the same plant and controller objects the nodes use."""
+vectorised over a leading scenario axis, with the same plant and controller objects the nodes
+use."""
 from __future__ import annotations
 
 from collections.abc import Iterable, Sequence
@@ -63,7 +64,8 @@ def prepare(scenarios: Sequence[Scenario], mp: ModelParams):
     start = 0
     for j in range(1, len(ordered) + 1):
         if j == len(ordered) or ordered[j].controller != ordered[start].controller:
-            groups.append((slice(start, j), make_runtime(ordered[start].controller, mp, j - start)))
+            runtime = make_runtime(ordered[start].controller, mp, j - start)
+            groups.append((slice(start, j), runtime))
             start = j
     return order, ordered, plant, groups
 

@@ -3,7 +3,8 @@ from __future__ import annotations
 
 import numpy as np
 
-PHASES = ("in", "anti")       # road excitation: rear in phase with the front, or half a period late
+# road excitation: rear in phase with the front, or half a period late
+PHASES = ("in", "anti")
 
 # transmissibility name -> (body signal, road signal at the front wheel); SPEC.md "Evaluation"
 TRANSMISSIBILITIES = {"T_vs": ("v_s", "v_rf"),     # eq. 20

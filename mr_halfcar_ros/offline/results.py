@@ -166,7 +166,8 @@ def read_transmissibility_csv(path: str | Path) -> TransmissibilityTable:
     for i, d in enumerate(_read_rows(path, T_COLUMNS), start=2):
         where = f"{path}:{i}"
         _check_phase(d["phase"], where)
-        rows.append(TransmissibilityRow(d["controller"], d["phase"], _float(d["frequency_hz"], where),
+        rows.append(TransmissibilityRow(d["controller"], d["phase"],
+                                        _float(d["frequency_hz"], where),
                                         *(_float(d[n], where) for n in T_NAMES)))
     return rows
 

@@ -150,7 +150,8 @@ def _sweep(argv: Sequence[str] | None) -> int:
         labels += [label] * len(sc)
     n_points = len(scenarios)
     if not args.quiet:
-        print(f"mr-halfcar-sweep: {len(configs)} controllers ({', '.join(l for l, _ in configs)}) x "
+        names = ", ".join(label for label, _ in configs)
+        print(f"mr-halfcar-sweep: {len(configs)} controllers ({names}) x "
               f"{len(phases)} phases x {len(freqs)} frequencies = {n_points} scenarios, "
               f"{args.dwell:g} s each", file=sys.stderr)
     t0 = time.perf_counter()

@@ -1,5 +1,6 @@
 #!/usr/bin/env python3
-"""Benchmark: the paper's full batch sweep, and the paper's way (scipy solve_ivp RK45) side by side.
+"""Benchmark: the paper's full batch sweep, and the paper's way (scipy solve_ivp RK45) side by
+side.
 
     scripts/benchmarks/sweep.py [--repeat 3] [--ivp-scenarios 6] [--rtol 1e-6]
 
@@ -29,9 +30,11 @@ benchlib.reexec_in_venv(__file__)
 
 
 def run_cli(args, out, **env_overrides):
-    cmd = benchlib.console('mr-halfcar-sweep', 'mr_halfcar_ros.offline.sweep') + ['--out', out, '--quiet']
+    cmd = benchlib.console('mr-halfcar-sweep', 'mr_halfcar_ros.offline.sweep')
+    cmd += ['--out', out, '--quiet']
     env = dict(os.environ, **env_overrides)
-    env['PYTHONPATH'] = os.pathsep.join([benchlib.ROOT, env.get('PYTHONPATH', '')]).rstrip(os.pathsep)
+    env['PYTHONPATH'] = os.pathsep.join([benchlib.ROOT,
+                                         env.get('PYTHONPATH', '')]).rstrip(os.pathsep)
     t0 = time.perf_counter()
     p = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, env=env)
     text = p.stdout.read()
@@ -101,7 +104,8 @@ def ivp_passive(mp, f_hz, antiphase, dwell, eval_window, rtol, compiled=True):
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument('--repeat', type=int, default=3, help='full sweeps (median)')
-    ap.add_argument('--ivp-scenarios', type=int, default=6, help='passive scenarios with solve_ivp')
+    ap.add_argument('--ivp-scenarios', type=int, default=6,
+                    help='passive scenarios with solve_ivp')
     ap.add_argument('--rtol', type=float, default=1e-6)
     args = ap.parse_args()
     print(f'# bench_sweep: {benchlib.machine()}', flush=True)
@@ -117,8 +121,9 @@ def main():
         for i in range(args.repeat):
             r = run_cli(args, os.path.join(tmp, f'run{i}'))
             runs.append(r)
-            print(f'sweep run {i + 1}: run_batch {r["batch_wall_s"]:.2f} s ({r["rate"]:.0f} scenario-s '
-                  f'per wall-s), process {r["process_wall_s"]:.2f} s, peak RSS {r["peak_rss_mb"]:.0f} MB',
+            print(f'sweep run {i + 1}: run_batch {r["batch_wall_s"]:.2f} s '
+                  f'({r["rate"]:.0f} scenario-s per wall-s), '
+                  f'process {r["process_wall_s"]:.2f} s, peak RSS {r["peak_rss_mb"]:.0f} MB',
                   flush=True)
         # side by side: the plant kernels on one thread (NUMBA_NUM_THREADS=1)
         single = run_cli(args, os.path.join(tmp, 'single'), NUMBA_NUM_THREADS='1')
@@ -159,16 +164,22 @@ def main():
 
     print(f'# median over {len(runs)} sweeps; {benchlib.machine()}')
     print(f'full sweep: {n} scenarios x 8 s')
-    print(f'  run_batch wall [s]                      {med("batch_wall_s"):8.2f}   target <= 10 (stretch 3)')
+    print(f'  run_batch wall [s]                      {med("batch_wall_s"):8.2f}   '
+          'target <= 10 (stretch 3)')
     print(f'  scenario-s per wall-s                   {med("rate"):8.0f}')
     print(f'  process wall, start to exit [s]         {med("process_wall_s"):8.2f}')
-    print(f'  peak RSS [MB]                           {max(r["peak_rss_mb"] for r in runs):8.0f}   target <= 1500')
+    peak_rss = max(r["peak_rss_mb"] for r in runs)
+    print(f'  peak RSS [MB]                           {peak_rss:8.0f}   target <= 1500')
     print(f'  run_batch, one numba thread [s]         {single["batch_wall_s"]:8.2f}   '
           f'(threads speed-up {single["batch_wall_s"] / med("batch_wall_s"):.2f}x)')
-    print(f'paper\'s way: solve_ivp RK45 rtol {args.rtol:g}, passive 0 A, one scenario at a time ({k})')
-    print(f'  batch wall per scenario [ms]            {per_scn_batch * 1e3:8.1f}   (full sweep run_batch / {n})')
-    print(f'  solve_ivp, Python rhs: per scenario [s] {per_scn_py:8.2f}   speed ratio {per_scn_py / per_scn_batch:.0f}x')
-    print(f'  solve_ivp, numba rhs: per scenario [s]  {per_scn_ivp:8.2f}   speed ratio {per_scn_ivp / per_scn_batch:.0f}x')
+    print(f"paper's way: solve_ivp RK45 rtol {args.rtol:g}, passive 0 A, "
+          f"one scenario at a time ({k})")
+    print(f'  batch wall per scenario [ms]            {per_scn_batch * 1e3:8.1f}   '
+          f'(full sweep run_batch / {n})')
+    print(f'  solve_ivp, Python rhs: per scenario [s] {per_scn_py:8.2f}   '
+          f'speed ratio {per_scn_py / per_scn_batch:.0f}x')
+    print(f'  solve_ivp, numba rhs: per scenario [s]  {per_scn_ivp:8.2f}   '
+          f'speed ratio {per_scn_ivp / per_scn_batch:.0f}x')
     print(f'  largest relative T difference           {worst:8.2e}   (T_vs, T_ws, T_as, T_es)')
     return 0
 
