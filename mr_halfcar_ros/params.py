@@ -7,11 +7,16 @@ import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field, fields
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any, TypeVar
 
 import yaml
 
 from mr_halfcar_ros.config import config_path
+
+if TYPE_CHECKING:
+    from _typeshed import DataclassInstance
+
+    _D = TypeVar("_D", bound=DataclassInstance)
 
 
 class ParameterError(ValueError):
@@ -23,7 +28,7 @@ def _spec(lo: float | None = None, hi: float | None = None, *, lo_open: bool = F
     return field(metadata={"lo": lo, "hi": hi, "lo_open": lo_open, "doc": doc, "choices": choices})
 
 
-def _check(section: str, f: dataclasses.Field, value: Any) -> Any:
+def _check(section: str, f: dataclasses.Field[Any], value: Any) -> Any:
     name = f"{section}.{f.name}" if section else f.name
     meta = f.metadata
     if f.type in ("float", float):
@@ -60,7 +65,7 @@ def _check(section: str, f: dataclasses.Field, value: Any) -> Any:
     return value
 
 
-def build(cls: type, values: Mapping[str, Any], section: str = "") -> Any:
+def build(cls: type[_D], values: Mapping[str, Any], section: str = "") -> _D:
     """Construct dataclass `cls` from a mapping, rejecting unknown, missing and bad entries."""
     if not isinstance(values, Mapping):
         raise ParameterError(f"{section or cls.__name__}: expected a mapping, got {values!r}")
@@ -76,12 +81,12 @@ def build(cls: type, values: Mapping[str, Any], section: str = "") -> Any:
     return cls(**{f.name: _check(section, f, values[f.name]) for f in fields(cls)})
 
 
-def describe(cls: type) -> dict[str, dict[str, Any]]:
+def describe(cls: type[DataclassInstance]) -> dict[str, dict[str, Any]]:
     """Ranges and descriptions of every field, e.g. for ROS parameter descriptors."""
     return {f.name: dict(f.metadata) | {"type": f.type} for f in fields(cls)}
 
 
-POS = dict(lo=0.0, lo_open=True)
+POS: dict[str, Any] = dict(lo=0.0, lo_open=True)   # _spec(**POS): > 0
 
 
 @dataclass(frozen=True)

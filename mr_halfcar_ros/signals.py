@@ -4,12 +4,16 @@ uses for the JointState `name` entries."""
 from __future__ import annotations
 
 from dataclasses import dataclass, fields
+from typing import Any, ClassVar, Self
 
 import numpy as np
 
 
 class _Record:
     """A dataclass of equally shaped arrays: slicing, stacking and conversion to a matrix."""
+    # set by @dataclass on each subclass (and _names by names()), declared for the type checker
+    __dataclass_fields__: ClassVar[dict[str, Any]]
+    _names: ClassVar[tuple[str, ...]]
 
     @classmethod
     def names(cls) -> tuple[str, ...]:
@@ -19,7 +23,7 @@ class _Record:
             cls._names = tuple(f.name for f in fields(cls))
             return cls._names
 
-    def take(self, index: slice | np.ndarray) -> _Record:
+    def take(self, index: slice | np.ndarray) -> Self:
         return type(self)(*[v[index] for v in self.__dict__.values()])   # fields, in order
 
     def as_matrix(self) -> np.ndarray:
@@ -27,7 +31,7 @@ class _Record:
         return np.stack([np.asarray(getattr(self, n), dtype=float) for n in self.names()], axis=-1)
 
     @classmethod
-    def from_matrix(cls, m: np.ndarray) -> _Record:
+    def from_matrix(cls, m: np.ndarray) -> Self:
         m = np.asarray(m, dtype=float)
         if m.shape[-1] != len(cls.names()):
             raise ValueError(f"{cls.__name__}: expected {len(cls.names())} values, "

@@ -51,7 +51,9 @@ def _cache_dir() -> str:
     return os.path.join(base, digest.hexdigest()[:16])
 
 
-numba.config.CACHE_DIR = _cache_dir()          # read by the cache locator at decoration time
+# read by the cache locator at decoration time (numba.config makes its settings at import time,
+# from the environment, so its type information does not list them)
+numba.config.CACHE_DIR = _cache_dir()  # type: ignore[attr-defined]
 _jit = numba.njit(cache=True)
 _jit_parallel = numba.njit(cache=True, parallel=True)
 

@@ -21,7 +21,7 @@ from typing import NamedTuple
 import numpy as np
 
 from mr_halfcar_ros.control.safety import readings_plausible
-from mr_halfcar_ros.elementwise import select
+from mr_halfcar_ros.elementwise import Elem, select
 from mr_halfcar_ros.params import ControllerParams, ModelParams
 from mr_halfcar_ros.signals import Estimates, SensorReadings
 
@@ -51,6 +51,7 @@ class EstimatorConstants(NamedTuple):
 
 
 def estimator_constants(mp: ModelParams, cp: ControllerParams) -> EstimatorConstants:
+    """The constants of the estimator (module doc) from the model and controller parameters."""
     v, dt = mp.vehicle, mp.timing.dt
     r = math.exp(-2.0 * math.pi * cp.estimator_f_obs * dt)
     return EstimatorConstants(v.g, v.L_f, v.L_r, v.sin_f, v.sin_r, dt,
@@ -59,7 +60,7 @@ def estimator_constants(mp: ModelParams, cp: ControllerParams) -> EstimatorConst
                               cp.max_acceleration, cp.max_pitch_rate, cp.damper_travel)
 
 
-def estimator_update(e, m, valid, C: EstimatorConstants) -> None:
+def estimator_update(e: np.ndarray, m: np.ndarray, valid: Elem, C: EstimatorConstants) -> None:
     """One sample m (SensorReadings field order) into the state e (STATE_NAMES order), in place.
     Entries are scalars (compiled kernel) or rows of N scenarios (numpy path), like
     halfcar.half_car_rhs. Where `valid` is False the state is left as it was: the sample never
@@ -94,7 +95,7 @@ def estimator_update(e, m, valid, C: EstimatorConstants) -> None:
         select(valid, z_f, e[9]), select(valid, z_r, e[10]), select(valid, 1.0, e[11]))
 
 
-def estimates_of(e, C: EstimatorConstants, out) -> None:
+def estimates_of(e: np.ndarray, C: EstimatorConstants, out: np.ndarray) -> None:
     """The control laws' inputs (Estimates field order) from the state e; eq. 2 for the body
     points, v_u = v_s{f,r} - v_mr / sin(alpha) for the wheels. Scalars or rows, like above."""
     v_s, w_s, v_mr_f, v_mr_r = e[0], e[2], e[5], e[6]

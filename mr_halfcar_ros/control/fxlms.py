@@ -10,11 +10,13 @@ from types import ModuleType
 import numpy as np
 from scipy.linalg import expm
 
+from mr_halfcar_ros.elementwise import Elem
 from mr_halfcar_ros.model.linear import LQ_V_S, LQ_W_S, linear_model
 from mr_halfcar_ros.params import VehicleParams
 
 
-def state_space_step(x, A, B, C, D: float, u, work):
+def state_space_step(x: np.ndarray, A: np.ndarray, B: np.ndarray, C: np.ndarray, D: float,
+                     u: Elem, work: np.ndarray) -> Elem:
     """y = C x + D u, then x <- A x + B u, for one channel (x[i] scalars) or N (x[i] rows)."""
     n = A.shape[0]
     y = C[0] * x[0]
@@ -31,7 +33,7 @@ def state_space_step(x, A, B, C, D: float, u, work):
     return y
 
 
-def fir_output(h, u_buf, r_buf, u, r):
+def fir_output(h: np.ndarray, u_buf: np.ndarray, r_buf: np.ndarray, u: Elem, r: Elem) -> Elem:
     """Shift the reference u and its filtered version r into the delay lines (newest first) and
     return y = h' u_buf."""
     for i in range(u_buf.shape[0] - 1, 0, -1):
@@ -45,7 +47,8 @@ def fir_output(h, u_buf, r_buf, u, r):
     return y
 
 
-def fxlms_update(h, r_buf, e, mu: float, leakage: float, zeta: float, limit: float):
+def fxlms_update(h: np.ndarray, r_buf: np.ndarray, e: Elem, mu: float, leakage: float,
+                 zeta: float, limit: float) -> Elem:
     """Eq. 19 in place: h <- gamma h - mu e r / (r'r + zeta). Returns whether the filter is still
     sane: finite with every |tap| <= limit (NaN compares False)."""
     norm = r_buf[0] * r_buf[0]
@@ -62,7 +65,7 @@ def fxlms_update(h, r_buf, e, mu: float, leakage: float, zeta: float, limit: flo
 class StateSpaceFilter:
     """A discrete SISO state-space filter run on N independent channels."""
 
-    def __init__(self, A: np.ndarray, B: np.ndarray, C: np.ndarray, D: float, n: int,
+    def __init__(self, A: np.ndarray, B: np.ndarray, C: np.ndarray, D: float | np.ndarray, n: int,
                  kernels: ModuleType | None = None) -> None:
         self.A, self.B = np.ascontiguousarray(A, float), np.asarray(B, float).ravel().copy()
         self.C, self.D = np.asarray(C, float).ravel().copy(), float(np.asarray(D).ravel()[0])
@@ -89,7 +92,8 @@ class StateSpaceFilter:
         return cls(np.zeros((1, 1)), np.zeros(1), np.zeros(1), 1.0, n, kernels)
 
 
-def rear_secondary_path(vehicle: VehicleParams, c_avg: float, T: float) -> tuple[np.ndarray, ...]:
+def rear_secondary_path(vehicle: VehicleParams, c_avg: float,
+                        T: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """T_hat(z^-1): rear damper axial force -> pitch rate w_s of the linear model (eq. 12-15)
     with the fictitious damper c_avg added at the rear, zero-order-hold discretised at T."""
     A, B_F, _ = linear_model(vehicle)
@@ -103,7 +107,8 @@ def rear_secondary_path(vehicle: VehicleParams, c_avg: float, T: float) -> tuple
     return zoh(A_avg, B_F[:, [1]], C, np.zeros((1, 1)), T)
 
 
-def zoh(A, B, C, D, T: float) -> tuple[np.ndarray, ...]:
+def zoh(A: np.ndarray, B: np.ndarray, C: np.ndarray, D: np.ndarray,
+        T: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Zero-order-hold discretisation: expm(T [[A, B], [0, 0]]) = [[Ad, Bd], [0, I]], the same
     arithmetic as scipy.signal.cont2discrete(method='zoh') (test_fxlms compares them), without
     importing scipy.signal (~1 s of the controller's start-up)."""

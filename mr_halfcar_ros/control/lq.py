@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import numpy as np
+from numpy.typing import ArrayLike
 from scipy.linalg import solve_continuous_are
 
 from mr_halfcar_ros.model.linear import LQ_V_S, LQ_W_S, linear_model
@@ -23,7 +24,7 @@ def care_residual(A: np.ndarray, B: np.ndarray, Q: np.ndarray, R: np.ndarray,
     return A.T @ P + P @ A - P @ B @ np.linalg.solve(R, B.T @ P) + Q
 
 
-def bryson_weights(s_x: np.ndarray, s_F: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def bryson_weights(s_x: ArrayLike, s_F: ArrayLike) -> tuple[np.ndarray, np.ndarray]:
     """Eq. 10: Q = S_x^-2, R = S_F^-2; an infinite limit gives a zero weight."""
     return np.diag(1.0 / np.asarray(s_x, float) ** 2), np.diag(1.0 / np.asarray(s_F, float) ** 2)
 

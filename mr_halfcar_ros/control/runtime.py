@@ -63,12 +63,15 @@ class ControllerRuntime:
         if self.cp.ideal_sensing:
             if truth is None:
                 raise ValueError("ideal_sensing needs the ground truth")
-        else:
-            self.update_estimates(readings)
+            if k % self.control_every:
+                return None
+            return self.command(Estimates.from_truth(truth))
+        if readings is None:
+            raise ValueError("the velocity estimator needs the sensor readings")
+        self.update_estimates(readings)
         if k % self.control_every:
             return None
-        est = Estimates.from_truth(truth) if self.cp.ideal_sensing else self.estimator.estimates
-        return self.command(est)
+        return self.command(self.estimator.estimates)
 
     def update_estimates(self, readings: SensorReadings | np.ndarray) -> None:
         """The estimator's part of a sample (each one, control instant or not); rejected samples

@@ -14,8 +14,10 @@ from __future__ import annotations
 
 import numpy as np
 
+from mr_halfcar_ros.elementwise import Elem
 
-def readings_plausible(m, a_max: float, w_max: float, z_max: float):
+
+def readings_plausible(m: np.ndarray, a_max: float, w_max: float, z_max: float) -> Elem:
     """Whether the sample m (SensorReadings field order: body accelerometers, gyro, axle
     accelerometers, strokes) is usable. NaN compares False, so `abs(x) <= limit` is False for
     NaN and for +-inf. Scalars (compiled kernel) or rows of N scenarios, like the estimator."""

@@ -7,7 +7,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from mr_halfcar_ros.elementwise import select
+from mr_halfcar_ros.elementwise import Elem, select
 from mr_halfcar_ros.params import BoucWenParams, TanhParams
 
 
@@ -16,13 +16,15 @@ def bouc_wen_coefficients(i_mr: np.ndarray, bw: BoucWenParams) -> tuple[np.ndarr
     return cubic(i_mr, bw.alpha_poly), cubic(i_mr, bw.c_poly)
 
 
-def cubic(x, coeffs: tuple[float, float, float, float]):
-    """c0 + c1 x + c2 x^2 + c3 x^3 by Horner's rule (scalars or arrays)."""
+def cubic(x: Elem, coeffs: tuple[float, ...]) -> Elem:
+    """c0 + c1 x + c2 x^2 + c3 x^3 by Horner's rule (scalars or arrays); coeffs has 4 entries
+    (eq. 5)."""
     c0, c1, c2, c3 = coeffs
     return c0 + x * (c1 + x * (c2 + x * c3))
 
 
-def bouc_wen_force(v_mr, z_mr, p, alpha_bw, c_bw, k_bw: float):
+def bouc_wen_force(v_mr: Elem, z_mr: Elem, p: Elem, alpha_bw: Elem, c_bw: Elem,
+                   k_bw: float) -> Elem:
     """Eq. 3 about static equilibrium: F = -(c_bw v + k_bw z + alpha_bw p).
 
     The paper's term k_bw (z - x_bw) adds the constant k_bw x_bw, a static preload that the
@@ -32,7 +34,8 @@ def bouc_wen_force(v_mr, z_mr, p, alpha_bw, c_bw, k_bw: float):
     return -(c_bw * v_mr + k_bw * z_mr + alpha_bw * p)
 
 
-def bouc_wen_hysteresis_rate(v_mr, p, gamma: float, beta: float, A: float, n: float):
+def bouc_wen_hysteresis_rate(v_mr: Elem, p: Elem, gamma: float, beta: float, A: float,
+                             n: float) -> Elem:
     """Eq. 4: p' = -gamma |v| p |p|^(n-1) - beta v |p|^n + A v (scalars or arrays)."""
     abs_p = np.abs(p)
     if n == 2.0:
@@ -69,8 +72,8 @@ def inverse_tanh_current(F_alg: np.ndarray, z_mr: np.ndarray, v_mr: np.ndarray, 
                             th.k, i_max)
 
 
-def inverse_tanh(F_alg, z_mr, v_mr, alpha0: float, alpha1: float, beta: float, gamma: float,
-                 c: float, k: float, i_max: float):
+def inverse_tanh(F_alg: Elem, z_mr: Elem, v_mr: Elem, alpha0: float, alpha1: float, beta: float,
+                 gamma: float, c: float, k: float, i_max: float) -> Elem:
     """Eq. 7 inverted for the current: alpha1 sqrt(i) = (-F - c v - k z) / tanh(beta v +
     gamma sign(z)) - alpha0. Where that is negative the damper cannot make F (it would have to
     push along the motion, or be softer than at 0 A): the current is 0, never the square of a

@@ -7,6 +7,7 @@ from typing import NamedTuple
 
 import numpy as np
 
+from mr_halfcar_ros.elementwise import Elem
 from mr_halfcar_ros.model.damper import (
     bouc_wen_coefficients,
     bouc_wen_force,
@@ -49,14 +50,15 @@ class PlantConstants(NamedTuple):
 
 
 def plant_constants(mp: ModelParams) -> PlantConstants:
+    """The constants of eq. 1-5 from the parameters (damper inclinations as sines)."""
     v, bw = mp.vehicle, mp.bouc_wen
     return PlantConstants(v.L_f, v.L_r, v.m_s, v.I_sL, v.k_sf, v.k_sr, v.c_sf, v.c_sr,
                           v.m_uf, v.m_ur, v.k_uf, v.k_ur, v.c_uf, v.c_ur, v.sin_f, v.sin_r,
                           bw.k_bw, bw.gamma, bw.beta, bw.A, float(bw.n), bw.t_mr)
 
 
-def half_car_rhs(s, z_rf, v_rf, z_rr, v_rr, alpha_f, c_f, alpha_r, c_r, P: PlantConstants,
-                 out) -> None:
+def half_car_rhs(s: np.ndarray, z_rf: Elem, v_rf: Elem, z_rr: Elem, v_rr: Elem, alpha_f: Elem,
+                 c_f: Elem, alpha_r: Elem, c_r: Elem, P: PlantConstants, out: np.ndarray) -> None:
     """Eq. 1-5: writes ds/dt into `out`. `s` holds the 12 states in STATE_NAMES order: s[i] is a
     scalar (compiled kernel) or a row of N scenarios (numpy path); the same source serves both."""
     z_s, phi, z_uf, z_ur, v_s, w_s, v_uf, v_ur = s[0], s[1], s[2], s[3], s[4], s[5], s[6], s[7]
@@ -84,8 +86,10 @@ def half_car_rhs(s, z_rf, v_rf, z_rr, v_rr, alpha_f, c_f, alpha_r, c_r, P: Plant
                - F_r) / P.t_mr
 
 
-def rk4_step(s, t: float, dt: float, substeps: int, omega, antiphase, amplitude: float,
-             alpha_f, c_f, alpha_r, c_r, P: PlantConstants, k1, k2, k3, k4, tmp):
+def rk4_step(s: np.ndarray, t: float, dt: float, substeps: int, omega: Elem, antiphase: Elem,
+             amplitude: float, alpha_f: Elem, c_f: Elem, alpha_r: Elem, c_r: Elem,
+             P: PlantConstants, k1: np.ndarray, k2: np.ndarray, k3: np.ndarray, k4: np.ndarray,
+             tmp: np.ndarray) -> None:
     """Classical RK4, `substeps` steps from t to t + dt, currents held (their Bouc-Wen
     coefficients given); updates s in place. k1..k4, tmp are work arrays shaped like s. The
     element loops keep the compiled kernel free of temporary arrays (4x faster there)."""
@@ -108,8 +112,9 @@ def rk4_step(s, t: float, dt: float, substeps: int, omega, antiphase, amplitude:
             s[i] = s[i] + (h / 6.0) * (k1[i] + 2.0 * (k2[i] + k3[i]) + k4[i])
 
 
-def sample_signals(s, t: float, omega, antiphase, amplitude: float, i_f, i_r, P: PlantConstants,
-                   g: float, ds, truth, clean) -> None:
+def sample_signals(s: np.ndarray, t: float, omega: Elem, antiphase: Elem, amplitude: float,
+                   i_f: Elem, i_r: Elem, P: PlantConstants, g: float, ds: np.ndarray,
+                   truth: np.ndarray, clean: np.ndarray) -> None:
     """What a plant sample shows at state s, time t: the truth (GroundTruth field order) and the
     sensors' noise-free readings (SensorReadings order: specific force = acceleration + g at
     the body points above the axles (eq. 2) and at the wheels, gyro w_s, strokes z_mr). The

@@ -4,9 +4,12 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from numpy.typing import ArrayLike
+
+from mr_halfcar_ros.elementwise import Elem
 
 
-def bump_profile(t, omega, amplitude: float):
+def bump_profile(t: Elem, omega: Elem, amplitude: float) -> tuple[Elem, Elem, Elem]:
     """One wheel's road: z = (A/w)(1 - cos w t), v = A sin w t, a = A w cos w t for t >= 0, else 0.
     Plain arithmetic on scalars or arrays (the compiled plant kernel calls it too)."""
     on = 1.0 * (t >= 0.0)
@@ -15,7 +18,8 @@ def bump_profile(t, omega, amplitude: float):
             on * amplitude * omega * np.cos(wt))
 
 
-def road_inputs(t, omega, antiphase, amplitude: float):
+def road_inputs(t: float, omega: Elem, antiphase: Elem,
+                amplitude: float) -> tuple[Elem, Elem, Elem, Elem]:
     """(z_rf, v_rf, z_rr, v_rr) at time t, what eq. 1 needs. The rear is the front delayed by half
     a period when in antiphase: from 1/(2f) on, its cos and sin are the front's with flipped
     signs, so one sin and one cos serve both wheels. Scalars or arrays (the compiled kernel calls
@@ -30,7 +34,8 @@ def road_inputs(t, omega, antiphase, amplitude: float):
             on_r * k * (1.0 - sign_r * c), on_r * sign_r * amplitude * s)
 
 
-def road_accelerations(t, omega, antiphase, amplitude: float):
+def road_accelerations(t: float, omega: Elem, antiphase: Elem,
+                       amplitude: float) -> tuple[Elem, Elem]:
     """(a_rf, a_rr): the time derivatives of v_rf, v_rr of road_inputs (zero before each
     starts)."""
     c = np.cos(omega * t)
@@ -55,7 +60,7 @@ class BumpTrain:
     profile (in phase) or the profile delayed by 1/(2f) (antiphase: a front peak meets a rear
     valley), zero before it starts. Vectorised: one frequency and phase per scenario."""
 
-    def __init__(self, frequency_hz: np.ndarray, antiphase: np.ndarray, amplitude: float) -> None:
+    def __init__(self, frequency_hz: ArrayLike, antiphase: ArrayLike, amplitude: float) -> None:
         self.frequency_hz = np.atleast_1d(np.asarray(frequency_hz, dtype=float))
         self.antiphase = np.broadcast_to(np.atleast_1d(np.asarray(antiphase, dtype=bool)),
                                          self.frequency_hz.shape).copy()

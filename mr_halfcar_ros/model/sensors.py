@@ -30,10 +30,10 @@ class SensorModel:
         """Restart every scenario's noise stream (a new segment starts from the same seed)."""
         self._rngs = [np.random.default_rng([self.cfg.seed, int(j)]) for j in self._ids]
         self._pos = _CHUNK
-        self._block = None
+        self._block: np.ndarray | None = None
 
     def _noise(self) -> np.ndarray:
-        if self._pos == _CHUNK:
+        if self._block is None or self._pos == _CHUNK:
             self._block = np.stack(
                 [r.standard_normal((_CHUNK, self._std.size)) for r in self._rngs], axis=1
             ) * self._std

@@ -5,11 +5,13 @@ from __future__ import annotations
 
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
 from mr_halfcar_ros.accel.backend import make_plant, make_runtime
 from mr_halfcar_ros.control.runtime import ControllerRuntime
+from mr_halfcar_ros.model.plant import PlantSimulator
 from mr_halfcar_ros.model.road import BumpTrain
 from mr_halfcar_ros.offline.evaluation import PHASES, SIGNALS, transmissibilities_from_sums
 from mr_halfcar_ros.params import ControllerParams, ModelParams
@@ -51,7 +53,9 @@ def sample_counts(mp: ModelParams, dwell: float, eval_window: float) -> tuple[in
     return n_samples, n_samples - int(round(eval_window / mp.timing.dt))
 
 
-def prepare(scenarios: Sequence[Scenario], mp: ModelParams):
+def prepare(scenarios: Sequence[Scenario], mp: ModelParams
+            ) -> tuple[list[int], list[Scenario], PlantSimulator,
+                       list[tuple[slice, ControllerRuntime]]]:
     """The batch's plant and controller runtimes. Scenarios are sorted into contiguous groups
     per controller configuration (each group's runtime works on views); returns (order, the
     sorted scenarios, the PlantSimulator, [(slice, ControllerRuntime)])."""
@@ -115,6 +119,6 @@ def run_batch(scenarios: Sequence[Scenario], mp: ModelParams, dwell: float = 8.0
                        {name: tr[:, inverse] for name, tr in traces.items()}, mp.timing.dt)
 
 
-def _progress(total: int, desc: str):
+def _progress(total: int, desc: str) -> Any:
     from tqdm import tqdm
     return tqdm(total=total, desc=desc, unit="ms", unit_scale=False, leave=False)

@@ -6,6 +6,7 @@ import argparse
 import math
 import sys
 from collections.abc import Callable
+from typing import NoReturn
 
 MAX_POINTS = 100_000
 
@@ -20,7 +21,7 @@ class UsageError(CommandError):
 
 class CliParser(argparse.ArgumentParser):
     """argparse that raises UsageError instead of exiting (one-line errors, exit 2)."""
-    def error(self, message: str):  # type: ignore[override]
+    def error(self, message: str) -> NoReturn:
         raise UsageError(message)
 
 
@@ -64,11 +65,12 @@ def run_command(prog: str, body: Callable[[], int],
     """Run a command's body: its return value is the exit status; `--help` exits 0; a
     CommandError or one of `errors` prints one `error: ...` line and gives 2; Ctrl-C prints
     `prog: interrupted` and gives 130. Anything else is a bug and keeps its traceback."""
+    reported: tuple[type[BaseException], ...] = (CommandError, *errors)
     try:
         return body()
     except SystemExit as exc:                 # argparse's --help (its errors raise UsageError)
         return int(exc.code or 0) if not isinstance(exc.code, str) else 2
-    except (CommandError, *errors) as exc:
+    except reported as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
