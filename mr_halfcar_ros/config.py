@@ -25,4 +25,5 @@ def config_dir() -> Path:
 
 
 def config_path(name: str) -> Path:
+    """A file of `msg_configs/`, e.g. config_path("model.yaml")."""
     return config_dir() / name

@@ -151,6 +151,7 @@ class TanhParams:
 
 @dataclass(frozen=True)
 class TimingParams:
+    """Plant rate, control rate (zero-order hold between commands) and RK4 substeps."""
     plant_rate_hz: float = _spec(**POS)
     control_rate_hz: float = _spec(**POS)
     substeps: int = _spec(1, 1000)
@@ -173,6 +174,7 @@ class TimingParams:
 
 @dataclass(frozen=True)
 class RoadParams:
+    """The (1 - cos) bump train of Section 4."""
     amplitude: float = _spec(**POS, doc="velocity amplitude A of the bumps, m/s")
 
 
@@ -190,6 +192,7 @@ class SensorParams:
 
 @dataclass(frozen=True)
 class ModelParams:
+    """Everything the plant and the controller's model know: msg_configs/model.yaml."""
     vehicle: VehicleParams
     bouc_wen: BoucWenParams
     tanh: TanhParams
@@ -223,7 +226,7 @@ class ControllerParams:
     c_avg_v_ref: float = _spec(1e-3, 10.0, doc="velocity range of the c_avg average, m/s")
     estimator_f_hp: float = _spec(1e-3, 50.0, doc="leaky-integrator corner of the estimator, Hz")
     estimator_f_obs: float = _spec(0.1, 200.0, doc="stroke observer bandwidth, Hz")
-    # safety (mr_halfcar_ros/safety.py; defaults and reasons in msg_configs/controller.yaml)
+    # safety (control/safety.py; defaults and reasons in msg_configs/controller.yaml)
     max_acceleration: float = _spec(1.0, 1e4, doc="plausibility limit |a| of each accelerometer "
                                     "reading, m/s^2 (a larger reading is rejected)")
     max_pitch_rate: float = _spec(1e-2, 1e3, doc="plausibility limit |w| of the gyro reading, "

@@ -41,8 +41,9 @@ class _Record:
 
 @dataclass
 class SensorReadings(_Record):
-    """What the vehicle's sensors report (SPEC.md): accelerometers give specific force along body
-    z (gravity included, +g at rest), the gyro the pitch rate, stroke sensors the piston stroke."""
+    """What the vehicle's sensors report (docs/model.md, "Sensors"): accelerometers give specific
+    force along body z (gravity included, +g at rest), the gyro the pitch rate, stroke sensors
+    the piston stroke."""
     acc_body_f: np.ndarray      # m/s^2, body above the front axle
     acc_body_r: np.ndarray      # m/s^2, body above the rear axle
     gyro_pitch: np.ndarray      # rad/s, omega_s (REP-103 angular_velocity.y)

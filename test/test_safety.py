@@ -1,4 +1,4 @@
-"""Safety of the pure core (mr_halfcar_ros/safety.py and its use in estimator and control):
+"""Safety of the pure core (control/safety.py and its use in estimator and control):
 implausible samples rejected with the estimator holding its last good state, commands always
 finite and in [0, i_max], diverged FxLMS filters reset; property-based (hypothesis) checks of the
 inverse tanh model, the estimator and the message codecs."""

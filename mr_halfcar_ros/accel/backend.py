@@ -55,11 +55,13 @@ def backend_name(kernels: ModuleType | None) -> str:
 
 def make_plant(params: ModelParams, road: BumpTrain, scenario_ids: np.ndarray | None = None,
                backend: str = "auto") -> PlantSimulator:
+    """PlantSimulator on the named backend (kernels_for)."""
     return PlantSimulator(params, road, scenario_ids, kernels=kernels_for(backend))
 
 
 def make_runtime(cp: ControllerParams, mp: ModelParams, n: int,
                  backend: str = "auto") -> ControllerRuntime:
+    """ControllerRuntime on the named backend (kernels_for)."""
     return ControllerRuntime(cp, mp, n, kernels=kernels_for(backend))
 
 

@@ -183,6 +183,7 @@ def estimator_step(state, est, m, C):
 
 @_jit
 def state_space_steps(x, A, B, C, D, u):
+    """StateSpaceFilter.step for all channels (the secondary path of eq. 19)."""
     y = np.empty(x.shape[0])
     work = np.empty(x.shape[1])
     for j in range(x.shape[0]):
@@ -192,6 +193,7 @@ def state_space_steps(x, A, B, C, D, u):
 
 @_jit
 def fir_outputs(h, u_buf, r_buf, u, r):
+    """FxLMS.output for all channels: y = h' u (eq. 19)."""
     y = np.empty(h.shape[0])
     for j in range(h.shape[0]):
         y[j] = fir_output(h[j], u_buf[j], r_buf[j], u[j], r[j])
@@ -200,6 +202,7 @@ def fir_outputs(h, u_buf, r_buf, u, r):
 
 @_jit
 def fxlms_updates(h, r_buf, e, mu, leakage, zeta, limit):
+    """FxLMS.update for all channels (eq. 19); -> which filters are still sane."""
     ok = np.empty(h.shape[0], dtype=np.bool_)
     for j in range(h.shape[0]):
         ok[j] = fxlms_update(h[j], r_buf[j], e[j], mu, leakage, zeta, limit)

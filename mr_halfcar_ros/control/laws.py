@@ -32,9 +32,11 @@ class Controller:
         self._tanh = (th.alpha0, th.alpha1, th.beta, th.gamma, th.c, th.k)
 
     def desired_forces(self, est: Estimates) -> tuple[np.ndarray, np.ndarray]:
+        """The law's axial forces F_alg,f and F_alg,r, (N,) each."""
         raise NotImplementedError
 
     def step(self, est: Estimates) -> np.ndarray:
+        """Currents (N, 2) for the forces, through the inverse tanh model (eq. 7)."""
         F_f, F_r = self.desired_forces(est)
         if self._kernels is not None:
             return self._kernels.inverse_tanh_currents(
@@ -62,6 +64,7 @@ class Skyhook(Controller):
     name = "skyhook"
 
     def desired_forces(self, est: Estimates) -> tuple[np.ndarray, np.ndarray]:
+        """Eq. 8 at the front and rear body points."""
         return -self.cp.g_f * est.v_sf, -self.cp.g_r * est.v_sr
 
 
@@ -75,6 +78,7 @@ class Skyhook2D(Controller):
         self.gains = skyhook2d_gains(mp.vehicle, variant, cp.s_vs, cp.s_ws, cp.s_F)
 
     def desired_forces(self, est: Estimates) -> tuple[np.ndarray, np.ndarray]:
+        """Eq. 18 for each damper."""
         (g_vs_f, g_ws_f), (g_vs_r, g_ws_r) = self.gains
         return (-g_vs_f * est.v_s - g_ws_f * est.w_s, -g_vs_r * est.v_s - g_ws_r * est.w_s)
 
@@ -103,6 +107,7 @@ class MixedFxLMS(Controller):
         self.weight_resets = 0                # filters reset by the fxlms_weight_limit check
 
     def desired_forces(self, est: Estimates) -> tuple[np.ndarray, np.ndarray]:
+        """Front eq. 8; rear FIR output plus F_avg, then one FxLMS update (eq. 19) on w_s."""
         F_f = -self.cp.g_f * est.v_sf
         F_r = self.fxlms.output(est.v_uf) - self.c_avg * est.v_mr_r
         ok = self.fxlms.update(est.w_s)

@@ -1,7 +1,8 @@
 """MR damper models: Bouc-Wen (plant, eq. 3-5) and tanh with its inverse (controller, eq. 6-7).
 
 All functions are elementwise over numpy arrays (any shape, typically the scenario axis).
-Kinematics (SPEC.md): z_mr, v_mr are piston stroke and velocity along the damper axis.
+Kinematics (docs/model.md, "Damper kinematics"): z_mr, v_mr are piston stroke and velocity
+along the damper axis.
 """
 from __future__ import annotations
 
@@ -29,8 +30,9 @@ def bouc_wen_force(v_mr: Elem, z_mr: Elem, p: Elem, alpha_bw: Elem, c_bw: Elem,
 
     The paper's term k_bw (z - x_bw) adds the constant k_bw x_bw, a static preload that the
     equilibrium carries (0.0015 N with the paper's values); the model is written about
-    equilibrium (SPEC.md), so only its deviation k_bw z acts here. Plain arithmetic: works on
-    scalars (inside the compiled plant kernel) and on arrays alike."""
+    equilibrium (docs/model.md, "Coordinates and signs"), so only its deviation k_bw z acts
+    here. Plain arithmetic: works on scalars (inside the compiled plant kernel) and on arrays
+    alike."""
     return -(c_bw * v_mr + k_bw * z_mr + alpha_bw * p)
 
 

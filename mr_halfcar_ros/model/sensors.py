@@ -1,4 +1,5 @@
-"""Sensor model: what the plant's accelerometers, gyro and stroke sensors read (SPEC.md)."""
+"""Sensor model: what the plant's accelerometers, gyro and stroke sensors read (docs/model.md,
+"Sensors")."""
 from __future__ import annotations
 
 import numpy as np

@@ -35,6 +35,7 @@ class Scenario:
 
 @dataclass
 class BatchResult:
+    """Transmissibilities (eq. 20-23) per scenario, in the caller's order, and traces."""
     scenarios: list[Scenario]
     T: dict[str, np.ndarray]              # transmissibility name -> (N,)
     clipped: np.ndarray                   # commands the plant had to clip, per scenario
@@ -44,6 +45,7 @@ class BatchResult:
 
 def sweep_scenarios(controllers: Sequence[ControllerParams], phases: Iterable[str],
                     freqs: Iterable[float]) -> list[Scenario]:
+    """Every controller x phase x frequency, in that nesting order."""
     return [Scenario(c, p, float(f)) for c in controllers for p in phases for f in freqs]
 
 

@@ -6,7 +6,8 @@ import numpy as np
 # road excitation: rear in phase with the front, or half a period late
 PHASES = ("in", "anti")
 
-# transmissibility name -> (body signal, road signal at the front wheel); SPEC.md "Evaluation"
+# transmissibility name -> (body signal, road signal at the front wheel); docs/model.md,
+# "Evaluation"
 TRANSMISSIBILITIES = {"T_vs": ("v_s", "v_rf"),     # eq. 20
                       "T_ws": ("w_s", "v_rf"),     # eq. 21
                       "T_as": ("a_s", "a_rf"),     # eq. 22

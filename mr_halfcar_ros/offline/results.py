@@ -55,6 +55,7 @@ def controller_label(algorithm: str, passive_current: float = 0.0) -> str:
 
 @dataclass(frozen=True)
 class TransmissibilityRow:
+    """One row of transmissibility.csv: the four T of eq. 20-23 at one frequency."""
     controller: str
     phase: str
     frequency_hz: float
@@ -69,6 +70,7 @@ class TransmissibilityRow:
 
 @dataclass(frozen=True)
 class IndexRow:
+    """One row of indices.csv: the four J of eq. 24-27 of a controller and phase."""
     controller: str
     phase: str
     J_vs: float
@@ -232,6 +234,7 @@ def write_indices_csv(path: str | Path, rows: Iterable[IndexRow]) -> Path:
 
 
 def read_indices_csv(path: str | Path) -> list[IndexRow]:
+    """Read a file written by :func:`write_indices_csv`; checks the header and phases."""
     rows = []
     for i, d in enumerate(_read_rows(path, J_COLUMNS), start=2):
         where = f"{path}:{i}"
