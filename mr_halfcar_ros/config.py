@@ -20,9 +20,10 @@ def config_dir() -> Path:
     for c in candidates:
         if (c / "model.yaml").is_file():
             return c
-    raise FileNotFoundError(f"msg_configs/ not found (looked in {', '.join(map(str, candidates[:3]))}, ...); "
-                            f"set {_ENV}")
+    looked = ", ".join(map(str, candidates[:3]))
+    raise FileNotFoundError(f"msg_configs/ not found (looked in {looked}, ...); set {_ENV}")
 
 
 def config_path(name: str) -> Path:
+    """A file of `msg_configs/`, e.g. config_path("model.yaml")."""
     return config_dir() / name

@@ -7,11 +7,16 @@ import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field, fields
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any, TypeVar
 
 import yaml
 
 from mr_halfcar_ros.config import config_path
+
+if TYPE_CHECKING:
+    from _typeshed import DataclassInstance
+
+    _D = TypeVar("_D", bound=DataclassInstance)
 
 
 class ParameterError(ValueError):
@@ -23,7 +28,7 @@ def _spec(lo: float | None = None, hi: float | None = None, *, lo_open: bool = F
     return field(metadata={"lo": lo, "hi": hi, "lo_open": lo_open, "doc": doc, "choices": choices})
 
 
-def _check(section: str, f: dataclasses.Field, value: Any) -> Any:
+def _check(section: str, f: dataclasses.Field[Any], value: Any) -> Any:
     name = f"{section}.{f.name}" if section else f.name
     meta = f.metadata
     if f.type in ("float", float):
@@ -53,33 +58,35 @@ def _check(section: str, f: dataclasses.Field, value: Any) -> Any:
         raise ParameterError(f"{name} = {value!r}: must be one of {', '.join(meta['choices'])}")
     lo, hi = meta.get("lo"), meta.get("hi")
     if lo is not None and (value < lo or (meta.get("lo_open") and value == lo)):
-        raise ParameterError(f"{name} = {value!r}: must be {'>' if meta.get('lo_open') else '>='} {lo}")
+        op = ">" if meta.get("lo_open") else ">="
+        raise ParameterError(f"{name} = {value!r}: must be {op} {lo}")
     if hi is not None and value > hi:
         raise ParameterError(f"{name} = {value!r}: must be <= {hi}")
     return value
 
 
-def build(cls: type, values: Mapping[str, Any], section: str = "") -> Any:
+def build(cls: type[_D], values: Mapping[str, Any], section: str = "") -> _D:
     """Construct dataclass `cls` from a mapping, rejecting unknown, missing and bad entries."""
     if not isinstance(values, Mapping):
         raise ParameterError(f"{section or cls.__name__}: expected a mapping, got {values!r}")
     names = {f.name for f in fields(cls)}
     unknown = sorted(set(values) - names)
+    where = section or cls.__name__
     if unknown:
-        raise ParameterError(f"{section or cls.__name__}: unknown parameter(s) {', '.join(unknown)}; "
+        raise ParameterError(f"{where}: unknown parameter(s) {', '.join(unknown)}; "
                              f"known: {', '.join(sorted(names))}")
     missing = sorted(names - set(values))
     if missing:
-        raise ParameterError(f"{section or cls.__name__}: missing parameter(s) {', '.join(missing)}")
+        raise ParameterError(f"{where}: missing parameter(s) {', '.join(missing)}")
     return cls(**{f.name: _check(section, f, values[f.name]) for f in fields(cls)})
 
 
-def describe(cls: type) -> dict[str, dict[str, Any]]:
+def describe(cls: type[DataclassInstance]) -> dict[str, dict[str, Any]]:
     """Ranges and descriptions of every field, e.g. for ROS parameter descriptors."""
     return {f.name: dict(f.metadata) | {"type": f.type} for f in fields(cls)}
 
 
-POS = dict(lo=0.0, lo_open=True)
+POS: dict[str, Any] = dict(lo=0.0, lo_open=True)   # _spec(**POS): > 0
 
 
 @dataclass(frozen=True)
@@ -144,6 +151,7 @@ class TanhParams:
 
 @dataclass(frozen=True)
 class TimingParams:
+    """Plant rate, control rate (zero-order hold between commands) and RK4 substeps."""
     plant_rate_hz: float = _spec(**POS)
     control_rate_hz: float = _spec(**POS)
     substeps: int = _spec(1, 1000)
@@ -151,7 +159,8 @@ class TimingParams:
     def __post_init__(self) -> None:
         ratio = self.plant_rate_hz / self.control_rate_hz
         if abs(ratio - round(ratio)) > 1e-9 or round(ratio) < 1:
-            raise ParameterError("timing: plant_rate_hz must be a whole multiple of control_rate_hz")
+            raise ParameterError("timing: plant_rate_hz must be a whole multiple of "
+                                 "control_rate_hz")
 
     @property
     def dt(self) -> float:
@@ -165,6 +174,7 @@ class TimingParams:
 
 @dataclass(frozen=True)
 class RoadParams:
+    """The (1 - cos) bump train of Section 4."""
     amplitude: float = _spec(**POS, doc="velocity amplitude A of the bumps, m/s")
 
 
@@ -182,6 +192,7 @@ class SensorParams:
 
 @dataclass(frozen=True)
 class ModelParams:
+    """Everything the plant and the controller's model know: msg_configs/model.yaml."""
     vehicle: VehicleParams
     bouc_wen: BoucWenParams
     tanh: TanhParams
@@ -215,16 +226,17 @@ class ControllerParams:
     c_avg_v_ref: float = _spec(1e-3, 10.0, doc="velocity range of the c_avg average, m/s")
     estimator_f_hp: float = _spec(1e-3, 50.0, doc="leaky-integrator corner of the estimator, Hz")
     estimator_f_obs: float = _spec(0.1, 200.0, doc="stroke observer bandwidth, Hz")
-    # safety (mr_halfcar_ros/safety.py; defaults and reasons in msg_configs/controller.yaml)
+    # safety (control/safety.py; defaults and reasons in msg_configs/controller.yaml)
     max_acceleration: float = _spec(1.0, 1e4, doc="plausibility limit |a| of each accelerometer "
                                     "reading, m/s^2 (a larger reading is rejected)")
-    max_pitch_rate: float = _spec(1e-2, 1e3, doc="plausibility limit |w| of the gyro reading, rad/s")
+    max_pitch_rate: float = _spec(1e-2, 1e3, doc="plausibility limit |w| of the gyro reading, "
+                                  "rad/s")
     damper_travel: float = _spec(1e-3, 1.0, doc="damper travel from its static position, m "
                                  "(|stroke| beyond it is rejected as implausible)")
     sensor_timeout: float = _spec(1e-3, 60.0, doc="no sensor sample for this long (wall, s): the "
                                   "controller commands failsafe_current and reports ERROR")
-    failsafe_current: float = _spec(0.0, 1.33, doc="current commanded when the controller is blind "
-                                    "(sensor timeout) or its output is not finite, A")
+    failsafe_current: float = _spec(0.0, 1.33, doc="current commanded when the controller is "
+                                    "blind (sensor timeout) or its output is not finite, A")
     fxlms_weight_limit: float = _spec(1.0, 1e9, doc="FxLMS filter taps beyond "
                                       "|h| > this (or non-finite) are reset to zero, N s/m")
 
@@ -251,7 +263,8 @@ def _merge(base: dict, override: Mapping, where: str) -> dict:
     out = dict(base)
     for key, value in override.items():
         if key not in base:
-            raise ParameterError(f"{where}: unknown parameter {key!r}; known: {', '.join(sorted(base))}")
+            raise ParameterError(f"{where}: unknown parameter {key!r}; "
+                                 f"known: {', '.join(sorted(base))}")
         if isinstance(base[key], dict):
             if not isinstance(value, Mapping):
                 raise ParameterError(f"{where}.{key}: expected a mapping")
@@ -274,7 +287,8 @@ def load_model_params(path: str | Path | None = None,
 
 def load_controller_params(path: str | Path | None = None,
                            overrides: Mapping[str, Any] | None = None) -> ControllerParams:
-    """Controller defaults (msg_configs/controller.yaml), with a user file and/or mapping on top."""
+    """Controller defaults (msg_configs/controller.yaml), with a user file and/or a mapping on
+    top."""
     data = _read_yaml(config_path("controller.yaml"))
     if path is not None:
         data = _merge(data, _read_yaml(Path(path)), "")

@@ -51,7 +51,9 @@ def _cache_dir() -> str:
     return os.path.join(base, digest.hexdigest()[:16])
 
 
-numba.config.CACHE_DIR = _cache_dir()          # read by the cache locator at decoration time
+# read by the cache locator at decoration time (numba.config makes its settings at import time,
+# from the environment, so its type information does not list them)
+numba.config.CACHE_DIR = _cache_dir()  # type: ignore[attr-defined]
 _jit = numba.njit(cache=True)
 _jit_parallel = numba.njit(cache=True, parallel=True)
 
@@ -181,6 +183,7 @@ def estimator_step(state, est, m, C):
 
 @_jit
 def state_space_steps(x, A, B, C, D, u):
+    """StateSpaceFilter.step for all channels (the secondary path of eq. 19)."""
     y = np.empty(x.shape[0])
     work = np.empty(x.shape[1])
     for j in range(x.shape[0]):
@@ -190,6 +193,7 @@ def state_space_steps(x, A, B, C, D, u):
 
 @_jit
 def fir_outputs(h, u_buf, r_buf, u, r):
+    """FxLMS.output for all channels: y = h' u (eq. 19)."""
     y = np.empty(h.shape[0])
     for j in range(h.shape[0]):
         y[j] = fir_output(h[j], u_buf[j], r_buf[j], u[j], r[j])
@@ -198,6 +202,7 @@ def fir_outputs(h, u_buf, r_buf, u, r):
 
 @_jit
 def fxlms_updates(h, r_buf, e, mu, leakage, zeta, limit):
+    """FxLMS.update for all channels (eq. 19); -> which filters are still sane."""
     ok = np.empty(h.shape[0], dtype=np.bool_)
     for j in range(h.shape[0]):
         ok[j] = fxlms_update(h[j], r_buf[j], e[j], mu, leakage, zeta, limit)
@@ -206,8 +211,8 @@ def fxlms_updates(h, r_buf, e, mu, leakage, zeta, limit):
 
 @_jit
 def inverse_tanh_currents(F_f, F_r, z_f, z_r, v_f, v_r, th, i_max):
-    """Controller.step's currents for all scenarios: (N, 2) currents of eq. 7; th = (alpha0, alpha1,
-    beta, gamma, c, k) of the tanh model."""
+    """Controller.step's currents for all scenarios: (N, 2) currents of eq. 7; th = (alpha0,
+    alpha1, beta, gamma, c, k) of the tanh model."""
     out = np.empty((F_f.shape[0], 2))
     a0, a1, beta, gamma, c, k = th
     for j in range(F_f.shape[0]):

@@ -21,11 +21,12 @@ from typing import NamedTuple
 import numpy as np
 
 from mr_halfcar_ros.control.safety import readings_plausible
-from mr_halfcar_ros.elementwise import select
+from mr_halfcar_ros.elementwise import Elem, select
 from mr_halfcar_ros.params import ControllerParams, ModelParams
 from mr_halfcar_ros.signals import Estimates, SensorReadings
 
-# Estimator state, one row per scenario (`started` is 0.0 before the first usable sample, 1.0 after).
+# Estimator state, one row per scenario (`started` is 0.0 before the first usable sample, 1.0
+# after).
 STATE_NAMES = ("v_s", "a_s_prev", "w_s", "z_hat_f", "z_hat_r", "v_hat_f", "v_hat_r",
                "a_rel_prev_f", "a_rel_prev_r", "stroke_f", "stroke_r", "started")
 N_EST_STATE = len(STATE_NAMES)
@@ -50,6 +51,7 @@ class EstimatorConstants(NamedTuple):
 
 
 def estimator_constants(mp: ModelParams, cp: ControllerParams) -> EstimatorConstants:
+    """The constants of the estimator (module doc) from the model and controller parameters."""
     v, dt = mp.vehicle, mp.timing.dt
     r = math.exp(-2.0 * math.pi * cp.estimator_f_obs * dt)
     return EstimatorConstants(v.g, v.L_f, v.L_r, v.sin_f, v.sin_r, dt,
@@ -58,7 +60,7 @@ def estimator_constants(mp: ModelParams, cp: ControllerParams) -> EstimatorConst
                               cp.max_acceleration, cp.max_pitch_rate, cp.damper_travel)
 
 
-def estimator_update(e, m, valid, C: EstimatorConstants) -> None:
+def estimator_update(e: np.ndarray, m: np.ndarray, valid: Elem, C: EstimatorConstants) -> None:
     """One sample m (SensorReadings field order) into the state e (STATE_NAMES order), in place.
     Entries are scalars (compiled kernel) or rows of N scenarios (numpy path), like
     halfcar.half_car_rhs. Where `valid` is False the state is left as it was: the sample never
@@ -93,7 +95,7 @@ def estimator_update(e, m, valid, C: EstimatorConstants) -> None:
         select(valid, z_f, e[9]), select(valid, z_r, e[10]), select(valid, 1.0, e[11]))
 
 
-def estimates_of(e, C: EstimatorConstants, out) -> None:
+def estimates_of(e: np.ndarray, C: EstimatorConstants, out: np.ndarray) -> None:
     """The control laws' inputs (Estimates field order) from the state e; eq. 2 for the body
     points, v_u = v_s{f,r} - v_mr / sin(alpha) for the wheels. Scalars or rows, like above."""
     v_s, w_s, v_mr_f, v_mr_r = e[0], e[2], e[5], e[6]
@@ -119,7 +121,7 @@ class VelocityEstimator:
         self.reset()
 
     def set_params(self, cp: ControllerParams) -> None:
-        """Integrator corner, observer bandwidth and plausibility limits; the estimates carry on."""
+        """Integrator corner, observer bandwidth, plausibility limits; the estimates carry on."""
         self.C = estimator_constants(self.mp, cp)
 
     def reset(self, mask: np.ndarray | None = None) -> None:

@@ -32,9 +32,11 @@ class Controller:
         self._tanh = (th.alpha0, th.alpha1, th.beta, th.gamma, th.c, th.k)
 
     def desired_forces(self, est: Estimates) -> tuple[np.ndarray, np.ndarray]:
+        """The law's axial forces F_alg,f and F_alg,r, (N,) each."""
         raise NotImplementedError
 
     def step(self, est: Estimates) -> np.ndarray:
+        """Currents (N, 2) for the forces, through the inverse tanh model (eq. 7)."""
         F_f, F_r = self.desired_forces(est)
         if self._kernels is not None:
             return self._kernels.inverse_tanh_currents(
@@ -42,7 +44,8 @@ class Controller:
                 est.z_mr_f, est.z_mr_r, est.v_mr_f, est.v_mr_r, self._tanh, self.i_max)
         th = self.mp.tanh
         return np.stack([inverse_tanh_current(F_f, est.z_mr_f, est.v_mr_f, th, self.i_max),
-                         inverse_tanh_current(F_r, est.z_mr_r, est.v_mr_r, th, self.i_max)], axis=-1)
+                         inverse_tanh_current(F_r, est.z_mr_r, est.v_mr_r, th, self.i_max)],
+                        axis=-1)
 
     def reset(self, mask: np.ndarray | None = None) -> None:
         pass
@@ -61,6 +64,7 @@ class Skyhook(Controller):
     name = "skyhook"
 
     def desired_forces(self, est: Estimates) -> tuple[np.ndarray, np.ndarray]:
+        """Eq. 8 at the front and rear body points."""
         return -self.cp.g_f * est.v_sf, -self.cp.g_r * est.v_sr
 
 
@@ -74,6 +78,7 @@ class Skyhook2D(Controller):
         self.gains = skyhook2d_gains(mp.vehicle, variant, cp.s_vs, cp.s_ws, cp.s_F)
 
     def desired_forces(self, est: Estimates) -> tuple[np.ndarray, np.ndarray]:
+        """Eq. 18 for each damper."""
         (g_vs_f, g_ws_f), (g_vs_r, g_ws_r) = self.gains
         return (-g_vs_f * est.v_s - g_ws_f * est.w_s, -g_vs_r * est.v_s - g_ws_r * est.w_s)
 
@@ -95,12 +100,14 @@ class MixedFxLMS(Controller):
         super().__init__(cp, mp, n, kernels)
         self.c_avg = c_avg_of(cp, mp)
         T = 1.0 / mp.timing.control_rate_hz
-        path = StateSpaceFilter(*rear_secondary_path(mp.vehicle, self.c_avg, T), n=n, kernels=kernels)
+        path = StateSpaceFilter(*rear_secondary_path(mp.vehicle, self.c_avg, T), n=n,
+                                kernels=kernels)
         self.fxlms = FxLMS(n, cp.fxlms_taps, cp.fxlms_mu, cp.fxlms_leakage, cp.fxlms_zeta, path,
                            cp.fxlms_weight_limit, kernels)
         self.weight_resets = 0                # filters reset by the fxlms_weight_limit check
 
     def desired_forces(self, est: Estimates) -> tuple[np.ndarray, np.ndarray]:
+        """Front eq. 8; rear FIR output plus F_avg, then one FxLMS update (eq. 19) on w_s."""
         F_f = -self.cp.g_f * est.v_sf
         F_r = self.fxlms.output(est.v_uf) - self.c_avg * est.v_mr_r
         ok = self.fxlms.update(est.w_s)

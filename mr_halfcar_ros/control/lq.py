@@ -2,13 +2,15 @@
 from __future__ import annotations
 
 import numpy as np
+from numpy.typing import ArrayLike
 from scipy.linalg import solve_continuous_are
 
 from mr_halfcar_ros.model.linear import LQ_V_S, LQ_W_S, linear_model
 from mr_halfcar_ros.params import VehicleParams
 
 
-def lq_gain(A: np.ndarray, B: np.ndarray, Q: np.ndarray, R: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def lq_gain(A: np.ndarray, B: np.ndarray, Q: np.ndarray,
+            R: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """G = R^-1 B' P (eq. 17) with P from A'P + PA - P B R^-1 B' P + Q = 0 (eq. 16, the standard
     sign; the paper prints + before the quadratic term)."""
     P = solve_continuous_are(A, B, Q, R)
@@ -16,11 +18,13 @@ def lq_gain(A: np.ndarray, B: np.ndarray, Q: np.ndarray, R: np.ndarray) -> tuple
     return G, P
 
 
-def care_residual(A: np.ndarray, B: np.ndarray, Q: np.ndarray, R: np.ndarray, P: np.ndarray) -> np.ndarray:
+def care_residual(A: np.ndarray, B: np.ndarray, Q: np.ndarray, R: np.ndarray,
+                  P: np.ndarray) -> np.ndarray:
+    """Left side of the CARE of eq. 16, A'P + PA - P B R^-1 B' P + Q (zero at the solution)."""
     return A.T @ P + P @ A - P @ B @ np.linalg.solve(R, B.T @ P) + Q
 
 
-def bryson_weights(s_x: np.ndarray, s_F: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def bryson_weights(s_x: ArrayLike, s_F: ArrayLike) -> tuple[np.ndarray, np.ndarray]:
     """Eq. 10: Q = S_x^-2, R = S_F^-2; an infinite limit gives a zero weight."""
     return np.diag(1.0 / np.asarray(s_x, float) ** 2), np.diag(1.0 / np.asarray(s_F, float) ** 2)
 

@@ -1,4 +1,5 @@
-"""Sensor model: what the plant's accelerometers, gyro and stroke sensors read (SPEC.md)."""
+"""Sensor model: what the plant's accelerometers, gyro and stroke sensors read (docs/model.md,
+"Sensors")."""
 from __future__ import annotations
 
 import numpy as np
@@ -12,7 +13,8 @@ class SensorModel:
     """Truth -> readings for N scenarios. Noise is white, seeded per scenario (seed + index), and
     drawn in chunks, so scenario j reads the same noise in a batch of N as in a run of its own."""
 
-    def __init__(self, params: ModelParams, n: int, scenario_ids: np.ndarray | None = None) -> None:
+    def __init__(self, params: ModelParams, n: int,
+                 scenario_ids: np.ndarray | None = None) -> None:
         self.cfg: SensorParams = params.sensors
         self.n = n
         ids = np.arange(n) if scenario_ids is None else np.asarray(scenario_ids)
@@ -29,12 +31,13 @@ class SensorModel:
         """Restart every scenario's noise stream (a new segment starts from the same seed)."""
         self._rngs = [np.random.default_rng([self.cfg.seed, int(j)]) for j in self._ids]
         self._pos = _CHUNK
-        self._block = None
+        self._block: np.ndarray | None = None
 
     def _noise(self) -> np.ndarray:
-        if self._pos == _CHUNK:
-            self._block = np.stack([r.standard_normal((_CHUNK, self._std.size)) for r in self._rngs],
-                                   axis=1) * self._std
+        if self._block is None or self._pos == _CHUNK:
+            self._block = np.stack(
+                [r.standard_normal((_CHUNK, self._std.size)) for r in self._rngs], axis=1
+            ) * self._std
             self._pos = 0
         out = self._block[self._pos]
         self._pos += 1

@@ -1,14 +1,17 @@
 """Offline batch engine: many scenarios (frequencies x phases x controllers) simulated at once,
-vectorised over a leading scenario axis, with the same plant and controller objects the nodes use."""
+vectorised over a leading scenario axis, with the same plant and controller objects the nodes
+use."""
 from __future__ import annotations
 
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
 from mr_halfcar_ros.accel.backend import make_plant, make_runtime
 from mr_halfcar_ros.control.runtime import ControllerRuntime
+from mr_halfcar_ros.model.plant import PlantSimulator
 from mr_halfcar_ros.model.road import BumpTrain
 from mr_halfcar_ros.offline.evaluation import PHASES, SIGNALS, transmissibilities_from_sums
 from mr_halfcar_ros.params import ControllerParams, ModelParams
@@ -32,6 +35,7 @@ class Scenario:
 
 @dataclass
 class BatchResult:
+    """Transmissibilities (eq. 20-23) per scenario, in the caller's order, and traces."""
     scenarios: list[Scenario]
     T: dict[str, np.ndarray]              # transmissibility name -> (N,)
     clipped: np.ndarray                   # commands the plant had to clip, per scenario
@@ -41,6 +45,7 @@ class BatchResult:
 
 def sweep_scenarios(controllers: Sequence[ControllerParams], phases: Iterable[str],
                     freqs: Iterable[float]) -> list[Scenario]:
+    """Every controller x phase x frequency, in that nesting order."""
     return [Scenario(c, p, float(f)) for c in controllers for p in phases for f in freqs]
 
 
@@ -50,7 +55,9 @@ def sample_counts(mp: ModelParams, dwell: float, eval_window: float) -> tuple[in
     return n_samples, n_samples - int(round(eval_window / mp.timing.dt))
 
 
-def prepare(scenarios: Sequence[Scenario], mp: ModelParams):
+def prepare(scenarios: Sequence[Scenario], mp: ModelParams
+            ) -> tuple[list[int], list[Scenario], PlantSimulator,
+                       list[tuple[slice, ControllerRuntime]]]:
     """The batch's plant and controller runtimes. Scenarios are sorted into contiguous groups
     per controller configuration (each group's runtime works on views); returns (order, the
     sorted scenarios, the PlantSimulator, [(slice, ControllerRuntime)])."""
@@ -63,7 +70,8 @@ def prepare(scenarios: Sequence[Scenario], mp: ModelParams):
     start = 0
     for j in range(1, len(ordered) + 1):
         if j == len(ordered) or ordered[j].controller != ordered[start].controller:
-            groups.append((slice(start, j), make_runtime(ordered[start].controller, mp, j - start)))
+            runtime = make_runtime(ordered[start].controller, mp, j - start)
+            groups.append((slice(start, j), runtime))
             start = j
     return order, ordered, plant, groups
 
@@ -113,6 +121,6 @@ def run_batch(scenarios: Sequence[Scenario], mp: ModelParams, dwell: float = 8.0
                        {name: tr[:, inverse] for name, tr in traces.items()}, mp.timing.dt)
 
 
-def _progress(total: int, desc: str):
+def _progress(total: int, desc: str) -> Any:
     from tqdm import tqdm
     return tqdm(total=total, desc=desc, unit="ms", unit_scale=False, leave=False)
