@@ -18,6 +18,7 @@ so machine load hits them alike); the figure is simulated steps per wall second 
                with rosbags' Writer (as the real recorder does).
 Overhead = bare steps/s / graph steps/s (median of the per-round ratios).
 """
+
 import argparse
 import os
 import re
@@ -43,6 +44,7 @@ def _templates(con):
     from sensor_msgs.msg import Imu, JointState
 
     from mr_halfcar_ros.contract import SENSOR_TOPICS
+
     out = {}
     for key in SENSOR_TOPICS + ('truth', 'current_cmd'):
         t = con[key]
@@ -74,12 +76,15 @@ def bare_nodes(ctx, con, role, steps, bag, args_realtime=False):
 
     from mr_halfcar_ros.contract import SENSOR_TOPICS
     from mr_halfcar_ros.nodes import endpoints
+
     tpl = _templates(con)
-    qos = lambda key, rel=None: endpoints.qos_profile(con[key].qos, reliability=rel, min_depth=1000)
+    qos = lambda key, rel=None: endpoints.qos_profile(
+        con[key].qos, reliability=rel, min_depth=1000
+    )
     cls = lambda key: endpoints.msg_class(con[key].type)
     state = {'done': False, 'k': 0, 't_start': None, 't_end': None}
     nodes = []
-    if role == 'rtplant':          # real-time: a 1 kHz wall timer publishes, commands are counted
+    if role == 'rtplant':  # real-time: a 1 kHz wall timer publishes, commands are counted
         plant = Node('plant', context=ctx)
         pub_clock = None
         pubs = [plant.create_publisher(cls(k), con[k].name, qos(k)) for k in SENSOR_TOPICS]
@@ -96,16 +101,26 @@ def bare_nodes(ctx, con, role, steps, bag, args_realtime=False):
                 state['t_end'] = time.perf_counter()
                 state['done'] = True
 
-        plant.create_subscription(cls('current_cmd'), con['current_cmd'].name, lambda d: None,
-                                  qos('current_cmd'), raw=True)
-        state['start'] = lambda: (state.__setitem__('t_start', time.perf_counter()),
-                                  plant.create_timer(DT_NS * 1e-9, tick))
+        plant.create_subscription(
+            cls('current_cmd'),
+            con['current_cmd'].name,
+            lambda d: None,
+            qos('current_cmd'),
+            raw=True,
+        )
+        state['start'] = lambda: (
+            state.__setitem__('t_start', time.perf_counter()),
+            plant.create_timer(DT_NS * 1e-9, tick),
+        )
         nodes.append(plant)
     if role in ('all', 'plant'):
         plant = Node('plant', context=ctx)
-        pub_clock = plant.create_publisher(cls('clock'), con['clock'].name,
-                                           endpoints.qos_profile(con['clock'].qos))
-        pubs = [plant.create_publisher(cls(k), con[k].name, qos(k, 'reliable')) for k in SENSOR_TOPICS]
+        pub_clock = plant.create_publisher(
+            cls('clock'), con['clock'].name, endpoints.qos_profile(con['clock'].qos)
+        )
+        pubs = [
+            plant.create_publisher(cls(k), con[k].name, qos(k, 'reliable')) for k in SENSOR_TOPICS
+        ]
         pub_truth = plant.create_publisher(cls('truth'), con['truth'].name, qos('truth'))
         sensor_tpl = [tpl[k] for k in SENSOR_TOPICS]
 
@@ -128,14 +143,20 @@ def bare_nodes(ctx, con, role, steps, bag, args_realtime=False):
                 state['k'] += 1
                 run()
 
-        plant.create_subscription(cls('current_cmd'), con['current_cmd'].name, on_cmd,
-                                  qos('current_cmd'), raw=True)
+        plant.create_subscription(
+            cls('current_cmd'), con['current_cmd'].name, on_cmd, qos('current_cmd'), raw=True
+        )
         state['start'] = lambda: (state.__setitem__('t_start', time.perf_counter()), run())
         nodes.append(plant)
     if role in ('all', 'controller'):
-        ctrl = Node('controller', context=ctx,
-                    parameter_overrides=[Parameter('use_sim_time', value=not args_realtime)])
-        pub_cmd = ctrl.create_publisher(cls('current_cmd'), con['current_cmd'].name, qos('current_cmd'))
+        ctrl = Node(
+            'controller',
+            context=ctx,
+            parameter_overrides=[Parameter('use_sim_time', value=not args_realtime)],
+        )
+        pub_cmd = ctrl.create_publisher(
+            cls('current_cmd'), con['current_cmd'].name, qos('current_cmd')
+        )
         pending = {}
 
         def on_sensor(data):
@@ -149,12 +170,18 @@ def bare_nodes(ctx, con, role, steps, bag, args_realtime=False):
                 pub_cmd.publish(_stamped(tpl['current_cmd'], stamp))
 
         for k in SENSOR_TOPICS:
-            ctrl.create_subscription(cls(k), con[k].name, on_sensor,
-                                     qos(k, None if args_realtime else 'reliable'), raw=True)
+            ctrl.create_subscription(
+                cls(k),
+                con[k].name,
+                on_sensor,
+                qos(k, None if args_realtime else 'reliable'),
+                raw=True,
+            )
         nodes.append(ctrl)
     if role == 'all' and bag:
         from rosbags.rosbag2 import StoragePlugin, Writer
         from rosbags.typesys import Stores, get_typestore
+
         ts = get_typestore(Stores.ROS2_JAZZY)
         writer = Writer(bag, version=9, storage_plugin=StoragePlugin.MCAP)
         writer.open()
@@ -165,9 +192,13 @@ def bare_nodes(ctx, con, role, steps, bag, args_realtime=False):
                 continue
             conn = writer.add_connection(t.name, t.type, typestore=ts)
             rel = 'reliable' if key in SENSOR_TOPICS else None
-            rec.create_subscription(cls(key), t.name,
-                                    lambda d, conn=conn: writer.write(conn, benchlib.stamp_ns(d), d),
-                                    qos(key, rel), raw=True)
+            rec.create_subscription(
+                cls(key),
+                t.name,
+                lambda d, conn=conn: writer.write(conn, benchlib.stamp_ns(d), d),
+                qos(key, rel),
+                raw=True,
+            )
         nodes.append(rec)
     return nodes, state
 
@@ -177,6 +208,7 @@ def bare_main(args):
     from rclpy.experimental import EventsExecutor
 
     from mr_halfcar_ros.contract import load_contract
+
     con = load_contract()
     ctx = rclpy.Context()
     rclpy.init(context=ctx)
@@ -194,9 +226,11 @@ def bare_main(args):
         # discovery: wait until the command's publisher and the sensor readers are matched
         end = time.monotonic() + 10
         from mr_halfcar_ros.contract import SENSOR_TOPICS
+
         while time.monotonic() < end and not (
-                plant.count_publishers(con['current_cmd'].name) >= 1
-                and plant.count_subscribers(con[SENSOR_TOPICS[-1]].name) >= 1):
+            plant.count_publishers(con['current_cmd'].name) >= 1
+            and plant.count_subscribers(con[SENSOR_TOPICS[-1]].name) >= 1
+        ):
             ex.spin_once(timeout_sec=0.05)
         for _ in range(10):
             ex.spin_once(timeout_sec=0.02)
@@ -228,29 +262,53 @@ def case(name, args, tmp, round_):
     bag = os.path.join(tmp, f'{name}_{round_}')
     if name.startswith('graph') and name != 'graph-2proc':
         cmd = benchlib.console('mr-halfcar-run', 'mr_halfcar_ros.nodes.graph') + [
-            '--controllers', 'skyhook', '--phases', 'in', '--freqs', '2.0:2.0:1', '--dwell', dwell,
-            '--eval-window', '1']
+            '--controllers',
+            'skyhook',
+            '--phases',
+            'in',
+            '--freqs',
+            '2.0:2.0:1',
+            '--dwell',
+            dwell,
+            '--eval-window',
+            '1',
+        ]
         if name == 'graph+rec':
             cmd += ['--bag', bag]
         rc, out = _run(cmd, env, timeout)
         m = re.search(r'(\d+) steps in ([\d.]+) s wall = (\d+) steps/s', out)
     elif name in ('bare', 'bare+rec'):
-        cmd = me + ['--bare', 'all', '--dwell', dwell] + (['--bag', bag] if name == 'bare+rec' else [])
+        cmd = (
+            me
+            + ['--bare', 'all', '--dwell', dwell]
+            + (['--bag', bag] if name == 'bare+rec' else [])
+        )
         rc, out = _run(cmd, env, timeout)
         m = re.search(r'(\d+) steps in ([\d.]+) s wall = (\d+) steps/s', out)
     else:
         two = name == 'graph-2proc'
         stop = os.path.join(tmp, f'stop_{name}_{round_}')
         if two:
-            ctrl_cmd = benchlib.console('mr-halfcar-controller', 'mr_halfcar_ros.nodes.controller_node') + [
-                '--ros-args', '-p', 'algorithm:=skyhook', '-p', 'use_sim_time:=true']
+            ctrl_cmd = benchlib.console(
+                'mr-halfcar-controller', 'mr_halfcar_ros.nodes.controller_node'
+            ) + ['--ros-args', '-p', 'algorithm:=skyhook', '-p', 'use_sim_time:=true']
             plant_cmd = benchlib.console('mr-halfcar-plant', 'mr_halfcar_ros.nodes.plant_node') + [
-                '--ros-args', '-p', 'mode:=lockstep', '-p', 'frequencies:=[2.0]', '-p', f'dwell:={dwell}',
-                '-p', 'eval_window:=1.0']
+                '--ros-args',
+                '-p',
+                'mode:=lockstep',
+                '-p',
+                'frequencies:=[2.0]',
+                '-p',
+                f'dwell:={dwell}',
+                '-p',
+                'eval_window:=1.0',
+            ]
         else:
             ctrl_cmd = me + ['--bare', 'controller', '--dwell', dwell, '--stop-file', stop]
             plant_cmd = me + ['--bare', 'plant', '--dwell', dwell]
-        ctrl = subprocess.Popen(ctrl_cmd, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+        ctrl = subprocess.Popen(
+            ctrl_cmd, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL
+        )
         try:
             rc, out = _run(plant_cmd, env, timeout)
         finally:
@@ -261,45 +319,62 @@ def case(name, args, tmp, round_):
                 ctrl.wait(timeout=20)
             except subprocess.TimeoutExpired:
                 ctrl.kill()
-        m = re.search(r'(\d+) steps in ([\d.]+) s wall \((\d+) steps/s\)', out) or \
-            re.search(r'(\d+) steps in ([\d.]+) s wall = (\d+) steps/s', out)
+        m = re.search(r'(\d+) steps in ([\d.]+) s wall \((\d+) steps/s\)', out) or re.search(
+            r'(\d+) steps in ([\d.]+) s wall = (\d+) steps/s', out
+        )
     if rc != 0 or not m:
         print(f'{name}: failed (rc {rc}):\n{out[-1500:]}', file=sys.stderr)
         return float('nan')
-    return float(m.group(3))          # the printed rate (the printed wall time is rounded)
+    return float(m.group(3))  # the printed rate (the printed wall time is rounded)
 
 
 CASES = ('graph+rec', 'bare+rec', 'graph', 'bare', 'graph-2proc', 'bare-2proc')
-PAIRS = (('graph+rec', 'bare+rec', 'one process, with recorder'),
-         ('graph', 'bare', 'one process, plant + controller'),
-         ('graph-2proc', 'bare-2proc', 'two processes, plant | controller'))
+PAIRS = (
+    ('graph+rec', 'bare+rec', 'one process, with recorder'),
+    ('graph', 'bare', 'one process, plant + controller'),
+    ('graph-2proc', 'bare-2proc', 'two processes, plant | controller'),
+)
 
 
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument('--dwell', type=float, default=10.0, help='simulated seconds per case (10)')
     ap.add_argument('--repeat', type=int, default=3, help='rounds (median)')
-    ap.add_argument('--bare', choices=('all', 'plant', 'controller', 'rtplant'), help=argparse.SUPPRESS)
+    ap.add_argument(
+        '--bare', choices=('all', 'plant', 'controller', 'rtplant'), help=argparse.SUPPRESS
+    )
     ap.add_argument('--bag', help=argparse.SUPPRESS)
     ap.add_argument('--stop-file', help=argparse.SUPPRESS)
     ap.add_argument('--realtime', action='store_true', help=argparse.SUPPRESS)
     args = ap.parse_args()
     if args.bare:
         return bare_main(args)
-    print(f'# bench_lockstep: {args.repeat} rounds x {args.dwell:g} s simulated per case; '
-          f'{benchlib.machine()}', flush=True)
+    print(
+        f'# bench_lockstep: {args.repeat} rounds x {args.dwell:g} s simulated per case; '
+        f'{benchlib.machine()}',
+        flush=True,
+    )
     rates = {c: [] for c in CASES}
     with tempfile.TemporaryDirectory() as tmp:
         for r in range(args.repeat):
             for c in CASES:
                 rates[c].append(case(c, args, tmp, r))
-            print(f'round {r + 1}: ' + '  '.join(f'{c} {rates[c][-1]:.0f}' for c in CASES), flush=True)
-    print(f'# median over {args.repeat} rounds, steps/s (1 step = 1 ms simulated); {benchlib.machine()}')
+            print(
+                f'round {r + 1}: ' + '  '.join(f'{c} {rates[c][-1]:.0f}' for c in CASES),
+                flush=True,
+            )
+    print(
+        f'# median over {args.repeat} rounds, steps/s (1 step = 1 ms simulated); '
+        f'{benchlib.machine()}'
+    )
     for real, bare, label in PAIRS:
         ratios = [b / g for g, b in zip(rates[real], rates[bare])]
-        print(f'{label:34s} graph {benchlib.median(rates[real]):6.0f} steps/s '
-              f'({benchlib.median(rates[real]) / 1000:.2f}x real time)   bare {benchlib.median(rates[bare]):6.0f}'
-              f'   overhead {benchlib.median(ratios):.2f}x')
+        print(
+            f'{label:34s} graph {benchlib.median(rates[real]):6.0f} steps/s '
+            f'({benchlib.median(rates[real]) / 1000:.2f}x real time)   '
+            f'bare {benchlib.median(rates[bare]):6.0f}'
+            f'   overhead {benchlib.median(ratios):.2f}x'
+        )
     print('targets: >= 2x real time (graph+rec); overhead <= 1.5x')
     return 0
 

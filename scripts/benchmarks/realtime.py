@@ -2,7 +2,6 @@
 """Benchmark: the real-time graph, plant and controller as two OS processes on the wall clock.
 
     scripts/benchmarks/realtime.py [--duration 60] [--repeat 3] [--algorithm mixed_fxlms]
-    scripts/benchmarks/realtime.py --soak 600          # RSS growth only, one long run
 
 Starts `mr-halfcar-plant --ros-args -p mode:=realtime` (one segment of --duration s) and
 `mr-halfcar-controller` (sensor-based, trigger 'sample') on a private ROS_DOMAIN_ID with
@@ -21,6 +20,7 @@ Figures (per run; the summary line is the median over runs):
 - CPU % of one core per node: /proc utime+stime over the measured window; RSS at the end.
 The observer itself costs CPU on the same 2 cores (~10-20 % of a core).
 """
+
 import argparse
 import signal
 import subprocess
@@ -46,19 +46,27 @@ def run_once(args, domain, bare=False):
     rclpy.init(context=ctx)
     con = load_contract()
     node = Node('bench_observer', context=ctx)
-    samples, cmds = [], []          # (wall ns, stamp ns)
+    samples, cmds = [], []  # (wall ns, stamp ns)
     diag = {'plant': [], 'controller': []}
     mono = time.monotonic_ns
     stamp = benchlib.stamp_ns
 
     t = con['damper_stroke']
-    node.create_subscription(endpoints.msg_class(t.type), t.name,
-                             lambda d: samples.append((mono(), stamp(d))),
-                             endpoints.qos_profile(t.qos, min_depth=1000), raw=True)
+    node.create_subscription(
+        endpoints.msg_class(t.type),
+        t.name,
+        lambda d: samples.append((mono(), stamp(d))),
+        endpoints.qos_profile(t.qos, min_depth=1000),
+        raw=True,
+    )
     t = con['current_cmd']
-    node.create_subscription(endpoints.msg_class(t.type), t.name,
-                             lambda d: cmds.append((mono(), stamp(d))),
-                             endpoints.qos_profile(t.qos, min_depth=1000), raw=True)
+    node.create_subscription(
+        endpoints.msg_class(t.type),
+        t.name,
+        lambda d: cmds.append((mono(), stamp(d))),
+        endpoints.qos_profile(t.qos, min_depth=1000),
+        raw=True,
+    )
 
     def on_diag(msg):
         for st in msg.status:
@@ -67,40 +75,64 @@ def run_once(args, domain, bare=False):
                 diag[key].append((mono(), {kv.key: kv.value for kv in st.values}))
 
     t = con['diagnostics']
-    node.create_subscription(endpoints.msg_class(t.type), t.name, on_diag, endpoints.qos_profile(t.qos))
+    node.create_subscription(
+        endpoints.msg_class(t.type), t.name, on_diag, endpoints.qos_profile(t.qos)
+    )
     ex = EventsExecutor(context=ctx)
     ex.add_node(node)
 
     kw = dict(env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
-    if bare:      # the bare-bones pair of benchmarks/lockstep.py: same topics, types, QoS, rates; no model
+    if (
+        bare
+    ):  # the bare-bones pair of benchmarks/lockstep.py: same topics, types, QoS, rates; no model
         import os
         import tempfile
-        me = [sys.executable, os.path.join(os.path.dirname(os.path.abspath(__file__)), 'benchmarks/lockstep.py')]
+
+        me = [
+            sys.executable,
+            os.path.join(os.path.dirname(os.path.abspath(__file__)), 'benchmarks/lockstep.py'),
+        ]
         stop_file = os.path.join(tempfile.gettempdir(), f'mr_halfcar_bench_rt_stop_{os.getpid()}')
         if os.path.exists(stop_file):
             os.remove(stop_file)
         long = repr(float(args.duration) * 2 + 120)
-        ctrl = subprocess.Popen(me + ['--bare', 'controller', '--realtime', '--dwell', long,
-                                      '--stop-file', stop_file], **kw)
+        ctrl = subprocess.Popen(
+            me + ['--bare', 'controller', '--realtime', '--dwell', long, '--stop-file', stop_file],
+            **kw,
+        )
         plant = subprocess.Popen(me + ['--bare', 'rtplant', '--realtime', '--dwell', long], **kw)
     else:
         stop_file = None
-        ctrl = subprocess.Popen(benchlib.console('mr-halfcar-controller', 'mr_halfcar_ros.nodes.controller_node')
-                                + ['--ros-args', '-p', f'algorithm:={args.algorithm}'], **kw)
-        plant = subprocess.Popen(benchlib.console('mr-halfcar-plant', 'mr_halfcar_ros.nodes.plant_node')
-                             + ['--ros-args', '-p', 'mode:=realtime', '-p', 'frequencies:=[2.0]',
-                                # longer than the window: slipped periods do not use up samples
-                                    '-p', f'dwell:={float(args.duration) * 2 + 120}', '-p', 'eval_window:=1.0'], **kw)
+        ctrl = subprocess.Popen(
+            benchlib.console('mr-halfcar-controller', 'mr_halfcar_ros.nodes.controller_node')
+            + ['--ros-args', '-p', f'algorithm:={args.algorithm}'],
+            **kw,
+        )
+        plant = subprocess.Popen(
+            benchlib.console('mr-halfcar-plant', 'mr_halfcar_ros.nodes.plant_node')
+            + [
+                '--ros-args',
+                '-p',
+                'mode:=realtime',
+                '-p',
+                'frequencies:=[2.0]',
+                # longer than the window: slipped periods do not use up samples
+                '-p',
+                f'dwell:={float(args.duration) * 2 + 120}',
+                '-p',
+                'eval_window:=1.0',
+            ],
+            **kw,
+        )
     watch = {'plant': benchlib.ProcWatch(plant.pid), 'controller': benchlib.ProcWatch(ctrl.pid)}
     cpu0 = rss0 = cpu1 = rss1 = None
     t_start = None
-    rss_trace = []
     last_rss = 0.0
     try:
         deadline = time.monotonic() + args.duration + 60
         while plant.poll() is None and time.monotonic() < deadline:
             if t_start is not None and time.monotonic() - t_start >= args.duration:
-                if cpu0 is not None:          # the window's final CPU and RSS sample
+                if cpu0 is not None:  # the window's final CPU and RSS sample
                     cpu1 = {k: (w.cpu_s(), time.monotonic()) for k, w in watch.items()}
                     rss1 = {k: w.rss() for k, w in watch.items()}
                 break
@@ -113,7 +145,6 @@ def run_once(args, domain, bare=False):
             if cpu0 is not None and time.monotonic() - last_rss >= 10.0:
                 last_rss = time.monotonic()
                 try:
-                    rss_trace.append((last_rss - t_start, {k: w.rss() for k, w in watch.items()}))
                     cpu1 = {k: (w.cpu_s(), time.monotonic()) for k, w in watch.items()}
                     rss1 = {k: w.rss() for k, w in watch.items()}
                 except OSError:
@@ -138,11 +169,12 @@ def run_once(args, domain, bare=False):
         rclpy.shutdown(context=ctx)
     if plant.returncode not in (0, -signal.SIGINT) and not bare:
         print(plant_out[-2000:], file=sys.stderr)
-    return analyse(args, samples, cmds, diag, cpu0, cpu1, rss0, rss1, rss_trace)
+    return analyse(args, samples, cmds, diag, cpu0, cpu1, rss0, rss1)
 
 
-def analyse(args, samples, cmds, diag, cpu0, cpu1, rss0, rss1, rss_trace):
+def analyse(args, samples, cmds, diag, cpu0, cpu1, rss0, rss1):
     import numpy as np
+
     pct = benchlib.percentile
     s = np.array(samples, dtype=np.int64)
     c = np.array(cmds, dtype=np.int64)
@@ -177,34 +209,49 @@ def analyse(args, samples, cmds, diag, cpu0, cpu1, rss0, rss1, rss_trace):
     out['latency_plant_p99_ms_worst'] = max(lat) if lat else float('nan')
     out['missed_periods'] = int(float(final.get('missed_periods', 'nan'))) if final else -1
     out['late_commands'] = final.get('late_commands', '?')
-    out['ctrl_latency_diag_p99_ms_median'] = benchlib.median(num(cd, 'stamp_to_command_latency_p99_ms'))
+    out['ctrl_latency_diag_p99_ms_median'] = benchlib.median(
+        num(cd, 'stamp_to_command_latency_p99_ms')
+    )
     for k in ('plant', 'controller'):
         if cpu0 and cpu1:
             out[f'cpu_{k}_pct'] = 100.0 * (cpu1[k][0] - cpu0[k][0]) / (cpu1[k][1] - cpu0[k][1])
             out[f'rss_{k}_mb'] = rss1[k] / 1e6
             out[f'rss_growth_{k}_mb'] = (rss1[k] - rss0[k]) / 1e6
-    out['rss_trace'] = rss_trace
     return out
 
 
-KEYS = [('plant_rate_hz', 'plant rate at observer [Hz]', 'target 999-1001'),
-        ('plant_rate_diag_hz', 'plant rate, own diagnostics [Hz]', ''),
-        ('missed_periods', 'plant slipped periods (whole run)', ''),
-        ('plant_period_diag_p99_ms_median', 'plant period p99, own, median of 1 s windows [ms]', 'target <= 1.5'),
-        ('plant_period_diag_p99_ms_worst', 'plant period p99, own, worst 1 s window [ms]', ''),
-        ('plant_period_obs_p99_ms', 'plant period p99 at observer [ms]', ''),
-        ('ctrl_period_p99_ms', 'controller period p99 at observer [ms]', 'target <= 2.5'),
-        ('ctrl_periods_gt3ms_pct', 'controller periods > 3 ms [%]', 'target <= 0.1'),
-        ('latency_plant_p99_ms', 'sample-to-command latency p99, plant, median 1 s window [ms]', 'target <= 1'),
-        ('latency_plant_p99_ms_worst', 'sample-to-command latency p99, plant, worst window [ms]', ''),
-        ('latency_obs_p99_ms', 'sample-to-command latency p99 at observer [ms]', ''),
-        ('ctrl_latency_diag_p99_ms_median', 'stamp-to-command p99, controller, median window [ms]', ''),
-        ('cpu_plant_pct', 'CPU plant [% of a core]', 'target <= 50'),
-        ('cpu_controller_pct', 'CPU controller [% of a core]', 'target <= 50'),
-        ('rss_plant_mb', 'RSS plant [MB]', ''),
-        ('rss_controller_mb', 'RSS controller [MB]', ''),
-        ('rss_growth_plant_mb', 'RSS growth plant after warm-up [MB]', ''),
-        ('rss_growth_controller_mb', 'RSS growth controller after warm-up [MB]', '')]
+KEYS = [
+    ('plant_rate_hz', 'plant rate at observer [Hz]', 'target 999-1001'),
+    ('plant_rate_diag_hz', 'plant rate, own diagnostics [Hz]', ''),
+    ('missed_periods', 'plant slipped periods (whole run)', ''),
+    (
+        'plant_period_diag_p99_ms_median',
+        'plant period p99, own, median of 1 s windows [ms]',
+        'target <= 1.5',
+    ),
+    ('plant_period_diag_p99_ms_worst', 'plant period p99, own, worst 1 s window [ms]', ''),
+    ('plant_period_obs_p99_ms', 'plant period p99 at observer [ms]', ''),
+    ('ctrl_period_p99_ms', 'controller period p99 at observer [ms]', 'target <= 2.5'),
+    ('ctrl_periods_gt3ms_pct', 'controller periods > 3 ms [%]', 'target <= 0.1'),
+    (
+        'latency_plant_p99_ms',
+        'sample-to-command latency p99, plant, median 1 s window [ms]',
+        'target <= 1',
+    ),
+    ('latency_plant_p99_ms_worst', 'sample-to-command latency p99, plant, worst window [ms]', ''),
+    ('latency_obs_p99_ms', 'sample-to-command latency p99 at observer [ms]', ''),
+    (
+        'ctrl_latency_diag_p99_ms_median',
+        'stamp-to-command p99, controller, median window [ms]',
+        '',
+    ),
+    ('cpu_plant_pct', 'CPU plant [% of a core]', 'target <= 50'),
+    ('cpu_controller_pct', 'CPU controller [% of a core]', 'target <= 50'),
+    ('rss_plant_mb', 'RSS plant [MB]', ''),
+    ('rss_controller_mb', 'RSS controller [MB]', ''),
+    ('rss_growth_plant_mb', 'RSS growth plant after warm-up [MB]', ''),
+    ('rss_growth_controller_mb', 'RSS growth controller after warm-up [MB]', ''),
+]
 
 
 def main():
@@ -212,17 +259,22 @@ def main():
     ap.add_argument('--duration', type=float, default=60.0, help='wall seconds per run (60)')
     ap.add_argument('--repeat', type=int, default=3)
     ap.add_argument('--warmup', type=float, default=2.0, help='seconds dropped at the start (2)')
-    ap.add_argument('--algorithm', default='mixed_fxlms',
-                    help='controller algorithm (default mixed_fxlms, the costliest per sample)')
-    ap.add_argument('--no-bare', action='store_true',
-                    help='skip the bare-bones pair measured after each run (same traffic, no model)')
-    ap.add_argument('--soak', type=float, metavar='S',
-                    help='one run of S seconds reporting RSS growth (10 min target: --soak 600)')
+    ap.add_argument(
+        '--algorithm',
+        default='mixed_fxlms',
+        help='controller algorithm (default mixed_fxlms, the costliest per sample)',
+    )
+    ap.add_argument(
+        '--no-bare',
+        action='store_true',
+        help='skip the bare-bones pair measured after each run (same traffic, no model)',
+    )
     args = ap.parse_args()
-    if args.soak:
-        args.duration, args.repeat, args.warmup, args.no_bare = args.soak, 1, 30.0, True
-    print(f'# bench_realtime: {args.repeat} x {args.duration:g} s, algorithm {args.algorithm}; '
-          f'{benchlib.machine()}', flush=True)
+    print(
+        f'# bench_realtime: {args.repeat} x {args.duration:g} s, algorithm {args.algorithm}; '
+        f'{benchlib.machine()}',
+        flush=True,
+    )
     runs, bares = [], []
     for i in range(args.repeat):
         r = run_once(args, benchlib.private_domain())
@@ -230,21 +282,34 @@ def main():
         if not args.no_bare:
             b = run_once(args, benchlib.private_domain() + 1, bare=True)
             bares.append(b)
-            print(f'bare {i + 1}: ' + '  '.join(f'{k}={b[k]:.4g}' for k, _, _ in KEYS
-                                                  if isinstance(b.get(k), float) and b[k] == b[k]), flush=True)
-        print(f'run {i + 1}: ' + '  '.join(f'{k}={r[k]:.4g}' if isinstance(r[k], float) else f'{k}={r[k]}'
-                                             for k, _, _ in KEYS if k in r), flush=True)
-        if args.soak:
-            for t, rss in r['rss_trace']:
-                print(f'  t={t:6.0f} s  RSS plant {rss["plant"] / 1e6:.2f} MB  '
-                      f'controller {rss["controller"] / 1e6:.2f} MB')
+            print(
+                f'bare {i + 1}: '
+                + '  '.join(
+                    f'{k}={b[k]:.4g}'
+                    for k, _, _ in KEYS
+                    if isinstance(b.get(k), float) and b[k] == b[k]
+                ),
+                flush=True,
+            )
+        print(
+            f'run {i + 1}: '
+            + '  '.join(
+                f'{k}={r[k]:.4g}' if isinstance(r[k], float) else f'{k}={r[k]}'
+                for k, _, _ in KEYS
+                if k in r
+            ),
+            flush=True,
+        )
     print(f'# median over {len(runs)} runs; {benchlib.machine()}')
     print(f'{"":58s} {"graph":>10s}   {"bare-bones" if bares else "":>10s}')
     for k, label, target in KEYS:
         vals = [float(r[k]) for r in runs if k in r]
         bv = benchlib.median([float(b[k]) for b in bares if k in b])
         if vals:
-            print(f'{label:58s} {benchlib.median(vals):10.4g}   {bv if bares else float("nan"):10.4g}   {target}')
+            print(
+                f'{label:58s} {benchlib.median(vals):10.4g}   '
+                f'{bv if bares else float("nan"):10.4g}   {target}'
+            )
     return 0
 
 
