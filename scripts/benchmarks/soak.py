@@ -32,8 +32,8 @@ sys.path.insert(0, str(ROOT))
 
 ROW_FORMAT = ("{minute:4.1f}  {plant_hz:8.1f}  {rt:9.3f}  {jit99:8.2f}  {cmd_hz:6.1f}  "
               "{smp_hz:6.1f}  {plat50:8.3f}  {plat99:8.3f}  {platmax:8.2f}  {clat50:8.3f}  "
-              "{clat99:8.3f}  {missed:6.0f}  {timeouts:8.0f}  {dropped:7.0f}  {rss_p:9.1f}  {rss_c:8.1f}  "
-              "{cpu_p:8.0f}%  {cpu_c:7.0f}%")
+              "{clat99:8.3f}  {missed:6.0f}  {timeouts:8.0f}  {dropped:7.0f}  {rss_p:9.1f}  "
+              "{rss_c:8.1f}  {cpu_p:8.0f}%  {cpu_c:7.0f}%")
 
 
 def _row_line(r):
