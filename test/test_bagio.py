@@ -1,4 +1,5 @@
-"""mr_halfcar_ros.offline.bagio: the bulk CDR decoder against rosbags' deserializer, on real bags."""
+"""mr_halfcar_ros.offline.bagio: the bulk CDR decoder against rosbags' deserializer, and the mcap
+library's path against the recovery scan, on real bags."""
 import numpy as np
 import pytest
 from fixtures.synthetic_bag import SyntheticSegment, truth_matrix, write_synthetic_run
@@ -19,8 +20,8 @@ def _typestore():
 
 def _js_bytes(ts, ns, frame, names, positions, velocity=()):
     T = ts.types
-    msg = T[JS](header=T["std_msgs/msg/Header"](
-        stamp=T["builtin_interfaces/msg/Time"](sec=ns // 10**9, nanosec=ns % 10**9), frame_id=frame),
+    stamp = T["builtin_interfaces/msg/Time"](sec=ns // 10**9, nanosec=ns % 10**9)
+    msg = T[JS](header=T["std_msgs/msg/Header"](stamp=stamp, frame_id=frame),
         name=list(names), position=np.ascontiguousarray(positions, float),
         velocity=np.asarray(velocity, float), effort=np.array([], float))
     return bytes(ts.serialize_cdr(msg, JS))
@@ -67,7 +68,8 @@ def test_fast_equals_slow_and_the_signals(run_bag):
                                                  ("mcap", "file"),
                                                  ("sqlite3", None)])
 def test_fast_equals_slow_other_storage(tmp_path, storage, compression):
-    path = write_synthetic_run(tmp_path / "bag", [SyntheticSegment(3.0), SyntheticSegment(5.0, True)],
+    path = write_synthetic_run(tmp_path / "bag",
+                               [SyntheticSegment(3.0), SyntheticSegment(5.0, True)],
                                dwell=0.5, eval_s=0.25, storage=storage, compression=compression)
     with Bag(path) as bag:
         fast = bag.read_vectors(TRUTH, NAMES)
@@ -122,7 +124,8 @@ def test_messages_with_another_layout_fall_back_one_by_one(tmp_path):
 def test_names_that_do_not_match_the_contract_are_an_error(tmp_path):
     ts = _typestore()
     names = list(NAMES[:-1]) + ["something_else"]
-    path = _write_js_bag(tmp_path / "bad", [(1, _js_bytes(ts, 1, "", names, np.zeros(len(names))))])
+    raw = _js_bytes(ts, 1, "", names, np.zeros(len(names)))
+    path = _write_js_bag(tmp_path / "bad", [(1, raw)])
     with Bag(path) as bag:
         for slow in (False, True):
             with pytest.raises(BagError, match="do not match the contract"):
@@ -143,7 +146,8 @@ def test_truncated_mcap_says_what_is_recoverable_and_recovers_it(run_bag, tmp_pa
     with Bag(path) as bag:
         full = bag.read_vectors(TRUTH, NAMES)
     cut = _cut(path, tmp_path / "cut", 0.5)
-    with pytest.raises(TruncatedBagError, match=r"truncated MCAP file .* recoverable.*--recover") as ei:
+    with pytest.raises(TruncatedBagError,
+                       match=r"truncated MCAP file .* recoverable.*--recover") as ei:
         Bag(cut)
     rec = ei.value.recoverable
     assert rec.chunks >= 1 and 0 < rec.messages
@@ -212,3 +216,110 @@ def test_rmw_fastrtps_bytes_uninitialised_padding_and_trailing_bytes(tmp_path):
         slow = bag.read_vectors(TRUTH, NAMES, slow=True)
     assert fast.n_fallback == 0 and _same(fast, slow)
     assert np.array_equal(fast.values, np.array(want))
+
+
+# --- the two MCAP paths: the mcap library's summary, and the recovery scan ------------------
+
+def _write_mcap(path, messages, *, compression="none", index="all", chunked=True,
+                statistics=True):
+    """A bare .mcap written by the mcap library's own writer (chunk CRCs on, unlike rosbags'),
+    `messages` (log time ns, serialized JointState) on the truth topic, 16 KiB chunks.
+    `index`: "all", "chunk" (chunk indexes, no message indexes) or "none"."""
+    from mcap.writer import CompressionType, IndexType, Writer
+    kinds = {"all": IndexType.ALL, "chunk": IndexType.CHUNK, "none": IndexType.NONE}
+    with open(path, "wb") as fh:
+        w = Writer(fh, chunk_size=16 * 1024, compression=CompressionType[compression.upper()],
+                   index_types=kinds[index], use_chunking=chunked, use_statistics=statistics,
+                   enable_crcs=True)
+        w.start(profile="ros2", library="test_bagio")
+        schema = w.register_schema(JS, "ros2msg", _typestore().generate_msgdef(JS)[0].encode())
+        channel = w.register_channel(TRUTH, "cdr", schema)
+        for t, raw in messages:
+            w.add_message(channel, log_time=t, data=raw, publish_time=t)
+        w.finish()
+    return path
+
+
+def _truth_messages(n=2000, seed=3):
+    """(messages, their positions): log times not in file order every 7th message (the read
+    must sort them, ties kept), stamps k ms."""
+    ts = _typestore()
+    want = np.random.default_rng(seed).normal(size=(n, len(NAMES)))
+    times = [k * 10**6 - (3 * 10**6 if k % 7 == 0 and k else 0) for k in range(n)]
+    return [(t, _js_bytes(ts, k * 10**6, "", NAMES, want[k])) for k, t in enumerate(times)], want
+
+
+def _read(path, scan):
+    from mr_halfcar_ros.offline.bagio.mcap_index import McapIndex
+    from mr_halfcar_ros.offline.bagio.recover import ScannedMcap
+    with Bag(path, scan=scan) as bag:
+        kind = {McapIndex: "mcap", ScannedMcap: "scan"}[type(bag._mcap[0])]
+        return kind, bag.topics, bag.read_vectors(TRUTH, NAMES), bag.raw_messages(TRUTH)
+
+
+def _both_paths(path):
+    """(topics, arrays, raw messages) read through the mcap library and through the recovery
+    scan, which must agree."""
+    kind_a, topics_a, a, raw_a = _read(path, scan=False)
+    kind_b, topics_b, b, raw_b = _read(path, scan=True)
+    assert (kind_a, kind_b) == ("mcap", "scan")
+    assert topics_a == topics_b and _same(a, b) and raw_a == raw_b
+    return topics_a, a
+
+
+def test_mcap_library_and_recovery_scan_agree_on_a_recorded_bag(run_bag, tmp_path):
+    zstd = write_synthetic_run(tmp_path / "zstd", [SyntheticSegment(3.0), SyntheticSegment(5.0)],
+                               dwell=0.5, eval_s=0.25, compression="storage",
+                               extra_topics=["imu_body_front"])
+    for path in (run_bag[0], zstd):
+        topics, fast = _both_paths(path)
+        assert topics[TRUTH].count == len(fast) > 0 and fast.n_fallback == 0
+        with Bag(path) as bag:
+            assert _same(fast, bag.read_vectors(TRUTH, NAMES, slow=True))
+
+
+@pytest.mark.parametrize("compression", ["none", "lz4", "zstd"])
+@pytest.mark.parametrize("index", ["all", "chunk"])
+@pytest.mark.parametrize("statistics", [True, False])
+def test_mcap_written_by_the_mcap_library(tmp_path, compression, index, statistics):
+    """Chunk CRCs, lz4 and zstd chunks, chunks without message indexes, no Statistics record
+    (counts from the indexes): both paths agree, and give the messages in log-time order."""
+    msgs, want = _truth_messages()
+    path = _write_mcap(tmp_path / "lib.mcap", msgs, compression=compression, index=index,
+                       statistics=statistics)
+    topics, fast = _both_paths(path)
+    order = sorted(range(len(msgs)), key=lambda k: msgs[k][0])
+    assert topics[TRUTH].count == 2000 and fast.n_fallback == 0
+    assert np.array_equal(fast.log_time, [msgs[k][0] for k in order])
+    assert np.array_equal(fast.stamp, np.array(order) * 10**6)
+    assert np.array_equal(fast.values, want[order])
+    if index == "all":          # rosbags reads no chunk without message indexes
+        with Bag(path) as bag:
+            assert _same(fast, bag.read_vectors(TRUTH, NAMES, slow=True))
+
+
+@pytest.mark.parametrize("chunked", [True, False])
+def test_complete_mcap_without_chunk_indexes_is_read_by_the_scan(tmp_path, chunked):
+    """No chunk index in the summary (or message records outside chunks): nothing for the
+    mcap-library path to go by, so the scan reads the complete file."""
+    msgs, want = _truth_messages(300)
+    path = _write_mcap(tmp_path / "plain.mcap", msgs, index="none", chunked=chunked)
+    kind, topics, fast, _ = _read(path, scan=False)
+    order = sorted(range(len(msgs)), key=lambda k: msgs[k][0])
+    assert kind == "scan" and topics[TRUTH].count == 300
+    assert np.array_equal(fast.values, want[order])
+
+
+@pytest.mark.parametrize("scan", [False, True])
+def test_a_flipped_bit_in_a_chunk_fails_its_crc(tmp_path, scan):
+    """One bit of one position double flipped: the chunk's CRC-32 (checked by mcap) catches it."""
+    msgs, _ = _truth_messages(500)
+    path = _write_mcap(tmp_path / "crc.mcap", msgs)
+    data = bytearray(path.read_bytes())
+    at = data.find(msgs[250][1])
+    assert at > 0
+    data[at + len(msgs[250][1]) - 9] ^= 0x10          # inside the last position double
+    path.write_bytes(bytes(data))
+    with Bag(path, scan=scan) as bag:
+        with pytest.raises(BagError, match="chunk at byte .*: CRC mismatch"):
+            bag.read_vectors(TRUTH, NAMES)
