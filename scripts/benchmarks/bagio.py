@@ -1,6 +1,6 @@
 #!/usr/bin/env python3
-"""Benchmark of mr_halfcar_ros.offline.bagio: fast (bulk numpy) vs slow (rosbags' deserializer) decoding
-of the ground-truth topic, side by side on the same bag.
+"""Benchmark of mr_halfcar_ros.offline.bagio: fast (bulk numpy) vs slow (rosbags' deserializer)
+decoding of the ground-truth topic, side by side on the same bag.
 
     scripts/benchmarks/bagio.py [--segments 10] [--dwell 5] [--bag DIR] [--keep DIR] [--repeat 3]
     scripts/benchmarks/bagio.py --synthetic [--segments 25] [--dwell 8] [--sensors]
@@ -11,8 +11,9 @@ segments of --dwell s, in phase and antiphase) into an MCAP bag with all contrac
 --synthetic writes a synthetic recording in the contract's layout instead
 (test/fixtures/synthetic_bag.py; 25 x 8 s = 200,000 truth messages, 100,000 commands and, with
 --sensors, the sensor topics); --bag reads an existing bag. Both paths decode the ground-truth
-topic; medians over --repeat passes each; the page cache is warm for both (the bag was just
-written, or a first untimed pass reads it).
+topic (and the fast one again with MCAP files read by the recovery scan instead of the mcap
+library, Bag(scan=True)); medians over --repeat passes each; the page cache is warm for both
+(the bag was just written, or a first untimed pass reads it).
 """
 import argparse
 import os
@@ -55,9 +56,11 @@ def record_real_run(bag, segments, dwell):
     env.setdefault('ROS_LOG_DIR', os.path.join(tempfile.gettempdir(), 'mr_halfcar_bench_roslog'))
     env['PYTHONPATH'] = os.pathsep.join([ROOT, env.get('PYTHONPATH', '')]).rstrip(os.pathsep)
     exe = os.path.join(os.path.dirname(sys.executable), 'mr-halfcar-run')
-    cmd = ([exe] if os.path.exists(exe) else [sys.executable, '-m', 'mr_halfcar_ros.nodes.graph']) + [
-        '--controllers', 'skyhook', '--phases', 'in,anti' if segments > 1 else 'in', '--freqs', freqs,
-        '--dwell', repr(float(dwell)), '--eval-window', repr(float(dwell) / 2), '--bag', str(bag)]
+    run = [exe] if os.path.exists(exe) else [sys.executable, '-m', 'mr_halfcar_ros.nodes.graph']
+    cmd = run + [
+        '--controllers', 'skyhook', '--phases', 'in,anti' if segments > 1 else 'in',
+        '--freqs', freqs, '--dwell', repr(float(dwell)), '--eval-window', repr(float(dwell) / 2),
+        '--bag', str(bag)]
     p = subprocess.run(cmd, env=env, capture_output=True, text=True)
     m = re.search(r'mr-halfcar-run: .*steps/s.*', p.stderr)
     if p.returncode != 0:
@@ -67,7 +70,8 @@ def record_real_run(bag, segments, dwell):
 
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument('--synthetic', action='store_true', help='a synthetic bag instead of a real run')
+    ap.add_argument('--synthetic', action='store_true',
+                    help='a synthetic bag instead of a real run')
     ap.add_argument('--segments', type=int, help='segments (real run 10, synthetic 25)')
     ap.add_argument('--dwell', type=float, help='seconds per segment (real run 5, synthetic 8)')
     ap.add_argument('--sensors', action='store_true', help='add the 5 sensor topics at 1 kHz')
@@ -79,7 +83,8 @@ def main():
         args.segments = 25 if args.synthetic else 10
     if args.dwell is None:
         args.dwell = 8.0 if args.synthetic else 5.0
-    print(f'# bench_bagio: nproc={os.cpu_count()}  loadavg={" ".join(f"{x:.2f}" for x in os.getloadavg())}')
+    load = " ".join(f"{x:.2f}" for x in os.getloadavg())
+    print(f'# bench_bagio: nproc={os.cpu_count()}  loadavg={load}')
 
     topic = load_contract()['truth'].name
     names = GroundTruth.names()
@@ -108,19 +113,28 @@ def main():
             with Bag(bag) as b:
                 return b.read_vectors(topic, names, slow=True)
 
+        def scan():
+            with Bag(bag, scan=True) as b:
+                return b.read_vectors(topic, names)
+
         fast()                                        # warm the page cache
         with Bag(bag) as b:
             total = sum(t.count for t in b.topics.values())
             size = b.size_bytes
+            plain_mcap = b.layout.plain_mcap
         tf, vf = timed(fast, args.repeat)
         ts, vs = timed(slow, args.repeat)
+        tc, vc = timed(scan, args.repeat) if plain_mcap else (float('nan'), vf)
         n = len(vf)
-        same = (np.array_equal(vf.values, vs.values) and np.array_equal(vf.stamp, vs.stamp)
-                and np.array_equal(vf.log_time, vs.log_time))
+        same = all(np.array_equal(vf.values, v.values) and np.array_equal(vf.stamp, v.stamp)
+                   and np.array_equal(vf.log_time, v.log_time) for v in (vs, vc))
         print(f'bag: {size / 1e6:.1f} MB, {total} messages, {n} on {topic}')
         print(f'fast: {tf:.3f} s  {n / tf:,.0f} msg/s  ({vf.n_fallback} per-message fallbacks)')
         print(f'slow: {ts:.3f} s  {n / ts:,.0f} msg/s')
-        print(f'fast/slow speed ratio: {ts / tf:.1f}x; identical arrays: {same}')
+        print(f'scan: {tc:.3f} s  {n / tc:,.0f} msg/s  (fast, MCAP read by the recovery scan '
+              f'instead of the mcap library)')
+        print(f'fast/slow speed ratio: {ts / tf:.1f}x; '
+              f'identical arrays (fast, slow, scan): {same}')
         return 0 if same else 1
 
 
