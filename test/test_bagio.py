@@ -221,7 +221,7 @@ def test_rmw_fastrtps_bytes_uninitialised_padding_and_trailing_bytes(tmp_path):
 # --- the two MCAP paths: the mcap library's summary, and the recovery scan ------------------
 
 def _write_mcap(path, messages, *, compression="none", index="all", chunked=True,
-                statistics=True):
+                statistics=True, repeat=True):
     """A bare .mcap written by the mcap library's own writer (chunk CRCs on, unlike rosbags'),
     `messages` (log time ns, serialized JointState) on the truth topic, 16 KiB chunks.
     `index`: "all", "chunk" (chunk indexes, no message indexes) or "none"."""
@@ -230,7 +230,7 @@ def _write_mcap(path, messages, *, compression="none", index="all", chunked=True
     with open(path, "wb") as fh:
         w = Writer(fh, chunk_size=16 * 1024, compression=CompressionType[compression.upper()],
                    index_types=kinds[index], use_chunking=chunked, use_statistics=statistics,
-                   enable_crcs=True)
+                   repeat_channels=repeat, repeat_schemas=repeat, enable_crcs=True)
         w.start(profile="ros2", library="test_bagio")
         schema = w.register_schema(JS, "ros2msg", _typestore().generate_msgdef(JS)[0].encode())
         channel = w.register_channel(TRUTH, "cdr", schema)
@@ -298,12 +298,15 @@ def test_mcap_written_by_the_mcap_library(tmp_path, compression, index, statisti
             assert _same(fast, bag.read_vectors(TRUTH, NAMES, slow=True))
 
 
-@pytest.mark.parametrize("chunked", [True, False])
-def test_complete_mcap_without_chunk_indexes_is_read_by_the_scan(tmp_path, chunked):
-    """No chunk index in the summary (or message records outside chunks): nothing for the
-    mcap-library path to go by, so the scan reads the complete file."""
+@pytest.mark.parametrize("index,chunked,repeat", [("none", True, True), ("none", False, True),
+                                                  ("all", True, False)])
+def test_complete_mcap_the_summary_cannot_serve_is_read_by_the_scan(tmp_path, index, chunked,
+                                                                     repeat):
+    """No chunk index in the summary (message records in chunks, or outside them), or no Channel
+    records in it: nothing for the mcap-library path to go by, so the scan reads the file."""
     msgs, want = _truth_messages(300)
-    path = _write_mcap(tmp_path / "plain.mcap", msgs, index="none", chunked=chunked)
+    path = _write_mcap(tmp_path / "plain.mcap", msgs, index=index, chunked=chunked,
+                       repeat=repeat)
     kind, topics, fast, _ = _read(path, scan=False)
     order = sorted(range(len(msgs)), key=lambda k: msgs[k][0])
     assert kind == "scan" and topics[TRUTH].count == 300

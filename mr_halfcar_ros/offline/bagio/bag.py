@@ -73,7 +73,7 @@ class Bag:
                     f"{sc.size}, no footer): {rec.describe()}; rerun with --recover to "
                     f"analyse them", rec)
             self.truncated = rec
-            sc.discover_channels()
+        sc.discover_channels()
         return sc
 
     @property

@@ -25,6 +25,7 @@ from mcap.opcode import Opcode
 from mcap.reader import SeekingReader
 from mcap.records import Chunk, ChunkIndex, Message
 from mcap.stream_reader import breakup_chunk
+from mcap.summary import Summary
 
 from .chunk_data import payload, read_chunk
 from .errors import BagError
@@ -48,7 +49,8 @@ def has_closing_magic(path: Path) -> bool:
 
 class McapIndex:
     """One complete MCAP file (see the module docstring). ``indexed`` is False when the summary
-    has no chunk index to go by: then read the file with :class:`.recover.ScannedMcap`."""
+    has no chunk index to go by, or lacks channels that the chunks hold: then read the file
+    with :class:`.recover.ScannedMcap`."""
 
     def __init__(self, path: Path):
         self.path = path
@@ -61,7 +63,7 @@ class McapIndex:
             raise BagError(f"{path}: corrupt MCAP summary ({type(exc).__name__}: {exc})") from None
         self.mm = mmap.mmap(self._fh.fileno(), 0, access=mmap.ACCESS_READ)
         self.buf = np.frombuffer(self.mm, dtype=np.uint8)
-        self.indexed = summary is not None and len(summary.chunk_indexes) > 0
+        self.indexed = summary is not None and _indexed(summary)
         self.channels: dict[int, ChannelInfo] = {}
         self._chunks: list[ChunkIndex] = []
         self._stats: dict[int, int] | None = None
@@ -144,6 +146,13 @@ class McapIndex:
                 if not batch.data_off.size:
                     batch = None
             yield ci.compressed_size, batch
+
+
+def _indexed(summary: Summary) -> bool:
+    """Whether the summary has chunk indexes and every channel they index (the MCAP
+    specification lets a writer leave the summary's Channel records out)."""
+    indexed = {cid for ci in summary.chunk_indexes for cid in ci.message_index_offsets}
+    return bool(summary.chunk_indexes and summary.channels) and indexed <= set(summary.channels)
 
 
 def _joined(messages: list[Message]) -> Batch:

@@ -142,7 +142,8 @@ class ScannedMcap:
         return ch.walk
 
     def discover_channels(self) -> None:
-        """Channels of a cut-off file live inside its chunks (the summary is missing)."""
+        """Channels that are only inside chunks (a cut-off file has no summary to repeat them):
+        walk chunks until every indexed channel is known."""
         indexed = {cid for ch in self._chunks if ch.index for cid in ch.index}
         for ch in self._chunks:
             if indexed and indexed <= set(self.channels):
