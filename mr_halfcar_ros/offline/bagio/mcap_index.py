@@ -33,6 +33,7 @@ from .locate import MCAP_MAGIC
 from .records import message_index_record, message_records, record_offsets
 from .source import Batch, ChannelInfo
 
+_CHUNK = int(Opcode.CHUNK)
 FOOTER_RECORD = 9 + 20            # Footer (op 0x02): summary_start, summary_offset_start, crc
 
 
@@ -84,20 +85,19 @@ class McapIndex:
             pass
         self._fh.close()
 
-    def _chunk(self, ci: ChunkIndex) -> tuple[Chunk, str]:
-        where = self._where(ci)
+    def _chunk(self, ci: ChunkIndex, where: str) -> Chunk:
         start = ci.chunk_start_offset
-        if start + 9 > self.size or self.buf[start] != Opcode.CHUNK:
+        if start + 9 > self.size or self.buf[start] != _CHUNK:
             raise BagError(f"{self.path}: chunk index points at no chunk (byte {start})")
         chunk, _ = read_chunk(memoryview(self.mm), start + 9, start + ci.chunk_length, where)
-        return chunk, where
+        return chunk
 
     def _where(self, ci: ChunkIndex) -> str:
         data_offset = ci.chunk_start_offset + 9 + 40 + len(ci.compression.encode())
         return f"{self.path}: chunk at byte {data_offset}"
 
-    def _index(self, ci: ChunkIndex, cids: set[int] | None) -> dict[int, np.ndarray]:
-        where = self._where(ci)
+    def _index(self, ci: ChunkIndex, cids: set[int] | None, where: str
+               ) -> dict[int, np.ndarray]:
         out = {}
         for cid, pos in ci.message_index_offsets.items():
             if cids is None or cid in cids:
@@ -113,7 +113,7 @@ class McapIndex:
         out: dict[int, int] = {}
         for ci in self._chunks:
             if ci.message_index_offsets:
-                src = {c: len(v) for c, v in self._index(ci, None).items()}
+                src = {c: len(v) for c, v in self._index(ci, None, self._where(ci)).items()}
             else:
                 src = {}
                 for rec in self._unindexed(ci):
@@ -124,7 +124,8 @@ class McapIndex:
 
     def _unindexed(self, ci: ChunkIndex) -> list[Message]:
         """The Message records of a chunk that has no message index (mcap's chunk parser)."""
-        chunk, where = self._chunk(ci)
+        where = self._where(ci)
+        chunk = self._chunk(ci, where)
         payload(chunk, where)                       # the size and CRC checks
         try:
             return [r for r in breakup_chunk(chunk, validate_crc=False) if isinstance(r, Message)]
@@ -136,10 +137,10 @@ class McapIndex:
             batch = None
             has = any(c in ci.message_index_offsets for c in cids)
             if cids and (has or not ci.message_index_offsets):
+                where = self._where(ci)
                 if ci.message_index_offsets:
-                    chunk, where = self._chunk(ci)
-                    data = payload(chunk, where)
-                    off = record_offsets(self._index(ci, cids), cids)
+                    data = payload(self._chunk(ci, where), where)
+                    off = record_offsets(self._index(ci, cids, where), cids)
                     batch = Batch(data, *message_records(data, off, where))
                 else:
                     batch = _joined([m for m in self._unindexed(ci) if m.channel_id in cids])

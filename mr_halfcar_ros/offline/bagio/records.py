@@ -18,6 +18,8 @@ from mcap.opcode import Opcode
 from .errors import BagError
 
 MESSAGE_HEAD = 31         # opcode, length, channel, sequence, log time, publish time
+_MESSAGE = int(Opcode.MESSAGE)              # plain ints: numpy compares them fastest
+_MESSAGE_INDEX = int(Opcode.MESSAGE_INDEX)
 
 
 def message_records(buf: np.ndarray, rec_off: np.ndarray, where: str
@@ -29,7 +31,7 @@ def message_records(buf: np.ndarray, rec_off: np.ndarray, where: str
     if rec_off.min() < 0 or rec_off.max() + MESSAGE_HEAD > buf.shape[0]:
         raise BagError(f"{where}: message index points outside its chunk")
     head = np.lib.stride_tricks.sliding_window_view(buf, MESSAGE_HEAD)[rec_off]
-    if not np.all(head[:, 0] == Opcode.MESSAGE):
+    if not np.all(head[:, 0] == _MESSAGE):
         raise BagError(f"{where}: message index does not point at message records")
     length = np.ascontiguousarray(head[:, 1:9]).view("<u8")[:, 0].astype(np.int64)
     log_time = np.ascontiguousarray(head[:, 15:23]).view("<u8")[:, 0].astype(np.int64)
@@ -55,7 +57,7 @@ def message_index_body(buf: np.ndarray, body: int, end: int, where: str
 
 def message_index_record(buf: np.ndarray, pos: int, where: str) -> tuple[int, np.ndarray]:
     """The Message Index record at `pos` (as :func:`message_index_body`)."""
-    if pos < 0 or pos + 9 > buf.shape[0] or buf[pos] != Opcode.MESSAGE_INDEX:
+    if pos < 0 or pos + 9 > buf.shape[0] or buf[pos] != _MESSAGE_INDEX:
         raise BagError(f"{where}: no MCAP message index at byte {pos}")
     length = int(buf[pos + 1:pos + 9].view("<u8")[0])
     return message_index_body(buf, pos + 9, pos + 9 + length, where)
