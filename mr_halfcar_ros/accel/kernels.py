@@ -44,7 +44,8 @@ def _cache_dir() -> str:
     for module, names in _FORMULAS:
         for name in names:
             digest.update(inspect.getsource(getattr(module, name)).encode())
-    digest.update(repr((halfcar.N_STATE, halfcar.N_TRUTH, halfcar.N_READINGS)).encode())
+    digest.update(repr((halfcar.N_STATE, halfcar.N_TRUTH, halfcar.N_READINGS,
+                        halfcar.TRUTH_INDEX)).encode())
     base = os.environ.get("MR_HALFCAR_NUMBA_CACHE") or os.path.join(
         os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache"),
         "mr_halfcar_ros", "numba")

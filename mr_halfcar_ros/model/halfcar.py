@@ -15,12 +15,24 @@ from mr_halfcar_ros.model.damper import (
 )
 from mr_halfcar_ros.model.road import BumpTrain, road_accelerations, road_inputs
 from mr_halfcar_ros.params import ModelParams
+from mr_halfcar_ros.signals import GroundTruth, SensorReadings
 
 # Plant state, one row per scenario: displacements, velocities, Bouc-Wen p, lagged forces F*.
 STATE_NAMES = ("z_s", "phi_s", "z_uf", "z_ur", "v_s", "w_s", "v_uf", "v_ur",
                "p_f", "p_r", "F_f", "F_r")
 (Z_S, PHI_S, Z_UF, Z_UR, V_S, W_S, V_UF, V_UR, P_F, P_R, FS_F, FS_R) = range(len(STATE_NAMES))
 N_STATE = len(STATE_NAMES)
+
+
+# Where sample_signals writes each truth field: looked up by name in the one list of fields,
+# signals.GroundTruth, so its order lives there alone (numba reads these ints as constants).
+N_TRUTH, N_READINGS = len(GroundTruth.names()), len(SensorReadings.names())
+(T_Z_S, T_PHI_S, T_V_S, T_W_S, T_A_S, T_EPS_S, T_V_SF, T_V_SR, T_V_UF, T_V_UR, T_Z_MR_F,
+ T_Z_MR_R, T_V_MR_F, T_V_MR_R, T_Z_RF, T_V_RF, T_A_RF, T_Z_RR, T_V_RR, T_A_RR, T_I_F, T_I_R,
+ T_F_F, T_F_R) = TRUTH_INDEX = tuple(GroundTruth.names().index(name) for name in (
+    "z_s", "phi_s", "v_s", "w_s", "a_s", "eps_s", "v_sf", "v_sr", "v_uf", "v_ur", "z_mr_f",
+    "z_mr_r", "v_mr_f", "v_mr_r", "z_rf", "v_rf", "a_rf", "z_rr", "v_rr", "a_rr", "i_f", "i_r",
+    "F_f", "F_r"))
 
 
 class PlantConstants(NamedTuple):
@@ -128,12 +140,14 @@ def sample_signals(s: np.ndarray, t: float, omega: Elem, antiphase: Elem, amplit
     a_s, eps_s = ds[4], ds[5]
     v_sf, v_sr = v_s - P.L_f * w_s, v_s + P.L_r * w_s
     z_mr_f, z_mr_r = (z_s - P.L_f * phi - z_uf) * P.sin_f, (z_s + P.L_r * phi - z_ur) * P.sin_r
-    (truth[0], truth[1], truth[2], truth[3], truth[4], truth[5], truth[6], truth[7], truth[8],
-     truth[9], truth[10], truth[11], truth[12], truth[13], truth[14], truth[15], truth[16],
-     truth[17], truth[18], truth[19], truth[20], truth[21], truth[22], truth[23]) = (
-        z_s, phi, v_s, w_s, a_s, eps_s, v_sf, v_sr, v_uf, v_ur, z_mr_f, z_mr_r,
-        (v_sf - v_uf) * P.sin_f, (v_sr - v_ur) * P.sin_r, z_rf, v_rf, a_rf, z_rr, v_rr, a_rr,
-        i_f, i_r, s[10], s[11])
+    truth[T_Z_S], truth[T_PHI_S], truth[T_V_S], truth[T_W_S] = z_s, phi, v_s, w_s
+    truth[T_A_S], truth[T_EPS_S], truth[T_V_SF], truth[T_V_SR] = a_s, eps_s, v_sf, v_sr
+    truth[T_V_UF], truth[T_V_UR], truth[T_Z_MR_F], truth[T_Z_MR_R] = v_uf, v_ur, z_mr_f, z_mr_r
+    truth[T_V_MR_F] = (v_sf - v_uf) * P.sin_f
+    truth[T_V_MR_R] = (v_sr - v_ur) * P.sin_r
+    truth[T_Z_RF], truth[T_V_RF], truth[T_A_RF] = z_rf, v_rf, a_rf
+    truth[T_Z_RR], truth[T_V_RR], truth[T_A_RR] = z_rr, v_rr, a_rr
+    truth[T_I_F], truth[T_I_R], truth[T_F_F], truth[T_F_R] = i_f, i_r, s[10], s[11]
     (clean[0], clean[1], clean[2], clean[3], clean[4], clean[5], clean[6]) = (
         a_s - P.L_f * eps_s + g, a_s + P.L_r * eps_s + g, w_s, ds[6] + g, ds[7] + g, z_mr_f,
         z_mr_r)
@@ -180,4 +194,3 @@ class HalfCarModel:
         return truth.T, clean.T
 
 
-N_TRUTH, N_READINGS = 24, 7      # GroundTruth and SensorReadings fields (test_plant checks)
