@@ -2,9 +2,9 @@
 
 The loader checks the contract's own consistency: topic names unique, QoS profiles known, every
 Imu field that carries a signal names it in a structured `signal:` entry, no signal carried twice,
-a vector's `names` unique. That the vectors match the signal records (`signals.GroundTruth`,
-`signals.SensorReadings`) is checked where both are known, `nodes.codec.check_contract`, before
-any codec is built (this module and `signals` are independent layers, see .importlinter)."""
+a vector's `names` unique, and the truth vector's names exactly `signals.GroundTruth`'s fields in
+order (the one list of them). That the sensor topics carry each `signals.SensorReadings` field
+once is checked by `nodes.codec.check_contract`, before any codec is built."""
 from __future__ import annotations
 
 from dataclasses import dataclass, field
@@ -14,6 +14,7 @@ from pathlib import Path
 import yaml
 
 from mr_halfcar_ros.config import config_path
+from mr_halfcar_ros.signals import GroundTruth
 
 
 @dataclass(frozen=True)
@@ -99,6 +100,9 @@ def load_contract(path: str | None = None) -> Contract:
     carried = [s for t in topics.values() for _, s in t.signals]
     if len(set(carried)) != len(carried):
         raise ValueError(f"a signal is carried by two Imu fields: {carried}")
+    if "truth" in topics and topics["truth"].names != GroundTruth.names():
+        raise ValueError(f"topics.yaml truth names {list(topics['truth'].names)} differ from the "
+                         f"field order of signals.GroundTruth {list(GroundTruth.names())}")
     return Contract(topics)
 
 

@@ -320,14 +320,10 @@ def codec(key: str) -> TopicCodec:
 
 
 def check_contract(contract: Contract | None = None) -> None:
-    """The contract carries the signal records exactly: the truth vector's names are
-    `signals.GroundTruth`'s fields in order, the sensor topics carry each `SensorReadings` field
-    once (ValueError otherwise). Every codec is built after this check."""
-    contract = contract or load_contract()
-    if tuple(contract["truth"].names) != GroundTruth.names():
-        raise ValueError(f"topics.yaml truth names {list(contract['truth'].names)} differ from "
-                         f"the field order of signals.GroundTruth {list(GroundTruth.names())}")
-    field_map(contract)
+    """The sensor topics carry each `SensorReadings` field once (ValueError otherwise; the truth
+    names are checked against `signals.GroundTruth` by load_contract). Every codec is built
+    after this check."""
+    field_map(contract or load_contract())
 
 
 def truth_from_row(row: Sequence[float]) -> GroundTruth:
