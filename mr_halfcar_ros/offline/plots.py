@@ -1,5 +1,8 @@
 """Figures of a sweep in the style of the paper's Fig. 10-11 (transmissibilities) and Fig. 7/9
-(quality indices). Matplotlib with the Agg backend: no display needed."""
+(quality indices). Matplotlib with the Agg backend: no display needed.
+
+The package's one matplotlib set-up: other figure modules (offline/reproduce/figures.py) take
+`plt`, `CONTROLLER_COLORS` and `save_png` from here."""
 from __future__ import annotations
 
 import os
@@ -31,8 +34,9 @@ T_LABELS = {"T_vs": r"$T_{v_r,v_s}$ (heave velocity)",
             "T_es": r"$T_{a_r,\varepsilon_s}$ (pitch acceleration)"}
 J_LABELS = {"J_vs": r"$J_{v_s}$", "J_ws": r"$J_{\omega_s}$",
             "J_as": r"$J_{a_s}$", "J_es": r"$J_{\varepsilon_s}$"}
-_FIXED_COLORS = {REFERENCE_LABEL: "black", "skyhook": "tab:blue", "skyhook2d_heave": "tab:green",
-                 "skyhook2d_pitch": "tab:purple", "mixed_fxlms": "tab:red"}
+CONTROLLER_COLORS = {REFERENCE_LABEL: "black", "skyhook": "tab:blue",
+                     "skyhook2d_heave": "tab:green", "skyhook2d_pitch": "tab:purple",
+                     "mixed_fxlms": "tab:red"}
 _SPARE = ["tab:orange", "tab:brown", "tab:pink", "tab:olive", "tab:cyan", "tab:gray"]
 
 
@@ -55,7 +59,7 @@ def save_png(fig, path: Path, dpi: int = 110) -> Path:
 
 def _colors(labels: Sequence[str]) -> dict[str, str]:
     spare = iter(_SPARE * (1 + len(labels) // len(_SPARE)))
-    return {c: _FIXED_COLORS.get(c) or next(spare) for c in labels}
+    return {c: CONTROLLER_COLORS.get(c) or next(spare) for c in labels}
 
 
 def _display(label: str) -> str:
