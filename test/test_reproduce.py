@@ -3,13 +3,17 @@ the report and every figure, the optimiser finds the minimum of a noisy bowl, ba
 give one line and exit 2."""
 import hashlib
 import math
+import signal
 import struct
+import subprocess
+import sys
 
 import numpy as np
 import pytest
 
 from mr_halfcar_ros.offline import reproduce as rp
 from mr_halfcar_ros.offline.batch import Scenario, run_batch
+from mr_halfcar_ros.offline.reproduce import search as rp_search
 from mr_halfcar_ros.offline.results import REFERENCE_LABEL
 from mr_halfcar_ros.params import load_controller_params, load_model_params
 
@@ -237,3 +241,37 @@ def test_out_is_a_file(tmp_path, capsys):
     f.write_text("x")
     assert rp.main(["--out", str(f), "--quick"]) == 2
     assert capsys.readouterr().err.startswith("error:")
+
+
+# --- python -m, and the pickles of MR_HALFCAR_REPRODUCE_DUMP ---------------------------------
+
+def _python_m(*args, **kw):
+    return subprocess.Popen([sys.executable, "-m", "mr_halfcar_ros.offline.reproduce", *args],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, **kw)
+
+
+def test_python_m_is_the_command(tmp_out):
+    with _python_m("--help") as p:
+        out, _ = p.communicate(timeout=120)
+    assert p.returncode == 0 and out.startswith("usage: mr-halfcar-reproduce")
+    with _python_m("--out", str(tmp_out), "--freqs", "abc") as p:
+        _, err = p.communicate(timeout=120)
+    assert p.returncode == 2 and err.startswith("error: --freqs") and err.count("\n") == 1
+    assert not tmp_out.exists()
+
+
+def test_ctrl_c_is_one_line_and_exit_130(tmp_out):
+    with _python_m("--out", str(tmp_out), "--quick") as p:
+        first = p.stderr.readline()                # the first log line: simulation under way
+        p.send_signal(signal.SIGINT)
+        _, err = p.communicate(timeout=120)
+    assert first.startswith("optimisation round 1"), first
+    assert p.returncode == 130
+    assert err.strip().splitlines()[-1] == "mr-halfcar-reproduce: interrupted"
+
+
+def test_dumped_objects_belong_to_the_package_not_main():
+    """A dump written under python -m must load elsewhere: its classes live in the package."""
+    assert rp.PatternSearch is rp_search.PatternSearch
+    for cls in (rp.PatternSearch, rp.Plan, rp.Claim, rp.ClaimInputs):
+        assert cls.__module__.startswith("mr_halfcar_ros.offline.reproduce."), cls
