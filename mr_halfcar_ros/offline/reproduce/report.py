@@ -46,7 +46,6 @@ def _atomic_write(path: Path, text: str) -> Path:
     return path
 
 
-
 def _gains(mode_sum: dict, which: str) -> str:
     s: PatternSearch = mode_sum[which]
     x, fx = s.best
@@ -59,7 +58,6 @@ def _gains(mode_sum: dict, which: str) -> str:
     return (f"{name} = {x[0]:.4g}, {'J_vs' if which == 'heave' else 'J_ws'} = {fx:.4f}; "
             f"within 1 %: {name} {box[0][0]:.3g}..{box[0][1]:.3g} "
             f"({n} of {len(s.history)} points)")
-
 
 
 def _setting(a: Callable[[str], None], s: dict) -> None:
