@@ -22,6 +22,7 @@ def body_modes(vehicle) -> dict[str, float]:
         if lam[k].imag <= 0:
             continue
         heave, pitch = abs(vec[LQ_V_S, k]), abs(vec[LQ_W_S, k]) * L
+        # body motion against the wheels' (states 1, 3: v_uf, v_ur in LQ_STATE_NAMES)
         body = max(heave, pitch) / max(np.max(np.abs(vec[[1, 3], k])), 1e-30)
         if body < 1.0:          # a wheel-hop mode
             continue
