@@ -25,7 +25,7 @@ c_avg_v_ref: 0.5            # m/s, velocity range of the tanh-model average that
 estimator_f_hp: 0.1         # Hz, corner of the leaky integrator that turns acceleration into velocity
 estimator_f_obs: 20.0       # Hz, bandwidth of the stroke observer (damper piston velocity)
 
-# Safety (mr_halfcar_ros/safety.py). A reading that is NaN/inf or beyond these limits is rejected:
+# Safety (mr_halfcar_ros/control/safety.py). A reading that is NaN/inf or beyond these limits is rejected:
 # the estimator holds its last good state and the reject is counted on /diagnostics.
 max_acceleration: 490.5     # m/s^2 = 50 g; the sweep's largest readings are a few g (a wheel-carrier
                             # accelerometer of a car is specified to ~50 g), so more is a glitch

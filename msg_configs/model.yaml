@@ -1,5 +1,5 @@
 # Half-car model, MR damper models and timing: the paper's values (Section 2, 4) are the defaults.
-# SI units everywhere. Displacements are deviations from static equilibrium (SPEC.md).
+# SI units everywhere. Displacements are deviations from static equilibrium (docs/model.md).
 vehicle:                # eq. 1-2, "Parameters of the Simulated 4 DOFs Half-Car Model"
   L_f: 1.116            # m, CG to front axle
   L_r: 1.232            # m, CG to rear axle
@@ -44,7 +44,7 @@ timing:
   control_rate_hz: 500.0    # T_s,control = 2 ms
   substeps: 4               # fixed RK4 substeps per plant period (convergence: test_plant.py)
 
-road:                   # Section 4 / SPEC.md
+road:                   # Section 4; docs/model.md, Road excitation
   amplitude: 0.3        # m/s, velocity amplitude of the (1 - cos) bumps
 
 sensors:                # what the plant's sensors add to the truth (0 = ideal); seeded, per sensor

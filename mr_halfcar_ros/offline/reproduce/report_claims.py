@@ -19,7 +19,7 @@ from mr_halfcar_ros.params import ModelParams
 
 
 def claims_section(a: Callable[[str], None], s: dict) -> None:
-    a("## Claims (SPEC.md, \"Results the project should reproduce\")")
+    a("## Claims (docs/model.md, \"What the paper claims\")")
     a("")
     a("Each verdict comes from `evaluate_claims` applied to the numbers below; the rules are "
       "fixed in the code (`RESONANCE_TOL_HZ`, `COMPARABLE_J`, ...) and printed in the last column "
