@@ -90,7 +90,7 @@ def run_once(args, domain, bare=False):
 
         me = [
             sys.executable,
-            os.path.join(os.path.dirname(os.path.abspath(__file__)), 'benchmarks/lockstep.py'),
+            os.path.join(os.path.dirname(os.path.abspath(__file__)), 'lockstep.py'),
         ]
         stop_file = os.path.join(tempfile.gettempdir(), f'mr_halfcar_bench_rt_stop_{os.getpid()}')
         if os.path.exists(stop_file):
