@@ -2,8 +2,8 @@
 
 Runs at import time, i.e. before any test module (and so rclpy) is imported:
 - ROS_LOG_DIR -> a fresh temp dir unless already set (no logs under ~/.ros/log);
-- ROS_DOMAIN_ID -> MR_HALFCAR_TEST_DOMAIN_BASE (default: from the master's PID) + xdist worker
-  number (gwN -> N, no xdist -> 0), so parallel workers and concurrent runs don't cross-talk.
+- ROS_DOMAIN_ID -> a domain id this process holds a lock on (below), so parallel xdist workers
+  and concurrent test runs on one machine never cross-talk.
   ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST alone does NOT isolate (docs/ros_platform.md).
 """
 import os
@@ -21,12 +21,39 @@ def _xdist_worker_index():
     return int(m.group(1)) if m else 0
 
 
-# The base comes from the pytest master's PID (workers inherit it through the environment), so
-# two test runs on one machine at the same time don't share domains; ids stay in 0..101.
-if not os.environ.get('MR_HALFCAR_TEST_DOMAIN_BASE'):
-    os.environ['MR_HALFCAR_TEST_DOMAIN_BASE'] = str(2 * (os.getpid() % 50))
-os.environ['ROS_DOMAIN_ID'] = str(
-    int(os.environ['MR_HALFCAR_TEST_DOMAIN_BASE']) + _xdist_worker_index())
+# Each test process (the pytest master, or each xdist worker) claims a domain id that no other
+# test process on this machine holds: a lock on a file per id, held until the process exits, so
+# concurrent test runs never share a domain (deriving ids from PIDs collided). Ids 1..81: 0 is
+# everybody's default, 82..101 are the one-process graphs' private range (nodes/process.py).
+# MR_HALFCAR_TEST_DOMAIN_BASE, if set, gives base + worker number instead.
+_DOMAIN_LOCK = None
+TEST_DOMAINS = range(1, 82)
+
+
+def _claim_domain() -> int:
+    global _DOMAIN_LOCK
+    import fcntl
+    lock_dir = os.path.join(tempfile.gettempdir(), 'mr_halfcar_test_domains')
+    os.makedirs(lock_dir, exist_ok=True)
+    n = len(TEST_DOMAINS)
+    for k in range(n):
+        domain = TEST_DOMAINS[(os.getpid() + k) % n]
+        f = open(os.path.join(lock_dir, f'{domain}.lock'), 'w')
+        try:
+            fcntl.flock(f, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:
+            f.close()
+            continue
+        _DOMAIN_LOCK = f
+        return domain
+    raise RuntimeError(f'no free ROS domain id in {TEST_DOMAINS} for the tests')
+
+
+if os.environ.get('MR_HALFCAR_TEST_DOMAIN_BASE'):
+    os.environ['ROS_DOMAIN_ID'] = str(
+        int(os.environ['MR_HALFCAR_TEST_DOMAIN_BASE']) + _xdist_worker_index())
+else:
+    os.environ['ROS_DOMAIN_ID'] = str(_claim_domain())
 
 
 @pytest.fixture
