@@ -126,6 +126,9 @@ def _run(study: optuna.Study, spec: TuneSpec, out: Path, url: str, quiet: bool) 
         print(f"{PROG}: study {study.study_name!r} holds {before} of {spec.trials} trials; "
               f"{spec.sampler}, batches of {spec.batch} x {len(spec.sweep.phases)} phases x "
               f"{len(spec.sweep.freqs)} frequencies x {spec.sweep.dwell:g} s", file=sys.stderr)
+        if spec.sampler == "cmaes" and spec.constraints:
+            print(f"{PROG}: note: CMA-ES does not steer by the constraints; they still decide "
+                  f"which trial is best", file=sys.stderr)
     stats = run_trials(study, spec, evaluator, progress=not quiet)
     try:
         figures = [plot_history(study, out)]

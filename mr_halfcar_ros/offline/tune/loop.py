@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import math
 import time
+import warnings
 from collections.abc import Mapping
 from dataclasses import dataclass
 
@@ -54,7 +55,9 @@ def _tell(study: optuna.Study, spec: TuneSpec, trial: optuna.Trial,
         return
     for name, limit in spec.constraints.items():      # feasible: metric - limit <= 0
         trial.set_constraint(name, metrics[name] - limit)
-    study.tell(trial, value)
+    with warnings.catch_warnings():     # CMA-ES's, once per trial: the command says it once
+        warnings.filterwarnings("ignore", "Constraints have been set", UserWarning)
+        study.tell(trial, value)
 
 
 def run_trials(study: optuna.Study, spec: TuneSpec, evaluator: BatchEvaluator,

@@ -2,6 +2,7 @@
 the study (created, or loaded to carry on), and the sampler."""
 from __future__ import annotations
 
+import math
 import warnings
 from typing import Any
 
@@ -46,11 +47,13 @@ def distributions(spec: TuneSpec) -> dict[str, BaseDistribution]:
 
 def make_sampler(spec: TuneSpec, seed: int | None) -> optuna.samplers.BaseSampler:
     """TPE (multivariate, with the constant liar so that one batch's trials spread out),
-    CMA-ES (one generation per batch) or random."""
+    CMA-ES (a generation per batch when the batch is at least CMA-ES's default population,
+    4 + 3 ln(dimensions): smaller ones make its weights degenerate) or random."""
     if spec.sampler == "cmaes":
+        popsize = max(spec.batch, 4 + math.floor(3 * math.log(len(spec.space))))
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", optuna.exceptions.ExperimentalWarning)
-            return optuna.samplers.CmaEsSampler(seed=seed, popsize=max(spec.batch, 2),
+            return optuna.samplers.CmaEsSampler(seed=seed, popsize=popsize,
                                                 warn_independent_sampling=False)
     if spec.sampler == "random":
         return optuna.samplers.RandomSampler(seed=seed)
