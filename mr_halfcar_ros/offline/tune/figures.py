@@ -8,10 +8,18 @@ from pathlib import Path
 
 import matplotlib
 import optuna
+from matplotlib.axes import Axes
+from matplotlib.figure import Figure
 
 from mr_halfcar_ros.offline.plots import save_png
 
 TARGET = "objective"
+
+
+def _figure(ax: Axes) -> Figure:
+    fig = ax.get_figure(root=True)
+    assert fig is not None              # Optuna draws on a figure of its own
+    return fig
 
 
 def plot_history(study: optuna.Study, out: Path) -> Path:
@@ -22,9 +30,10 @@ def plot_history(study: optuna.Study, out: Path) -> Path:
         ax = plot_optimization_history(study, target_name=TARGET)
         ax.set_title(f"Trial history of study {study.study_name!r}")
         ax.legend(loc="upper right")            # inside the axes, not to their right
-        ax.figure.set_size_inches(8, 4.8)
-        ax.figure.tight_layout()
-        return save_png(ax.figure, out / "history.png")
+        fig = _figure(ax)
+        fig.set_size_inches(8, 4.8)
+        fig.tight_layout()
+        return save_png(fig, out / "history.png")
 
 
 def plot_importances(study: optuna.Study, out: Path) -> Path | None:
@@ -38,9 +47,10 @@ def plot_importances(study: optuna.Study, out: Path) -> Path | None:
         ax = plot_param_importances(study, target_name=TARGET)
         ax.set_title(f"Parameter importances (PED-ANOVA), study {study.study_name!r}",
                      loc="left")                # replaces Optuna's title, at the same place
-        ax.figure.set_size_inches(8, 1.6 + 0.5 * len(complete[0].params))
-        ax.figure.tight_layout()
-        return save_png(ax.figure, out / "importances.png")
+        fig = _figure(ax)
+        fig.set_size_inches(8, 1.6 + 0.5 * len(complete[0].params))
+        fig.tight_layout()
+        return save_png(fig, out / "importances.png")
 
 
 def importances(study: optuna.Study) -> dict[str, float]:
