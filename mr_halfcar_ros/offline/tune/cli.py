@@ -152,7 +152,7 @@ def _run(study: optuna.Study, spec: TuneSpec, out: Path, url: str, quiet: bool) 
         print(f"best: trial #{best.number}, objective {best.value:.6g}: {params}")
     if stats.trials:
         print(f"{stats.trials} trials in {stats.wall:.1f} s ({stats.scenarios} scenarios, "
-              f"{stats.evaluate:.1f} s in the batch engine): {stats.trials_per_s:.2f} trials/s")
+              f"{stats.evaluate:.1f} s in the batch engine): {stats.trials_per_s:.3g} trials/s")
     print("wrote " + ", ".join(str(p) for p in written))
     return 0
 

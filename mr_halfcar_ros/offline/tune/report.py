@@ -98,7 +98,7 @@ def summary_text(study: optuna.Study, spec: TuneSpec, stats: LoopStats | None,
         lines += ["", "## This run", "",
                   f"{stats.trials} trials in {stats.batches} batches, {stats.scenarios} "
                   f"scenarios, {stats.wall:.1f} s ({stats.evaluate:.1f} s in the batch engine): "
-                  f"**{stats.trials_per_s:.2f} trials/s**"]
+                  f"**{stats.trials_per_s:.3g} trials/s**"]
     if figures:
         lines += ["", "## Figures", ""] + [f"![{p.stem}]({p.name})" for p in figures]
     return "\n".join(lines) + "\n"
