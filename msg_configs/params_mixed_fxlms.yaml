@@ -1,5 +1,5 @@
 # Mixed Skyhook/FxLMS (Section 3.3): front quarter-car Skyhook, rear FxLMS (eq. 19) on v_uf.
-controller:
+/**:
   ros__parameters:
     algorithm: mixed_fxlms
     g_f: 1800.0

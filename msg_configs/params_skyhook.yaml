@@ -1,5 +1,5 @@
 # Quarter-car Skyhook, eq. 8, at the paper's optimum g_f = 1800, g_r = 1400 N s/m (Section 4.2).
-controller:
+/**:
   ros__parameters:
     algorithm: skyhook
     g_f: 1800.0

@@ -1,5 +1,5 @@
 # 2-D Skyhook (clipped LQ, eq. 9-18) tuned for heave: Bryson limit on v_s only (eq. 10).
-controller:
+/**:
   ros__parameters:
     algorithm: skyhook2d_heave
     s_vs: 0.05

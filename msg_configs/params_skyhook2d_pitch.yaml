@@ -1,5 +1,5 @@
 # 2-D Skyhook (clipped LQ, eq. 9-18) tuned for pitch: Bryson limit on w_s only (eq. 10).
-controller:
+/**:
   ros__parameters:
     algorithm: skyhook2d_pitch
     s_ws: 0.05

@@ -122,14 +122,19 @@ def test_bad_startup_parameter_is_a_clear_error(ros_context):
 
 @pytest.mark.parametrize("name", ["passive_0A", "skyhook", "skyhook2d_heave", "skyhook2d_pitch",
                                   "mixed_fxlms"])
-def test_paper_params_files_load_with_ros_params_file(ros_context, graph, name):
+@pytest.mark.parametrize("namespace", ["", "/car1"])
+def test_paper_params_files_load_with_ros_params_file(ros_context, graph, name, namespace):
+    """The shipped files are keyed '/**' (issue 14, finding 5): they apply to a controller in
+    any namespace, not only to /controller."""
     import yaml
 
     from mr_halfcar_ros.config import config_path
     path = config_path(f"params_{name}.yaml")
-    values = yaml.safe_load(path.read_text())["controller"]["ros__parameters"]
+    values = yaml.safe_load(path.read_text())["/**"]["ros__parameters"]
+    ns = ["-r", f"__ns:={namespace}"] if namespace else []
     node = graph(ControllerNode(context=ros_context,
-                                cli_args=["--ros-args", "--params-file", str(path)]))
+                                cli_args=["--ros-args", *ns, "--params-file", str(path)]))
+    assert node.get_namespace() == (namespace or "/")
     for k, v in values.items():
         assert node.get_parameter(k).value == v
         assert getattr(node.cp, k) == v

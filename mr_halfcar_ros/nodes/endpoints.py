@@ -1,6 +1,11 @@
 """The contract's topics as rclpy endpoints: message class and QoS profile of a topic key, and
 one helper each for its publisher and its subscription (msg_configs/topics.yaml via
-`contract.load_contract`; docs/ros_platform.md has the QoS reasoning)."""
+`contract.load_contract`; docs/ros_platform.md has the QoS reasoning).
+
+Names: the contract's names are those of the root namespace; every topic but /clock and
+/diagnostics (global by ROS convention) is created relative (`halfcar/...`), so a node pushed into
+a namespace (`-r __ns:=/car1`, a launch file's namespace) takes its topics with it
+(`/car1/halfcar/...`) and two cars share a domain without a remap (docs/ros_graph.md)."""
 from __future__ import annotations
 
 import importlib
@@ -8,6 +13,7 @@ from collections.abc import Callable
 from functools import cache
 from typing import Any
 
+from rclpy.event_handler import PublisherEventCallbacks, SubscriptionEventCallbacks
 from rclpy.node import Node
 from rclpy.publisher import Publisher
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
@@ -34,6 +40,16 @@ def qos_profile(spec: QosSpec, *, reliability: str | None = None,
                       durability=_DURABILITY[spec.durability])
 
 
+GLOBAL_TOPICS = ("clock", "diagnostics")     # contract keys that stay absolute
+
+
+def ros_name(key: str, contract: Contract | None = None) -> str:
+    """The name a node creates topic `key` with: relative (resolved in the node's namespace)
+    except the global ones."""
+    name = (contract or load_contract())[key].name
+    return name if key in GLOBAL_TOPICS else name.lstrip("/")
+
+
 @cache
 def msg_class(type_name: str) -> type:
     """'sensor_msgs/msg/Imu' -> the rclpy message class."""
@@ -45,20 +61,24 @@ def msg_class(type_name: str) -> type:
 
 
 def publisher(node: Node, key: str, *, reliability: str | None = None, min_depth: int = 0,
-              contract: Contract | None = None) -> Publisher:
+              contract: Contract | None = None,
+              event_callbacks: PublisherEventCallbacks | None = None) -> Publisher:
     """A publisher of contract topic `key` (its name, type and QoS; see `qos_profile` for the
     overrides)."""
     t = (contract or load_contract())[key]
-    return node.create_publisher(msg_class(t.type), t.name,
-                                 qos_profile(t.qos, reliability=reliability, min_depth=min_depth))
+    return node.create_publisher(msg_class(t.type), ros_name(key, contract),
+                                 qos_profile(t.qos, reliability=reliability, min_depth=min_depth),
+                                 event_callbacks=event_callbacks)
 
 
 def subscription(node: Node, key: str, callback: Callable[[Any], None], *, raw: bool = True,
                  reliability: str | None = None, min_depth: int = 0,
-                 contract: Contract | None = None) -> Subscription:
+                 contract: Contract | None = None,
+                 event_callbacks: SubscriptionEventCallbacks | None = None) -> Subscription:
     """A subscription to contract topic `key`; by default raw (the callback gets the serialized
     CDR bytes, decoded with `codec.codec(key)`), `raw=False` for message objects."""
     t = (contract or load_contract())[key]
-    return node.create_subscription(msg_class(t.type), t.name, callback,
+    return node.create_subscription(msg_class(t.type), ros_name(key, contract), callback,
                                     qos_profile(t.qos, reliability=reliability,
-                                                min_depth=min_depth), raw=raw)
+                                                min_depth=min_depth), raw=raw,
+                                    event_callbacks=event_callbacks)
