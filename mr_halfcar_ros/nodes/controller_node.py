@@ -28,13 +28,13 @@ the stamp of the sample they were computed from.
   estimator holds its last good state (`rejected_samples`); every command is finite and in
   [0, i_max] (`unsafe_outputs`); a diverged FxLMS filter is reset with a warning
   (`fxlms_weight_resets`). An undecodable message is dropped and counted (`invalid_messages`).
-  Sensor timeout (without use_sim_time): no complete sample for `sensor_timeout` s (wall) ->
-  the controller is blind: it publishes `failsafe_current` on both dampers every 20 ms, reports
-  ERROR on /diagnostics, and when samples return it restarts the estimator from them and
-  resumes control by itself. (In lockstep the plant is the clock and stops without commands.)
+  Sensor watchdog (nodes/watchdog.py; armed at the first sample): no sample for `sensor_timeout`
+  s (wall; with use_sim_time: sim time, or the sim clock still for `clock_timeout` s wall) ->
+  blind: `failsafe_current` on both dampers every 20 ms, ERROR on /diagnostics; when data
+  returns the estimator restarts from it and control resumes by itself.
 - Parameters from a --params-file or -p that no node of the package knows are refused at start.
-- QoS: sensor subscriptions follow `sensor_qos`: 'auto' = reliable with use_sim_time (lockstep,
-  no sample may be lost), else the contract's best effort (which also matches a reliable plant).
+- QoS (nodes/qos.py): sensors 'auto' = reliable with use_sim_time, else best effort; both match
+  the plant's offer; an incompatible-QoS event is an ERROR. Levels: nodes/health.py.
 """
 from __future__ import annotations
 
@@ -50,10 +50,12 @@ from rclpy.node import Node
 from mr_halfcar_ros.accel.backend import kernels_for, make_runtime, warm_up
 from mr_halfcar_ros.contract import SENSOR_TOPICS
 from mr_halfcar_ros.control.laws import make_controller
-from mr_halfcar_ros.nodes import declarations, parameters, process
+from mr_halfcar_ros.nodes import declarations, health, parameters, process, qos
 from mr_halfcar_ros.nodes.codec import SensorCodec, codec, truth_from_row
-from mr_halfcar_ros.nodes.diagnostics import PeriodStats, Stats, diagnostic_array, latency_summary
-from mr_halfcar_ros.nodes.endpoints import publisher, subscription
+from mr_halfcar_ros.nodes.controller_status import controller_status
+from mr_halfcar_ros.nodes.diagnostics import PeriodStats, Stats, diagnostic_array
+from mr_halfcar_ros.nodes.endpoints import publisher, ros_name, subscription
+from mr_halfcar_ros.nodes.watchdog import SensorWatchdog
 from mr_halfcar_ros.params import (
     ControllerParams,
     ParameterError,
@@ -95,14 +97,16 @@ class ControllerNode(Node):
         self.ideal = bool(self.cp.ideal_sensing)
         self.reset_on_segment = bool(self.get_parameter("reset_on_segment").value)
         self.trigger = self.get_parameter("trigger").value
-        use_sim = bool(self.get_parameter("use_sim_time").value)
-        qos_choice = self.get_parameter("sensor_qos").value
-        sensor_rel = {"auto": "reliable" if use_sim else "best_effort",
-                      "best_effort": "best_effort", "reliable": "reliable"}[qos_choice]
+        self.use_sim = use_sim = bool(self.get_parameter("use_sim_time").value)
+        sensor_rel = qos.controller_sensor_reliability(self.get_parameter("sensor_qos").value,
+                                                       use_sim)
+        self.qos_watch = qos.QosWatch(self.get_logger(), lambda: self.publish_diagnostics())
+        self.health = health.Health({n: self.get_parameter(n).value for n in health.NAMES})
         self.sensor_codec = SensorCodec()
         self.truth_codec, self.cmd_codec = codec("truth"), codec("current_cmd")
         self.seg_codec, self.ack_codec = codec("segment"), codec("segment_ack")
-        self.pub_cmd = publisher(self, "current_cmd")
+        self.pub_cmd = publisher(self, "current_cmd",
+                                 event_callbacks=self.qos_watch.publisher(ros_name("current_cmd")))
         self.pub_ack = publisher(self, "segment_ack")
         self.pub_params = publisher(self, "run_params")
         self.pub_diag = publisher(self, "diagnostics")
@@ -123,7 +127,8 @@ class ControllerNode(Node):
         else:
             self._full = (1 << len(SENSOR_TOPICS)) - 1
             self.inputs = [subscription(self, key, self._sensor_cb(key, 1 << bit),
-                                        reliability=sensor_rel, min_depth=depth)
+                                        reliability=sensor_rel, min_depth=depth,
+                                        event_callbacks=self.qos_watch.subscription(ros_name(key)))
                            for bit, key in enumerate(SENSOR_TOPICS)]
         subscription(self, "segment", self._on_segment)
         # statistics
@@ -144,16 +149,16 @@ class ControllerNode(Node):
         self.n_invalid_msgs = 0
         self.n_sensor_timeouts = 0
         self.n_failsafe_cmds = 0
-        self.blind = False
+        self.n_late_segments = 0
+        self.watch = SensorWatchdog(int(self.cp.sensor_timeout * 1e9),
+                                    int(self.get_parameter("clock_timeout").value * 1e9), use_sim)
         self._resets_logged = 0
         self._rejected_reported = 0
         self.seg_dwell_ns: dict[int, int] = {}
         self.seg_end: int | None = None          # end of the current announced segment
         self.program_ended = False
         self._last_diag_wall = 0
-        self.last_sample_wall = time.monotonic_ns()    # start-up counts: blind until data comes
-        self.watchdog_enabled = not use_sim and not self.ideal
-        if self.watchdog_enabled:
+        if not self.ideal:
             self.create_timer(min(0.02, self.cp.sensor_timeout / 2.0), self._sensor_watchdog,
                               clock=self.wall)
         if self.trigger == "timer":
@@ -161,12 +166,17 @@ class ControllerNode(Node):
                 self.get_logger().warning("trigger 'timer' with use_sim_time: a lockstep plant "
                                           "waits for exact stamps; use trigger 'sample'")
             self.create_timer(1.0 / self.mp.timing.control_rate_hz, self._on_timer)
+        self._was_steady = False
         self.add_on_set_parameters_callback(self._validate)
         self.add_post_set_parameters_callback(self._apply)
         self.publish_run_params()
         self.get_logger().info(
             f"{self.cp.algorithm}, {'ideal sensing' if self.ideal else 'sensor-based'}, trigger "
             f"{self.trigger}, sensor QoS {sensor_rel if not self.ideal else 'reliable'}")
+
+    @property
+    def blind(self) -> bool:
+        return self.watch.blind
 
     # ------------------------------------------------------------------ parameters
     def _validate(self, params) -> SetParametersResult:
@@ -207,6 +217,10 @@ class ControllerNode(Node):
         for p in params:
             if p.name == "reset_on_segment":
                 self.reset_on_segment = bool(p.value)
+            self.health.update(p.name, p.value)
+            if p.name == "clock_timeout":
+                self.watch.clock_timeout_ns = int(p.value * 1e9)
+        self.watch.sensor_timeout_ns = int(self.cp.sensor_timeout * 1e9)
         self.publish_run_params()
 
     def publish_run_params(self) -> None:
@@ -258,6 +272,7 @@ class ControllerNode(Node):
         self.seg_dwell_ns[stamp] = int(round(values[4] * 1e9))
         if self.last_stamp is not None and stamp <= self.last_stamp:
             if stamp != self.seg_start and self.reset_on_segment:   # not a latched repeat
+                self.n_late_segments += 1
                 self.get_logger().warning(
                     f"segment {index} announced after its start (t = {stamp * 1e-9:.3f} s) was "
                     f"already processed: not reset")
@@ -288,9 +303,10 @@ class ControllerNode(Node):
         self.n_samples += 1
         now_wall = time.monotonic_ns()
         self.sample_stats.tick(now_wall)
-        self.last_sample_wall = now_wall
-        if self.blind:
+        if self.watch.sample(stamp, now_wall):
             self._recover(now_wall)
+        if self.watch.blind:                     # no /clock: the fail-safe current stays
+            return
         starts = self.seg_starts
         while starts and starts[0][0] <= stamp:
             self.seg_start, self.seg_index = starts.pop(0)
@@ -320,11 +336,11 @@ class ControllerNode(Node):
 
     # ------------------------------------------------------------------ sensor watchdog
     def _sensor_watchdog(self) -> None:
-        now = time.monotonic_ns()
-        if now - self.last_sample_wall <= self.cp.sensor_timeout * 1e9:
-            return
-        if not self.blind:
-            self.blind = True
+        became, ended = self.watch.check(time.monotonic_ns(), self.get_clock().now().nanoseconds
+                                         if self.use_sim else None)
+        if ended is not None:
+            self._recover(0)
+        if became is not None:
             # the last announced segment is over and no other is armed: the plant's program
             # ended, not a sensor fault (still the fail-safe current, but no ERROR)
             self.program_ended = (self.seg_end is not None and not self.seg_starts
@@ -336,15 +352,21 @@ class ControllerNode(Node):
             else:
                 self.n_sensor_timeouts += 1
                 self.get_logger().error(
-                    f"no sensor data for {self.cp.sensor_timeout:g} s: commanding the fail-safe "
-                    f"current {self.cp.failsafe_current:g} A until data returns")
+                    f"{became} for {self._timeout_text()}: commanding the fail-safe current "
+                    f"{self.cp.failsafe_current:g} A until data returns")
             self.publish_diagnostics()
+        if not self.watch.blind:
+            return
         i = float(self.cp.failsafe_current)
         self.pub_cmd.publish(self.cmd_codec.encode(self.get_clock().now().nanoseconds, [i, i]))
         self.n_failsafe_cmds += 1
 
+    def _timeout_text(self) -> str:
+        if self.watch.reason == "no /clock":
+            return f"{self.watch.clock_timeout_ns * 1e-9:g} s (wall, use_sim_time)"
+        return f"{self.cp.sensor_timeout:g} s" + (" (sim time)" if self.use_sim else "")
+
     def _recover(self, now: int) -> None:
-        self.blind = False
         self.program_ended = False
         self.runtime.estimator.reset()            # stale state: restart from the fresh samples
         self.get_logger().info("sensor data is back: estimator restarted, control resumed")
@@ -377,44 +399,9 @@ class ControllerNode(Node):
 
     # ------------------------------------------------------------------ diagnostics
     def publish_diagnostics(self) -> None:
-        now = time.monotonic_ns()
-        self._last_diag_wall = now
+        self._last_diag_wall = time.monotonic_ns()
         self._rejected_reported = self.runtime.rejected
-        s = self.sample_stats.summary(now)
-        cs = self.cmd_stats.summary(now)
-        vals = {"algorithm": self.cp.algorithm, "ideal_sensing": self.ideal,
-                "trigger": self.trigger,
-                "segment": self.seg_index,
-                "sample_rate_hz": s["rate_hz"], "command_rate_hz": cs["rate_hz"],
-                "command_period_p99_ms": cs["period_p99_ms"],
-                "command_period_jitter_p99_ms": cs["jitter_p99_ms"],
-                **latency_summary(self.lat_stamp, "stamp_to_command_latency"),
-                **latency_summary(self.lat_proc, "processing_latency"),
-                "samples": self.n_samples, "commands": self.n_cmds,
-                "dropped_samples": self.n_dropped,
-                "missed_periods": self.n_missed_periods,
-                "saturated_commands": self.n_saturated,
-                "rejected_samples": self.runtime.rejected,
-                "unsafe_outputs": self.runtime.unsafe_outputs,
-                "fxlms_weight_resets": self.runtime.weight_resets,
-                "invalid_messages": self.n_invalid_msgs,
-                "sensor_timeouts": self.n_sensor_timeouts,
-                "sensor_timeout_active": self.blind and not self.program_ended,
-                "program_ended": self.blind and self.program_ended,
-                "blind_failsafe_commands": self.runtime.blind_commands,
-                "all_samples_rejected": bool(self.runtime.blind.any()),
-                "failsafe_commands": self.n_failsafe_cmds}
-        if self.blind and self.program_ended:
-            level, msg = 0, (f"program ended: idle at the fail-safe current "
-                             f"{self.cp.failsafe_current:g} A")
-        elif self.blind or self.runtime.blind.any():
-            level, msg = 2, (f"no {'plausible ' if not self.blind else ''}sensor data for more "
-                             f"than {self.cp.sensor_timeout:g} s: fail-safe current "
-                             f"{self.cp.failsafe_current:g} A")
-        elif self.n_samples == 0:
-            level, msg = 1, "no sensor data yet"
-        else:
-            level, msg = 0, "ok"
+        level, msg, vals = controller_status(self, self._last_diag_wall)
         self.pub_diag.publish(diagnostic_array(
             self.get_clock().now().nanoseconds, f"{self.get_name()}: MR damper controller",
             "mr_halfcar_controller", level, msg, vals))

@@ -6,6 +6,7 @@ from __future__ import annotations
 
 from functools import cache
 
+from mr_halfcar_ros.nodes import health
 from mr_halfcar_ros.nodes.parameters import Param, names, positive_floats
 from mr_halfcar_ros.params import (
     ControllerParams,
@@ -53,13 +54,14 @@ def plant_table() -> tuple[Param, ...]:
         Param("wait_for_controller", 10.0, "before the first segment, wait up to this long "
               "(wall, s) for a controller to match the topics; 0: do not wait",
               lo=0.0, hi=3600.0),
-        Param("sensor_qos", "auto", "sensor topic reliability: 'auto' (reliable in lockstep, "
-              "the contract's best effort in realtime), 'contract', 'reliable' or 'best_effort'",
+        Param("sensor_qos", "auto", "sensor topic reliability offered: 'auto' (reliable: matches "
+              "every subscriber), 'contract' (best effort), 'reliable' or 'best_effort'",
               choices=("auto", "contract", "reliable", "best_effort"), read_only=True),
         Param("max_catchup", 10, "realtime: most plant steps per timer tick when late (a tick "
               "up to this many periods late catches up; later, the plant slips whole control "
               "periods)", lo=1, hi=100),
         MODEL_FILE,
+        *health.TABLE,
     )
 
 
@@ -72,7 +74,10 @@ CONTROLLER_EXTRA = (
     Param("sensor_qos", "auto", "sensor subscriptions: 'auto' (reliable with use_sim_time, else "
           "best effort), 'best_effort' or 'reliable'", choices=("auto", "best_effort", "reliable"),
           read_only=True),
+    Param("clock_timeout", 1.0, "use_sim_time: the sim clock standing still this long (wall, s) "
+          "after the first sample is the blind fault (no /clock)", lo=0.01, hi=600.0),
     MODEL_FILE,
+    *health.TABLE,
 )
 
 

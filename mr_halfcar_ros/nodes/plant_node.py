@@ -11,9 +11,8 @@ Modes (`mode`, read-only; the scheduling itself is `nodes.scheduler`, this node 
   and sample k; at a control instant it advances only once the command stamped with sample k has
   arrived (callback chaining: the command callback advances the plant and publishes the next
   samples). Before a segment's first sample it waits for the controller's /halfcar/segment_ack,
-  so the controller always resets before it. The sensor topics are published RELIABLE in lockstep
-  (`sensor_qos: auto`), so no sample can be lost; a reliable writer also matches best-effort
-  readers. No answer within `command_timeout` (wall clock): a warning and the `fallback` (hold the
+  so the controller always resets before it. The sensor topics are offered RELIABLE in both modes
+  (`sensor_qos: auto`, nodes/qos.py): a reliable writer matches every reader. No answer within `command_timeout` (wall clock): a warning and the `fallback` (hold the
   last command or apply `failsafe_current`), then the plant runs on without waiting (one step per
   executor turn) until a command arrives again: never a hang.
 - `realtime`: a 1 kHz wall-clock timer; the latest command is applied at the next tick (ZOH).
@@ -39,10 +38,10 @@ from rclpy.node import Node
 from mr_halfcar_ros.accel.backend import backend_name, kernels_for, make_plant
 from mr_halfcar_ros.contract import SENSOR_TOPICS
 from mr_halfcar_ros.model.road import BumpTrain
-from mr_halfcar_ros.nodes import declarations, parameters, process
+from mr_halfcar_ros.nodes import declarations, health, parameters, process, qos
 from mr_halfcar_ros.nodes.codec import SensorCodec, clock_cdr, codec
 from mr_halfcar_ros.nodes.diagnostics import PeriodStats, Stats, diagnostic_array, latency_summary
-from mr_halfcar_ros.nodes.endpoints import publisher, subscription
+from mr_halfcar_ros.nodes.endpoints import publisher, ros_name, subscription
 from mr_halfcar_ros.nodes.program import Segment, make_program, realtime_backend_refusal
 from mr_halfcar_ros.nodes.scheduler import (
     Action,
@@ -87,6 +86,9 @@ class PlantNode(Node):
         self.sim = make_plant(self.mp, BumpTrain([1.0], [False], 0.3), backend=self.backend)
         self.sim.sample()
         self.sim.advance()
+        self.qos_watch = qos.QosWatch(self.get_logger(), lambda: self.publish_diagnostics())
+        self.health = health.Health({n: p[n] for n in health.NAMES})
+        self._was_running = False
         self._make_endpoints(p["sensor_qos"])
         self.wall = Clock(clock_type=ClockType.STEADY_TIME)
         timeout_ns = int(float(p["command_timeout"]) * 1e9)
@@ -130,11 +132,11 @@ class PlantNode(Node):
         self.publish_run_params()
 
     def _make_endpoints(self, sensor_qos: str) -> None:
-        sensor_rel = {"auto": "reliable" if self.lockstep else None, "contract": None,
-                      "reliable": "reliable", "best_effort": "best_effort"}[sensor_qos]
+        sensor_rel = qos.plant_sensor_reliability(sensor_qos)
         depth = 1000 if self.lockstep else 0     # room for a separate recorder process to lag
         sc = SensorCodec()
-        self.pub_sensors = [(k, publisher(self, k, reliability=sensor_rel, min_depth=depth))
+        self.pub_sensors = [(k, publisher(self, k, reliability=sensor_rel, min_depth=depth,
+                                          event_callbacks=self.qos_watch.publisher(ros_name(k))))
                             for k in SENSOR_TOPICS]
         self._sensor_out = [(pub, sc.codecs[k], sc.index[k]) for k, pub in self.pub_sensors]
         self.truth_codec, self.cmd_codec = codec("truth"), codec("current_cmd")
@@ -192,6 +194,7 @@ class PlantNode(Node):
                 self.sched.fallback = p.value
             elif p.name == "max_catchup" and not self.lockstep:
                 self.sched.max_catchup = int(p.value)
+            self.health.update(p.name, p.value)
         self.publish_run_params()
 
     def publish_run_params(self) -> None:
@@ -373,13 +376,23 @@ class PlantNode(Node):
                 "late_commands": getattr(sched, "n_late", 0),
                 "clipped_commands": int(self.sim.clipped.sum()),
                 "invalid_commands": self.n_invalid_cmds,
-                "fallback_active": self.fallback_active}
-        level = 1 if self.fallback_active else 0
+                "fallback_active": self.fallback_active,
+                "published_samples": self.published["sensors"],
+                "incompatible_qos": bool(self.qos_watch.incompatible)}
+        running = sched.state.value == "run" and not self.lockstep
+        level, reasons = self.health.window({"step rate": (s["rate_hz"], 1.0 / self.dt)},
+                                            {"missed_periods": vals["missed_periods"]},
+                                            running and self._was_running)
+        self._was_running = running
+        if self.fallback_active:
+            level, reasons = max(level, 1), ["fallback active", *reasons]
+        if self.qos_watch.incompatible:
+            level, reasons = 2, [self.qos_watch.summary()]
         stamp = (sched.seg_start_ns + sched.k * self.dt_ns if self.lockstep
                  else self.get_clock().now().nanoseconds)
         self.pub_diag.publish(diagnostic_array(stamp, f"{self.get_name()}: half-car plant",
                                                "mr_halfcar_plant", level,
-                                               "fallback active" if level else "ok", vals))
+                                               "; ".join(reasons) or "ok", vals))
 
 
 def main(argv=None) -> int:

@@ -1,0 +1,58 @@
+"""The controller's DiagnosticStatus: its key/values and its level (REP-107: 0 OK, 1 WARN,
+2 ERROR), from the node's counters, its sensor watchdog, its QoS watch and its health thresholds
+(nodes/health.py). A function of the node, so that controller_node.py stays about control."""
+from __future__ import annotations
+
+from typing import Any
+
+from mr_halfcar_ros.nodes.diagnostics import latency_summary
+
+
+def controller_status(node, now: int) -> tuple[int, str, dict[str, Any]]:
+    """(level, message, values) of one diagnostics window ending at wall time `now` (ns)."""
+    n = node
+    s = n.sample_stats.summary(now)
+    cs = n.cmd_stats.summary(now)
+    blind = n.watch.blind
+    vals = {"algorithm": n.cp.algorithm, "ideal_sensing": n.ideal,
+            "trigger": n.trigger,
+            "segment": n.seg_index,
+            "sample_rate_hz": s["rate_hz"], "command_rate_hz": cs["rate_hz"],
+            "command_period_p99_ms": cs["period_p99_ms"],
+            "command_period_jitter_p99_ms": cs["jitter_p99_ms"],
+            **latency_summary(n.lat_stamp, "stamp_to_command_latency"),
+            **latency_summary(n.lat_proc, "processing_latency"),
+            "samples": n.n_samples, "commands": n.n_cmds,
+            "dropped_samples": n.n_dropped,
+            "missed_periods": n.n_missed_periods,
+            "saturated_commands": n.n_saturated,
+            "rejected_samples": n.runtime.rejected,
+            "unsafe_outputs": n.runtime.unsafe_outputs,
+            "fxlms_weight_resets": n.runtime.weight_resets,
+            "invalid_messages": n.n_invalid_msgs,
+            "sensor_timeouts": n.n_sensor_timeouts,
+            "sensor_timeout_active": blind and not n.program_ended,
+            "program_ended": blind and n.program_ended,
+            "blind_failsafe_commands": n.runtime.blind_commands,
+            "all_samples_rejected": bool(n.runtime.blind.any()),
+            "failsafe_commands": n.n_failsafe_cmds,
+            "late_segment_announcements": n.n_late_segments,
+            "incompatible_qos": bool(n.qos_watch.incompatible)}
+    # a rate has a target in real time only, and is judged over windows running at both ends
+    steady = s["rate_hz"] > 0 and n._was_steady and not n.use_sim
+    n._was_steady = s["rate_hz"] > 0 and not blind
+    level, reasons = n.health.window(
+        {"sample rate": (s["rate_hz"], 1.0 / n.mp.timing.dt),
+         "command rate": (cs["rate_hz"], n.mp.timing.control_rate_hz)},
+        {"dropped_samples": n.n_dropped, "missed_periods": n.n_missed_periods}, steady)
+    msg = "; ".join(reasons) or "ok"
+    if n.qos_watch.incompatible:
+        level, msg = 2, n.qos_watch.summary()
+    elif blind and n.program_ended:
+        level, msg = 0, f"program ended: idle at the fail-safe current {n.cp.failsafe_current:g} A"
+    elif blind or n.runtime.blind.any():
+        level, msg = 2, (f"{n.watch.reason or 'no plausible sensor data'} for more than "
+                         f"{n._timeout_text()}: fail-safe current {n.cp.failsafe_current:g} A")
+    elif n.n_samples == 0:
+        level, msg = 1, "no sensor data yet"
+    return level, msg, vals
