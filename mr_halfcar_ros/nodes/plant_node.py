@@ -12,7 +12,8 @@ Modes (`mode`, read-only; the scheduling itself is `nodes.scheduler`, this node 
   arrived (callback chaining: the command callback advances the plant and publishes the next
   samples). Before a segment's first sample it waits for the controller's /halfcar/segment_ack,
   so the controller always resets before it. The sensor topics are offered RELIABLE in both modes
-  (`sensor_qos: auto`, nodes/qos.py): a reliable writer matches every reader. No answer within `command_timeout` (wall clock): a warning and the `fallback` (hold the
+  (`sensor_qos: auto`, nodes/qos.py): a reliable writer matches every reader. No answer
+  within `command_timeout` (wall clock): a warning and the `fallback` (hold the
   last command or apply `failsafe_current`), then the plant runs on without waiting (one step per
   executor turn) until a command arrives again: never a hang.
 - `realtime`: a 1 kHz wall-clock timer; the latest command is applied at the next tick (ZOH).
