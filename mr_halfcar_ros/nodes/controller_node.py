@@ -341,10 +341,9 @@ class ControllerNode(Node):
         if ended is not None:
             self._recover(0)
         if became is not None:
-            # the last announced segment is over and no other is armed: the plant's program
-            # ended, not a sensor fault (still the fail-safe current, but no ERROR)
-            self.program_ended = (self.seg_end is not None and not self.seg_starts
-                                  and self.last_stamp is not None
+            # the last announced segment is over (and the next, if armed, yet to come): the
+            # plant's program ended or pauses, not a sensor fault (fail-safe current, no ERROR)
+            self.program_ended = (self.seg_end is not None and self.last_stamp is not None
                                   and self.last_stamp + self.dt_ns >= self.seg_end)
             if self.program_ended:
                 self.get_logger().info(f"the plant's program ended: idle at the fail-safe "

@@ -96,7 +96,8 @@ class PlantNode(Node):
         kw = dict(command_timeout_ns=timeout_ns, fallback=p["fallback"], wall=wall_ns,
                   controller_present=lambda: self.sub_cmd.get_publisher_count() > 0)
         self.sched = (LockstepScheduler(self.dt_ns, self.ce, **kw) if self.lockstep else
-                      RealtimeScheduler(self.dt_ns, self.ce, max_catchup=p["max_catchup"], **kw))
+                      RealtimeScheduler(self.dt_ns, self.ce, max_catchup=p["max_catchup"],
+                                        lead_periods=10, **kw))
         self._handlers = {Do.PUBLISH: self._publish_sample, Do.ADVANCE: self._advance,
                           Do.ANNOUNCE: self._announce, Do.END_SEGMENT: self._end_segment,
                           Do.FALLBACK: self._on_fallback, Do.KICK: lambda a: self._kick(),
@@ -258,9 +259,8 @@ class PlantNode(Node):
         self._do(self.sched.poll())
 
     def _on_ack(self, data: bytes) -> None:
-        if self.lockstep:
-            stamp, values = self.ack_codec.decode(data)
-            self._do(self.sched.ack(stamp, int(values[0])))
+        stamp, values = self.ack_codec.decode(data)
+        self._do(self.sched.ack(stamp, int(values[0])))
 
     def _on_cmd(self, data: bytes) -> None:
         try:
@@ -375,6 +375,7 @@ class PlantNode(Node):
                 "command_timeouts": sched.n_timeouts,
                 "missed_periods": getattr(sched, "n_missed", 0),
                 "late_commands": getattr(sched, "n_late", 0),
+                "late_segment_starts": getattr(sched, "n_late_starts", 0),
                 "clipped_commands": int(self.sim.clipped.sum()),
                 "invalid_commands": self.n_invalid_cmds,
                 "fallback_active": self.fallback_active,

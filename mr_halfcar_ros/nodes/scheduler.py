@@ -16,7 +16,13 @@ the plant one period with some currents, announce / evaluate a segment, log, fin
 - `RealtimeScheduler` (the wall clock): each `tick` publishes and advances every sample that is
   due, at most `max_catchup` per tick; what is still behind then is slipped in whole control
   periods (counted as missed periods), so that stamps stay on the control grid. No command for
-  `command_timeout_ns` -> warning and fallback until commands resume.
+  `command_timeout_ns` -> warning and fallback until commands resume. With `lead_periods` (the
+  plant node: 10) each segment is announced that many control periods before its first sample,
+  which waits for the controller's acknowledgement (WAIT_ACK), so the controller always has the
+  announcement, and resets, before the segment's first sample (issue 14): an acknowledgement
+  later than the lead holds the start back by whole control periods (`n_late_starts`; the
+  segment then starts after its announced stamp), none within `command_timeout_ns` starts it
+  anyway with a warning.
 """
 from __future__ import annotations
 
@@ -142,6 +148,7 @@ class _Scheduler:
             return
         self.k = 0
         self.n_samples = self.segments[self.seg_pos][1]
+        self.t0_ns += self._lead_ns()
         self.seg_start_ns = self.t0_ns + self.k_global * self.dt_ns
         out.append(Action(Do.ANNOUNCE, stamp=self.seg_start_ns, segment=self.seg_pos))
         if self.running_wall is None:
@@ -150,6 +157,9 @@ class _Scheduler:
 
     def _segment_started(self) -> None:
         self.state = State.RUN
+
+    def _lead_ns(self) -> int:
+        return 0
 
     def _sample(self, out: list[Action]) -> int:
         stamp = self.seg_start_ns + self.k * self.dt_ns
@@ -268,12 +278,53 @@ class LockstepScheduler(_Scheduler):
 class RealtimeScheduler(_Scheduler):
     """The wall clock: a timer ticks once a plant period; late ticks catch up or slip."""
 
-    def __init__(self, *args, max_catchup: int = 10, **kw) -> None:
+    def __init__(self, *args, max_catchup: int = 10, lead_periods: int = 0, **kw) -> None:
         super().__init__(*args, **kw)
         self.max_catchup = int(max_catchup)
+        self.lead_periods = int(lead_periods)
+        self.announced_ns = 0
+        self.acked = False
+        self.wait_since = 0
+        self.n_late_starts = 0                   # segments whose acknowledgement came late
         self.fallback_active = False
         self.last_cmd_wall: int | None = None
         self.n_missed = 0                        # slipped plant periods
+
+    def _lead_ns(self) -> int:
+        return self.lead_periods * self.ce * self.dt_ns
+
+    def _segment_started(self) -> None:
+        if self.lead_periods <= 0:
+            self.state = State.RUN
+            return
+        self.state = State.WAIT_ACK
+        self.announced_ns = self.seg_start_ns
+        self.acked = False
+        self.wait_since = self.wall()
+
+    def ack(self, stamp: int, index: int) -> list[Action]:
+        """The controller acknowledged the announcement of segment `index` starting at `stamp`."""
+        if self.state is State.WAIT_ACK and stamp == self.announced_ns and index == self.index:
+            self.acked = True
+        return []
+
+    def _wait_ack(self, now_ns: int, out: list[Action]) -> bool:
+        """WAIT_ACK at a tick: True when the segment may start."""
+        if not self.acked and self.wall() - self.wait_since > self.command_timeout_ns:
+            out.append(_warn(f"no segment acknowledgement from the controller within "
+                             f"{self.command_timeout_ns * 1e-9:g} s; starting segment "
+                             f"{self.index} anyway (the controller may not have reset)"))
+            self.acked = True
+        if not self.acked:
+            if now_ns >= self.seg_start_ns:     # due, not acknowledged: one control period later
+                if self.seg_start_ns == self.announced_ns:
+                    self.n_late_starts += 1
+                shift = -(-(now_ns - self.seg_start_ns + 1) // (self.ce * self.dt_ns))
+                self.t0_ns += shift * self.ce * self.dt_ns
+                self.seg_start_ns += shift * self.ce * self.dt_ns
+            return False
+        self.state = State.RUN
+        return True
 
     def tick(self, now_ns: int) -> list[Action]:
         """The timer fired at `now_ns` (the node clock of the stamps)."""
@@ -282,6 +333,8 @@ class RealtimeScheduler(_Scheduler):
             if self._discovery_over(out):
                 self.t0_ns = int(now_ns)         # announced one period before its first sample
                 self._start_segment(out)
+            return out
+        if self.state is State.WAIT_ACK and not self._wait_ack(now_ns, out):
             return out
         if self.state is not State.RUN:
             return out
