@@ -14,8 +14,8 @@ def controller_status(node, now: int) -> tuple[int, str, dict[str, Any]]:
     s = n.sample_stats.summary(now)
     cs = n.cmd_stats.summary(now)
     blind = n.watch.blind
-    vals = {"algorithm": n.cp.algorithm, "ideal_sensing": n.ideal,
-            "trigger": n.trigger,
+    vals = {"node": n.get_fully_qualified_name(), "algorithm": n.cp.algorithm,
+            "ideal_sensing": n.ideal, "trigger": n.trigger,
             "segment": n.seg_index,
             "sample_rate_hz": s["rate_hz"], "command_rate_hz": cs["rate_hz"],
             "command_period_p99_ms": cs["period_p99_ms"],

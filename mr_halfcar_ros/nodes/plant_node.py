@@ -361,7 +361,8 @@ class PlantNode(Node):
     def publish_diagnostics(self) -> None:
         s = self.step_stats.summary(wall_ns())
         sched = self.sched
-        vals = {"mode": self.mode, "state": sched.state.value, "segment": sched.index,
+        vals = {"node": self.get_fully_qualified_name(), "mode": self.mode,
+                "state": sched.state.value, "segment": sched.index,
                 "plant_time_s": sched.k_global * self.dt,
                 "steps": sched.k_global,
                 "step_rate_hz": s["rate_hz"],

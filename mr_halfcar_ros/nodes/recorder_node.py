@@ -20,6 +20,10 @@ deserialized and re-serialized.
   flush timer), so after a SIGKILL (or a power cut, minus what the OS had not written) every
   chunk completed more than ~1 s before is on disk; the bag then has no metadata.yaml and
   `mr-halfcar-analyze --recover` reads its complete chunks (the open chunk is lost).
+- Loss (nodes/loss.py): per topic, received against expected (the publishers' counts on
+  /diagnostics, the per-sample topics against each other), reported on /diagnostics every
+  second (WARN while anything is lost), in the metadata (`mr_halfcar.recorder`: `loss`) and at
+  close; mr-halfcar-analyze lists it. metadata.yaml names the ROS distribution (`jazzy`).
 - Write errors (unwritable path, full disk): a clear error and exit status 3; the bag directory
   is renamed to `<bag>.incomplete` without metadata.yaml, so it never looks like a complete bag.
 """
@@ -35,8 +39,11 @@ from rclpy.serialization import deserialize_message
 
 from mr_halfcar_ros.contract import SENSOR_TOPICS, QosSpec, load_contract
 from mr_halfcar_ros.nodes import declarations, parameters, process
+from mr_halfcar_ros.nodes.bagmeta import name_distribution
 from mr_halfcar_ros.nodes.codec import has_leading_stamp, stamp_from_cdr
-from mr_halfcar_ros.nodes.endpoints import msg_class, subscription
+from mr_halfcar_ros.nodes.diagnostics import diagnostic_array
+from mr_halfcar_ros.nodes.endpoints import msg_class, publisher, subscription
+from mr_halfcar_ros.nodes.loss import LossAccount
 
 NODE_NAME = "recorder"
 
@@ -122,6 +129,9 @@ class RecorderNode(Node):
         self.closed = False
         self.duplicates = 0
         self.keys = keys
+        self.loss = LossAccount(self.counts, self.get_namespace())
+        self.pub_diag = publisher(self, "diagnostics")
+        self.create_timer(1.0, self.publish_diagnostics)
         for key in keys:
             t = contract[key]
             rel = "reliable" if (key in SENSOR_TOPICS and sensor_qos == "reliable") else None
@@ -138,6 +148,7 @@ class RecorderNode(Node):
         counts = self.counts
         header = self.header_stamps
         is_params = key == "run_params"
+        is_diag = key == "diagnostics"
         seen: set[bytes] = set()
 
         def cb(data: bytes) -> None:
@@ -167,7 +178,28 @@ class RecorderNode(Node):
             counts[key] += 1
             if is_params:
                 self._remember_params(data)
+            elif is_diag:
+                self._count_reported(data)
         return cb
+
+    def _count_reported(self, data: bytes) -> None:
+        try:
+            self.loss.on_diagnostics(deserialize_message(
+                data, msg_class("diagnostic_msgs/msg/DiagnosticArray")))
+        except Exception:                      # a foreign publisher's junk: not a count
+            pass
+
+    def publish_diagnostics(self) -> None:
+        if self.closed:
+            return
+        level, msg, values = self.loss.status()
+        # stamped on the bag's time line (the latest sample stamp written, like run_params):
+        # recorded, it must not move the header-stamp clock to the wall's
+        stamp = self.last_stamp if self.header_stamps else self.get_clock().now().nanoseconds
+        self.pub_diag.publish(diagnostic_array(
+            stamp, f"{self.get_name()}: bag recorder",
+            "mr_halfcar_recorder", level, msg,
+            {"node": self.get_fully_qualified_name(), "bag": str(self.path), **values}))
 
     def _remember_params(self, data: bytes) -> None:
         try:
@@ -231,7 +263,7 @@ class RecorderNode(Node):
         w.set_custom_data("mr_halfcar.run_params", yaml.safe_dump(self.run_params, sort_keys=True))
         w.set_custom_data("mr_halfcar.recorder", yaml.safe_dump(
             {"stamp": "header" if self.header_stamps else "receive", "counts": dict(self.counts),
-             "latched_duplicates_dropped": self.duplicates},
+             "latched_duplicates_dropped": self.duplicates, "loss": self.loss.report()},
             sort_keys=True))
         for k, v in self.custom.items():
             w.set_custom_data(k, v)
@@ -241,7 +273,13 @@ class RecorderNode(Node):
             self.closed = False
             self._write_failed(exc)
             self.close()
-        self.get_logger().info(f"bag closed: {self.path} ({sum(self.counts.values())} messages)")
+        name_distribution(self.path)
+        level, msg, _ = self.loss.status()
+        text = f"bag closed: {self.path} ({sum(self.counts.values())} messages)"
+        if level:
+            self.get_logger().warning(f"{text}; {msg}")
+        else:
+            self.get_logger().info(f"{text}, nothing lost")
 
     def destroy_node(self):
         try:

@@ -15,6 +15,7 @@ from mr_halfcar_ros.offline.analyze.faults import (
     command_faults,
     diagnostic_faults,
 )
+from mr_halfcar_ros.offline.analyze.loss import command_window_loss, recorder_loss_faults
 from mr_halfcar_ros.offline.analyze.runinfo import RunInfo, load_run_info
 from mr_halfcar_ros.offline.analyze.segments import Segment, segment_messages, split_segments
 from mr_halfcar_ros.offline.analyze.timeline import Timeline
@@ -71,7 +72,11 @@ def analyze_bag(path: str | Path, *, slow: bool = False, recover: bool = False,
         faults = diagnostic_faults(bag, t_diag.name, tl)
         faults += command_faults(bag, t_cmd.name, t_cmd.names, run.model.bouc_wen.i_max, tl,
                                  slow=slow)
+        faults += recorder_loss_faults(bag, segments)
         attach(faults, segments)
+        command_window_loss(bag, t_cmd.name, t_cmd.names, segments,
+                            run.model.timing.control_every, run.model.timing.plant_rate_hz,
+                            slow=slow)
         decode = truth.path if truth.path == "slow" else (
             f"fast ({truth.n_fallback} per-message fallbacks)" if truth.n_fallback else "fast")
         return BagAnalysis(bag.path, bag.layout.kind, bag.size_bytes, dict(bag.topics), run,
