@@ -10,17 +10,27 @@
   <maintainer email="dev@mr-halfcar.local">mr_halfcar_ros developers</maintainer>
   <license>Apache-2.0</license>
 
+  <!-- Every module the package imports, by its rosdep key (test/test_package_xml.py checks
+       the imports against this list). -->
   <exec_depend>rclpy</exec_depend>
+  <exec_depend>rcl_interfaces</exec_depend>
+  <exec_depend>builtin_interfaces</exec_depend>
   <exec_depend>std_msgs</exec_depend>
   <exec_depend>sensor_msgs</exec_depend>
   <exec_depend>rosgraph_msgs</exec_depend>
   <exec_depend>diagnostic_msgs</exec_depend>
+  <!-- the launch files in launch/ -->
+  <exec_depend>launch</exec_depend>
+  <exec_depend>launch_ros</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-scipy</exec_depend>
+  <exec_depend>python3-numba</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>
-  <!-- rosbags (pure-Python bag reader/writer) has no rosdep key: it is pip-only.
-       Install it with `pip install rosbags==0.11.9` (pinned in requirements.txt). -->
+  <exec_depend>python3-tqdm</exec_depend>
+  <!-- No rosdep key: rosbags (pure-Python bag reader/writer) and mcap (MCAP reader of
+       mr-halfcar-analyze) are pip-only. Install them with
+       `pip install rosbags==0.11.9 mcap==1.6.0` (pinned in requirements.txt). -->
 
   <test_depend>python3-pytest</test_depend>
 
