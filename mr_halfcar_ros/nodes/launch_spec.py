@@ -1,0 +1,79 @@
+"""What the launch files in launch/ start, as plain data (no `launch` import): their arguments
+and, for given argument values, the nodes with their parameters. The launch files build their
+LaunchDescription from it; test/test_launch.py checks it without `launch` (which is not on PyPI):
+every executable exists, every parameter is one a node declares, every file loads.
+
+Arguments (both graphs): namespace ('' = the root: topics /halfcar/...; '/car1':
+/car1/halfcar/...),
+algorithm ('' = the params file's, else the controller's default), params_file ('' = none; a
+--params-file keyed '/**', e.g. the package's msg_configs/params_<name>.yaml), record
+('true'/'false'), bag ('' = halfcar_<date>_<time>), frequencies, dwell, phase.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+from mr_halfcar_ros.config import config_path
+
+PACKAGE = "mr_halfcar_ros"
+
+
+@dataclass(frozen=True)
+class Argument:
+    name: str
+    default: str
+    description: str
+
+
+@dataclass
+class NodeSpec:
+    executable: str                  # a console script of setup.py
+    name: str
+    parameters: list[Any] = field(default_factory=list)   # dicts and params file paths
+    namespace: str = ""
+
+
+ARGUMENTS = (
+    Argument("namespace", "", "namespace of the graph (e.g. /car1); '' = the root"),
+    Argument("algorithm", "", "controller algorithm ('' = the params file's or the default)"),
+    Argument("params_file", "", "a --params-file for all nodes ('/**' keys), e.g. "
+             "msg_configs/params_mixed_fxlms.yaml of the package; '' = none"),
+    Argument("record", "false", "also start the recorder (true/false)"),
+    Argument("bag", "", "the recorder's bag directory ('' = halfcar_<date>_<time>)"),
+    Argument("frequencies", "[2.0, 5.0]", "bump frequencies of the program, Hz (a YAML list)"),
+    Argument("dwell", "8.0", "segment length, s"),
+    Argument("phase", "in", "'in' or 'anti'"),
+)
+GRAPHS = ("realtime", "lockstep")
+
+
+def shipped_params_file(name: str) -> str:
+    """msg_configs/params_<name>.yaml of the package (installed: share/mr_halfcar_ros)."""
+    return str(config_path(f"params_{name}.yaml"))
+
+
+def node_specs(graph: str, args: dict[str, str]) -> list[NodeSpec]:
+    """The nodes of `graph` ('realtime': wall clock; 'lockstep': the plant publishes /clock and
+    every node runs on it) for argument values `args` (missing ones: their defaults)."""
+    import yaml
+    if graph not in GRAPHS:
+        raise ValueError(f"graph must be one of {GRAPHS}, not {graph!r}")
+    a = {x.name: x.default for x in ARGUMENTS}
+    a.update({k: v for k, v in args.items() if v is not None})
+    lockstep = graph == "lockstep"
+    files = [a["params_file"]] if a["params_file"] else []
+    ns = a["namespace"]
+    plant = NodeSpec("mr-halfcar-plant", "plant", [*files, {
+        "mode": graph, "frequencies": [float(f) for f in yaml.safe_load(a["frequencies"])],
+        "dwell": float(a["dwell"]), "eval_window": min(4.0, float(a["dwell"])),
+        "phase": a["phase"]}], ns)
+    ctrl: dict[str, Any] = {"use_sim_time": lockstep}
+    if a["algorithm"]:
+        ctrl["algorithm"] = a["algorithm"]
+    nodes = [plant, NodeSpec("mr-halfcar-controller", "controller", [*files, ctrl], ns)]
+    if str(a["record"]).lower() in ("true", "1", "yes"):
+        nodes.append(NodeSpec("mr-halfcar-recorder", "recorder", [*files, {
+            "bag": a["bag"], "use_sim_time": lockstep,
+            "sensor_qos": "reliable" if lockstep else "best_effort"}], ns))
+    return nodes
