@@ -259,7 +259,11 @@ def test_sigkilled_controller_plant_falls_back_and_a_new_controller_takes_over(r
                            "-p", "mode:=realtime", "-p", "frequencies:=[2.0]", "-p", "dwell:=60.0",
                            "-p", "eval_window:=1.0", "-p", "command_timeout:=0.2",
                            "-p", "fallback:=failsafe", "-p", "failsafe_current:=0.5",
-                           "-p", "wait_for_controller:=30.0"])
+                           "-p", "wait_for_controller:=30.0",
+                           # this test is about the fallback: the rate and missed-period levels
+                           # (honest under load, test_health.py) are out of its way
+                           "-p", "diag_rate_warn:=1.0", "-p", "diag_rate_error:=1.0",
+                           "-p", "diag_missed_warn:=1000000", "-p", "diag_missed_error:=1000000"])
     ctrl2 = None
     try:
         spin_until(ex, lambda: int(diag.get("commands", 0)) > 200, 60.0,
