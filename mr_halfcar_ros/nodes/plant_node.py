@@ -11,9 +11,9 @@ Modes (`mode`, read-only; the scheduling itself is `nodes.scheduler`, this node 
   and sample k; at a control instant it advances only once the command stamped with sample k has
   arrived (callback chaining: the command callback advances the plant and publishes the next
   samples). Before a segment's first sample it waits for the controller's /halfcar/segment_ack,
-  so the controller always resets before it. The sensor topics are published RELIABLE in lockstep
-  (`sensor_qos: auto`), so no sample can be lost; a reliable writer also matches best-effort
-  readers. No answer within `command_timeout` (wall clock): a warning and the `fallback` (hold the
+  so the controller always resets before it. The sensor topics are offered RELIABLE in both modes
+  (`sensor_qos: auto`, nodes/qos.py): a reliable writer matches every reader. No answer
+  within `command_timeout` (wall clock): a warning and the `fallback` (hold the
   last command or apply `failsafe_current`), then the plant runs on without waiting (one step per
   executor turn) until a command arrives again: never a hang.
 - `realtime`: a 1 kHz wall-clock timer; the latest command is applied at the next tick (ZOH).
@@ -39,10 +39,10 @@ from rclpy.node import Node
 from mr_halfcar_ros.accel.backend import backend_name, kernels_for, make_plant
 from mr_halfcar_ros.contract import SENSOR_TOPICS
 from mr_halfcar_ros.model.road import BumpTrain
-from mr_halfcar_ros.nodes import declarations, parameters, process
+from mr_halfcar_ros.nodes import declarations, health, parameters, process, qos
 from mr_halfcar_ros.nodes.codec import SensorCodec, clock_cdr, codec
 from mr_halfcar_ros.nodes.diagnostics import PeriodStats, Stats, diagnostic_array, latency_summary
-from mr_halfcar_ros.nodes.endpoints import publisher, subscription
+from mr_halfcar_ros.nodes.endpoints import publisher, ros_name, subscription
 from mr_halfcar_ros.nodes.program import Segment, make_program, realtime_backend_refusal
 from mr_halfcar_ros.nodes.scheduler import (
     Action,
@@ -87,13 +87,17 @@ class PlantNode(Node):
         self.sim = make_plant(self.mp, BumpTrain([1.0], [False], 0.3), backend=self.backend)
         self.sim.sample()
         self.sim.advance()
+        self.qos_watch = qos.QosWatch(self.get_logger(), lambda: self.publish_diagnostics())
+        self.health = health.Health({n: p[n] for n in health.NAMES})
+        self._was_running = False
         self._make_endpoints(p["sensor_qos"])
         self.wall = Clock(clock_type=ClockType.STEADY_TIME)
         timeout_ns = int(float(p["command_timeout"]) * 1e9)
         kw = dict(command_timeout_ns=timeout_ns, fallback=p["fallback"], wall=wall_ns,
                   controller_present=lambda: self.sub_cmd.get_publisher_count() > 0)
         self.sched = (LockstepScheduler(self.dt_ns, self.ce, **kw) if self.lockstep else
-                      RealtimeScheduler(self.dt_ns, self.ce, max_catchup=p["max_catchup"], **kw))
+                      RealtimeScheduler(self.dt_ns, self.ce, max_catchup=p["max_catchup"],
+                                        lead_periods=10, **kw))
         self._handlers = {Do.PUBLISH: self._publish_sample, Do.ADVANCE: self._advance,
                           Do.ANNOUNCE: self._announce, Do.END_SEGMENT: self._end_segment,
                           Do.FALLBACK: self._on_fallback, Do.KICK: lambda a: self._kick(),
@@ -130,11 +134,11 @@ class PlantNode(Node):
         self.publish_run_params()
 
     def _make_endpoints(self, sensor_qos: str) -> None:
-        sensor_rel = {"auto": "reliable" if self.lockstep else None, "contract": None,
-                      "reliable": "reliable", "best_effort": "best_effort"}[sensor_qos]
+        sensor_rel = qos.plant_sensor_reliability(sensor_qos)
         depth = 1000 if self.lockstep else 0     # room for a separate recorder process to lag
         sc = SensorCodec()
-        self.pub_sensors = [(k, publisher(self, k, reliability=sensor_rel, min_depth=depth))
+        self.pub_sensors = [(k, publisher(self, k, reliability=sensor_rel, min_depth=depth,
+                                          event_callbacks=self.qos_watch.publisher(ros_name(k))))
                             for k in SENSOR_TOPICS]
         self._sensor_out = [(pub, sc.codecs[k], sc.index[k]) for k, pub in self.pub_sensors]
         self.truth_codec, self.cmd_codec = codec("truth"), codec("current_cmd")
@@ -192,6 +196,7 @@ class PlantNode(Node):
                 self.sched.fallback = p.value
             elif p.name == "max_catchup" and not self.lockstep:
                 self.sched.max_catchup = int(p.value)
+            self.health.update(p.name, p.value)
         self.publish_run_params()
 
     def publish_run_params(self) -> None:
@@ -254,9 +259,8 @@ class PlantNode(Node):
         self._do(self.sched.poll())
 
     def _on_ack(self, data: bytes) -> None:
-        if self.lockstep:
-            stamp, values = self.ack_codec.decode(data)
-            self._do(self.sched.ack(stamp, int(values[0])))
+        stamp, values = self.ack_codec.decode(data)
+        self._do(self.sched.ack(stamp, int(values[0])))
 
     def _on_cmd(self, data: bytes) -> None:
         try:
@@ -357,7 +361,8 @@ class PlantNode(Node):
     def publish_diagnostics(self) -> None:
         s = self.step_stats.summary(wall_ns())
         sched = self.sched
-        vals = {"mode": self.mode, "state": sched.state.value, "segment": sched.index,
+        vals = {"node": self.get_fully_qualified_name(), "mode": self.mode,
+                "state": sched.state.value, "segment": sched.index,
                 "plant_time_s": sched.k_global * self.dt,
                 "steps": sched.k_global,
                 "step_rate_hz": s["rate_hz"],
@@ -371,15 +376,26 @@ class PlantNode(Node):
                 "command_timeouts": sched.n_timeouts,
                 "missed_periods": getattr(sched, "n_missed", 0),
                 "late_commands": getattr(sched, "n_late", 0),
+                "late_segment_starts": getattr(sched, "n_late_starts", 0),
                 "clipped_commands": int(self.sim.clipped.sum()),
                 "invalid_commands": self.n_invalid_cmds,
-                "fallback_active": self.fallback_active}
-        level = 1 if self.fallback_active else 0
+                "fallback_active": self.fallback_active,
+                "published_samples": self.published["sensors"],
+                "incompatible_qos": bool(self.qos_watch.incompatible)}
+        running = sched.state.value == "run" and not self.lockstep
+        level, reasons = self.health.window({"step rate": (s["rate_hz"], 1.0 / self.dt)},
+                                            {"missed_periods": vals["missed_periods"]},
+                                            running and self._was_running)
+        self._was_running = running
+        if self.fallback_active:
+            level, reasons = max(level, 1), ["fallback active", *reasons]
+        if self.qos_watch.incompatible:
+            level, reasons = 2, [self.qos_watch.summary()]
         stamp = (sched.seg_start_ns + sched.k * self.dt_ns if self.lockstep
                  else self.get_clock().now().nanoseconds)
         self.pub_diag.publish(diagnostic_array(stamp, f"{self.get_name()}: half-car plant",
                                                "mr_halfcar_plant", level,
-                                               "fallback active" if level else "ok", vals))
+                                               "; ".join(reasons) or "ok", vals))
 
 
 def main(argv=None) -> int:
