@@ -75,15 +75,59 @@ def build(cls: type[_D], values: Mapping[str, Any], section: str = "") -> _D:
     if unknown:
         raise ParameterError(f"{where}: unknown parameter(s) {', '.join(unknown)}; "
                              f"known: {', '.join(sorted(names))}")
-    missing = sorted(names - set(values))
+    optional = {f.name for f in fields(cls) if f.default is not dataclasses.MISSING}
+    missing = sorted(names - set(values) - optional)
     if missing:
         raise ParameterError(f"{where}: missing parameter(s) {', '.join(missing)}")
-    return cls(**{f.name: _check(section, f, values[f.name]) for f in fields(cls)})
+    return cls(**{f.name: _check(section, f, values[f.name]) for f in fields(cls)
+                  if f.name in values})
 
 
 def describe(cls: type[DataclassInstance]) -> dict[str, dict[str, Any]]:
-    """Ranges and descriptions of every field, e.g. for ROS parameter descriptors."""
-    return {f.name: dict(f.metadata) | {"type": f.type} for f in fields(cls)}
+    """Ranges and descriptions of every field, e.g. for ROS parameter descriptors (not the
+    `law_params` mapping: its entries are the laws' own, described by their specs)."""
+    return {f.name: dict(f.metadata) | {"type": f.type} for f in fields(cls)
+            if not f.metadata.get("internal")}
+
+
+LawValue = bool | int | float | str
+LawParams = tuple[tuple[str, LawValue], ...]
+
+
+def _law_params(value: Any) -> LawParams:
+    """law_params as sorted ("<law>.<name>", scalar) pairs, from a mapping or pairs. Only the
+    shape is checked here; names, types and ranges against the law's declared specs in
+    control.registry (params knows no law)."""
+    items = value.items() if isinstance(value, Mapping) else value
+    try:
+        pairs = dict((str(k), v) for k, v in items)
+    except (TypeError, ValueError):
+        raise ParameterError(f"law_params = {value!r}: expected a mapping "
+                             f"'<law>.<parameter>' -> value") from None
+    for k, v in pairs.items():
+        law, dot, name = k.partition(".")
+        if not (law and dot and name) or not isinstance(v, (bool, int, float, str)):
+            raise ParameterError(f"{k} = {v!r}: a law parameter is '<law>.<name>' with a "
+                                 f"number, bool or string value")
+    return tuple(sorted(pairs.items()))
+
+
+def split_law_params(values: Mapping[str, Any], known: set[str]) -> tuple[dict, dict]:
+    """(ControllerParams fields, law parameters) of a flat or nested mapping: a key that is not
+    a field but contains a dot (`groundhook.g_f`, the ROS name) or maps to a mapping (a YAML
+    section `groundhook: {g_f: ...}`) is a law parameter; anything else stays (and is refused
+    as unknown by `build`)."""
+    own, law = {}, {}
+    for k, v in values.items():
+        if k in known:
+            own[k] = v
+        elif isinstance(v, Mapping):
+            law.update({f"{k}.{n}": x for n, x in v.items()})
+        elif "." in k:
+            law[k] = v
+        else:
+            own[k] = v
+    return own, law
 
 
 POS: dict[str, Any] = dict(lo=0.0, lo_open=True)   # _spec(**POS): > 0
@@ -210,7 +254,9 @@ ALGORITHMS = ("passive", "skyhook", "skyhook2d_heave", "skyhook2d_pitch", "mixed
 @dataclass(frozen=True)
 class ControllerParams:
     """Controller selection, gains and constants (Section 3); each is a ROS parameter."""
-    algorithm: str = _spec(choices=ALGORITHMS, doc="control algorithm")
+    algorithm: str = _spec(doc="control law: a registered name (control/registry.py: the "
+                           "built-ins, entry points of group mr_halfcar_ros.controllers, "
+                           "passive_<current>A) or module:Class")
     passive_current: float = _spec(0.0, 1.33, doc="current of the passive controller, A")
     ideal_sensing: bool = _spec(doc="read true states instead of estimating them from sensors")
     g_f: float = _spec(0.0, 1e5, doc="front Skyhook gain g_vs,f (eq. 8), N s/m")
@@ -240,9 +286,31 @@ class ControllerParams:
     fxlms_weight_limit: float = _spec(1.0, 1e9, doc="FxLMS filter taps beyond "
                                       "|h| > this (or non-finite) are reset to zero, N s/m")
 
+    law_params: LawParams = field(default=(), metadata={
+        "internal": True, "doc": "the laws' own parameters, '<law>.<name>' -> value"})
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "law_params", _law_params(self.law_params))
+
     def replace(self, **changes: Any) -> ControllerParams:
-        """A copy with `changes`, validated like a file."""
-        return build(ControllerParams, dataclasses.asdict(self) | changes)
+        """A copy with `changes`, validated like a file; a dotted name (`groundhook.g_f`) sets
+        a law parameter."""
+        own, law = split_law_params(changes, set(self.__dataclass_fields__))
+        values = dataclasses.asdict(self) | own
+        if law:
+            values["law_params"] = dict(values["law_params"]) | law
+        return build(ControllerParams, values)
+
+    def flat(self) -> dict[str, Any]:
+        """Every field by name, the law parameters as their dotted names (the ROS parameters
+        and the flat --params-file form; `load_controller_params(overrides=...)` reads it)."""
+        out = {f.name: getattr(self, f.name) for f in fields(self) if f.name != "law_params"}
+        return out | dict(self.law_params)
+
+    def law_values(self, law: str) -> dict[str, LawValue]:
+        """The parameters set for `law` (without its prefix); its specs supply the rest."""
+        prefix = law + "."
+        return {k[len(prefix):]: v for k, v in self.law_params if k.startswith(prefix)}
 
 
 def _read_yaml(path: Path) -> dict:
@@ -290,8 +358,13 @@ def load_controller_params(path: str | Path | None = None,
     """Controller defaults (msg_configs/controller.yaml), with a user file and/or a mapping on
     top."""
     data = _read_yaml(config_path("controller.yaml"))
-    if path is not None:
-        data = _merge(data, _read_yaml(Path(path)), "")
-    if overrides:
-        data = _merge(data, overrides, "")
+    known = set(ControllerParams.__dataclass_fields__)
+    law: dict[str, Any] = {}
+    for extra in (_read_yaml(Path(path)) if path is not None else None, overrides):
+        if extra:
+            own, more = split_law_params(extra, known)
+            law |= dict(_law_params(own.pop("law_params", None) or ())) | more
+            data = _merge(data, own, "")
+    if law:
+        data["law_params"] = dict(data.get("law_params") or {}) | law
     return build(ControllerParams, data)

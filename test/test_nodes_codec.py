@@ -95,7 +95,7 @@ def test_qos_stamps_and_types():
 def test_controller_descriptors_from_params_describe():
     from mr_halfcar_ros.nodes.controller_node import controller_descriptors
     desc = controller_descriptors()
-    assert set(desc) == {f for f in ControllerParams.__dataclass_fields__}
+    assert set(desc) == {f for f in ControllerParams.__dataclass_fields__} - {"law_params"}
     for name, meta in describe(ControllerParams).items():
         d = desc[name]
         assert d.description

@@ -90,7 +90,7 @@ def test_invalid_values_rejected_with_reason_and_old_value_kept(ros_context, gra
 
     r = _set(ex, client, algorithm="bogus")[0]
     assert not r.successful
-    assert "must be one of" in r.reason and "mixed_fxlms" in r.reason
+    assert "unknown controller" in r.reason and "mixed_fxlms" in r.reason
     assert _get(ex, client, "algorithm") == "skyhook"
 
     r = _set(ex, client, g_f=1.0e7)[0]                   # beyond the descriptor's range

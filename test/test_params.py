@@ -41,14 +41,17 @@ def test_bad_model_values_name_the_parameter(override, message):
 
 def test_controller_values_are_validated_on_replace():
     cp = load_controller_params()
-    with pytest.raises(ParameterError, match="algorithm = 'lqg': must be one of passive, skyhook"):
-        cp.replace(algorithm="lqg")
+    from mr_halfcar_ros.control import registry      # the algorithm: any registered name
+    with pytest.raises(ParameterError, match="algorithm = 'lqg': unknown controller; known: "
+                                             "passive, skyhook"):
+        registry.check(cp.replace(algorithm="lqg"))
     with pytest.raises(ParameterError, match="g_f = -5.0: must be >= 0.0"):
         cp.replace(g_f=-5.0)
     with pytest.raises(ParameterError, match="fxlms_taps = 2.5: must be an integer"):
         cp.replace(fxlms_taps=2.5)
     assert cp.replace(g_f=1500).g_f == 1500.0
-    assert set(describe(ControllerParams)["algorithm"]["choices"]) == set(ALGORITHMS)
+    assert set(ALGORITHMS) <= set(registry.known_names())
+    assert "law_params" not in describe(ControllerParams)
 
 
 def test_a_user_file_overrides_a_subset(tmp_path):

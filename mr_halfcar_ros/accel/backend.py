@@ -60,9 +60,9 @@ def make_plant(params: ModelParams, road: BumpTrain, scenario_ids: np.ndarray | 
 
 
 def make_runtime(cp: ControllerParams, mp: ModelParams, n: int,
-                 backend: str = "auto") -> ControllerRuntime:
-    """ControllerRuntime on the named backend (kernels_for)."""
-    return ControllerRuntime(cp, mp, n, kernels=kernels_for(backend))
+                 backend: str = "auto", contain: bool = False) -> ControllerRuntime:
+    """ControllerRuntime on the named backend (kernels_for); `contain`: see ControllerRuntime."""
+    return ControllerRuntime(cp, mp, n, kernels=kernels_for(backend), contain=contain)
 
 
 def warm_up(mp: ModelParams, cp: ControllerParams, backend: str = "auto") -> None:

@@ -1,5 +1,5 @@
-"""Semi-active control laws of Section 3 behind one small interface (the controller runtime
-that runs them is in runtime.py).
+"""The paper's semi-active control laws of Section 3 on the public interface (interface.py;
+the registry that names them is registry.py, the runtime that runs them runtime.py).
 
 Every law turns Estimates (one entry per scenario) into desired axial damper forces F_alg and then
 currents through the inverse tanh model (eq. 7). All of them work on N scenarios at once;
@@ -13,47 +13,21 @@ from types import ModuleType
 import numpy as np
 
 from mr_halfcar_ros.control.fxlms import FxLMS, StateSpaceFilter, rear_secondary_path
+from mr_halfcar_ros.control.interface import Controller
 from mr_halfcar_ros.control.lq import skyhook2d_gains
-from mr_halfcar_ros.model.damper import average_damping_coefficient, inverse_tanh_current
-from mr_halfcar_ros.params import ALGORITHMS, ControllerParams, ModelParams
+from mr_halfcar_ros.model.damper import average_damping_coefficient
+from mr_halfcar_ros.params import ControllerParams, ModelParams
 from mr_halfcar_ros.signals import Estimates
 
-
-class Controller:
-    """Estimates in, two currents (N, 2) out; `reset` forgets adaptive state."""
-    name = "base"
-
-    def __init__(self, cp: ControllerParams, mp: ModelParams, n: int,
-                 kernels: ModuleType | None = None) -> None:
-        self.cp, self.mp, self.n, self.kernels = cp, mp, n, kernels
-        self.i_max = mp.bouc_wen.i_max
-        self._kernels = kernels
-        th = mp.tanh
-        self._tanh = (th.alpha0, th.alpha1, th.beta, th.gamma, th.c, th.k)
-
-    def desired_forces(self, est: Estimates) -> tuple[np.ndarray, np.ndarray]:
-        """The law's axial forces F_alg,f and F_alg,r, (N,) each."""
-        raise NotImplementedError
-
-    def step(self, est: Estimates) -> np.ndarray:
-        """Currents (N, 2) for the forces, through the inverse tanh model (eq. 7)."""
-        F_f, F_r = self.desired_forces(est)
-        if self._kernels is not None:
-            return self._kernels.inverse_tanh_currents(
-                np.ascontiguousarray(F_f, dtype=float), np.ascontiguousarray(F_r, dtype=float),
-                est.z_mr_f, est.z_mr_r, est.v_mr_f, est.v_mr_r, self._tanh, self.i_max)
-        th = self.mp.tanh
-        return np.stack([inverse_tanh_current(F_f, est.z_mr_f, est.v_mr_f, th, self.i_max),
-                         inverse_tanh_current(F_r, est.z_mr_r, est.v_mr_r, th, self.i_max)],
-                        axis=-1)
-
-    def reset(self, mask: np.ndarray | None = None) -> None:
-        pass
+__all__ = ["Controller", "MixedFxLMS", "Passive", "Skyhook", "Skyhook2D", "Skyhook2DHeave",
+           "Skyhook2DPitch", "c_avg_of"]
 
 
 class Passive(Controller):
-    """Constant current on both dampers (0 A: the soft reference of eq. 24-27)."""
+    """Constant current on both dampers, i_f = i_r = passive_current (0 A: the soft reference
+    of eq. 24-27; the registry's name passive_<i>A sets passive_current = i)."""
     name = "passive"
+    output = "current"
 
     def step(self, est: Estimates) -> np.ndarray:
         return np.full((self.n, 2), self.cp.passive_current)
@@ -70,17 +44,30 @@ class Skyhook(Controller):
 
 class Skyhook2D(Controller):
     """2-D Skyhook (clipped LQ), eq. 18: F_alg = -g_vs v_s - g_ws w_s, gains from eq. 9-17."""
+    variant = ""
 
-    def __init__(self, cp: ControllerParams, mp: ModelParams, n: int, variant: str,
-                 kernels: ModuleType | None = None) -> None:
-        super().__init__(cp, mp, n, kernels)
-        self.name = f"skyhook2d_{variant}"
+    def __init__(self, cp: ControllerParams, mp: ModelParams, n: int,
+                 kernels: ModuleType | None = None, values=None) -> None:
+        super().__init__(cp, mp, n, kernels, values)
+        variant = self.variant
         self.gains = skyhook2d_gains(mp.vehicle, variant, cp.s_vs, cp.s_ws, cp.s_F)
 
     def desired_forces(self, est: Estimates) -> tuple[np.ndarray, np.ndarray]:
         """Eq. 18 for each damper."""
         (g_vs_f, g_ws_f), (g_vs_r, g_ws_r) = self.gains
         return (-g_vs_f * est.v_s - g_ws_f * est.w_s, -g_vs_r * est.v_s - g_ws_r * est.w_s)
+
+
+class Skyhook2DHeave(Skyhook2D):
+    """Eq. 18 with the heave LQ design (Bryson limit s_vs on v_s, eq. 10)."""
+    name = "skyhook2d_heave"
+    variant = "heave"
+
+
+class Skyhook2DPitch(Skyhook2D):
+    """Eq. 18 with the pitch LQ design (Bryson limit s_ws on w_s, eq. 10)."""
+    name = "skyhook2d_pitch"
+    variant = "pitch"
 
 
 def c_avg_of(cp: ControllerParams, mp: ModelParams) -> float:
@@ -96,8 +83,8 @@ class MixedFxLMS(Controller):
     name = "mixed_fxlms"
 
     def __init__(self, cp: ControllerParams, mp: ModelParams, n: int,
-                 kernels: ModuleType | None = None) -> None:
-        super().__init__(cp, mp, n, kernels)
+                 kernels: ModuleType | None = None, values=None) -> None:
+        super().__init__(cp, mp, n, kernels, values)
         self.c_avg = c_avg_of(cp, mp)
         T = 1.0 / mp.timing.control_rate_hz
         path = StateSpaceFilter(*rear_secondary_path(mp.vehicle, self.c_avg, T), n=n,
@@ -119,31 +106,12 @@ class MixedFxLMS(Controller):
     def reset(self, mask: np.ndarray | None = None) -> None:
         self.fxlms.reset(mask)
 
-    def adopt(self, old: MixedFxLMS) -> None:
+    def adopt(self, old: Controller) -> None:
         """Keep the learnt filter across a gain change when its length and path are unchanged."""
-        if old.fxlms.taps == self.fxlms.taps and old.c_avg == self.c_avg and old.n == self.n:
+        if (isinstance(old, MixedFxLMS) and old.fxlms.taps == self.fxlms.taps
+                and old.c_avg == self.c_avg and old.n == self.n):
             # copies: the kernels update these arrays in place
             self.fxlms.h, self.fxlms.u, self.fxlms.r = (old.fxlms.h.copy(), old.fxlms.u.copy(),
                                                         old.fxlms.r.copy())
             self.fxlms.path.x = old.fxlms.path.x.copy()
             self.weight_resets = old.weight_resets
-
-
-def make_controller(cp: ControllerParams, mp: ModelParams, n: int,
-                    previous: Controller | None = None,
-                    kernels: ModuleType | None = None) -> Controller:
-    """The controller for `cp.algorithm`. With `previous` of the same algorithm, learnt state
-    (the FxLMS filter) carries over; any other switch starts that state from zero."""
-    if cp.algorithm not in ALGORITHMS:
-        raise ValueError(f"unknown algorithm {cp.algorithm!r}; allowed: {', '.join(ALGORITHMS)}")
-    if cp.algorithm == "passive":
-        ctrl: Controller = Passive(cp, mp, n, kernels)
-    elif cp.algorithm == "skyhook":
-        ctrl = Skyhook(cp, mp, n, kernels)
-    elif cp.algorithm.startswith("skyhook2d_"):
-        ctrl = Skyhook2D(cp, mp, n, cp.algorithm.removeprefix("skyhook2d_"), kernels)
-    else:
-        ctrl = MixedFxLMS(cp, mp, n, kernels)
-        if isinstance(previous, MixedFxLMS):
-            ctrl.adopt(previous)
-    return ctrl

@@ -3,12 +3,14 @@ velocity estimator at every plant sample, the control law at every control insta
 safety checks around both."""
 from __future__ import annotations
 
+import time
+import traceback
 from types import ModuleType
 
 import numpy as np
 
 from mr_halfcar_ros.control.estimator import VelocityEstimator
-from mr_halfcar_ros.control.laws import make_controller
+from mr_halfcar_ros.control.registry import make_controller
 from mr_halfcar_ros.control.safety import safe_currents
 from mr_halfcar_ros.params import ControllerParams, ModelParams
 from mr_halfcar_ros.signals import Estimates, GroundTruth, SensorReadings
@@ -24,10 +26,16 @@ class ControllerRuntime:
     samples were all rejected for longer than cp.sensor_timeout is blind and gets the fail-safe
     current (`blind_commands`); a diverged FxLMS filter is reset (MixedFxLMS.weight_resets).
     None of it changes a fault-free run. `kernels`: the compiled kernels (accel.backend), or None
-    for the numpy path; accel.backend.make_runtime chooses them by name."""
+    for the numpy path; accel.backend.make_runtime chooses them by name.
+
+    `contain` (the controller node; off in the batch engine, where a failing law is a failing
+    run): a law call that raises gives cp.failsafe_current on every scenario instead, counted in
+    `law_failures`, with `law_error` the traceback text of the latest failure (None once the law
+    works again); every law call is timed, `slow_calls` counting the calls longer than the
+    control period and `call_max_ns` the longest."""
 
     def __init__(self, cp: ControllerParams, mp: ModelParams, n: int,
-                 kernels: ModuleType | None = None) -> None:
+                 kernels: ModuleType | None = None, contain: bool = False) -> None:
         self.mp, self.n, self.kernels = mp, n, kernels
         self.backend = "numba" if kernels is not None else "numpy"
         self.control_every = mp.timing.control_every
@@ -39,6 +47,12 @@ class ControllerRuntime:
         self.bad_run = np.zeros(n, dtype=np.int64)   # consecutive rejected samples per scenario
         self.blind_commands = 0               # commands replaced by the fail-safe current
         self.unsafe_outputs = 0               # commands that were not finite or out of range
+        self.contain = contain
+        self.law_failures = 0
+        self.law_error: str | None = None
+        self.slow_calls = 0
+        self.call_max_ns = 0
+        self.period_ns = int(round(1e9 / mp.timing.control_rate_hz))
 
     @property
     def weight_resets(self) -> int:
@@ -85,7 +99,7 @@ class ControllerRuntime:
 
     def command(self, est: Estimates) -> np.ndarray:
         """The control law on `est`, through the output guard (safety.safe_currents)."""
-        out = self.controller.step(est)
+        out = self._contained(est) if self.contain else self.controller.step(est)
         safe = safe_currents(out, self.i_max, self.cp.failsafe_current)
         if safe is not out:
             self.unsafe_outputs += int(np.sum(~((out >= 0.0) & (out <= self.i_max))))
@@ -95,6 +109,24 @@ class ControllerRuntime:
                 safe = np.where(blind[:, None], self.cp.failsafe_current, safe)
                 self.blind_commands += int(blind.sum())
         return safe
+
+    def _contained(self, est: Estimates) -> np.ndarray:
+        t0 = time.perf_counter_ns()
+        try:
+            out = np.asarray(self.controller.step(est), dtype=float)
+            if out.shape != (self.n, 2):
+                raise ValueError(f"{type(self.controller).__name__} returned shape {out.shape}, "
+                                 f"expected ({self.n}, 2)")
+            self.law_error = None
+        except Exception:
+            self.law_failures += 1
+            self.law_error = traceback.format_exc()
+            out = np.full((self.n, 2), self.cp.failsafe_current)
+        dt = time.perf_counter_ns() - t0
+        self.call_max_ns = max(self.call_max_ns, dt)
+        if dt > self.period_ns:
+            self.slow_calls += 1
+        return out
 
     @property
     def blind(self) -> np.ndarray:

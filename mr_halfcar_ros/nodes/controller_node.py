@@ -16,7 +16,13 @@ the stamp of the sample they were computed from.
   -> rejected with the reason, the old value stays) and takes effect at the next control instant.
   Adaptive state: switching to mixed_fxlms starts its FIR from zero; changing a mixed_fxlms
   constant keeps the learnt filter when the tap count and c_avg are unchanged (core
-  `make_controller`); the velocity estimator always carries on.
+  `registry.make_controller`, the law's `adopt`); the velocity estimator always carries on.
+  `algorithm` is any name of control/registry.py (docs/controllers.md); every registered law's
+  own parameters are declared as `<law>.<name>` (a `module:Class` law's when it is named at
+  start), validated against the law's declared specs like the built-ins'.
+- A law that raises: the fail-safe current is commanded, the traceback logged once, ERROR on
+  /diagnostics until the law works again (`law_failures`); each law call is timed, calls longer
+  than the control period are reported (`slow_law_calls`, WARN).
 - Segments (`reset_on_segment`, default true): an announcement on the segment topic, stamped with
   the segment's start, arms a reset; the runtime is reset before processing the first sample whose
   stamp is >= that start, so each segment starts from rest as in the batch engine. The controller
@@ -38,7 +44,6 @@ the stamp of the sample they were computed from.
 """
 from __future__ import annotations
 
-import dataclasses
 import sys
 import time
 
@@ -49,7 +54,7 @@ from rclpy.node import Node
 
 from mr_halfcar_ros.accel.backend import kernels_for, make_runtime, warm_up
 from mr_halfcar_ros.contract import SENSOR_TOPICS
-from mr_halfcar_ros.control.laws import make_controller
+from mr_halfcar_ros.control import registry
 from mr_halfcar_ros.nodes import declarations, parameters, process
 from mr_halfcar_ros.nodes.codec import SensorCodec, codec, truth_from_row
 from mr_halfcar_ros.nodes.diagnostics import PeriodStats, Stats, diagnostic_array, latency_summary
@@ -78,17 +83,27 @@ class ControllerNode(Node):
                  node_name: str = NODE_NAME) -> None:
         super().__init__(node_name, context=context, parameter_overrides=parameter_overrides,
                          cli_args=cli_args)
-        self.table = declarations.controller_table()
+        self.table = declarations.controller_table() + self._start_law_table()
         parameters.declare(self, self.table,
                            known_elsewhere=declarations.known_to_others("controller"))
+        self.law_defaults = {p.name: p.default for p in self.table if "." in p.name}
         try:
             self.cp = load_controller_params(overrides={
-                n: self.get_parameter(n).value for n in describe(ControllerParams)})
+                n: self.get_parameter(n).value
+                for n in [*describe(ControllerParams), *self.law_defaults]})
             self.mp = load_model_params(self.get_parameter("model_file").value or None)
+            registry.check(self.cp)
         except ParameterError as exc:
             raise ValueError(str(exc)) from None
         warm_up(self.mp, self.cp)          # before anyone sees this node: no slow first command
-        self.runtime = make_runtime(self.cp, self.mp, 1)
+        try:
+            self.runtime = make_runtime(self.cp, self.mp, 1, contain=True)
+        except Exception as exc:           # a foreign law's constructor: one line, exit 2
+            raise ValueError(f"algorithm {self.cp.algorithm!r}: cannot be built: "
+                             f"{type(exc).__name__}: {exc}") from None
+        self._law_failures_seen = 0
+        self._law_failing = False
+        self._slow_reported = 0
         self.dt_ns = int(round(self.mp.timing.dt * 1e9))
         self.ce = self.mp.timing.control_every
         self.i_max = self.mp.bouc_wen.i_max
@@ -169,10 +184,26 @@ class ControllerNode(Node):
             f"{self.trigger}, sensor QoS {sensor_rel if not self.ideal else 'reliable'}")
 
     # ------------------------------------------------------------------ parameters
+    def _start_law_table(self) -> tuple:
+        """The own parameters of a `module:Class` law named at start (the registered laws' are
+        in the declaration table); a name that does not load: ValueError, one line."""
+        given = self._parameter_overrides.get("algorithm")
+        name = given.value if given is not None else None
+        for problem in registry.law_specs()[1]:
+            self.get_logger().warning(f"an installed controller does not load: {problem}")
+        if not isinstance(name, str) or ":" not in name:
+            return ()
+        try:
+            cls, prefix, _ = registry.resolve(name)
+        except ParameterError as exc:
+            raise ValueError(str(exc)) from None
+        return declarations.law_table({prefix: cls.parameters})
+
     def _validate(self, params) -> SetParametersResult:
         changes, other = {}, {}
         for p in params:
-            (changes if p.name in self.cp.__dataclass_fields__ else other)[p.name] = p.value
+            own = p.name in self.cp.__dataclass_fields__ or p.name in self.law_defaults
+            (changes if own else other)[p.name] = p.value
         reasons = parameters.problems(self.table, {**changes, **other})
         if reasons:
             return SetParametersResult(successful=False, reason="; ".join(reasons))
@@ -182,11 +213,12 @@ class ControllerNode(Node):
         if changes:
             try:
                 cp = self.cp.replace(**changes)
+                registry.check(cp)
                 # can it be built? (e.g. a Riccati solution must exist)
-                make_controller(cp, self.mp, 1, kernels=kernels_for())
+                registry.make_controller(cp, self.mp, 1, kernels=kernels_for())
             except ParameterError as exc:
                 return SetParametersResult(successful=False, reason=str(exc))
-            except (ValueError, ArithmeticError, np.linalg.LinAlgError) as exc:
+            except Exception as exc:         # numerical, or a foreign law's constructor
                 return SetParametersResult(successful=False,
                                            reason=f"controller cannot be built with these "
                                                   f"values: {exc}")
@@ -199,8 +231,8 @@ class ControllerNode(Node):
             self.cp = self._pending_cp
             self._pending_cp = None
             self.runtime.set_params(self.cp)            # effective at the next control instant
-            changed = {k: v for k, v in dataclasses.asdict(self.cp).items()
-                       if getattr(old, k) != v}
+            before = old.flat()
+            changed = {k: v for k, v in self.cp.flat().items() if before.get(k) != v}
             if changed:
                 self.get_logger().info("parameters: " + ", ".join(
                     f"{k} = {v}" for k, v in changed.items()))
@@ -305,6 +337,7 @@ class ControllerNode(Node):
             out = self.runtime.on_sample(k, readings, truth)
             if out is not None:
                 self._publish_cmd(stamp, out, arrived)
+                self._watch_law()
         else:                                     # the 500 Hz timer runs the control law
             if not self.cp.ideal_sensing:
                 self.runtime.update_estimates(readings)
@@ -359,6 +392,31 @@ class ControllerNode(Node):
         else:
             est = rt.estimator.estimates
         self._publish_cmd(self.latest_stamp, rt.command(est), self._latest_arrival)
+        self._watch_law()
+
+    def _watch_law(self) -> None:
+        """A law that raised: its traceback logged once per failure episode and ERROR on
+        /diagnostics (the runtime commanded the fail-safe current); its recovery logged too.
+        Calls longer than the control period: WARN on /diagnostics."""
+        rt = self.runtime
+        if rt.law_failures != self._law_failures_seen:
+            first = self._law_failures_seen == 0 or not self._law_failing
+            self._law_failures_seen = rt.law_failures
+            if first and rt.law_error is not None:
+                self._law_failing = True
+                self.get_logger().error(
+                    f"control law {self.cp.algorithm!r} raised: commanding the fail-safe "
+                    f"current {self.cp.failsafe_current:g} A until it works again\n"
+                    f"{rt.law_error.rstrip()}")
+                self.publish_diagnostics()
+        if self._law_failing and rt.law_error is None:
+            self._law_failing = False
+            self.get_logger().info(f"control law {self.cp.algorithm!r} works again "
+                                   f"({rt.law_failures} failed calls so far)")
+            self.publish_diagnostics()
+        if (rt.slow_calls != self._slow_reported
+                and time.monotonic_ns() - self._last_diag_wall > 200_000_000):
+            self.publish_diagnostics()            # at once, at most 5/s
 
     def _publish_cmd(self, stamp: int, out: np.ndarray, arrived: int) -> None:
         cur = out[0]
@@ -403,7 +461,13 @@ class ControllerNode(Node):
                 "program_ended": self.blind and self.program_ended,
                 "blind_failsafe_commands": self.runtime.blind_commands,
                 "all_samples_rejected": bool(self.runtime.blind.any()),
-                "failsafe_commands": self.n_failsafe_cmds}
+                "failsafe_commands": self.n_failsafe_cmds,
+                "law_failures": self.runtime.law_failures,
+                "law_failing": self._law_failing,
+                "slow_law_calls": self.runtime.slow_calls,
+                "law_call_max_ms": self.runtime.call_max_ns / 1e6}
+        slow = self.runtime.slow_calls - self._slow_reported
+        self._slow_reported = self.runtime.slow_calls
         if self.blind and self.program_ended:
             level, msg = 0, (f"program ended: idle at the fail-safe current "
                              f"{self.cp.failsafe_current:g} A")
@@ -411,6 +475,14 @@ class ControllerNode(Node):
             level, msg = 2, (f"no {'plausible ' if not self.blind else ''}sensor data for more "
                              f"than {self.cp.sensor_timeout:g} s: fail-safe current "
                              f"{self.cp.failsafe_current:g} A")
+        elif self._law_failing:
+            last = (self.runtime.law_error or "").rstrip().splitlines()[-1:] or [""]
+            level, msg = 2, (f"control law {self.cp.algorithm!r} raised ({last[0]}): fail-safe "
+                             f"current {self.cp.failsafe_current:g} A")
+        elif slow > 0:
+            level, msg = 1, (f"{slow} control law call(s) longer than the control period "
+                             f"{self.runtime.period_ns / 1e6:g} ms (longest "
+                             f"{self.runtime.call_max_ns / 1e6:.3f} ms)")
         elif self.n_samples == 0:
             level, msg = 1, "no sensor data yet"
         else:

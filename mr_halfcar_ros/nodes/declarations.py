@@ -4,8 +4,11 @@ A '/**' section of a --params-file reaches every node, so each node accepts the 
 (`known_elsewhere`) and refuses only names that no node knows."""
 from __future__ import annotations
 
+from collections.abc import Mapping, Sequence
 from functools import cache
 
+from mr_halfcar_ros.control import registry
+from mr_halfcar_ros.control.interface import LawParam
 from mr_halfcar_ros.nodes.parameters import Param, names, positive_floats
 from mr_halfcar_ros.params import (
     ControllerParams,
@@ -90,14 +93,28 @@ def _controller_param(name: str, meta: dict, default, read_only: bool) -> Param:
                  constraints=constraints)
 
 
+def law_table(specs: Mapping[str, Sequence[LawParam]]) -> tuple[Param, ...]:
+    """The laws' own parameters `<prefix>.<name>` (control.interface.LawParam: type, default,
+    range or choices, text), prefix -> specs as control.registry.law_specs gives them."""
+    out = []
+    for prefix, qs in specs.items():
+        for q in qs:
+            ranged = q.type in (int, float) and q.lo is not None and q.hi is not None
+            out.append(Param(f"{prefix}.{q.name}", q.default, f"{q.doc} (law {prefix})",
+                             lo=q.lo if ranged else None, hi=q.hi if ranged else None,
+                             choices=q.choices))
+    return tuple(out)
+
+
 @cache
 def controller_table() -> tuple[Param, ...]:
     """Every ControllerParams field (ranges and text from `params.describe`, defaults from
-    msg_configs/controller.yaml; `ideal_sensing` fixed at start-up), then the node's own."""
+    msg_configs/controller.yaml; `ideal_sensing` fixed at start-up), then the node's own, then
+    the own parameters of every registered law (built-ins and installed entry points)."""
     defaults = load_controller_params()
     fields = tuple(_controller_param(n, meta, getattr(defaults, n), n == "ideal_sensing")
                    for n, meta in describe(ControllerParams).items())
-    return fields + CONTROLLER_EXTRA
+    return fields + CONTROLLER_EXTRA + law_table(registry.law_specs()[0])
 
 
 RECORDER_TABLE = (

@@ -17,7 +17,6 @@ callback advances the plant and publishes the next samples; the loop here only c
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import gc
 import json
 import math
@@ -30,10 +29,10 @@ from pathlib import Path
 import yaml
 
 from mr_halfcar_ros.config import config_path
+from mr_halfcar_ros.control import registry
 from mr_halfcar_ros.offline.cli import UsageError, parse_freqs, run_command
 from mr_halfcar_ros.offline.evaluation import PHASES
 from mr_halfcar_ros.params import (
-    ALGORITHMS,
     ControllerParams,
     ParameterError,
     load_controller_params,
@@ -88,9 +87,10 @@ def controller_values(path: Path) -> dict:
     return doc
 
 
-def resolve_config(name: str) -> Path:
-    """A controller configuration: a YAML path, msg_configs/params_<name>.yaml, or an algorithm
-    name (passive -> passive_0A)."""
+def resolve_config(name: str) -> Path | None:
+    """A controller configuration: a YAML path, msg_configs/params_<name>.yaml, or a controller
+    name of control.registry (passive -> passive_0A; None: the controller.yaml defaults with
+    that algorithm)."""
     p = Path(name)
     if p.suffix in (".yaml", ".yml") and p.is_file():
         return p
@@ -98,9 +98,14 @@ def resolve_config(name: str) -> Path:
     q = config_path(f"params_{alias}.yaml")
     if q.is_file():
         return q
-    known = sorted(f.stem.removeprefix("params_") for f in q.parent.glob("params_*.yaml"))
-    raise UsageError(f"--controllers: unknown configuration {name!r}; known: {', '.join(known)} "
-                     f"(or algorithms {', '.join(ALGORITHMS)}, or a YAML file)")
+    try:
+        registry.resolve(name)               # any registered law, passive_<i>A, module:Class
+    except ParameterError as exc:
+        known = sorted(f.stem.removeprefix("params_") for f in q.parent.glob("params_*.yaml"))
+        raise UsageError(f"--controllers: unknown configuration {name!r}; known: "
+                         f"{', '.join(known)} (or a controller name: {exc}; or a YAML "
+                         f"file)") from None
+    return None
 
 
 def build_configs(names: Sequence[str], user: dict, ideal: bool) -> list[Config]:
@@ -110,17 +115,18 @@ def build_configs(names: Sequence[str], user: dict, ideal: bool) -> list[Config]
     out = []
     for name in names:
         path = resolve_config(name)
-        values = {**controller_values(path), **user}
+        values = {**(controller_values(path) if path else {"algorithm": name}), **user}
         if ideal:
             values["ideal_sensing"] = True
         try:
             cp = load_controller_params(overrides=values)
+            registry.check(cp)
         except ParameterError as exc:
-            raise UsageError(f"{path}: {exc}") from None
+            raise UsageError(f"{path or name}: {exc}") from None
         label = Path(name).stem.removeprefix("params_") if path == Path(name) else name
         if label == "passive":
             label = "passive_0A"
-        out.append(Config(label, cp, str(path)))
+        out.append(Config(label, cp, str(path or name)))
     if len({c.cp.ideal_sensing for c in out}) > 1:
         raise UsageError("all controller configurations must agree on ideal_sensing")
     return out
@@ -249,8 +255,10 @@ def run(args: argparse.Namespace) -> dict:
             Parameter("model_file", value=model_file)])
         nodes.append(plant)
 
+        law_defaults: dict = {}         # the laws' own parameters a configuration leaves alone
+
         def ctrl_params(cp: ControllerParams, first: bool) -> list:
-            vals = {k: v for k, v in dataclasses.asdict(cp).items()
+            vals = {k: v for k, v in (law_defaults | cp.flat()).items()
                     if first or k != "ideal_sensing"}
             return [Parameter(k, value=v) for k, v in vals.items()]
 
@@ -258,6 +266,7 @@ def run(args: argparse.Namespace) -> dict:
             Parameter("use_sim_time", value=lockstep), Parameter("model_file", value=model_file),
             *ctrl_params(configs[0].cp, True)])
         nodes.append(controller)
+        law_defaults.update(controller.law_defaults)
         if args.bag:
             try:
                 recorder = RecorderNode(context=ctx, parameter_overrides=[
@@ -274,7 +283,7 @@ def run(args: argparse.Namespace) -> dict:
                  "frequency_hz": s.frequency_hz, "dwell_s": s.dwell, "eval_s": s.eval_window}
                 for c, s in plan], sort_keys=False))
             recorder.set_custom_data("mr_halfcar.controllers", yaml.safe_dump(
-                {c.name: dataclasses.asdict(c.cp) for c in configs}, sort_keys=True))
+                {c.name: law_defaults | c.cp.flat() for c in configs}, sort_keys=True))
         current = {"cfg": configs[0]}
 
         def on_segment_start(seg: Segment) -> None:

@@ -36,6 +36,7 @@ from pathlib import Path
 
 import numpy as np
 
+from mr_halfcar_ros.control.registry import passive_label
 from mr_halfcar_ros.offline.evaluation import INDICES, PHASES, TRANSMISSIBILITIES, quality_index
 
 PHASE_TITLES = {"in": "in phase (heave)", "anti": "antiphase (pitch)"}
@@ -47,9 +48,10 @@ REFERENCE_LABEL = "passive_0A"
 
 
 def controller_label(algorithm: str, passive_current: float = 0.0) -> str:
-    """The name a table uses for a controller configuration (see the module docstring)."""
+    """The name a table uses for a controller configuration (see the module docstring): the
+    algorithm's registered name (control.registry), `passive` as `passive_<current>A`."""
     if algorithm == "passive":
-        return f"passive_{float(passive_current):g}A"
+        return passive_label(passive_current)
     return algorithm
 
 

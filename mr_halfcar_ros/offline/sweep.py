@@ -15,6 +15,7 @@ from pathlib import Path
 
 import yaml
 
+from mr_halfcar_ros.control import registry
 from mr_halfcar_ros.offline.batch import PHASES, BatchResult, run_batch, sweep_scenarios
 from mr_halfcar_ros.offline.cli import (
     CliParser,
@@ -53,6 +54,23 @@ def _parse_list(text: str, allowed: Sequence[str], option: str) -> list[str]:
     return items
 
 
+def _controller_names(text: str) -> list[str]:
+    """--controllers: names the registry resolves ('all' = the built-ins); a bad one is a
+    usage error naming it and the reason."""
+    names = list(dict.fromkeys(s.strip() for s in text.split(",") if s.strip()))
+    if not names:
+        raise UsageError("--controllers: empty list")
+    if "all" in names:
+        i = names.index("all")
+        names[i:i + 1] = [n for n in registry.BUILTINS if n not in names]
+    for name in names:
+        try:
+            registry.resolve(name)
+        except ParameterError as exc:
+            raise UsageError(f"--controllers: {exc}") from None
+    return names
+
+
 def _parse_set(items: Sequence[str]) -> dict[str, object]:
     out: dict[str, object] = {}
     for item in items:
@@ -74,8 +92,12 @@ def build_parser() -> argparse.ArgumentParser:
                             "relative to the passive 0 A reference, label passive_0A).")
     p.add_argument("--out", required=True, metavar="DIR", help="output directory (created)")
     p.add_argument("--controllers", default=",".join(ALGORITHMS), metavar="LIST",
-                   help=f"comma list from {','.join(ALGORITHMS)} (default: all); the passive 0 A "
-                        f"reference is always run too")
+                   help=f"comma list of controller names (default: the paper's five, "
+                        f"{','.join(ALGORITHMS)}; 'all': those and the comparison laws "
+                        f"{','.join(registry.COMPARISON)}): built-ins, installed entry points "
+                        f"(group {registry.ENTRY_POINT_GROUP}), passive_<current>A (e.g. "
+                        f"passive_0.5A) or module:Class; the passive 0 A reference is always run "
+                        f"too")
     p.add_argument("--phases", default=",".join(PHASES), metavar="LIST",
                    help="comma list from in,anti (default: in,anti)")
     p.add_argument("--freqs", default="1.0:10.0:0.1", metavar="START:STOP:STEP",
@@ -124,7 +146,7 @@ def main(argv: Sequence[str] | None = None) -> int:
 
 def _sweep(argv: Sequence[str] | None) -> int:
     args = build_parser().parse_args(argv)
-    algorithms = _parse_list(args.controllers, ALGORITHMS, "--controllers")
+    algorithms = _controller_names(args.controllers)
     phases = _parse_list(args.phases, PHASES, "--phases")
     freqs = parse_freqs(args.freqs)
     if not any(1.0 - 1e-9 <= f <= 10.0 + 1e-9 for f in freqs):
@@ -138,6 +160,8 @@ def _sweep(argv: Sequence[str] | None) -> int:
                          f"({mp.timing.dt:g} s)")
     base = load_controller_params(args.params_file, overrides=sets)
     configs = _configs(algorithms, base, args.ideal_sensing)
+    for _, cp in configs:
+        registry.check(cp)                     # law parameters: known names, types, ranges
     out = Path(args.out)
     if problem := out_dir_problem(out):
         raise UsageError(problem)

@@ -93,7 +93,9 @@ def _controller_params(values: dict, where: str) -> ControllerParams:
     """The controller parameters among a node's stored values (others, e.g. ROS's own, ignored)."""
     known = set(ControllerParams.__dataclass_fields__)
     try:
-        return load_controller_params(overrides={k: v for k, v in values.items() if k in known})
+        return load_controller_params(overrides={
+            k: v for k, v in values.items()
+            if k in known or ("." in k and not k.startswith("qos_overrides."))})   # law params
     except ParameterError as exc:
         raise AnalysisError(f"{where}: stored controller parameters: {exc}") from None
 
