@@ -4,6 +4,7 @@ A '/**' section of a --params-file reaches every node, so each node accepts the 
 (`known_elsewhere`) and refuses only names that no node knows."""
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Mapping, Sequence
 from functools import cache
 
@@ -93,6 +94,10 @@ def _controller_param(name: str, meta: dict, default, read_only: bool) -> Param:
                  constraints=constraints)
 
 
+ALGORITHM_CONSTRAINTS = ("one of: {}; an installed entry point (group "
+                         "mr_halfcar_ros.controllers); passive_<current>A; or module:Class")
+
+
 def law_table(specs: Mapping[str, Sequence[LawParam]]) -> tuple[Param, ...]:
     """The laws' own parameters `<prefix>.<name>` (control.interface.LawParam: type, default,
     range or choices, text), prefix -> specs as control.registry.law_specs gives them."""
@@ -107,14 +112,19 @@ def law_table(specs: Mapping[str, Sequence[LawParam]]) -> tuple[Param, ...]:
 
 
 @cache
-def controller_table() -> tuple[Param, ...]:
-    """Every ControllerParams field (ranges and text from `params.describe`, defaults from
-    msg_configs/controller.yaml; `ideal_sensing` fixed at start-up), then the node's own, then
-    the own parameters of every registered law (built-ins and installed entry points)."""
+def _controller_fields() -> tuple[Param, ...]:
     defaults = load_controller_params()
     fields = tuple(_controller_param(n, meta, getattr(defaults, n), n == "ideal_sensing")
                    for n, meta in describe(ControllerParams).items())
-    return fields + CONTROLLER_EXTRA + law_table(registry.law_specs()[0])
+    return tuple(dataclasses.replace(p, constraints=ALGORITHM_CONSTRAINTS.format(
+        ", ".join(registry.BUILTINS))) if p.name == "algorithm" else p for p in fields)
+
+
+def controller_table() -> tuple[Param, ...]:
+    """Every ControllerParams field (ranges and text from `params.describe`, defaults from
+    msg_configs/controller.yaml; `ideal_sensing` fixed at start-up), then the node's own, then
+    the own parameters of every registered law (built-ins and the entry points installed now)."""
+    return _controller_fields() + CONTROLLER_EXTRA + law_table(registry.law_specs()[0])
 
 
 RECORDER_TABLE = (

@@ -1,0 +1,1 @@
+"""An example package outside mr_halfcar_ros: one control law, registered by entry point."""
