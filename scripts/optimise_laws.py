@@ -19,7 +19,7 @@ from mr_halfcar_ros.offline.reproduce.search import PatternSearch
 from mr_halfcar_ros.params import load_controller_params, load_model_params
 
 G = (0.0, 8000.0)
-I = (0.0, 1.33)
+AMPS = (0.0, 1.33)
 # law -> (parameter names, initial points, first step, xtol, bounds)
 SEARCHES = {
     "groundhook": (("g_f", "g_r"), [(g, g) for g in (0.0, 700.0, 1400.0, 2800.0, 5600.0)],
@@ -28,9 +28,9 @@ SEARCHES = {
                [(a, 1800.0, g) for a in (0.25, 0.5, 0.75, 1.0) for g in (700.0, 2800.0)],
                (0.2, 400.0, 400.0), (0.05, 100.0, 100.0), ((0.0, 1.0), G, G)),
     "skyhook_onoff": (("i_on", "i_off"), [(i, 0.0) for i in (0.3, 0.6, 1.0, 1.33)],
-                      (0.2, 0.1), (0.05, 0.05), (I, I)),
+                      (0.2, 0.1), (0.05, 0.05), (AMPS, AMPS)),
     "add": (("i_on", "i_off"), [(i, 0.0) for i in (0.3, 0.6, 1.0, 1.33)],
-            (0.2, 0.1), (0.05, 0.05), (I, I)),
+            (0.2, 0.1), (0.05, 0.05), (AMPS, AMPS)),
 }
 
 

@@ -133,5 +133,5 @@ def test_law_parameters_from_a_file_nested_or_dotted(tmp_path):
     assert dict(cp.law_params) == {"hybrid.alpha": 0.25, "groundhook.g_r": 700.0,
                                    "hybrid.g_sky": 2000.0}
     law = registry.make_controller(cp, MP, 1)
-    assert dict(law.p) == {"alpha": 0.25, "g_sky": 2000.0, "g_ground": 1400.0}
+    assert dict(law.p) == {"alpha": 0.25, "g_sky": 2000.0, "g_ground": 800.0}
     assert load_controller_params(overrides=cp.flat()) == cp

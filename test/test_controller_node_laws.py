@@ -3,13 +3,11 @@ node (fail-safe current, ERROR on /diagnostics, recovery), slow law calls are re
 law or law parameter that cannot be used is refused at start (exit 2, one line) and at run time
 (the old value stays)."""
 import subprocess
-import sys
 
 import foreign_laws
 import pytest
 from diagnostic_msgs.msg import DiagnosticArray
 from helpers import console, env, spin_until
-from rclpy.parameter import Parameter
 from test_nodes_controller import _get, _graph, _set
 
 from mr_halfcar_ros.nodes.plant_node import make_program

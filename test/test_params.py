@@ -41,7 +41,7 @@ def test_bad_model_values_name_the_parameter(override, message):
 
 def test_controller_values_are_validated_on_replace():
     cp = load_controller_params()
-    from mr_halfcar_ros.control import registry      # the algorithm: any registered name
+    from mr_halfcar_ros.control import registry  # the algorithm: any registered name
     with pytest.raises(ParameterError, match="algorithm = 'lqg': unknown controller; known: "
                                              "passive, skyhook"):
         registry.check(cp.replace(algorithm="lqg"))

@@ -6,8 +6,9 @@ the damper's own body point (v_sf, v_sr) and wheel (v_uf, v_ur).
 Signs (docs/model.md): the axial damper force F acts on the body (on the wheel: -F), and the
 damper dissipates when F v_mr < 0 (eq. 6: F = -(...) tanh(beta v_mr + ...) - c v_mr). A desired
 force the damper cannot make (F_alg v_mr > 0) gives 0 A through eq. 7: that is the semi-active
-clipping of the force laws. The default gains are the pattern-search optima of
-docs/controllers.md (sensor-based estimator, the paper's sweep).
+clipping of the force laws. The defaults are the pattern-search optima of docs/controllers.md
+(sensor-based estimator), except on-off Skyhook's textbook i_on = i_max: its optimum is 0 A,
+i.e. it does not beat passive 0 A here.
 """
 from __future__ import annotations
 
@@ -20,7 +21,9 @@ from mr_halfcar_ros.control.interface import Controller, LawParam
 from mr_halfcar_ros.params import ControllerParams, LawValue, ModelParams
 from mr_halfcar_ros.signals import Estimates
 
-_GAIN = dict(type=float, lo=0.0, hi=1e5)
+
+def _gain(name: str, default: float, doc: str) -> LawParam:
+    return LawParam(name, float, default, doc + ", N s/m", lo=0.0, hi=1e5)
 
 
 def _current(name: str, default: float, doc: str) -> LawParam:
@@ -31,10 +34,8 @@ class Groundhook(Controller):
     """Groundhook: a damper from each wheel to the ground, F_alg = +g_u v_u on the body, i.e.
     -g_u v_u on the wheel, against the unsprung velocity; semi-actively clipped (eq. 7)."""
     name = "groundhook"
-    parameters = (LawParam("g_f", default=1400.0, doc="front groundhook gain g_u,f, N s/m",
-                           **_GAIN),
-                  LawParam("g_r", default=1400.0, doc="rear groundhook gain g_u,r, N s/m",
-                           **_GAIN))
+    parameters = (_gain("g_f", 900.0, "front groundhook gain g_u,f"),
+                  _gain("g_r", 500.0, "rear groundhook gain g_u,r"))
 
     def desired_forces(self, est: Estimates) -> tuple[np.ndarray, np.ndarray]:
         """F_alg,f = g_f v_uf, F_alg,r = g_r v_ur."""
@@ -46,12 +47,10 @@ class HybridSkyhookGroundhook(Controller):
     each damper (v_s the body point above it); alpha = 1 is quarter Skyhook (eq. 8) with
     g_f = g_r = g_sky, alpha = 0 is Groundhook with g_f = g_r = g_ground; clipped by eq. 7."""
     name = "hybrid"
-    parameters = (LawParam("alpha", float, 0.5, "blend: 1 = Skyhook, 0 = Groundhook",
+    parameters = (LawParam("alpha", float, 0.95, "blend: 1 = Skyhook, 0 = Groundhook",
                            lo=0.0, hi=1.0),
-                  LawParam("g_sky", default=1600.0, doc="Skyhook gain of the blend, N s/m",
-                           **_GAIN),
-                  LawParam("g_ground", default=1400.0, doc="Groundhook gain of the blend, N s/m",
-                           **_GAIN))
+                  _gain("g_sky", 1900.0, "Skyhook gain of the blend"),
+                  _gain("g_ground", 800.0, "Groundhook gain of the blend"))
 
     def desired_forces(self, est: Estimates) -> tuple[np.ndarray, np.ndarray]:
         a, g_s, g_u = self.p["alpha"], self.p["g_sky"], self.p["g_ground"]
@@ -80,7 +79,7 @@ class AccelerationDrivenDamping(Controller):
     `reset`, so the law starts off)."""
     name = "add"
     output = "current"
-    parameters = (_current("i_on", 1.33, "current when a_s v_mr > 0"),
+    parameters = (_current("i_on", 0.6, "current when a_s v_mr > 0"),
                   _current("i_off", 0.0, "current otherwise"))
 
     def __init__(self, cp: ControllerParams, mp: ModelParams, n: int,

@@ -95,7 +95,7 @@ class Controller:
         self.cp, self.mp, self.n, self.kernels = cp, mp, n, kernels
         self.T = 1.0 / mp.timing.control_rate_hz         # control period, s
         self.i_max = mp.bouc_wen.i_max
-        self.p: Mapping[str, LawValue] = MappingProxyType(
+        self.p: Mapping[str, Any] = MappingProxyType(
             dict(values) if values is not None else {q.name: q.default for q in self.parameters})
         self._kernels = kernels
         th = mp.tanh

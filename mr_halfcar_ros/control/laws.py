@@ -8,6 +8,7 @@ per-sample arithmetic.
 """
 from __future__ import annotations
 
+from collections.abc import Mapping
 from types import ModuleType
 
 import numpy as np
@@ -16,7 +17,7 @@ from mr_halfcar_ros.control.fxlms import FxLMS, StateSpaceFilter, rear_secondary
 from mr_halfcar_ros.control.interface import Controller
 from mr_halfcar_ros.control.lq import skyhook2d_gains
 from mr_halfcar_ros.model.damper import average_damping_coefficient
-from mr_halfcar_ros.params import ControllerParams, ModelParams
+from mr_halfcar_ros.params import ControllerParams, LawValue, ModelParams
 from mr_halfcar_ros.signals import Estimates
 
 __all__ = ["Controller", "MixedFxLMS", "Passive", "Skyhook", "Skyhook2D", "Skyhook2DHeave",
@@ -47,7 +48,8 @@ class Skyhook2D(Controller):
     variant = ""
 
     def __init__(self, cp: ControllerParams, mp: ModelParams, n: int,
-                 kernels: ModuleType | None = None, values=None) -> None:
+                 kernels: ModuleType | None = None,
+                 values: Mapping[str, LawValue] | None = None) -> None:
         super().__init__(cp, mp, n, kernels, values)
         variant = self.variant
         self.gains = skyhook2d_gains(mp.vehicle, variant, cp.s_vs, cp.s_ws, cp.s_F)
@@ -83,7 +85,8 @@ class MixedFxLMS(Controller):
     name = "mixed_fxlms"
 
     def __init__(self, cp: ControllerParams, mp: ModelParams, n: int,
-                 kernels: ModuleType | None = None, values=None) -> None:
+                 kernels: ModuleType | None = None,
+                 values: Mapping[str, LawValue] | None = None) -> None:
         super().__init__(cp, mp, n, kernels, values)
         self.c_avg = c_avg_of(cp, mp)
         T = 1.0 / mp.timing.control_rate_hz
