@@ -54,6 +54,17 @@ def test_slow_law_calls_are_reported(ros_context, graph):
     spin_until(ex, lambda: plant.done, timeout=60.0)
     assert controller.runtime.slow_calls == controller.n_cmds == 50
     assert controller.runtime.call_max_ns > 2_000_000
+    controller.publish_diagnostics()
+
+    def reported():
+        vals = [{v.key: v.value for v in d.values} for d in diags]
+        return any(v.get("slow_law_calls") == "50" for v in vals)
+    spin_until(ex, reported)
+    # lockstep (use_sim_time): wall time does not delay the plant, so no WARN; real time: WARN
+    assert all(d.level != b"\x01" or "longer" not in d.message for d in diags)
+    controller.use_sim = False
+    controller.runtime.slow_calls += 1
+    controller.publish_diagnostics()
     spin_until(ex, lambda: any(d.level == b"\x01" and "longer than the control period"
                                in d.message for d in diags))
 
@@ -65,7 +76,7 @@ def test_bad_laws_and_law_parameters_are_refused_at_run_time(ros_context, graph)
                            ({"hybrid.alpha": 1.5}, "hybrid.alpha out of range")]:   # descriptor
         r = _set(ex, client, **change)[0]
         assert not r.successful and reason in r.reason, r.reason
-    assert _get(ex, client, "hybrid.alpha") == 0.5 and controller.cp.algorithm == "hybrid"
+    assert _get(ex, client, "hybrid.alpha") == 0.95 and controller.cp.algorithm == "hybrid"
     assert _set(ex, client, **{"hybrid.alpha": 0.25})[0].successful
     assert controller.runtime.controller.p["alpha"] == 0.25
     desc = client.describe_parameters(["groundhook.g_f"])

@@ -123,7 +123,8 @@ def test_safety_parameters_have_ranges_and_bad_values_keep_the_old_one(ros_conte
             res = ctrl.set_parameters([Parameter(name, value=bad)])[0]
             assert not res.successful and res.reason, name
             assert ctrl.get_parameter(name).value == old
-        assert "one of" in ctrl.set_parameters([Parameter("algorithm", value="x")])[0].reason
+        res = ctrl.set_parameters([Parameter("algorithm", value="x")])[0]
+        assert "unknown controller" in res.reason
         d = ctrl.describe_parameters(["failsafe_current"])[0]
         assert d.floating_point_range[0].to_value == pytest.approx(1.33) and d.description
     finally:
@@ -146,7 +147,7 @@ def test_malformed_params_file_refused_at_start(which, case, tmp_path, capsys):
     main = controller_node.main if which == "controller" else plant_node.main
     if case == "unknown_algorithm":
         text = "controller:\n  ros__parameters:\n    algorithm: foo\n"
-        expect = "must be one of passive"
+        expect = "unknown controller; known: passive"
     elif case == "bad_fallback":
         text = "plant:\n  ros__parameters:\n    fallback: maybe\n"
         expect = "must be 'hold' or 'failsafe'"

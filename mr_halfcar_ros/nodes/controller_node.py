@@ -22,7 +22,8 @@ the stamp of the sample they were computed from.
   start), validated against the law's declared specs like the built-ins'.
 - A law that raises: the fail-safe current is commanded, the traceback logged once, ERROR on
   /diagnostics until the law works again (`law_failures`); each law call is timed, calls longer
-  than the control period are reported (`slow_law_calls`, WARN).
+  than the control period are reported (`slow_law_calls`, `law_call_max_ms`; WARN in real time,
+  where they delay commands; in lockstep, with use_sim_time, the values only).
 - Segments (`reset_on_segment`, default true): an announcement on the segment topic, stamped with
   the segment's start, arms a reset; the runtime is reset before processing the first sample whose
   stamp is >= that start, so each segment starts from rest as in the batch engine. The controller
@@ -111,6 +112,7 @@ class ControllerNode(Node):
         self.reset_on_segment = bool(self.get_parameter("reset_on_segment").value)
         self.trigger = self.get_parameter("trigger").value
         use_sim = bool(self.get_parameter("use_sim_time").value)
+        self.use_sim = use_sim
         qos_choice = self.get_parameter("sensor_qos").value
         sensor_rel = {"auto": "reliable" if use_sim else "best_effort",
                       "best_effort": "best_effort", "reliable": "reliable"}[qos_choice]
@@ -414,7 +416,7 @@ class ControllerNode(Node):
             self.get_logger().info(f"control law {self.cp.algorithm!r} works again "
                                    f"({rt.law_failures} failed calls so far)")
             self.publish_diagnostics()
-        if (rt.slow_calls != self._slow_reported
+        if (rt.slow_calls != self._slow_reported and not self.use_sim
                 and time.monotonic_ns() - self._last_diag_wall > 200_000_000):
             self.publish_diagnostics()            # at once, at most 5/s
 
@@ -479,7 +481,7 @@ class ControllerNode(Node):
             last = (self.runtime.law_error or "").rstrip().splitlines()[-1:] or [""]
             level, msg = 2, (f"control law {self.cp.algorithm!r} raised ({last[0]}): fail-safe "
                              f"current {self.cp.failsafe_current:g} A")
-        elif slow > 0:
+        elif slow > 0 and not self.use_sim:      # lockstep: the plant waits, wall time is moot
             level, msg = 1, (f"{slow} control law call(s) longer than the control period "
                              f"{self.runtime.period_ns / 1e6:g} ms (longest "
                              f"{self.runtime.call_max_ns / 1e6:.3f} ms)")
