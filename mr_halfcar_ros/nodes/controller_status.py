@@ -37,7 +37,13 @@ def controller_status(node, now: int) -> tuple[int, str, dict[str, Any]]:
             "all_samples_rejected": bool(n.runtime.blind.any()),
             "failsafe_commands": n.n_failsafe_cmds,
             "late_segment_announcements": n.n_late_segments,
-            "incompatible_qos": bool(n.qos_watch.incompatible)}
+            "incompatible_qos": bool(n.qos_watch.incompatible),
+            "law_failures": n.runtime.law_failures,
+            "law_failing": n._law_failing,
+            "slow_law_calls": n.runtime.slow_calls,
+            "law_call_max_ms": n.runtime.call_max_ns / 1e6}
+    slow = n.runtime.slow_calls - n._slow_reported
+    n._slow_reported = n.runtime.slow_calls
     # a rate has a target in real time only, and is judged over windows running at both ends
     steady = s["rate_hz"] > 0 and n._was_steady and not n.use_sim
     n._was_steady = s["rate_hz"] > 0 and not blind
@@ -53,6 +59,14 @@ def controller_status(node, now: int) -> tuple[int, str, dict[str, Any]]:
     elif blind or n.runtime.blind.any():
         level, msg = 2, (f"{n.watch.reason or 'no plausible sensor data'} for more than "
                          f"{n._timeout_text()}: fail-safe current {n.cp.failsafe_current:g} A")
+    elif n._law_failing:
+        last = (n.runtime.law_error or "").rstrip().splitlines()[-1:] or [""]
+        level, msg = 2, (f"control law {n.cp.algorithm!r} raised ({last[0]}): fail-safe "
+                         f"current {n.cp.failsafe_current:g} A")
     elif n.n_samples == 0:
         level, msg = 1, "no sensor data yet"
+    elif slow > 0 and not n.use_sim and level == 0:   # lockstep: the plant waits, wall is moot
+        level, msg = 1, (f"{slow} control law call(s) longer than the control period "
+                         f"{n.runtime.period_ns / 1e6:g} ms (longest "
+                         f"{n.runtime.call_max_ns / 1e6:.3f} ms)")
     return level, msg, vals
