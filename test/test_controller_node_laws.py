@@ -65,8 +65,10 @@ def test_slow_law_calls_are_reported(ros_context, graph):
     controller.use_sim = False
     controller.runtime.slow_calls += 1
     controller.publish_diagnostics()
-    spin_until(ex, lambda: any(d.level == b"\x01" and "longer than the control period"
-                               in d.message for d in diags))
+    # at least WARN (the health thresholds may add an ERROR of their own: the test's wall-clock
+    # rates mean nothing once it pretends to run in real time)
+    spin_until(ex, lambda: any(d.level in (b"\x01", b"\x02") and "longer than the control "
+                               "period" in d.message for d in diags))
 
 
 def test_bad_laws_and_law_parameters_are_refused_at_run_time(ros_context, graph):

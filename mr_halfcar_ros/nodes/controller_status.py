@@ -51,6 +51,11 @@ def controller_status(node, now: int) -> tuple[int, str, dict[str, Any]]:
         {"sample rate": (s["rate_hz"], 1.0 / n.mp.timing.dt),
          "command rate": (cs["rate_hz"], n.mp.timing.control_rate_hz)},
         {"dropped_samples": n.n_dropped, "missed_periods": n.n_missed_periods}, steady)
+    if slow > 0 and not n.use_sim:          # lockstep: the plant waits, wall time is moot
+        level = max(level, 1)
+        reasons = [f"{slow} control law call(s) longer than the control period "
+                   f"{n.runtime.period_ns / 1e6:g} ms (longest "
+                   f"{n.runtime.call_max_ns / 1e6:.3f} ms)", *reasons]
     msg = "; ".join(reasons) or "ok"
     if n.qos_watch.incompatible:
         level, msg = 2, n.qos_watch.summary()
@@ -65,8 +70,4 @@ def controller_status(node, now: int) -> tuple[int, str, dict[str, Any]]:
                          f"current {n.cp.failsafe_current:g} A")
     elif n.n_samples == 0:
         level, msg = 1, "no sensor data yet"
-    elif slow > 0 and not n.use_sim and level == 0:   # lockstep: the plant waits, wall is moot
-        level, msg = 1, (f"{slow} control law call(s) longer than the control period "
-                         f"{n.runtime.period_ns / 1e6:g} ms (longest "
-                         f"{n.runtime.call_max_ns / 1e6:.3f} ms)")
     return level, msg, vals
