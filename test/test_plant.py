@@ -180,14 +180,12 @@ def test_chunked_parallel_kernels_give_the_serial_numbers_bit_for_bit():
     cur = rng.uniform(0, 1.33, (N, 2))
     polys = np.array([MP.bouc_wen.alpha_poly, MP.bouc_wen.c_poly], dtype=float)
     P = plant_constants(MP)
-    args = (x, 0.25, 1e-3, 4, road.omega, road.antiphase_f, road.amplitude, cur, polys, P)
+    args = (x, 0.25, 1e-3, 4, road.kernel_args, cur, polys, P)
     serial = kernels._step_loop(*args)
     assert np.array_equal(kernels.step(*args), serial)   # as HalfCarModel calls it
     for n_chunks in (2, 3):
         assert np.array_equal(kernels._step_chunks(*args, n_chunks), serial)
-        t_c, r_c = kernels._sample_chunks(x, 0.25, road.omega, road.antiphase_f, road.amplitude,
-                                          cur, P, 9.81, n_chunks)
-        t_s, r_s = kernels._sample_loop(x, 0.25, road.omega, road.antiphase_f, road.amplitude,
-                                        cur, P, 9.81)
+        t_c, r_c = kernels._sample_chunks(x, 0.25, road.kernel_args, cur, P, 9.81, n_chunks)
+        t_s, r_s = kernels._sample_loop(x, 0.25, road.kernel_args, cur, P, 9.81)
         assert np.array_equal(t_c, t_s) and np.array_equal(r_c, r_s)
     assert not np.array_equal(serial, x)                 # it did integrate

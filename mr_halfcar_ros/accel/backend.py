@@ -21,7 +21,7 @@ import numpy as np
 
 from mr_halfcar_ros.control.runtime import ControllerRuntime
 from mr_halfcar_ros.model.plant import PlantSimulator
-from mr_halfcar_ros.model.road import BumpTrain
+from mr_halfcar_ros.model.roads import PlantRoad
 from mr_halfcar_ros.params import ControllerParams, ModelParams
 
 BACKENDS = ("auto", "numba", "numpy")
@@ -53,7 +53,7 @@ def backend_name(kernels: ModuleType | None) -> str:
     return "numba" if kernels is not None else "numpy"
 
 
-def make_plant(params: ModelParams, road: BumpTrain, scenario_ids: np.ndarray | None = None,
+def make_plant(params: ModelParams, road: PlantRoad, scenario_ids: np.ndarray | None = None,
                backend: str = "auto") -> PlantSimulator:
     """PlantSimulator on the named backend (kernels_for)."""
     return PlantSimulator(params, road, scenario_ids, kernels=kernels_for(backend))

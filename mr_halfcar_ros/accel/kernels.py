@@ -1,7 +1,8 @@
 """The per-sample arithmetic compiled by numba: the SAME functions that the numpy path runs on
 rows of N scenarios, each compiled with its helpers rebound to their compiled versions; the
 kernels just loop over scenarios. Plant: half_car_rhs, rk4_step, sample_signals (halfcar.py) with
-the damper and road formulas. Controller: the plausibility check (safety.py), the estimator
+the damper and road formulas (road.py's bump train and track.py's sampled tracks, picked per
+scenario by roads.py). Controller: the plausibility check (safety.py), the estimator
 (estimator.py), the FxLMS filter and its secondary path (fxlms.py), the inverse tanh model
 (damper.py). One scenario's numbers do not depend on how many run beside it.
 
@@ -22,13 +23,15 @@ import numba
 import numpy as np
 
 from mr_halfcar_ros.control import estimator, fxlms, safety
-from mr_halfcar_ros.model import damper, halfcar, road
+from mr_halfcar_ros.model import damper, halfcar, road, roads, track
 
 # The formulas compiled here, by module: the compiled cache is keyed by their source (and this
 # file's), so an edit elsewhere in those modules (a class, a docstring) keeps the cache.
 _FORMULAS = (
     (damper, ("cubic", "bouc_wen_force", "bouc_wen_hysteresis_rate", "inverse_tanh")),
     (road, ("road_inputs", "road_accelerations")),
+    (track, ("as_index", "hermite_at", "track_inputs", "track_accelerations")),
+    (roads, ("wheel_inputs_one", "wheel_accelerations_one")),
     (halfcar, ("PlantConstants", "half_car_rhs", "rk4_step", "sample_signals")),
     (safety, ("readings_plausible",)),
     (estimator, ("EstimatorConstants", "estimator_update", "estimates_of")),
@@ -45,7 +48,7 @@ def _cache_dir() -> str:
         for name in names:
             digest.update(inspect.getsource(getattr(module, name)).encode())
     digest.update(repr((halfcar.N_STATE, halfcar.N_TRUTH, halfcar.N_READINGS,
-                        halfcar.TRUTH_INDEX)).encode())
+                        halfcar.TRUTH_INDEX, roads.KIND_BUMPS)).encode())
     base = os.environ.get("MR_HALFCAR_NUMBA_CACHE") or os.path.join(
         os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache"),
         "mr_halfcar_ros", "numba")
@@ -84,84 +87,116 @@ bouc_wen_force = _jit(damper.bouc_wen_force)
 bouc_wen_hysteresis_rate = _jit(damper.bouc_wen_hysteresis_rate)
 road_inputs = _jit(road.road_inputs)
 road_accelerations = _jit(road.road_accelerations)
-half_car_rhs = _jit(_rebind(halfcar.half_car_rhs, bouc_wen_force=bouc_wen_force,
-                            bouc_wen_hysteresis_rate=bouc_wen_hysteresis_rate))
-rk4_step = _jit(_rebind(halfcar.rk4_step, road_inputs=road_inputs, half_car_rhs=half_car_rhs))
-sample_signals = _jit(_rebind(halfcar.sample_signals, road_inputs=road_inputs,
-                              road_accelerations=road_accelerations, half_car_rhs=half_car_rhs))
 
 
-@_jit
-def _step_loop(x, t, dt, substeps, omega, antiphase, amplitude, currents, polys, P):
-    out = x.copy()
-    n = x.shape[1]
-    k1, k2, k3, k4, tmp = np.empty(n), np.empty(n), np.empty(n), np.empty(n), np.empty(n)
-    alpha_poly = (polys[0, 0], polys[0, 1], polys[0, 2], polys[0, 3])
-    c_poly = (polys[1, 0], polys[1, 1], polys[1, 2], polys[1, 3])
-    for j in range(x.shape[0]):
-        i_f, i_r = currents[j, 0], currents[j, 1]
-        rk4_step(out[j], t, dt, substeps, omega[j], antiphase[j], amplitude,
-                 cubic(i_f, alpha_poly), cubic(i_f, c_poly), cubic(i_r, alpha_poly),
-                 cubic(i_r, c_poly), P, k1, k2, k3, k4, tmp)
-    return out
-
-
-@_jit_parallel
-def _step_chunks(x, t, dt, substeps, omega, antiphase, amplitude, currents, polys, P, n_chunks):
-    out = np.empty_like(x)
-    for c in numba.prange(n_chunks):
-        a, b = _chunk(x.shape[0], n_chunks, c)
-        out[a:b] = _step_loop(x[a:b], t, dt, substeps, omega[a:b], antiphase[a:b], amplitude,
-                              currents[a:b], polys, P)
-    return out
-
-
-def step(x, t, dt, substeps, omega, antiphase, amplitude, currents, polys, P):
-    """HalfCarModel.step for all scenarios: RK4 from t to t + dt, currents (N, 2) held;
-    polys (2, 4) = the Bouc-Wen coefficient polynomials alpha_poly, c_poly of eq. 5."""
-    n_chunks = _n_chunks(x.shape[0])
-    if n_chunks > 1:
-        return _step_chunks(x, float(t), dt, substeps, omega, antiphase, amplitude, currents,
-                            polys, P, n_chunks)
-    return _step_loop(x, float(t), dt, substeps, omega, antiphase, amplitude, currents, polys, P)
-
-
-@_jit
-def _sample_loop(x, t, omega, antiphase, amplitude, currents, P, g):
-    truth = np.empty((x.shape[0], halfcar.N_TRUTH))
-    clean = np.empty((x.shape[0], halfcar.N_READINGS))
-    ds = np.empty(x.shape[1])
-    for j in range(x.shape[0]):
-        sample_signals(x[j], t, omega[j], antiphase[j], amplitude, currents[j, 0], currents[j, 1],
-                       P, g, ds, truth[j], clean[j])
-    return truth, clean
-
-
-@_jit_parallel
-def _sample_chunks(x, t, omega, antiphase, amplitude, currents, P, g, n_chunks):
-    truth = np.empty((x.shape[0], halfcar.N_TRUTH))
-    clean = np.empty((x.shape[0], halfcar.N_READINGS))
-    for c in numba.prange(n_chunks):
-        a, b = _chunk(x.shape[0], n_chunks, c)
-        truth[a:b], clean[a:b] = _sample_loop(x[a:b], t, omega[a:b], antiphase[a:b], amplitude,
-                                              currents[a:b], P, g)
-    return truth, clean
-
-
-def sample(x, t, omega, antiphase, amplitude, currents, P, g):
-    """HalfCarModel.sample for all scenarios: truth (N, 24) and clean readings (N, 7)."""
-    n_chunks = _n_chunks(x.shape[0])
-    if n_chunks > 1:
-        return _sample_chunks(x, float(t), omega, antiphase, amplitude, currents, P, g, n_chunks)
-    return _sample_loop(x, float(t), omega, antiphase, amplitude, currents, P, g)
-
-
-# ------------------------------------------------------------------------------ controller
 @_jit
 def select(cond, a, b):
     return a if cond else b
 
 
+@_jit
+def as_index(u):
+    return int(u)
+
+
+hermite_at = _jit(_rebind(track.hermite_at, select=select, as_index=as_index))
+track_inputs = _jit(_rebind(track.track_inputs, hermite_at=hermite_at))
+track_accelerations = _jit(_rebind(track.track_accelerations, hermite_at=hermite_at))
+wheel_inputs = _jit(_rebind(roads.wheel_inputs_one, road_inputs=road_inputs,
+                            track_inputs=track_inputs))
+wheel_accelerations = _jit(_rebind(roads.wheel_accelerations_one,
+                                   road_accelerations=road_accelerations,
+                                   track_accelerations=track_accelerations))
+half_car_rhs = _jit(_rebind(halfcar.half_car_rhs, bouc_wen_force=bouc_wen_force,
+                            bouc_wen_hysteresis_rate=bouc_wen_hysteresis_rate))
+rk4_step = _jit(_rebind(halfcar.rk4_step, wheel_inputs=wheel_inputs, half_car_rhs=half_car_rhs))
+sample_signals = _jit(_rebind(halfcar.sample_signals, wheel_inputs=wheel_inputs,
+                              wheel_accelerations=wheel_accelerations, half_car_rhs=half_car_rhs))
+
+
+@_jit
+def _one(road, j):
+    """Scenario j's road (model/roads.py) from the rows of all scenarios."""
+    kind, omega, antiphase, amplitude, row, scale, speed, wheelbase, tz, ts, dx = road
+    return (kind[j], omega[j], antiphase[j], amplitude, row[j], scale[j], speed[j], wheelbase,
+            tz, ts, dx)
+
+
+@_jit
+def _step_rows(out, a, b, t, dt, substeps, road, currents, polys, P):
+    """Rows a..b of `out` (the states) from t to t + dt, in place."""
+    n = out.shape[1]
+    k1, k2, k3, k4, tmp = np.empty(n), np.empty(n), np.empty(n), np.empty(n), np.empty(n)
+    alpha_poly = (polys[0, 0], polys[0, 1], polys[0, 2], polys[0, 3])
+    c_poly = (polys[1, 0], polys[1, 1], polys[1, 2], polys[1, 3])
+    for j in range(a, b):
+        i_f, i_r = currents[j, 0], currents[j, 1]
+        rk4_step(out[j], t, dt, substeps, _one(road, j),
+                 cubic(i_f, alpha_poly), cubic(i_f, c_poly), cubic(i_r, alpha_poly),
+                 cubic(i_r, c_poly), P, k1, k2, k3, k4, tmp)
+
+
+@_jit
+def _step_loop(x, t, dt, substeps, road, currents, polys, P):
+    out = x.copy()
+    _step_rows(out, 0, x.shape[0], t, dt, substeps, road, currents, polys, P)
+    return out
+
+
+@_jit_parallel
+def _step_chunks(x, t, dt, substeps, road, currents, polys, P, n_chunks):
+    out = x.copy()
+    for c in numba.prange(n_chunks):
+        a, b = _chunk(x.shape[0], n_chunks, c)
+        _step_rows(out, a, b, t, dt, substeps, road, currents, polys, P)
+    return out
+
+
+def step(x, t, dt, substeps, road, currents, polys, P):
+    """HalfCarModel.step for all scenarios: RK4 from t to t + dt, currents (N, 2) held, on the
+    road tuple of model/roads.py; polys (2, 4) = the Bouc-Wen coefficient polynomials
+    alpha_poly, c_poly of eq. 5."""
+    n_chunks = _n_chunks(x.shape[0])
+    if n_chunks > 1:
+        return _step_chunks(x, float(t), dt, substeps, road, currents, polys, P, n_chunks)
+    return _step_loop(x, float(t), dt, substeps, road, currents, polys, P)
+
+
+@_jit
+def _sample_rows(x, a, b, t, road, currents, P, g, truth, clean):
+    ds = np.empty(x.shape[1])
+    for j in range(a, b):
+        sample_signals(x[j], t, _one(road, j), currents[j, 0], currents[j, 1], P, g, ds,
+                       truth[j], clean[j])
+
+
+@_jit
+def _sample_loop(x, t, road, currents, P, g):
+    truth = np.empty((x.shape[0], halfcar.N_TRUTH))
+    clean = np.empty((x.shape[0], halfcar.N_READINGS))
+    _sample_rows(x, 0, x.shape[0], t, road, currents, P, g, truth, clean)
+    return truth, clean
+
+
+@_jit_parallel
+def _sample_chunks(x, t, road, currents, P, g, n_chunks):
+    truth = np.empty((x.shape[0], halfcar.N_TRUTH))
+    clean = np.empty((x.shape[0], halfcar.N_READINGS))
+    for c in numba.prange(n_chunks):
+        a, b = _chunk(x.shape[0], n_chunks, c)
+        _sample_rows(x, a, b, t, road, currents, P, g, truth, clean)
+    return truth, clean
+
+
+def sample(x, t, road, currents, P, g):
+    """HalfCarModel.sample for all scenarios: truth (N, 24) and clean readings (N, 7)."""
+    n_chunks = _n_chunks(x.shape[0])
+    if n_chunks > 1:
+        return _sample_chunks(x, float(t), road, currents, P, g, n_chunks)
+    return _sample_loop(x, float(t), road, currents, P, g)
+
+
+# ------------------------------------------------------------------------------ controller
 readings_plausible = _jit(safety.readings_plausible)
 estimator_update = _jit(_rebind(estimator.estimator_update, select=select))
 estimates_of = _jit(estimator.estimates_of)

@@ -13,7 +13,7 @@ from mr_halfcar_ros.model.damper import (
     bouc_wen_force,
     bouc_wen_hysteresis_rate,
 )
-from mr_halfcar_ros.model.road import BumpTrain, road_accelerations, road_inputs
+from mr_halfcar_ros.model.roads import PlantRoad, wheel_accelerations, wheel_inputs
 from mr_halfcar_ros.params import ModelParams
 from mr_halfcar_ros.signals import GroundTruth, SensorReadings
 
@@ -98,25 +98,25 @@ def half_car_rhs(s: np.ndarray, z_rf: Elem, v_rf: Elem, z_rr: Elem, v_rr: Elem, 
                - F_r) / P.t_mr
 
 
-def rk4_step(s: np.ndarray, t: float, dt: float, substeps: int, omega: Elem, antiphase: Elem,
-             amplitude: float, alpha_f: Elem, c_f: Elem, alpha_r: Elem, c_r: Elem,
-             P: PlantConstants, k1: np.ndarray, k2: np.ndarray, k3: np.ndarray, k4: np.ndarray,
-             tmp: np.ndarray) -> None:
+def rk4_step(s: np.ndarray, t: float, dt: float, substeps: int, road: tuple, alpha_f: Elem,
+             c_f: Elem, alpha_r: Elem, c_r: Elem, P: PlantConstants, k1: np.ndarray,
+             k2: np.ndarray, k3: np.ndarray, k4: np.ndarray, tmp: np.ndarray) -> None:
     """Classical RK4, `substeps` steps from t to t + dt, currents held (their Bouc-Wen
-    coefficients given); updates s in place. k1..k4, tmp are work arrays shaped like s. The
-    element loops keep the compiled kernel free of temporary arrays (4x faster there)."""
+    coefficients given), on the road tuple `road` of model/roads.py; updates s in place.
+    k1..k4, tmp are work arrays shaped like s. The element loops keep the compiled kernel free
+    of temporary arrays (4x faster there)."""
     h = dt / substeps
-    z_rf, v_rf, z_rr, v_rr = road_inputs(t, omega, antiphase, amplitude)
+    z_rf, v_rf, z_rr, v_rr = wheel_inputs(t, road)
     for j in range(substeps):
         half_car_rhs(s, z_rf, v_rf, z_rr, v_rr, alpha_f, c_f, alpha_r, c_r, P, k1)
-        z_rf, v_rf, z_rr, v_rr = road_inputs(t + (j + 0.5) * h, omega, antiphase, amplitude)
+        z_rf, v_rf, z_rr, v_rr = wheel_inputs(t + (j + 0.5) * h, road)
         for i in range(N_STATE):
             tmp[i] = s[i] + (0.5 * h) * k1[i]
         half_car_rhs(tmp, z_rf, v_rf, z_rr, v_rr, alpha_f, c_f, alpha_r, c_r, P, k2)
         for i in range(N_STATE):
             tmp[i] = s[i] + (0.5 * h) * k2[i]
         half_car_rhs(tmp, z_rf, v_rf, z_rr, v_rr, alpha_f, c_f, alpha_r, c_r, P, k3)
-        z_rf, v_rf, z_rr, v_rr = road_inputs(t + (j + 1) * h, omega, antiphase, amplitude)
+        z_rf, v_rf, z_rr, v_rr = wheel_inputs(t + (j + 1) * h, road)
         for i in range(N_STATE):
             tmp[i] = s[i] + h * k3[i]
         half_car_rhs(tmp, z_rf, v_rf, z_rr, v_rr, alpha_f, c_f, alpha_r, c_r, P, k4)
@@ -124,17 +124,17 @@ def rk4_step(s: np.ndarray, t: float, dt: float, substeps: int, omega: Elem, ant
             s[i] = s[i] + (h / 6.0) * (k1[i] + 2.0 * (k2[i] + k3[i]) + k4[i])
 
 
-def sample_signals(s: np.ndarray, t: float, omega: Elem, antiphase: Elem, amplitude: float,
-                   i_f: Elem, i_r: Elem, P: PlantConstants, g: float, ds: np.ndarray,
-                   truth: np.ndarray, clean: np.ndarray) -> None:
+def sample_signals(s: np.ndarray, t: float, road: tuple, i_f: Elem, i_r: Elem,
+                   P: PlantConstants, g: float, ds: np.ndarray, truth: np.ndarray,
+                   clean: np.ndarray) -> None:
     """What a plant sample shows at state s, time t: the truth (GroundTruth field order) and the
     sensors' noise-free readings (SensorReadings order: specific force = acceleration + g at
     the body points above the axles (eq. 2) and at the wheels, gyro w_s, strokes z_mr). The
     accelerations come from eq. 1 at s and depend on the lagged forces F* only, not on the
     current, so the Bouc-Wen coefficients passed to half_car_rhs do not matter here.
     Scalars (compiled kernel) or rows of N scenarios, like half_car_rhs."""
-    z_rf, v_rf, z_rr, v_rr = road_inputs(t, omega, antiphase, amplitude)
-    a_rf, a_rr = road_accelerations(t, omega, antiphase, amplitude)
+    z_rf, v_rf, z_rr, v_rr = wheel_inputs(t, road)
+    a_rf, a_rr = wheel_accelerations(t, road)
     half_car_rhs(s, z_rf, v_rf, z_rr, v_rr, 0.0, 0.0, 0.0, 0.0, P, ds)
     z_s, phi, z_uf, z_ur, v_s, w_s, v_uf, v_ur = s[0], s[1], s[2], s[3], s[4], s[5], s[6], s[7]
     a_s, eps_s = ds[4], ds[5]
@@ -167,30 +167,29 @@ class HalfCarModel:
         self._kernels = (kernels.step, kernels.sample) if kernels is not None else None
         self.backend = "numba" if kernels is not None else "numpy"
 
-    def step(self, x: np.ndarray, t: float, dt: float, substeps: int, road: BumpTrain,
+    def step(self, x: np.ndarray, t: float, dt: float, substeps: int, road: PlantRoad,
              currents: np.ndarray) -> np.ndarray:
         """Advance x (N, 12) from t to t + dt with fixed RK4 substeps, currents (N, 2) held."""
         if self._kernels is not None:
-            return self._kernels[0](x, t, dt, substeps, road.omega, road.antiphase_f,
-                                    road.amplitude, currents, self._polys, self.P)
+            return self._kernels[0](x, t, dt, substeps, road.kernel_args, currents,
+                                    self._polys, self.P)
         alpha_bw, c_bw = bouc_wen_coefficients(currents, self.bw)
         s = x.T.copy()
         work = [np.empty_like(s) for _ in range(5)]
-        rk4_step(s, t, dt, substeps, road.omega, road.antiphase_f, road.amplitude,
-                 alpha_bw[:, 0], c_bw[:, 0], alpha_bw[:, 1], c_bw[:, 1], self.P, *work)
+        rk4_step(s, t, dt, substeps, road.kernel_args, alpha_bw[:, 0], c_bw[:, 0],
+                 alpha_bw[:, 1], c_bw[:, 1], self.P, *work)
         return np.ascontiguousarray(s.T)
 
-    def sample(self, x: np.ndarray, t: float, road: BumpTrain,
+    def sample(self, x: np.ndarray, t: float, road: PlantRoad,
                currents: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Truth (N, 24) and noise-free sensor readings (N, 7) at state x, time t
         (sample_signals)."""
         if self._kernels is not None:
-            return self._kernels[1](x, t, road.omega, road.antiphase_f, road.amplitude, currents,
-                                    self.P, self.g)
+            return self._kernels[1](x, t, road.kernel_args, currents, self.P, self.g)
         n = x.shape[0]
         truth, clean = np.empty((N_TRUTH, n)), np.empty((N_READINGS, n))
-        sample_signals(x.T, t, road.omega, road.antiphase_f, road.amplitude, currents[:, 0],
-                       currents[:, 1], self.P, self.g, np.empty((N_STATE, n)), truth, clean)
+        sample_signals(x.T, t, road.kernel_args, currents[:, 0], currents[:, 1], self.P,
+                       self.g, np.empty((N_STATE, n)), truth, clean)
         return truth.T, clean.T
 
 

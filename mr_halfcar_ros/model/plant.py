@@ -7,24 +7,25 @@ from types import ModuleType
 import numpy as np
 
 from mr_halfcar_ros.model.halfcar import N_STATE, HalfCarModel
-from mr_halfcar_ros.model.road import BumpTrain
+from mr_halfcar_ros.model.roads import PlantRoad
 from mr_halfcar_ros.model.sensors import SensorModel
 from mr_halfcar_ros.params import ModelParams
 from mr_halfcar_ros.signals import GroundTruth, SensorReadings
 
 
 class PlantSimulator:
-    """Half car + road + sensors. Per plant period k (t = k dt since the segment started):
+    """Half car + road (the bump train or tracks, model/roads.py) + sensors. Per plant period k
+    (t = k dt since the segment started):
     `sample()` gives the sensors' readings and the truth at t, `apply_currents()` sets the
     zero-order-held command, `advance()` integrates to t + dt. `kernels`: as for HalfCarModel
     (accel.backend.make_plant chooses them by name)."""
 
-    def __init__(self, params: ModelParams, road: BumpTrain,
+    def __init__(self, params: ModelParams, road: PlantRoad,
                  scenario_ids: np.ndarray | None = None,
                  kernels: ModuleType | None = None) -> None:
         self.params = params
         self.model = HalfCarModel(params, kernels)
-        self.n = road.frequency_hz.size
+        self.n = road.n
         self.sensors = SensorModel(params, self.n, scenario_ids)
         self.dt = params.timing.dt
         self.substeps = params.timing.substeps
@@ -32,10 +33,10 @@ class PlantSimulator:
         self.clipped = np.zeros(self.n, dtype=np.int64)     # commands outside [0, i_max] or NaN
         self.reset(road)
 
-    def reset(self, road: BumpTrain | None = None) -> None:
+    def reset(self, road: PlantRoad | None = None) -> None:
         """Back to rest at the start of a (new) segment."""
         if road is not None:
-            if road.frequency_hz.size != self.n:
+            if road.n != self.n:
                 raise ValueError("the number of scenarios cannot change on reset")
             self.road = road
         self.k = 0

@@ -73,6 +73,18 @@ class BumpTrain:
         self.rear_delay = np.where(self.antiphase, 0.5 / self.frequency_hz, 0.0)
         self.antiphase_f = self.antiphase.astype(float)
 
+    @property
+    def n(self) -> int:
+        return self.frequency_hz.size
+
+    @property
+    def kernel_args(self) -> tuple:
+        """The plant formulas' road (model/roads.py): kind 0 (this formula) for every scenario,
+        an unused one-point track."""
+        n, flat = self.n, np.zeros((1, 2))
+        return (np.zeros(n, dtype=np.int64), self.omega, self.antiphase_f, self.amplitude,
+                np.zeros(n, dtype=np.int64), np.ones(n), np.ones(n), 1.0, flat, flat, 1.0)
+
     def profile(self, t: float) -> RoadSample:
         """Road at time t (s) since the start of the segment."""
         z_f, v_f, a_f = bump_profile(t, self.omega, self.amplitude)
