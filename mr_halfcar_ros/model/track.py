@@ -15,6 +15,7 @@ compiles them with `select` and `as_index` rebound to scalar versions)."""
 from __future__ import annotations
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from mr_halfcar_ros.elementwise import Elem, select
 
@@ -72,8 +73,8 @@ class TrackRoad:
     (an ISO 8608 class scales its seed's unit profile) and a speed (m/s), all on one wheelbase.
     `kernel_args` is what the plant's formulas read (model/roads.py)."""
 
-    def __init__(self, tz: np.ndarray, ts: np.ndarray, dx: float, row, scale, speed,
-                 wheelbase: float) -> None:
+    def __init__(self, tz: np.ndarray, ts: np.ndarray, dx: float, row: ArrayLike,
+                 scale: ArrayLike, speed: ArrayLike, wheelbase: float) -> None:
         self.tz = np.ascontiguousarray(np.atleast_2d(np.asarray(tz, dtype=float)))
         self.ts = np.ascontiguousarray(np.atleast_2d(np.asarray(ts, dtype=float)))
         if self.tz.shape != self.ts.shape or self.tz.shape[1] < 2:

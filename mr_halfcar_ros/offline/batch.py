@@ -3,7 +3,7 @@ vectorised over a leading scenario axis, with the same plant and controller obje
 use."""
 from __future__ import annotations
 
-from collections.abc import Iterable, Sequence
+from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -13,6 +13,8 @@ from mr_halfcar_ros.accel.backend import make_plant, make_runtime
 from mr_halfcar_ros.control.runtime import ControllerRuntime
 from mr_halfcar_ros.model.plant import PlantSimulator
 from mr_halfcar_ros.model.road import BumpTrain
+from mr_halfcar_ros.model.roadspec import RoadSpec, track_road
+from mr_halfcar_ros.model.track import TrackRoad
 from mr_halfcar_ros.offline.evaluation import PHASES, SIGNALS, transmissibilities_from_sums
 from mr_halfcar_ros.params import ControllerParams, ModelParams
 from mr_halfcar_ros.signals import GroundTruth
@@ -22,11 +24,13 @@ from mr_halfcar_ros.signals import GroundTruth
 class Scenario:
     """One sweep point: a controller configuration, a phase and a bump frequency. `seed` picks
     the sensor-noise stream (with the model's sensors.seed), so a scenario reads the same noise
-    whatever batch it runs in, and every controller meets the same noise by default."""
+    whatever batch it runs in, and every controller meets the same noise by default. `road`
+    (model/roadspec.py): another road than the bump train (phase and frequency then unused)."""
     controller: ControllerParams
     phase: str
     frequency_hz: float
     seed: int = 0
+    road: RoadSpec | None = None
 
     def __post_init__(self) -> None:
         if self.phase not in PHASES:
@@ -55,16 +59,24 @@ def sample_counts(mp: ModelParams, dwell: float, eval_window: float) -> tuple[in
     return n_samples, n_samples - int(round(eval_window / mp.timing.dt))
 
 
-def prepare(scenarios: Sequence[Scenario], mp: ModelParams
+def prepare(scenarios: Sequence[Scenario], mp: ModelParams, duration: float = 0.0
             ) -> tuple[list[int], list[Scenario], PlantSimulator,
                        list[tuple[slice, ControllerRuntime]]]:
     """The batch's plant and controller runtimes. Scenarios are sorted into contiguous groups
-    per controller configuration (each group's runtime works on views); returns (order, the
+    per controller configuration (each group's runtime works on views); roads other than the
+    bump train are built for `duration` s (model/roadspec.track_road); returns (order, the
     sorted scenarios, the PlantSimulator, [(slice, ControllerRuntime)])."""
     order = sorted(range(len(scenarios)), key=lambda j: repr(scenarios[j].controller))
     ordered = [scenarios[j] for j in order]
-    road = BumpTrain([s.frequency_hz for s in ordered], [s.phase == "anti" for s in ordered],
-                     mp.road.amplitude)
+    road: BumpTrain | TrackRoad
+    if all(s.road is None or s.road.kind == "bumps" for s in ordered):
+        road = BumpTrain([s.frequency_hz for s in ordered], [s.phase == "anti" for s in ordered],
+                         mp.road.amplitude)
+    elif any(s.road is None or s.road.kind == "bumps" for s in ordered):
+        raise ValueError("a batch drives either the bump train or other roads, not both")
+    else:
+        road = track_road([s.road for s in ordered if s.road is not None], duration,
+                          mp.vehicle.L_f + mp.vehicle.L_r)
     plant = make_plant(mp, road, scenario_ids=np.array([s.seed for s in ordered]))
     groups: list[tuple[slice, ControllerRuntime]] = []
     start = 0
@@ -78,17 +90,20 @@ def prepare(scenarios: Sequence[Scenario], mp: ModelParams
 
 def run_batch(scenarios: Sequence[Scenario], mp: ModelParams, dwell: float = 8.0,
               eval_window: float = 4.0, record: Sequence[str] = (), progress: bool = False,
-              desc: str = "sweep", replay: np.ndarray | None = None) -> BatchResult:
+              desc: str = "sweep", replay: np.ndarray | None = None,
+              observe: Callable[[np.ndarray], None] | None = None) -> BatchResult:
     """Simulate every scenario from rest for `dwell` s and evaluate eq. 20-23 over the last
     `eval_window` s. Scenarios sharing a controller configuration share one controller object.
     `replay` (n_samples, N, 2), e.g. the recorded i_f, i_r of an earlier run, drives the plant
-    open loop with those currents instead of the controllers."""
+    open loop with those currents instead of the controllers. `observe(truth)` is called at
+    every sample with the (N, 24) truth in the caller's order (streamed metrics)."""
     if not scenarios:
         raise ValueError("no scenarios")
     if not 0 < eval_window <= dwell:
         raise ValueError("need 0 < eval_window <= dwell")
     n_samples, k_eval = sample_counts(mp, dwell, eval_window)
-    order, ordered, plant, groups = prepare(scenarios, mp)
+    order, ordered, plant, groups = prepare(scenarios, mp, dwell)
+    inverse = np.argsort(order)           # back to the caller's order
     sums = {name: np.zeros(len(ordered)) for name in SIGNALS}
     traces = {name: np.empty((n_samples, len(ordered))) for name in record}
     currents = np.zeros((len(ordered), 2))
@@ -96,6 +111,8 @@ def run_batch(scenarios: Sequence[Scenario], mp: ModelParams, dwell: float = 8.0
     for k in range(n_samples):
         readings, truth_m = plant.sample_arrays()
         truth = GroundTruth.from_matrix(truth_m)
+        if observe is not None:
+            observe(truth_m[inverse])
         for name in record:
             traces[name][k] = getattr(truth, name)
         if k >= k_eval:
@@ -115,7 +132,6 @@ def run_batch(scenarios: Sequence[Scenario], mp: ModelParams, dwell: float = 8.0
             bar.update(100)
     if bar is not None:
         bar.close()
-    inverse = np.argsort(order)           # back to the caller's order
     T = {name: val[inverse] for name, val in transmissibilities_from_sums(sums).items()}
     return BatchResult(list(scenarios), T, plant.clipped[inverse],
                        {name: tr[:, inverse] for name, tr in traces.items()}, mp.timing.dt)

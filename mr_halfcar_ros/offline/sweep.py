@@ -34,6 +34,8 @@ from mr_halfcar_ros.offline.results import (
     write_indices_csv,
     write_transmissibility_csv,
 )
+from mr_halfcar_ros.offline.roadsweep.options import add_road_arguments
+from mr_halfcar_ros.offline.roadsweep.run import road_sweep
 from mr_halfcar_ros.params import (
     ALGORITHMS,
     ControllerParams,
@@ -96,6 +98,7 @@ def build_parser() -> argparse.ArgumentParser:
                         "e.g. --set g_f=1500; applied after --params-file, to every controller "
                         "(the algorithm itself comes from --controllers)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
+    add_road_arguments(p)
     return p
 
 
@@ -125,6 +128,10 @@ def main(argv: Sequence[str] | None = None) -> int:
 def _sweep(argv: Sequence[str] | None) -> int:
     args = build_parser().parse_args(argv)
     algorithms = _parse_list(args.controllers, ALGORITHMS, "--controllers")
+    if args.road != "bumps":            # ISO 8608 roads, obstacles, profiles: offline/roadsweep
+        base = load_controller_params(args.params_file, overrides=_parse_set(args.sets))
+        return road_sweep(args, _configs(algorithms, base, args.ideal_sensing),
+                          load_model_params(args.model_params))
     phases = _parse_list(args.phases, PHASES, "--phases")
     freqs = parse_freqs(args.freqs)
     if not any(1.0 - 1e-9 <= f <= 10.0 + 1e-9 for f in freqs):
