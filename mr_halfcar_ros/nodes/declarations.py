@@ -7,6 +7,7 @@ from __future__ import annotations
 from functools import cache
 
 from mr_halfcar_ros.nodes.parameters import Param, names, positive_floats
+from mr_halfcar_ros.nodes.road_params import ROAD_TABLE
 from mr_halfcar_ros.params import (
     ControllerParams,
     describe,
@@ -60,6 +61,7 @@ def plant_table() -> tuple[Param, ...]:
               "up to this many periods late catches up; later, the plant slips whole control "
               "periods)", lo=1, hi=100),
         MODEL_FILE,
+        *ROAD_TABLE,
     )
 
 

@@ -2,9 +2,10 @@
 ground truth, holding the last current command (zero-order hold).
 
 Excitation program (parameters): `frequencies` x one `phase`, each segment `dwell` s long and
-starting from rest. A segment is announced on the segment topic, stamped with its start on the
-global ROS time line (which keeps running across segments); segment-local time k*dt drives the
-road.
+starting from rest; with `road` other than bumps (nodes/road_params.py), every segment drives
+that road at `speed` instead. A segment is announced on the segment topic, stamped with its
+start on the global ROS time line (which keeps running across segments); segment-local time
+k*dt drives the road.
 
 Modes (`mode`, read-only; the scheduling itself is `nodes.scheduler`, this node wires it to rclpy)
 - `lockstep` (deterministic, faster than real time): the plant is the clock. It publishes /clock
@@ -39,7 +40,8 @@ from rclpy.node import Node
 from mr_halfcar_ros.accel.backend import backend_name, kernels_for, make_plant
 from mr_halfcar_ros.contract import SENSOR_TOPICS
 from mr_halfcar_ros.model.road import BumpTrain
-from mr_halfcar_ros.nodes import declarations, parameters, process
+from mr_halfcar_ros.model.roadspec import check_duration, track_road
+from mr_halfcar_ros.nodes import declarations, parameters, process, road_params
 from mr_halfcar_ros.nodes.codec import SensorCodec, clock_cdr, codec
 from mr_halfcar_ros.nodes.diagnostics import PeriodStats, Stats, diagnostic_array, latency_summary
 from mr_halfcar_ros.nodes.endpoints import publisher, subscription
@@ -83,6 +85,10 @@ class PlantNode(Node):
         reason = realtime_backend_refusal(self.mode, p["backend"], self.backend)
         if reason is not None:
             raise ValueError(reason)
+        self.wheelbase = self.mp.vehicle.L_f + self.mp.vehicle.L_r
+        for reason in road_params.road_problems(p.__getitem__, dict(p), self.wheelbase,
+                                                float(p["dwell"])):
+            raise ValueError(reason)
         # the one plant of the node (compiled and warmed here); each segment resets it to rest
         self.sim = make_plant(self.mp, BumpTrain([1.0], [False], 0.3), backend=self.backend)
         self.sim.sample()
@@ -112,6 +118,7 @@ class PlantNode(Node):
         self.control_pub_wall: dict[int, int] = {}   # stamp -> wall ns of publication
         self._signal_columns = [(name, GroundTruth.names().index(name)) for name in SIGNALS]
         self.sums: dict[str, np.ndarray] = {}
+        self.seg_road = None
         self.k_eval = 0
         self.seg_clipped0 = 0
         self.clipped_total = 0
@@ -182,6 +189,8 @@ class PlantNode(Node):
             ev = values.get("eval_window", self.get_parameter("eval_window").value)
             if not 0 < ev <= dwell:
                 reasons.append(f"eval_window = {ev} must be in (0, dwell = {dwell}]")
+            reasons += road_params.road_problems(lambda n: self.get_parameter(n).value, values,
+                                                 self.wheelbase, float(dwell))
         return SetParametersResult(successful=not reasons, reason="; ".join(reasons))
 
     def _apply(self, params) -> None:
@@ -204,7 +213,11 @@ class PlantNode(Node):
             raise ValueError(f"eval_window = {ev} must be in (0, dwell = {dwell}]")
         for reason in parameters.problems(self.table, {"frequencies": g("frequencies")}):
             raise ValueError(reason)
-        return make_program(list(g("frequencies")), g("phase"), dwell, ev, float(g("amplitude")))
+        road = road_params.road_spec(g)
+        if road is not None:
+            check_duration(road, dwell, self.wheelbase)
+        return make_program(list(g("frequencies")), g("phase"), dwell, ev, float(g("amplitude")),
+                            road=road)
 
     # ------------------------------------------------------------------ program control
     def begin(self, program: list[Segment] | None = None) -> None:
@@ -281,7 +294,12 @@ class PlantNode(Node):
             self.on_segment_start(seg)
         # from rest; the sensor noise stream restarts too (stream 0 = batch Scenario's default
         # seed: every segment, and so every controller, meets the same noise)
-        self.sim.reset(BumpTrain([seg.frequency_hz], [seg.antiphase], seg.amplitude))
+        # the `road` parameter drives every segment of a program that does not name its own
+        road = seg.road if seg.road is not None else road_params.road_spec(
+            lambda n: self.get_parameter(n).value)
+        self.seg_road = road
+        self.sim.reset(BumpTrain([seg.frequency_hz], [seg.antiphase], seg.amplitude)
+                       if road is None else track_road([road], seg.dwell, self.wheelbase))
         self.seg_clipped0 = int(self.sim.clipped.sum())
         self.k_eval = self._n_samples(seg.dwell) - self._n_samples(seg.eval_window)
         self.sums = {name: np.zeros(1) for name in SIGNALS}
@@ -298,6 +316,9 @@ class PlantNode(Node):
         res = {"index": seg.index, "frequency_hz": seg.frequency_hz, "phase": seg.phase,
                **{k: float(v[0]) for k, v in T.items()},
                "clipped": int(self.sim.clipped.sum()) - self.seg_clipped0, "seed": 0}
+        if self.seg_road is not None:
+            res |= {"road": self.seg_road.kind, "road_class": self.seg_road.road_class,
+                    "speed": self.seg_road.speed, "road_seed": self.seg_road.seed}
         self.results.append(res)
         self.get_logger().debug(f"segment {seg.index} done: " + ", ".join(
             f"{k} {res[k]:.4g}" for k in T))

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+from mr_halfcar_ros.model.roadspec import RoadSpec
+
 
 @dataclass(frozen=True)
 class Segment:
@@ -13,6 +15,7 @@ class Segment:
     amplitude: float
     dwell: float
     eval_window: float
+    road: RoadSpec | None = None       # None: the bump train of frequency_hz, antiphase
 
     @property
     def phase(self) -> str:
@@ -20,11 +23,12 @@ class Segment:
 
 
 def make_program(freqs, phase: str, dwell: float, eval_window: float, amplitude: float,
-                 first_index: int = 0) -> list[Segment]:
+                 first_index: int = 0, road: RoadSpec | None = None) -> list[Segment]:
+    """One segment per frequency; with `road`, each drives that road instead."""
     if phase not in ("in", "anti"):
         raise ValueError(f"phase must be 'in' or 'anti', not {phase!r}")
     return [Segment(first_index + j, float(f), phase == "anti", float(amplitude), float(dwell),
-                    float(eval_window)) for j, f in enumerate(freqs)]
+                    float(eval_window), road) for j, f in enumerate(freqs)]
 
 
 def realtime_backend_refusal(mode: str, requested: str, resolved: str) -> str | None:

@@ -35,7 +35,9 @@ def run_roads(configs: Sequence[tuple[str, ControllerParams]], specs: Sequence[R
     labels = [label for label, _ in configs for _ in specs]
     scenarios = [Scenario(cp, "in", 0.0, 0, road=s) for _, cp in configs for s in specs]
     travel = configs[0][1].damper_travel
-    metrics = RunMetrics(mp.vehicle, len(scenarios), mp.timing.plant_rate_hz, travel)
+    fs = mp.timing.plant_rate_hz
+    metrics = RunMetrics(mp.vehicle, len(scenarios), fs, travel,
+                         psd_segment=max(min(2048, int(round(duration * fs))), 16))
     t0 = time.perf_counter()
     result = run_batch(scenarios, mp, dwell=duration, eval_window=duration, progress=progress,
                        desc="roads", observe=metrics.add)
