@@ -4,6 +4,10 @@ All controllers x phases x frequencies run as ONE vectorised `run_batch`; the pa
 reference (label `passive_0A`) is always added for the quality indices. Writes
 transmissibility.csv, indices.csv, transmissibility_in.png, transmissibility_anti.png and
 indices.png into --out, and prints the J table and the throughput.
+
+With `--road` other than bumps (ISO 8608 roads at speed, single obstacles, measured profiles)
+it runs every controller over those instead and writes the ride metrics: offline/roadsweep,
+docs/roads.md.
 """
 from __future__ import annotations
 
