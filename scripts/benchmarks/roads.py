@@ -61,9 +61,10 @@ def main():
             for name, extra in (('bumps', []), ('roads', roads)):
                 r = run_cli(extra, os.path.join(tmp, f'{name}{i}'))
                 res[name].append(r)
-                print(f'{name} run {i + 1}: {r["n"]} scenarios, run_batch {r["batch_wall_s"]:.1f} '
-                      f's, {r["rate"]:.1f} scenario-s per wall-s, process {r["process_wall_s"]:.1f}'
-                      f' s, peak RSS {r["peak_rss_mb"]:.0f} MB', flush=True)
+                print(f'{name} run {i + 1}: {r["n"]} scenarios, run_batch '
+                      f'{r["batch_wall_s"]:.1f} s, {r["rate"]:.1f} scenario-s per wall-s, '
+                      f'process {r["process_wall_s"]:.1f} s, peak RSS {r["peak_rss_mb"]:.0f} MB',
+                      flush=True)
     med = {k: benchlib.median([r['rate'] for r in v]) for k, v in res.items()}
     rss = max(r['peak_rss_mb'] for r in res['roads'])
     ratio = med['roads'] / med['bumps']
