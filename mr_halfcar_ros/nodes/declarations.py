@@ -12,6 +12,7 @@ from mr_halfcar_ros.control import registry
 from mr_halfcar_ros.control.interface import LawParam
 from mr_halfcar_ros.nodes import health
 from mr_halfcar_ros.nodes.parameters import Param, names, positive_floats
+from mr_halfcar_ros.nodes.road_params import ROAD_TABLE
 from mr_halfcar_ros.params import (
     ControllerParams,
     describe,
@@ -66,6 +67,7 @@ def plant_table() -> tuple[Param, ...]:
               "periods)", lo=1, hi=100),
         MODEL_FILE,
         *health.TABLE,
+        *ROAD_TABLE,
     )
 
 
