@@ -36,6 +36,7 @@ setup(
             'mr-halfcar-run = mr_halfcar_ros.nodes.graph:main',
             'mr-halfcar-analyze = mr_halfcar_ros.offline.analyze:main',
             'mr-halfcar-reproduce = mr_halfcar_ros.offline.reproduce:main',
+            'mr-halfcar-montecarlo = mr_halfcar_ros.offline.montecarlo.cli:main',
         ],
     },
 )

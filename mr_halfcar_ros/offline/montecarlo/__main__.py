@@ -1,0 +1,5 @@
+import sys
+
+from mr_halfcar_ros.offline.montecarlo.cli import main
+
+sys.exit(main())
