@@ -1,0 +1,179 @@
+"""mr-halfcar-montecarlo: the uncertainty file's checks, the draws, and the Dask runs (a real
+2-worker LocalCluster): bit-for-bit the plain in-process result, also after a worker process is
+killed in the middle of a chunk."""
+import csv
+import os
+import signal
+import socket
+import threading
+
+import numpy as np
+import pytest
+import yaml
+from distributed.diagnostics.plugin import SchedulerPlugin
+
+from mr_halfcar_ros.offline.montecarlo import execute
+from mr_halfcar_ros.offline.montecarlo.cli import main
+from mr_halfcar_ros.offline.montecarlo.sampling import draw, make_samples, unit_samples
+from mr_halfcar_ros.offline.montecarlo.spec import parse_experiment
+from mr_halfcar_ros.offline.montecarlo.work import make_plan
+from mr_halfcar_ros.params import load_controller_params, load_model_params
+
+SMALL = {
+    "samples": 4, "seed": 7, "method": "sobol", "controllers": ["skyhook"],
+    "phases": ["in", "anti"],
+    "excitation": {"freqs": "1.5:2.5:1.0", "dwell": 1.0, "eval_window": 0.5},
+    "parameters": {
+        "vehicle.m_s": {"dist": "uniform", "low": 300.0, "high": 400.0},
+        "vehicle.k_uf": {"dist": "normal", "mean": 169000.0, "std": 8000.0},
+        "bouc_wen.c_poly": {"dist": "truncnorm", "mean": 1.0, "std": 0.05,
+                            "low": 0.9, "high": 1.1},
+        "sensors.accel_noise_std": {"dist": "uniform", "low": 0.0, "high": 0.05},
+    },
+}
+MP = load_model_params()
+
+
+def _write(tmp_path, data, name="u.yaml"):
+    path = tmp_path / name
+    path.write_text(yaml.safe_dump(data))
+    return str(path)
+
+
+def _with(**changes):
+    data = yaml.safe_load(yaml.safe_dump(SMALL))
+    for key, value in changes.items():
+        if key.startswith("p:"):
+            data["parameters"][key[2:]] = value
+        else:
+            data[key] = value
+    return data
+
+
+@pytest.mark.parametrize("data, extra, message", [
+    (_with(**{"p:vehicle.m_sprung": {"dist": "uniform", "low": 1.0, "high": 2.0}}), [],
+     "unknown parameter 'vehicle.m_sprung'"),
+    (_with(**{"p:tyre.k": {"dist": "uniform", "low": 1.0, "high": 2.0}}), [],
+     "unknown parameter 'tyre.k'"),
+    (_with(**{"p:vehicle.m_s": {"dist": "uniform", "low": -10.0, "high": 400.0}}), [],
+     "outside the allowed range (> 0)"),
+    (_with(**{"p:vehicle.k_sf": {"dist": "normal", "mean": 100.0, "std": 50.0}}), [],
+     "outside the allowed range (>= 0)"),
+    (_with(**{"p:vehicle.alpha_mr_f_deg": {"dist": "uniform", "low": 60.0, "high": 95.0}}), [],
+     "outside the allowed range (<= 90)"),
+    (_with(**{"p:vehicle.m_s": {"dist": "lognormal", "mean": 1.0, "std": 1.0}}), [],
+     "unknown distribution 'lognormal'"),
+    (_with(**{"p:bouc_wen.alpha_poly": {"dist": "normal", "mean": 1.0, "std": 0.5}}), [],
+     "scale factor reaches"),
+    (_with(**{"p:timing.substeps": {"dist": "uniform", "low": 1.0, "high": 8.0}}), [],
+     "timing parameters cannot be uncertain"),
+    (_with(samples=0), [], "samples = 0"),
+    (_with(samples=-3), [], "samples = -3"),
+    (SMALL, ["--samples", "0"], "--samples = 0"),
+    (_with(method="random"), [], "method = 'random'"),
+])
+def test_bad_input_is_one_line_exit_2_nothing_written(tmp_path, capsys, data, extra, message):
+    out = tmp_path / "out"
+    rc = main([_write(tmp_path, data), "--out", str(out), "--scheduler", "none", "--quiet",
+               *extra])
+    err = capsys.readouterr().err
+    assert rc == 2
+    assert err.startswith("error: ") and err.count("\n") == 1, err
+    assert message in err
+    assert not out.exists()
+
+
+def test_unreachable_scheduler_is_one_line_exit_2_nothing_written(tmp_path, capsys):
+    with socket.socket() as s:          # a port nobody listens on
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    out = tmp_path / "out"
+    rc = main([_write(tmp_path, SMALL), "--out", str(out), "--quiet",
+               "--scheduler", f"tcp://127.0.0.1:{port}", "--timeout", "1"])
+    err = capsys.readouterr().err
+    assert rc == 2 and err.count("\n") == 1 and "cannot reach the Dask scheduler" in err, err
+    assert not out.exists()
+
+
+def test_draws_are_seeded_inside_their_support_and_stratified():
+    exp = parse_experiment(SMALL, MP)
+    a, b = draw(exp), draw(exp)
+    assert np.array_equal(a, b)
+    assert not np.array_equal(a, draw(parse_experiment(_with(seed=8), MP)))
+    assert np.array_equal(draw(exp, 8)[:4], a)          # Sobol: N samples prefix N' > N
+    for j, d in enumerate(exp.parameters):
+        lo, hi = d.support
+        assert np.all((lo <= a[:, j]) & (a[:, j] <= hi))
+    u = unit_samples("lhs", 3, 10, seed=1)              # one point per 1/N stratum
+    assert all(sorted(np.floor(u[:, j] * 10).astype(int)) == list(range(10)) for j in range(3))
+    s = make_samples(exp, MP)[1]
+    assert s.mp.vehicle.m_s == a[1, 0] and s.mp.vehicle.k_uf == a[1, 1]
+    assert s.mp.bouc_wen.c_poly == tuple(c * a[1, 2] for c in MP.bouc_wen.c_poly)
+    assert s.mp.bouc_wen.alpha_poly == MP.bouc_wen.alpha_poly
+
+
+def test_dask_run_is_bit_identical_to_the_plain_run(tmp_path):
+    path = _write(tmp_path, SMALL)
+    plain, dask = tmp_path / "plain", tmp_path / "dask"
+    assert main([path, "--out", str(plain), "--scheduler", "none", "--chunk", "3",
+                 "--quiet", "--no-plots"]) == 0
+    assert main([path, "--out", str(dask), "--workers", "2", "--chunk", "1", "--quiet"]) == 0
+    for name in ("samples.csv", "percentiles.csv", "sensitivity.csv"):
+        assert (plain / name).read_bytes() == (dask / name).read_bytes(), name
+    assert (dask / "ecdf.png").stat().st_size > 0 and (dask / "sensitivity.png").exists()
+    with (plain / "samples.csv").open() as fh:
+        rows = list(csv.DictReader(fh))
+    assert [int(r["sample"]) for r in rows] == [0, 0, 1, 1, 2, 2, 3, 3]
+    assert len({r["J_vs"] for r in rows}) == 8          # every vehicle and phase differs
+    j_vs = np.array([float(r["J_vs"]) for r in rows if r["phase"] == "in"])
+    with (plain / "percentiles.csv").open() as fh:
+        p = next(r for r in csv.DictReader(fh) if r["phase"] == "in" and r["index"] == "J_vs")
+    assert float(p["p50"]) == float(np.median(j_vs)) and int(p["n"]) == 4
+
+
+class _Watch(SchedulerPlugin):
+    """Sees, in the scheduler, each chunk task sent to a worker and each worker removed."""
+    def __init__(self, scheduler):
+        self.scheduler = scheduler
+        self.processing = []                # (key, worker address)
+        self.removed = []
+        self.first = threading.Event()
+
+    def transition(self, key, start, finish, *args, **kwargs):
+        if finish == "processing" and str(key).startswith(execute.KEY_PREFIX):
+            self.processing.append((key, self.scheduler.tasks[key].processing_on.address))
+            self.first.set()
+
+    def remove_worker(self, scheduler, worker, **kwargs):
+        self.removed.append(worker)
+
+
+def test_a_killed_worker_is_rerun_and_the_result_is_identical():
+    exp = parse_experiment(SMALL, MP)
+    samples = make_samples(exp, MP)
+    plan = make_plan(exp.controllers, load_controller_params(), exp.phases, exp.freqs,
+                     exp.dwell, exp.eval_window)
+    expected = execute.run_plain(samples, plan, size=2)
+    got, failed = [], []
+    with execute.local_cluster(2) as client:
+        assert set(client.run(lambda: os.environ["NUMBA_NUM_THREADS"]).values()) == {"1"}
+        pids = client.run(os.getpid)
+        watch = _Watch(client.cluster.scheduler)
+        client.cluster.scheduler.add_plugin(watch, name="montecarlo-test-watch")
+
+        def run():
+            try:
+                got.extend(execute.run_dask(client, samples, plan, size=1))
+            except BaseException as exc:    # noqa: BLE001 - reported by the assert below
+                failed.append(exc)
+
+        runner = threading.Thread(target=run)
+        runner.start()
+        assert watch.first.wait(120), "no chunk was ever sent to a worker"
+        key, victim = watch.processing[0]
+        os.kill(pids[victim], signal.SIGKILL)   # the worker process, mid-chunk
+        runner.join(300)
+        assert not runner.is_alive() and not failed, failed
+    assert victim in watch.removed
+    assert [k for k, _ in watch.processing].count(key) >= 2     # the lost chunk ran again
+    assert got == expected
