@@ -10,8 +10,11 @@ distributions, each a sweep of skyhook + the passive 0 A reference x 2 phases x 
 2. Dask, a LocalCluster of 1 worker process (1 thread): Dask's overhead = 2 / 1 - 1;
 3. Dask, a LocalCluster of 2 worker processes: the speed-up 1 -> 2 workers = 2 / 3.
 Each cluster's workers are warmed first (imports, numba cache load: a worker's first chunk
-pays ~2-5 s otherwise, once per worker process); the cluster start is printed apart. The
-three results must be identical (bit for bit). The median over --repeat runs is printed.
+pays ~2-5 s otherwise, once per worker process); the cluster start is not timed. The three
+run in turn --repeat times (so a change of the machine's load hits all three alike); the best
+and the median are printed. The results must be identical (bit for bit) to the plain run. The CPU
+time of all processes (client with its in-process scheduler, and workers) is printed too: on a
+shared machine it shows Dask's cost when the wall clock cannot.
 """
 import argparse
 import os
@@ -55,37 +58,46 @@ def main() -> int:
           f"{plan.dwell:g} s = {work:g} scenario-s, repeat {args.repeat} (median)")
 
     run_chunk(samples[:1], warm)
-    plain = []
-    for _ in range(args.repeat):
-        t0 = time.perf_counter()
-        reference = run_chunk(samples, plan)
-        plain.append(time.perf_counter() - t0)
-    t_plain = benchlib.median(plain)
-    print(f"  plain run_batch loop, 1 process     : {t_plain:7.2f} s")
-
-    times = {}
-    for workers in (1, 2):
-        t0 = time.perf_counter()
-        with execute.local_cluster(workers) as client:
-            start = time.perf_counter() - t0
+    with execute.local_cluster(1) as one, execute.local_cluster(2) as two:
+        clients = {1: one, 2: two}
+        for client in clients.values():
             client.run(run_chunk, samples[:1], warm)
-            size = execute.chunk_size(len(samples), workers)
-            runs = []
-            for _ in range(args.repeat):
-                t0 = time.perf_counter()
-                got = execute.run_dask(client, samples, plan, size)
-                runs.append(time.perf_counter() - t0)
+        sizes = {w: execute.chunk_size(len(samples), w) for w in clients}
+        times: dict[object, list[float]] = {"plain": [], 1: [], 2: []}
+        cpu: dict[object, list[float]] = {"plain": [], 1: [], 2: []}
+        reference = run_chunk(samples, plan)
+        for _ in range(args.repeat):       # interleaved: a load change hits all three alike
+            t0, c0 = time.perf_counter(), time.process_time()
+            run_chunk(samples, plan)
+            times["plain"].append(time.perf_counter() - t0)
+            cpu["plain"].append(time.process_time() - c0)
+            for w, client in clients.items():
+                w0 = sum(client.run(time.process_time).values())
+                t0, c0 = time.perf_counter(), time.process_time()
+                got = execute.run_dask(client, samples, plan, sizes[w])
+                times[w].append(time.perf_counter() - t0)
+                cpu[w].append(time.process_time() - c0       # client + in-process scheduler
+                              + sum(client.run(time.process_time).values()) - w0)
                 if got != reference:
                     print("  RESULTS DIFFER from the plain run", file=sys.stderr)
                     return 1
-        times[workers] = benchlib.median(runs)
-        print(f"  Dask LocalCluster, {workers} worker(s), chunk {size:2d}: {times[workers]:7.2f} s"
-              f"   (cluster start {start:.1f} s, not included)")
-    print(f"  Dask overhead, 1 worker vs plain    : {100 * (times[1] / t_plain - 1):+6.1f} %"
-          f"   (target <= 10 %)")
-    print(f"  speed-up 1 -> 2 workers             : {times[1] / times[2]:6.2f} x"
-          f"   (target >= 1.7 x)")
-    print(f"  speed-up plain -> 2 workers         : {t_plain / times[2]:6.2f} x")
+    t = {k: (min(v), benchlib.median(v)) for k, v in times.items()}
+    print("                                         best    median")
+    print(f"  plain run_batch loop, 1 process     : {t['plain'][0]:6.2f} s {t['plain'][1]:6.2f} s")
+    for w in (1, 2):
+        print(f"  Dask LocalCluster, {w} worker(s), chunk {sizes[w]:2d}: {t[w][0]:6.2f} s "
+              f"{t[w][1]:6.2f} s")
+    print(f"  (workers warmed first; cluster start not included)  loadavg after: "
+          f"{' '.join(f'{x:.2f}' for x in os.getloadavg())}")
+    for i, what in ((0, "best"), (1, "median")):
+        overhead = 100 * (t[1][i] / t["plain"][i] - 1)
+        print(f"  {what:6s}: Dask overhead 1 worker vs plain {overhead:+6.1f} %"
+              f" (target <= 10 %), speed-up 1 -> 2 workers {t[1][i] / t[2][i]:5.2f} x"
+              f" (target >= 1.7 x), plain -> 2 workers {t['plain'][i] / t[2][i]:5.2f} x")
+    c = {k: benchlib.median(v) for k, v in cpu.items()}
+    print(f"  CPU time (median; all processes: client, scheduler, workers): plain "
+          f"{c['plain']:.2f} s, 1 worker {c[1]:.2f} s ({100 * (c[1] / c['plain'] - 1):+.1f} %), "
+          f"2 workers {c[2]:.2f} s ({100 * (c[2] / c['plain'] - 1):+.1f} %)")
     print("  results: identical to the plain run, bit for bit, in every Dask run")
     return 0
 

@@ -98,10 +98,11 @@ def run_dask(client: Any, samples: Sequence[Sample], plan: Plan, size: int,
 @contextmanager
 def local_cluster(n_workers: int) -> Iterator[Any]:
     """A Client on an in-process LocalCluster: n single-threaded worker processes, numba
-    single-threaded in each, on 127.0.0.1 with no dashboard."""
+    single-threaded in each, on 127.0.0.1; its HTTP server (the dashboard, where bokeh is
+    installed) on a free port, so that several runs on one machine do not fight for 8787."""
     from distributed import Client, LocalCluster
     with LocalCluster(n_workers=n_workers, threads_per_worker=1, processes=True,
-                      host="127.0.0.1", dashboard_address=None, env=dict(WORKER_ENV),
+                      host="127.0.0.1", dashboard_address=":0", env=dict(WORKER_ENV),
                       silence_logs=logging.ERROR) as cluster, Client(cluster) as client:
         yield client
 
