@@ -95,6 +95,21 @@ def test_unreachable_scheduler_is_one_line_exit_2_nothing_written(tmp_path, caps
     assert not out.exists()
 
 
+def test_parquet_is_written_when_pyarrow_is_there_else_refused(tmp_path, capsys):
+    out = tmp_path / "out"
+    args = [_write(tmp_path, _with(samples=1)), "--out", str(out), "--scheduler", "none",
+            "--quiet", "--no-plots", "--format", "parquet"]
+    try:
+        import pyarrow.parquet as pq
+    except ImportError:
+        assert main(args) == 2
+        assert "needs pyarrow" in capsys.readouterr().err and not out.exists()
+        return
+    assert main(args) == 0
+    table = pq.read_table(out / "samples.parquet").to_pydict()
+    assert table["controller"] == ["skyhook", "skyhook"] and table["phase"] == ["in", "anti"]
+
+
 def test_draws_are_seeded_inside_their_support_and_stratified():
     exp = parse_experiment(SMALL, MP)
     a, b = draw(exp), draw(exp)
@@ -148,7 +163,7 @@ class _Watch(SchedulerPlugin):
         self.removed.append(worker)
 
 
-def test_a_killed_worker_is_rerun_and_the_result_is_identical():
+def test_a_killed_worker_is_rerun_and_the_result_is_identical(tmp_path):
     exp = parse_experiment(SMALL, MP)
     samples = make_samples(exp, MP)
     plan = make_plan(exp.controllers, load_controller_params(), exp.phases, exp.freqs,
@@ -174,6 +189,14 @@ def test_a_killed_worker_is_rerun_and_the_result_is_identical():
         os.kill(pids[victim], signal.SIGKILL)   # the worker process, mid-chunk
         runner.join(300)
         assert not runner.is_alive() and not failed, failed
+        # the same cluster as a running one (--scheduler ADDR), against the plain command
+        path = _write(tmp_path, SMALL)
+        assert main([path, "--out", str(tmp_path / "remote"), "--quiet", "--no-plots",
+                     "--scheduler", client.scheduler.address]) == 0
+    assert main([path, "--out", str(tmp_path / "plain"), "--quiet", "--no-plots",
+                 "--scheduler", "none"]) == 0
+    assert ((tmp_path / "remote" / "samples.csv").read_bytes()
+            == (tmp_path / "plain" / "samples.csv").read_bytes())
     assert victim in watch.removed
     assert [k for k, _ in watch.processing].count(key) >= 2     # the lost chunk ran again
     assert got == expected
