@@ -71,6 +71,7 @@ def _with(**changes):
     (_with(samples=-3), [], "samples = -3"),
     (SMALL, ["--samples", "0"], "--samples = 0"),
     (_with(method="random"), [], "method = 'random'"),
+    (_with(excitation={"freqs": 3661}), [], "excitation.freqs = 3661"),
 ])
 def test_bad_input_is_one_line_exit_2_nothing_written(tmp_path, capsys, data, extra, message):
     out = tmp_path / "out"

@@ -6,7 +6,8 @@
 The same work three ways, --samples vehicles of msg_configs/uncertainty_example.yaml's
 distributions, each a sweep of skyhook + the passive 0 A reference x 2 phases x 1..10 Hz
 (10 frequencies) of --dwell s, numba single-threaded everywhere:
-1. plain: run_batch per vehicle in this process (work.run_chunk over all samples);
+1. plain: run_batch per vehicle in one process without Dask (work.run_chunk over all samples,
+   timed inside that process: a child of this one, since this one hosts the clusters' schedulers);
 2. Dask, a LocalCluster of 1 worker process (1 thread): Dask's overhead = 2 / 1 - 1;
 3. Dask, a LocalCluster of 2 worker processes: the speed-up 1 -> 2 workers = 2 / 3.
 Each cluster's workers are warmed first (imports, numba cache load: a worker's first chunk
@@ -17,9 +18,11 @@ time of all processes (client with its in-process scheduler, and workers) is pri
 shared machine it shows Dask's cost when the wall clock cannot.
 """
 import argparse
+import multiprocessing
 import os
 import sys
 import time
+from concurrent.futures import ProcessPoolExecutor
 
 import benchlib
 
@@ -32,6 +35,13 @@ from mr_halfcar_ros.offline.montecarlo.sampling import make_samples  # noqa: E40
 from mr_halfcar_ros.offline.montecarlo.spec import parse_experiment  # noqa: E402
 from mr_halfcar_ros.offline.montecarlo.work import make_plan, run_chunk  # noqa: E402
 from mr_halfcar_ros.params import load_controller_params, load_model_params  # noqa: E402
+
+
+def timed_run(samples, plan):
+    """In the plain process: run_chunk over all samples, with its wall and CPU time."""
+    t0, c0 = time.perf_counter(), time.process_time()
+    out = run_chunk(samples, plan)
+    return time.perf_counter() - t0, time.process_time() - c0, out
 
 
 def main() -> int:
@@ -57,8 +67,10 @@ def main() -> int:
     print(f"  work: {len(samples)} vehicles x {plan.scenarios_per_sample} scenarios x "
           f"{plan.dwell:g} s = {work:g} scenario-s, repeat {args.repeat} (median)")
 
-    run_chunk(samples[:1], warm)
-    with execute.local_cluster(1) as one, execute.local_cluster(2) as two:
+    spawn = multiprocessing.get_context("spawn")
+    with ProcessPoolExecutor(1, mp_context=spawn) as plain_process, \
+            execute.local_cluster(1) as one, execute.local_cluster(2) as two:
+        plain_process.submit(run_chunk, samples[:1], warm).result()
         clients = {1: one, 2: two}
         for client in clients.values():
             client.run(run_chunk, samples[:1], warm)
@@ -67,10 +79,9 @@ def main() -> int:
         cpu: dict[object, list[float]] = {"plain": [], 1: [], 2: []}
         reference = run_chunk(samples, plan)
         for _ in range(args.repeat):       # interleaved: a load change hits all three alike
-            t0, c0 = time.perf_counter(), time.process_time()
-            run_chunk(samples, plan)
-            times["plain"].append(time.perf_counter() - t0)
-            cpu["plain"].append(time.process_time() - c0)
+            wall, cpu_s, _ = plain_process.submit(timed_run, samples, plan).result()
+            times["plain"].append(wall)
+            cpu["plain"].append(cpu_s)
             for w, client in clients.items():
                 w0 = sum(client.run(time.process_time).values())
                 t0, c0 = time.perf_counter(), time.process_time()

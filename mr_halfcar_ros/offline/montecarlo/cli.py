@@ -8,6 +8,7 @@ directory, the scheduler) is found before any simulation and before anything is 
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import sys
 import time
 from collections.abc import Sequence
@@ -88,11 +89,11 @@ def _montecarlo(argv: Sequence[str] | None) -> int:
     base = load_model_params(args.model_params)
     exp = load_experiment(args.uncertainty, base)
     if args.samples is not None:
-        exp = type(exp)(**{**exp.__dict__, "samples": check_samples(args.samples, "--samples")})
+        exp = dataclasses.replace(exp, samples=check_samples(args.samples, "--samples"))
     if args.seed is not None:
         if args.seed < 0:
             raise UsageError(f"--seed {args.seed}: must be >= 0")
-        exp = type(exp)(**{**exp.__dict__, "seed": args.seed})
+        exp = dataclasses.replace(exp, seed=args.seed)
     if args.chunk is not None and args.chunk < 1:
         raise UsageError(f"--chunk {args.chunk}: must be >= 1")
     if problem := outputs.parquet_problem(args.format):

@@ -24,7 +24,10 @@ from mr_halfcar_ros.offline.montecarlo.sampling import Sample
 from mr_halfcar_ros.offline.montecarlo.work import Plan, SampleResult, run_chunk
 
 KEY_PREFIX = "montecarlo-chunk"
-WORKER_ENV = {"NUMBA_NUM_THREADS": "1", "OMP_NUM_THREADS": "1"}
+# numba single-threaded; no statistical profiler (a thread that samples the running task's stack
+# every 10 ms, contending for the GIL with it: a few % of a chunk's time, for a dashboard view)
+WORKER_ENV = {"NUMBA_NUM_THREADS": "1", "OMP_NUM_THREADS": "1",
+              "DASK_DISTRIBUTED__WORKER__PROFILE__ENABLED": "False"}
 CHUNKS_PER_WORKER = 4       # enough to balance the load; a lost chunk costs ~1/4 of a worker's
 
 
@@ -74,6 +77,7 @@ def run_dask(client: Any, samples: Sequence[Sample], plan: Plan, size: int,
              progress: bool = False) -> list[SampleResult]:
     """Every chunk as one Dask task on `client`'s cluster; tqdm over the completed futures."""
     from distributed import as_completed
+    from distributed.scheduler import KilledWorker
     run = uuid.uuid4().hex[:8]
     futures = [client.submit(run_chunk, chunk, plan, key=f"{KEY_PREFIX}-{run}-{i:05d}",
                              pure=False)
@@ -85,10 +89,10 @@ def run_dask(client: Any, samples: Sequence[Sample], plan: Plan, size: int,
                 part = future.result()
                 out += part
                 bar.update(len(part))
-    except Exception as exc:
-        if type(exc).__name__ == "KilledWorker":
-            raise CommandError(f"a chunk failed on every worker it was given to: {exc}") from None
-        raise
+    except KilledWorker as exc:
+        raise CommandError(f"{exc.task}: {exc.allowed_failures + 1} workers died running this "
+                           f"chunk (distributed.scheduler.allowed-failures); out of memory?"
+                           ) from None
     finally:
         for future in futures:
             future.release()

@@ -190,8 +190,12 @@ def parse_experiment(data: Any, mp: ModelParams) -> Experiment:
     if not isinstance(exc, Mapping) or set(exc) - _EXCITATION_KEYS:
         raise ParameterError("excitation: expected a mapping of "
                              + ", ".join(sorted(_EXCITATION_KEYS)))
+    text = exc.get("freqs", "1.0:10.0:0.5")
+    if not isinstance(text, str):       # YAML 1.1 reads an unquoted 1:10:1 as the number 3661
+        raise ParameterError(f"excitation.freqs = {text!r}: expected START:STOP:STEP as a "
+                             f"string, e.g. '1.0:10.0:0.5' (quote it)")
     try:
-        freqs = parse_freqs(str(exc.get("freqs", "1.0:10.0:0.5")))
+        freqs = parse_freqs(text)
     except UsageError as e:
         raise ParameterError(f"excitation.{str(e).lstrip('-')}") from None
     if not any(1.0 - 1e-9 <= f <= 10.0 + 1e-9 for f in freqs):
