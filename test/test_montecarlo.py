@@ -147,6 +147,12 @@ def test_dask_run_is_bit_identical_to_the_plain_run(tmp_path):
     assert float(p["p50"]) == float(np.median(j_vs)) and int(p["n"]) == 4
 
 
+def _worker_settings():
+    import dask
+    import numba
+    return numba.config.NUMBA_NUM_THREADS, dask.config.get("distributed.worker.profile.enabled")
+
+
 class _Watch(SchedulerPlugin):
     """Sees, in the scheduler, each chunk task sent to a worker and each worker removed."""
     def __init__(self, scheduler):
@@ -172,7 +178,8 @@ def test_a_killed_worker_is_rerun_and_the_result_is_identical(tmp_path):
     expected = execute.run_plain(samples, plan, size=2)
     got, failed = [], []
     with execute.local_cluster(2) as client:
-        assert set(client.run(lambda: os.environ["NUMBA_NUM_THREADS"]).values()) == {"1"}
+        # each worker: numba single-threaded, no stack profiler (the LocalCluster's settings)
+        assert set(client.run(_worker_settings).values()) == {(1, False)}
         pids = client.run(os.getpid)
         watch = _Watch(client.cluster.scheduler)
         client.cluster.scheduler.add_plugin(watch, name="montecarlo-test-watch")

@@ -24,10 +24,10 @@ from mr_halfcar_ros.offline.montecarlo.sampling import Sample
 from mr_halfcar_ros.offline.montecarlo.work import Plan, SampleResult, run_chunk
 
 KEY_PREFIX = "montecarlo-chunk"
-# numba single-threaded; no statistical profiler (a thread that samples the running task's stack
-# every 10 ms, contending for the GIL with it: a few % of a chunk's time, for a dashboard view)
-WORKER_ENV = {"NUMBA_NUM_THREADS": "1", "OMP_NUM_THREADS": "1",
-              "DASK_DISTRIBUTED__WORKER__PROFILE__ENABLED": "False"}
+WORKER_ENV = {"NUMBA_NUM_THREADS": "1", "OMP_NUM_THREADS": "1"}
+# no statistical profiler in the workers (a thread that samples the running task's stack every
+# 10 ms, contending for the GIL with it, for a dashboard view); the nanny hands its config over
+WORKER_CONFIG = {"distributed.worker.profile.enabled": False}
 CHUNKS_PER_WORKER = 4       # enough to balance the load; a lost chunk costs ~1/4 of a worker's
 
 
@@ -104,10 +104,13 @@ def local_cluster(n_workers: int) -> Iterator[Any]:
     """A Client on an in-process LocalCluster: n single-threaded worker processes, numba
     single-threaded in each, on 127.0.0.1; its HTTP server (the dashboard, where bokeh is
     installed) on a free port, so that several runs on one machine do not fight for 8787."""
+    import dask
     from distributed import Client, LocalCluster
-    with LocalCluster(n_workers=n_workers, threads_per_worker=1, processes=True,
-                      host="127.0.0.1", dashboard_address=":0", env=dict(WORKER_ENV),
-                      silence_logs=logging.ERROR) as cluster, Client(cluster) as client:
+    with dask.config.set(WORKER_CONFIG), \
+            LocalCluster(n_workers=n_workers, threads_per_worker=1, processes=True,
+                         host="127.0.0.1", dashboard_address=":0", env=dict(WORKER_ENV),
+                         silence_logs=logging.ERROR) as cluster, \
+            Client(cluster) as client:
         yield client
 
 
