@@ -28,9 +28,12 @@
   <exec_depend>python3-yaml</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>
   <exec_depend>python3-tqdm</exec_depend>
-  <!-- No rosdep key: rosbags (pure-Python bag reader/writer) and mcap (MCAP reader of
-       mr-halfcar-analyze) are pip-only. Install them with
-       `pip install rosbags==0.11.9 mcap==1.6.0` (pinned in requirements.txt). -->
+  <exec_depend>python3-sqlalchemy</exec_depend>
+  <!-- No rosdep key: rosbags (pure-Python bag reader/writer), mcap (MCAP reader of
+       mr-halfcar-analyze), optuna (mr-halfcar-tune) and dask / distributed (mr-halfcar-montecarlo)
+       are pip-only. Install them with `pip install rosbags==0.11.9 mcap==1.6.0 optuna==5.1.0
+       dask==2026.8.0 distributed==2026.8.0` (pinned, with their own pins, in requirements.txt).
+       Optional: pyarrow, for mr-halfcar-montecarlo's Parquet output. -->
 
   <test_depend>python3-pytest</test_depend>
 

@@ -38,6 +38,7 @@ setup(
             'mr-halfcar-analyze = mr_halfcar_ros.offline.analyze:main',
             'mr-halfcar-reproduce = mr_halfcar_ros.offline.reproduce:main',
             'mr-halfcar-tune = mr_halfcar_ros.offline.tune:main',
+            'mr-halfcar-montecarlo = mr_halfcar_ros.offline.montecarlo.cli:main',
         ],
     },
 )

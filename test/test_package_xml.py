@@ -8,9 +8,11 @@ from helpers import ROOT
 
 # import name -> rosdep key (ROS packages: their own name)
 ROSDEP = {"numpy": "python3-numpy", "scipy": "python3-scipy", "numba": "python3-numba",
-          "yaml": "python3-yaml", "matplotlib": "python3-matplotlib", "tqdm": "python3-tqdm"}
-PIP_ONLY = ("rosbags", "mcap")
+          "yaml": "python3-yaml", "matplotlib": "python3-matplotlib", "tqdm": "python3-tqdm",
+          "sqlalchemy": "python3-sqlalchemy"}
+PIP_ONLY = ("rosbags", "mcap", "optuna", "dask", "distributed")
 TYPING_ONLY = ("_typeshed",)
+OPTIONAL = ("pyarrow",)        # Parquet output of mr-halfcar-montecarlo, when asked for
 
 
 def _imports(paths):
@@ -30,9 +32,12 @@ def test_every_import_is_declared_with_its_rosdep_key():
     declared = {e.text for e in root if e.tag in ("exec_depend", "depend")}
     mods = _imports([*(ROOT / "mr_halfcar_ros").rglob("*.py"), *(ROOT / "launch").glob("*.py")])
     missing = sorted(ROSDEP.get(m, m) for m in mods - set(PIP_ONLY) - set(TYPING_ONLY)
+                     - set(OPTIONAL)
                      if ROSDEP.get(m, m) not in declared)
     assert not missing, f"imported but not declared in package.xml: {missing}"
     for m in PIP_ONLY:
-        assert m in mods or m == "mcap"
+        assert m in mods
         assert f"{m}==" in text, f"{m}: pip-only, its pinned install must be named"
     assert {"launch", "launch_ros"} <= declared
+    for m in OPTIONAL:
+        assert m in text, f"{m}: optional, package.xml must say so"
