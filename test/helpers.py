@@ -71,3 +71,11 @@ def plant_readings(n: int, freq: float = 2.0, current: float = 0.4) -> list:
         plant.advance()
     return rows
 
+
+def default_sigint() -> None:
+    """A `preexec_fn` for a child that a test interrupts with SIGINT: SIGINT back to its default
+    disposition. pytest-xdist's workers ignore SIGINT, children inherit that, and Python then
+    installs no KeyboardInterrupt handler at all; a user's shell starts commands with the
+    default."""
+    import signal
+    signal.signal(signal.SIGINT, signal.SIG_DFL)

@@ -3,6 +3,7 @@ the batch engine's numbers for the same scenarios, within the graph's tolerance 
 test_graph_lockstep.py), with the fast decoder on the real rclpy-serialized bytes."""
 import numpy as np
 import pytest
+from helpers import default_sigint
 
 from mr_halfcar_ros.contract import load_contract
 from mr_halfcar_ros.nodes import graph as run_graph
@@ -96,7 +97,8 @@ def test_ctrl_c_is_one_line_exit_130_and_nothing_written(graph_bag, tmp_path):
     out = tmp_path / "res"
     proc = subprocess.Popen([sys.executable, "-m", "mr_halfcar_ros.offline.analyze", str(bag),
                              "--out", str(out), "--slow"],
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            preexec_fn=default_sigint)
     seen = b""
     try:
         while b"reading" not in seen:

@@ -10,6 +10,7 @@ import sys
 
 import numpy as np
 import pytest
+from helpers import default_sigint
 
 from mr_halfcar_ros.offline import reproduce as rp
 from mr_halfcar_ros.offline.batch import Scenario, run_batch
@@ -247,7 +248,8 @@ def test_out_is_a_file(tmp_path, capsys):
 
 def _python_m(*args, **kw):
     return subprocess.Popen([sys.executable, "-m", "mr_halfcar_ros.offline.reproduce", *args],
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, **kw)
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            preexec_fn=default_sigint, **kw)
 
 
 def test_python_m_is_the_command(tmp_out):
