@@ -63,6 +63,23 @@ def test_tunable_reads_the_ranges_of_controller_params():
         tunable(cp, "algorithm")
 
 
+def test_law_parameters_are_tunable_by_their_dotted_names_from_the_laws_declarations():
+    """A law's own parameters (built-in or plug-in: the registry finds both) are tuned by name,
+    over the range the law declares; one batch then evaluates them like any field."""
+    cp = load_controller_params()
+    t = tunable(cp, "hybrid.alpha")
+    assert (t.type, t.lo, t.hi) == (float, 0.0, 1.0)         # alpha in [0, 1]: the blend
+    with pytest.raises(ParameterError, match="unknown parameter 'hybrid.beta'.*hybrid.alpha"):
+        tunable(cp, "hybrid.beta")
+    with pytest.raises(ParameterError, match="nowhere_xyz"):
+        tunable(cp, "nowhere_xyz.gain")
+    spec = spec_from_mapping({**SPEC, "controller": {"algorithm": "hybrid", "ideal_sensing": True},
+                              "space": {"hybrid.alpha": {"low": 0.0, "high": 1.0}},
+                              "constraints": {}})
+    configs = [spec.base.replace(**{"hybrid.alpha": a}) for a in (0.0, 1.0)]
+    assert [c.law_values("hybrid")["alpha"] for c in configs] == [0.0, 1.0]
+
+
 def test_spec_rejects_ranges_and_metrics_it_cannot_use():
     def bad(**section):
         with pytest.raises(ParameterError) as exc:

@@ -1,6 +1,6 @@
 # mr-halfcar-tune: the best trial (#26, objective 0.947281) of study 'tune_quick'.
 # mr-halfcar-controller --ros-args --params-file best_params.yaml
-controller:
+/**:
   ros__parameters:
     algorithm: skyhook
     ideal_sensing: true

@@ -34,7 +34,8 @@ def write_params_file(path: Path, study: optuna.Study, spec: TuneSpec,
     head = (f"# mr-halfcar-tune: the best trial (#{trial.number}, objective "
             f"{trial.value:.6g}) of study {study.study_name!r}.\n"
             f"# mr-halfcar-controller --ros-args --params-file {path.name}\n")
-    body = yaml.safe_dump({"controller": {"ros__parameters": node_parameters(spec, trial)}},
+    # keyed `/**` like the shipped parameter files: it applies under any namespace and name
+    body = yaml.safe_dump({"/**": {"ros__parameters": node_parameters(spec, trial)}},
                           sort_keys=False)
     return _atomic_write_text(path, head + body)
 

@@ -1,8 +1,10 @@
 """The search space: which controller parameters a study tunes, over which ranges.
 
-A parameter is named as in msg_configs/controller.yaml and resolved by `tunable` alone, from
-the ranges ControllerParams keeps in its field metadata (params._spec). A controller plug-in
-registry can extend what is tunable by extending that one function."""
+A parameter is named as in msg_configs/controller.yaml and resolved by `tunable` alone: a
+ControllerParams field, from the ranges it keeps in its field metadata (params._spec), or a
+law's own parameter by its dotted name (`hybrid.alpha`, `mylaw.band`), from the range the law
+declares (`LawParam`, control/interface.py) for any law the registry finds: built-in, entry
+point or `module:Class`."""
 from __future__ import annotations
 
 import math
@@ -10,6 +12,7 @@ from collections.abc import Mapping
 from dataclasses import dataclass, fields
 from typing import Any
 
+from mr_halfcar_ros.control import registry
 from mr_halfcar_ros.params import ControllerParams, ParameterError
 
 
@@ -25,6 +28,8 @@ class Tunable:
 def tunable(cp: ControllerParams, name: str) -> Tunable:
     """The type and allowed range of controller parameter `name` of `cp`'s controller, or a
     ParameterError naming what is known. Only numbers with a finite range can be tuned."""
+    if "." in name:
+        return _law_tunable(name)
     known = {f.name: f for f in fields(cp)}
     numeric = sorted(n for n, f in known.items() if f.type in ("float", "int", float, int)
                      and f.metadata.get("lo") is not None and f.metadata.get("hi") is not None)
@@ -37,6 +42,25 @@ def tunable(cp: ControllerParams, name: str) -> Tunable:
     kind = int if f.type in ("int", int) else float
     return Tunable(kind, float(f.metadata["lo"]), float(f.metadata["hi"]),
                    bool(f.metadata.get("lo_open")))
+
+
+def _law_tunable(name: str) -> Tunable:
+    """A law parameter `law.param`: its declared type and range (registry.resolve finds the
+    law by name, so plug-ins are tunable like the built-ins)."""
+    law, _, pname = name.partition(".")
+    try:
+        cls = registry.resolve(law)[0]
+    except ParameterError as exc:
+        raise ParameterError(f"space: {name!r}: {exc}") from None
+    numeric = sorted(p.name for p in cls.parameters if p.type in (int, float)
+                     and p.lo is not None and p.hi is not None)
+    spec = next((p for p in cls.parameters if p.name == pname), None)
+    if spec is None or spec.name not in numeric:
+        what = "unknown parameter" if spec is None else "cannot be tuned:"
+        raise ParameterError(f"space: {what} {name!r}; tunable of {law}: "
+                             f"{', '.join(f'{law}.{n}' for n in numeric) or 'none'}")
+    assert spec.lo is not None and spec.hi is not None
+    return Tunable(spec.type, float(spec.lo), float(spec.hi))
 
 
 @dataclass(frozen=True)
