@@ -6,9 +6,12 @@
 - stamp_ns(): header stamp of a serialized (raw=True) stamped message, without deserializing.
 """
 import os
+import re
 import statistics
 import struct
+import subprocess
 import sys
+import time
 
 ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
@@ -100,3 +103,25 @@ def percentile(values, q):
     import numpy as np
     v = np.asarray(values, dtype=float)
     return float(np.percentile(v, q)) if v.size else float('nan')
+
+
+def run_sweep_cli(extra, out, **env_overrides):
+    """`mr-halfcar-sweep --out OUT --quiet EXTRA...` in a child process: its process wall time,
+    its own run_batch wall time and rate (parsed from its output), scenarios and peak RSS."""
+    cmd = console('mr-halfcar-sweep', 'mr_halfcar_ros.offline.sweep')
+    cmd += ['--out', out, '--quiet', *extra]
+    env = dict(os.environ, **env_overrides)
+    env['PYTHONPATH'] = os.pathsep.join([ROOT, env.get('PYTHONPATH', '')]).rstrip(os.pathsep)
+    t0 = time.perf_counter()
+    p = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, env=env)
+    text = p.stdout.read()
+    _, status, ru = os.wait4(p.pid, 0)
+    wall = time.perf_counter() - t0
+    if status != 0:
+        sys.exit(f'mr-halfcar-sweep {" ".join(extra)} failed:\n{text}')
+    m = re.search(r'wall time ([\d.]+) s for (\d+) scenarios x ([\d.]+) s = ([\d.]+) scenario-s: '
+                  r'([\d.]+) scenario-s per wall-s', text)
+    if not m:
+        sys.exit(f'cannot parse the sweep output:\n{text}')
+    return dict(process_wall_s=wall, batch_wall_s=float(m.group(1)), n=int(m.group(2)),
+                rate=float(m.group(5)), peak_rss_mb=ru.ru_maxrss * 1024 / 1e6)

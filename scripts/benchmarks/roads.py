@@ -13,36 +13,11 @@ The road sweep must keep at least 0.7x the bump train's rate, in under 1 GB. Run
 """
 import argparse
 import os
-import re
-import subprocess
-import sys
 import tempfile
-import time
 
 import benchlib
 
 benchlib.reexec_in_venv(__file__)
-
-
-def run_cli(extra, out):
-    cmd = benchlib.console('mr-halfcar-sweep', 'mr_halfcar_ros.offline.sweep')
-    cmd += ['--out', out, '--quiet', *extra]
-    env = dict(os.environ)
-    env['PYTHONPATH'] = os.pathsep.join([benchlib.ROOT,
-                                         env.get('PYTHONPATH', '')]).rstrip(os.pathsep)
-    t0 = time.perf_counter()
-    p = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, env=env)
-    text = p.stdout.read()
-    _, status, ru = os.wait4(p.pid, 0)
-    wall = time.perf_counter() - t0
-    if status != 0:
-        sys.exit(f'mr-halfcar-sweep {" ".join(extra)} failed:\n{text}')
-    m = re.search(r'wall time ([\d.]+) s for (\d+) scenarios x ([\d.]+) s = ([\d.]+) scenario-s: '
-                  r'([\d.]+) scenario-s per wall-s', text)
-    if not m:
-        sys.exit(f'cannot parse the sweep output:\n{text}')
-    return dict(process_wall_s=wall, batch_wall_s=float(m.group(1)), n=int(m.group(2)),
-                rate=float(m.group(5)), peak_rss_mb=ru.ru_maxrss * 1024 / 1e6)
 
 
 def main():
@@ -59,7 +34,7 @@ def main():
     with tempfile.TemporaryDirectory(prefix='bench_roads_') as tmp:
         for i in range(args.repeat):
             for name, extra in (('bumps', []), ('roads', roads)):
-                r = run_cli(extra, os.path.join(tmp, f'{name}{i}'))
+                r = benchlib.run_sweep_cli(extra, os.path.join(tmp, f'{name}{i}'))
                 res[name].append(r)
                 print(f'{name} run {i + 1}: {r["n"]} scenarios, run_batch '
                       f'{r["batch_wall_s"]:.1f} s, {r["rate"]:.1f} scenario-s per wall-s, '

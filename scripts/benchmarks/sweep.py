@@ -18,7 +18,6 @@ side.
 """
 import argparse
 import os
-import re
 import subprocess
 import sys
 import tempfile
@@ -27,27 +26,6 @@ import time
 import benchlib
 
 benchlib.reexec_in_venv(__file__)
-
-
-def run_cli(args, out, **env_overrides):
-    cmd = benchlib.console('mr-halfcar-sweep', 'mr_halfcar_ros.offline.sweep')
-    cmd += ['--out', out, '--quiet']
-    env = dict(os.environ, **env_overrides)
-    env['PYTHONPATH'] = os.pathsep.join([benchlib.ROOT,
-                                         env.get('PYTHONPATH', '')]).rstrip(os.pathsep)
-    t0 = time.perf_counter()
-    p = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, env=env)
-    text = p.stdout.read()
-    _, status, ru = os.wait4(p.pid, 0)
-    wall = time.perf_counter() - t0
-    if status != 0:
-        sys.exit(f'mr-halfcar-sweep failed:\n{text}')
-    m = re.search(r'wall time ([\d.]+) s for (\d+) scenarios x ([\d.]+) s = ([\d.]+) scenario-s: '
-                  r'([\d.]+) scenario-s per wall-s', text)
-    if not m:
-        sys.exit(f'cannot parse the sweep output:\n{text}')
-    return dict(process_wall_s=wall, batch_wall_s=float(m.group(1)), n=int(m.group(2)),
-                rate=float(m.group(5)), peak_rss_mb=ru.ru_maxrss * 1024 / 1e6)
 
 
 def ivp_passive(mp, f_hz, antiphase, dwell, eval_window, rtol, compiled=True):
@@ -119,14 +97,15 @@ def main():
             '--phases', 'in,anti', '--dwell', '0.01', '--eval-window', '0.005'],
             capture_output=True, env=dict(os.environ, PYTHONPATH=benchlib.ROOT))
         for i in range(args.repeat):
-            r = run_cli(args, os.path.join(tmp, f'run{i}'))
+            r = benchlib.run_sweep_cli([], os.path.join(tmp, f'run{i}'))
             runs.append(r)
             print(f'sweep run {i + 1}: run_batch {r["batch_wall_s"]:.2f} s '
                   f'({r["rate"]:.0f} scenario-s per wall-s), '
                   f'process {r["process_wall_s"]:.2f} s, peak RSS {r["peak_rss_mb"]:.0f} MB',
                   flush=True)
         # side by side: the plant kernels on one thread (NUMBA_NUM_THREADS=1)
-        single = run_cli(args, os.path.join(tmp, 'single'), NUMBA_NUM_THREADS='1')
+        single = benchlib.run_sweep_cli([], os.path.join(tmp, 'single'),
+                                       NUMBA_NUM_THREADS='1')
         print(f'sweep, one numba thread: run_batch {single["batch_wall_s"]:.2f} s', flush=True)
     med = lambda k: benchlib.median([r[k] for r in runs])
     n = runs[0]['n']
