@@ -41,7 +41,7 @@ def test_setup_installs_the_launch_files_and_each_names_its_graph():
         assert graph == [path.name.split(".")[0]]
         assert any(isinstance(n, ast.FunctionDef) and n.name == "generate_launch_description"
                    for n in tree.body)
-        assert "node_specs" in path.read_text()
+        assert "launch_description(GRAPH)" in path.read_text()   # launch_spec builds it
 
 
 CASES = [("realtime", {}),

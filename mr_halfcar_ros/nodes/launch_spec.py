@@ -77,3 +77,24 @@ def node_specs(graph: str, args: dict[str, str]) -> list[NodeSpec]:
             "bag": a["bag"], "use_sim_time": lockstep,
             "sensor_qos": "reliable" if lockstep else "best_effort"}], ns))
     return nodes
+
+
+def launch_description(graph: str) -> Any:
+    """The launch_ros description of `graph`: the ARGUMENTS declared, the nodes of node_specs
+    made when the arguments are known. `launch` is imported here only, on a ROS install (it is
+    not on PyPI: the tests check the data above without it)."""
+    from launch.actions import DeclareLaunchArgument, OpaqueFunction
+    from launch.substitutions import LaunchConfiguration
+    from launch_ros.actions import Node
+
+    from launch import LaunchDescription
+
+    def nodes(context: Any) -> list[Any]:
+        args = {a.name: LaunchConfiguration(a.name).perform(context) for a in ARGUMENTS}
+        return [Node(package=PACKAGE, executable=n.executable, name=n.name,
+                     namespace=n.namespace, parameters=n.parameters, output="screen")
+                for n in node_specs(graph, args)]
+
+    return LaunchDescription(
+        [DeclareLaunchArgument(a.name, default_value=a.default, description=a.description)
+         for a in ARGUMENTS] + [OpaqueFunction(function=nodes)])
