@@ -267,9 +267,12 @@ def test_sigkilled_controller_plant_falls_back_and_a_new_controller_takes_over(r
                            "-p", "diag_missed_warn:=1000000", "-p", "diag_missed_error:=1000000"])
     ctrl2 = None
     try:
-        spin_until(ex, lambda: int(diag.get("commands", 0)) > 200, 60.0,
-                   "the plant never got commands", [plant, ctrl])
-        assert diag["fallback_active"] == "False"
+        # the controller in control (on a busy machine, e.g. the other test worker compiling a
+        # cold numba cache, a command may come later than the 0.2 s timeout once at start: wait
+        # for the steady state this test starts from instead of asserting it at one moment)
+        spin_until(ex, lambda: int(diag.get("commands", 0)) > 200
+                   and diag.get("fallback_active") == "False", 60.0,
+                   "the plant never got commands steadily", [plant, ctrl])
         ctrl.send_signal(signal.SIGKILL)
         ctrl.communicate(timeout=10)
         spin_until(ex, lambda: diag.get("fallback_active") == "True", 10.0,
