@@ -34,6 +34,9 @@ damper_travel: 0.1          # m from the static position; the paper's sweep reac
                             # damper's half travel is ~0.1 m, so a larger stroke cannot be real
 sensor_timeout: 0.05        # s (25 control periods, 1/10 of the ~2 Hz body mode period): after this
                             # without sensor data the controller is blind and commands:
+max_stamp_jump: 0.5         # s: a sensor stamp this far ahead of its topic's last accepted one
+                            # (or behind it) is rejected and counted, and moves nothing; 3 in a row
+                            # that agree with each other are a new clock (a restarted plant)
 failsafe_current: 0.5       # A: a medium current keeps body and wheels damped (between the 0 A
                             # soft and the 1.33 A hard characteristic) while blind; 0 A would leave
                             # the body mode under-damped, 1.33 A would pass the road to the body

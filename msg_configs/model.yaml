@@ -55,3 +55,35 @@ sensors:                # what the plant's sensors add to the truth (0 = ideal);
   gyro_bias: 0.0        # rad/s
   stroke_noise_std: 0.0 # m
   stroke_bias: 0.0      # m
+
+# Sensor streams (model/streams.py, docs/streams.md): how each sensor topic's messages reach the
+# controller. All 0 = the ideal stream (every plant sample, stamped with its plant time, at once).
+#   rate_hz       Hz, output rate (0 = plant rate; at most the plant rate; a rate that does not
+#                 divide it takes the nearest plant sample, and the stamp is that sample's time)
+#   jitter        s, standard deviation of white Gaussian stamp noise
+#   clock_offset  s, constant offset of the sensor's clock (added to every stamp)
+#   delay         s, transport delay (whole plant periods)
+#   dropout       probability in [0, 1) that a message is lost
+#   burst_rate    1/s, expected starts of a dropout burst; burst_length s, its length
+#   lsb           quantisation step (the channel's unit: m/s^2 or m); 0 = none
+#   drift         bias random walk, the channel's unit per sqrt(s)
+#   range         saturation at +-range, the channel's unit; 0 = none
+#   gyro_lsb, gyro_drift, gyro_range: the same for the gyro of imu_body_front (rad/s)
+#   fail_from, fail_until  s of segment time: fault injection, the sensor dead in between
+#                 (0: never / never returns); fail_channel 0: the topic falls silent, 1 or 2:
+#                 only that channel (field order of the topic) reads NaN
+stream_imu_body_front: {rate_hz: 0.0, jitter: 0.0, clock_offset: 0.0, delay: 0.0, dropout: 0.0,
+  burst_rate: 0.0, burst_length: 0.0, lsb: 0.0, drift: 0.0, range: 0.0, gyro_lsb: 0.0,
+  gyro_drift: 0.0, gyro_range: 0.0, fail_from: 0.0, fail_until: 0.0, fail_channel: 0}
+stream_imu_body_rear: {rate_hz: 0.0, jitter: 0.0, clock_offset: 0.0, delay: 0.0, dropout: 0.0,
+  burst_rate: 0.0, burst_length: 0.0, lsb: 0.0, drift: 0.0, range: 0.0, gyro_lsb: 0.0,
+  gyro_drift: 0.0, gyro_range: 0.0, fail_from: 0.0, fail_until: 0.0, fail_channel: 0}
+stream_accel_axle_front: {rate_hz: 0.0, jitter: 0.0, clock_offset: 0.0, delay: 0.0, dropout: 0.0,
+  burst_rate: 0.0, burst_length: 0.0, lsb: 0.0, drift: 0.0, range: 0.0, gyro_lsb: 0.0,
+  gyro_drift: 0.0, gyro_range: 0.0, fail_from: 0.0, fail_until: 0.0, fail_channel: 0}
+stream_accel_axle_rear: {rate_hz: 0.0, jitter: 0.0, clock_offset: 0.0, delay: 0.0, dropout: 0.0,
+  burst_rate: 0.0, burst_length: 0.0, lsb: 0.0, drift: 0.0, range: 0.0, gyro_lsb: 0.0,
+  gyro_drift: 0.0, gyro_range: 0.0, fail_from: 0.0, fail_until: 0.0, fail_channel: 0}
+stream_damper_stroke: {rate_hz: 0.0, jitter: 0.0, clock_offset: 0.0, delay: 0.0, dropout: 0.0,
+  burst_rate: 0.0, burst_length: 0.0, lsb: 0.0, drift: 0.0, range: 0.0, gyro_lsb: 0.0,
+  gyro_drift: 0.0, gyro_range: 0.0, fail_from: 0.0, fail_until: 0.0, fail_channel: 0}

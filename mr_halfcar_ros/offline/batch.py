@@ -16,6 +16,7 @@ from mr_halfcar_ros.model.road import BumpTrain
 from mr_halfcar_ros.model.roadspec import RoadSpec, track_road
 from mr_halfcar_ros.model.track import TrackRoad
 from mr_halfcar_ros.offline.evaluation import PHASES, SIGNALS, transmissibilities_from_sums
+from mr_halfcar_ros.offline.streamed import StreamedInputs
 from mr_halfcar_ros.params import ControllerParams, ModelParams
 from mr_halfcar_ros.signals import GroundTruth
 
@@ -91,12 +92,15 @@ def prepare(scenarios: Sequence[Scenario], mp: ModelParams, duration: float = 0.
 def run_batch(scenarios: Sequence[Scenario], mp: ModelParams, dwell: float = 8.0,
               eval_window: float = 4.0, record: Sequence[str] = (), progress: bool = False,
               desc: str = "sweep", replay: np.ndarray | None = None,
-              observe: Callable[[np.ndarray], None] | None = None) -> BatchResult:
+              observe: Callable[[np.ndarray], None] | None = None,
+              input_stage: bool | None = None) -> BatchResult:
     """Simulate every scenario from rest for `dwell` s and evaluate eq. 20-23 over the last
     `eval_window` s. Scenarios sharing a controller configuration share one controller object.
     `replay` (n_samples, N, 2), e.g. the recorded i_f, i_r of an earlier run, drives the plant
     open loop with those currents instead of the controllers. `observe(truth)` is called at
-    every sample with the (N, 24) truth in the caller's order (streamed metrics)."""
+    every sample with the (N, 24) truth in the caller's order (streamed metrics).
+    `input_stage`: feed the controllers through the sensor streams and the input stage
+    (offline/streamed.py); None: when the model's streams are not ideal."""
     if not scenarios:
         raise ValueError("no scenarios")
     if not 0 < eval_window <= dwell:
@@ -108,6 +112,9 @@ def run_batch(scenarios: Sequence[Scenario], mp: ModelParams, dwell: float = 8.0
     traces = {name: np.empty((n_samples, len(ordered))) for name in record}
     currents = np.zeros((len(ordered), 2))
     bar = _progress(n_samples, desc) if progress else None
+    streamed = None
+    if input_stage or (input_stage is None and not mp.ideal_streams):
+        streamed = StreamedInputs(mp, [s.seed for s in ordered], groups)
     for k in range(n_samples):
         readings, truth_m = plant.sample_arrays()
         truth = GroundTruth.from_matrix(truth_m)
@@ -118,7 +125,9 @@ def run_batch(scenarios: Sequence[Scenario], mp: ModelParams, dwell: float = 8.0
         if k >= k_eval:
             for name in SIGNALS:
                 sums[name] += np.square(getattr(truth, name))
-        if replay is None:
+        if streamed is not None and replay is None:
+            streamed.step(k, readings, truth, currents)
+        elif replay is None:
             for sl, runtime in groups:
                 out = runtime.on_sample(k, readings[sl],
                                         truth.take(sl) if runtime.cp.ideal_sensing else None)
