@@ -64,3 +64,41 @@ class StampGate:
         self.last = np.where(ok, stamps, self.last)
         self.started |= ok
         return ok
+
+
+class ScalarStampGate:
+    """StampGate for one stream of one scenario, on plain ints (the controller node's per-message
+    path, ~1 us a call); the same rules, checked against StampGate (test/test_streams_stamps.py)."""
+
+    __slots__ = ("max_jump_ns", "last", "started", "cand", "cand_run", "backwards", "jumps",
+                 "resyncs")
+
+    def __init__(self, max_jump_ns: int) -> None:
+        self.max_jump_ns = int(max_jump_ns)
+        self.reset()
+
+    def reset(self) -> None:
+        self.last = self.cand = self.cand_run = 0
+        self.started = False
+        self.backwards = self.jumps = self.resyncs = 0
+
+    def check(self, stamp: int) -> bool:
+        if not self.started:
+            self.started, self.last, self.cand_run = True, stamp, 0
+            return True
+        step = stamp - self.last
+        if -self.max_jump_ns <= step <= self.max_jump_ns:
+            if step > 0:
+                self.last, self.cand_run = stamp, 0
+                return True
+            self.backwards += 1
+            return False
+        follows = self.cand_run > 0 and 0 < stamp - self.cand <= self.max_jump_ns
+        self.cand_run = self.cand_run + 1 if follows else 1
+        self.cand = stamp
+        if self.cand_run >= RESYNC:
+            self.resyncs += 1
+            self.last, self.cand_run = stamp, 0
+            return True
+        self.jumps += 1
+        return False

@@ -35,6 +35,8 @@ the stamp of the sample they were computed from.
   estimator holds its last good state (`rejected_samples`); every command is finite and in
   [0, i_max] (`unsafe_outputs`); a diverged FxLMS filter is reset with a warning
   (`fxlms_weight_resets`). An undecodable message is dropped and counted (`invalid_messages`).
+  Stamps per topic (control/stamps.py): not after the last, or `max_stamp_jump` away from it:
+  rejected, counted (`stamp_backwards`, `stamp_jumps`), moving nothing.
   Sensor watchdog (nodes/watchdog.py; armed at the first sample): no sample for `sensor_timeout`
   s (wall; with use_sim_time: sim time, or the sim clock still for `clock_timeout` s wall) ->
   blind: `failsafe_current` on both dampers every 20 ms, ERROR on /diagnostics; when data
@@ -56,7 +58,7 @@ from rclpy.node import Node
 from mr_halfcar_ros.accel.backend import kernels_for, make_runtime, warm_up
 from mr_halfcar_ros.contract import SENSOR_TOPICS
 from mr_halfcar_ros.control import registry
-from mr_halfcar_ros.nodes import declarations, health, parameters, process, qos
+from mr_halfcar_ros.nodes import declarations, health, parameters, process, qos, stamp_checks
 from mr_halfcar_ros.nodes.codec import SensorCodec, codec, truth_from_row
 from mr_halfcar_ros.nodes.controller_status import controller_status
 from mr_halfcar_ros.nodes.diagnostics import PeriodStats, Stats, diagnostic_array
@@ -128,6 +130,7 @@ class ControllerNode(Node):
         self.pub_diag = publisher(self, "diagnostics")
         # sample synchronisation and segment state
         self.pending: dict[int, list] = {}        # stamp -> [row, mask, first arrival wall ns]
+        self.stamp_gates: dict = {}               # topic -> its stamp check (stamp_checks.py)
         self.seg_starts: list[tuple[int, int]] = []   # armed (start stamp, index), sorted
         self.seg_start: int | None = None
         self.seg_index = -1
@@ -254,6 +257,7 @@ class ControllerNode(Node):
             if p.name == "clock_timeout":
                 self.watch.clock_timeout_ns = int(p.value * 1e9)
         self.watch.sensor_timeout_ns = int(self.cp.sensor_timeout * 1e9)
+        stamp_checks.retune(self)
         self.publish_run_params()
 
     def publish_run_params(self) -> None:
@@ -263,6 +267,7 @@ class ControllerNode(Node):
     def _sensor_cb(self, key: str, bit: int):
         codec = self.sensor_codec.codecs[key]
         index = self.sensor_codec.index[key]
+        gate = stamp_checks.stamp_gate(self, key)
         pending = self.pending
         full = self._full
 
@@ -271,6 +276,8 @@ class ControllerNode(Node):
                 stamp, values = codec.decode(data)
             except Exception:                        # a foreign publisher's junk: drop, count
                 self.n_invalid_msgs += 1
+                return
+            if not gate.check(stamp):                # backwards or a jump: rejected, counted
                 return
             entry = pending.get(stamp)
             if entry is None:
@@ -296,6 +303,8 @@ class ControllerNode(Node):
             stamp, values = self.truth_codec.decode(data)
         except Exception:
             self.n_invalid_msgs += 1
+            return
+        if not stamp_checks.stamp_gate(self, "truth").check(stamp):     # backwards or a jump: counted
             return
         self._process(stamp, None, truth_from_row(values), time.monotonic_ns())
 

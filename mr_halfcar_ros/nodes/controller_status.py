@@ -30,6 +30,8 @@ def controller_status(node, now: int) -> tuple[int, str, dict[str, Any]]:
             "unsafe_outputs": n.runtime.unsafe_outputs,
             "fxlms_weight_resets": n.runtime.weight_resets,
             "invalid_messages": n.n_invalid_msgs,
+            "stamp_backwards": sum(g.backwards for g in n.stamp_gates.values()),
+            "stamp_jumps": sum(g.jumps for g in n.stamp_gates.values()),
             "sensor_timeouts": n.n_sensor_timeouts,
             "sensor_timeout_active": blind and not n.program_ended,
             "program_ended": blind and n.program_ended,
