@@ -64,6 +64,18 @@ topics:
     fields:
       position: "z_mr: piston stroke along the damper axis from equilibrium, m, + = extension;
         front (stroke_f) and rear (stroke_r) MR damper"
+  sensor_sync:
+    name: /halfcar/sensor_sync
+    type: sensor_msgs/msg/JointState
+    qos: reliable
+    rate_hz: 1000.0         # lockstep plant with a non-ideal sensor stream only (docs/streams.md)
+    publisher: plant
+    vector: true
+    names: [imu_body_front, imu_body_rear, accel_axle_front, accel_axle_rear, damper_stroke]
+    fields:
+      position: "messages published on each sensor topic for the plant sample at header.stamp,
+        just before this one (the lockstep controller ticks at that stamp once it has them all:
+        deterministic whatever the streams' rates, delays and losses)"
   current_cmd:
     name: /halfcar/damper_current_cmd
     type: sensor_msgs/msg/JointState

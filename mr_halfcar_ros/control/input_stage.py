@@ -19,8 +19,8 @@ Per-sensor health, per scenario: a value that fails the limits of safety.reading
 counted and not held (the channel keeps its last good value, as if the sample were lost); a
 channel is healthy while its last good value arrived at most sensor_timeout ago; a topic is
 stale when no message of it arrived for sensor_timeout (or none ever came), implausible when
-its messages come but a channel's values are not plausible. Degraded modes (`mode`), from the healthy channels, one per damper side (both may be degraded,
-e.g. 'no_stroke_f+no_stroke_r'):
+its messages come but a channel's values are not plausible. Degraded modes (`mode`), from the
+healthy channels, one per damper side (both may be degraded, e.g. 'no_stroke_f+no_stroke_r'):
 - `full`: every channel healthy;
 - `no_stroke_f` / `no_stroke_r`: that stroke missing, its axle accelerometer healthy: the
   damper velocity comes from the body and axle accelerometers alone (the stroke observer runs on
@@ -121,7 +121,6 @@ class InputStage:
 
     def tick(self, k: int, now_ns: int) -> np.ndarray | None:
         rt, cp = self.rt, self.rt.cp
-        C = rt.estimator.C
         timeout = int(round(cp.sensor_timeout * 1e9))
         self.fresh = self.seen & (now_ns - self.arrived <= timeout)
         ok = self.health = self.good_seen & (now_ns - self.good_at <= timeout)

@@ -67,8 +67,8 @@ class StampGate:
 
 
 class ScalarStampGate:
-    """StampGate for one stream of one scenario, on plain ints (the controller node's per-message
-    path, ~1 us a call); the same rules, checked against StampGate (test/test_streams_stamps.py)."""
+    """StampGate for one stream of one scenario, on plain ints (the controller node's
+    per-message path); the same rules, checked against StampGate (test/test_streams_stamps.py)."""
 
     __slots__ = ("max_jump_ns", "last", "started", "cand", "cand_run", "backwards", "jumps",
                  "resyncs")

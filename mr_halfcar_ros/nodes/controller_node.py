@@ -58,11 +58,13 @@ from rclpy.node import Node
 from mr_halfcar_ros.accel.backend import kernels_for, make_runtime, warm_up
 from mr_halfcar_ros.contract import SENSOR_TOPICS
 from mr_halfcar_ros.control import registry
-from mr_halfcar_ros.nodes import declarations, health, parameters, process, qos, stamp_checks
+from mr_halfcar_ros.nodes import declarations, health, parameters, process, qos
 from mr_halfcar_ros.nodes.codec import SensorCodec, codec, truth_from_row
 from mr_halfcar_ros.nodes.controller_status import controller_status
 from mr_halfcar_ros.nodes.diagnostics import PeriodStats, Stats, diagnostic_array
 from mr_halfcar_ros.nodes.endpoints import publisher, ros_name, subscription
+from mr_halfcar_ros.nodes.stamp_checks import retune, stamp_gate
+from mr_halfcar_ros.nodes.stream_input import attach as attach_streams
 from mr_halfcar_ros.nodes.watchdog import SensorWatchdog
 from mr_halfcar_ros.params import (
     ControllerParams,
@@ -141,9 +143,10 @@ class ControllerNode(Node):
         self.acked: set[tuple[int, int]] = set()
         self._pending_cp: ControllerParams | None = None
         depth = 1000 if use_sim else 0
+        self.stream_in = None if self.ideal else attach_streams(self, sensor_rel, depth)
         if self.ideal:
             self.inputs = [subscription(self, "truth", self._on_truth, min_depth=depth)]
-        else:
+        elif self.stream_in is None:
             self._full = (1 << len(SENSOR_TOPICS)) - 1
             self.inputs = [subscription(self, key, self._sensor_cb(key, 1 << bit),
                                         reliability=sensor_rel, min_depth=depth,
@@ -257,7 +260,7 @@ class ControllerNode(Node):
             if p.name == "clock_timeout":
                 self.watch.clock_timeout_ns = int(p.value * 1e9)
         self.watch.sensor_timeout_ns = int(self.cp.sensor_timeout * 1e9)
-        stamp_checks.retune(self)
+        retune(self)
         self.publish_run_params()
 
     def publish_run_params(self) -> None:
@@ -267,7 +270,7 @@ class ControllerNode(Node):
     def _sensor_cb(self, key: str, bit: int):
         codec = self.sensor_codec.codecs[key]
         index = self.sensor_codec.index[key]
-        gate = stamp_checks.stamp_gate(self, key)
+        gate = stamp_gate(self, key)
         pending = self.pending
         full = self._full
 
@@ -304,7 +307,7 @@ class ControllerNode(Node):
         except Exception:
             self.n_invalid_msgs += 1
             return
-        if not stamp_checks.stamp_gate(self, "truth").check(stamp):     # backwards or a jump: counted
+        if not stamp_gate(self, "truth").check(stamp):    # backwards or a jump: counted
             return
         self._process(stamp, None, truth_from_row(values), time.monotonic_ns())
 

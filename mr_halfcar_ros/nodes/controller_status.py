@@ -58,6 +58,11 @@ def controller_status(node, now: int) -> tuple[int, str, dict[str, Any]]:
         reasons = [f"{slow} control law call(s) longer than the control period "
                    f"{n.runtime.period_ns / 1e6:g} ms (longest "
                    f"{n.runtime.call_max_ns / 1e6:.3f} ms)", *reasons]
+    if n.stream_in is not None:             # per-sensor health (nodes/stream_input.py)
+        s_level, s_msg, s_vals = n.stream_in.status()
+        vals |= s_vals
+        if s_level:
+            level, reasons = max(level, s_level), [s_msg, *reasons]
     msg = "; ".join(reasons) or "ok"
     if n.qos_watch.incompatible:
         level, msg = 2, n.qos_watch.summary()

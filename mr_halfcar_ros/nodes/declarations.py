@@ -80,6 +80,11 @@ CONTROLLER_EXTRA = (
     Param("sensor_qos", "auto", "sensor subscriptions: 'auto' (reliable with use_sim_time, else "
           "best effort), 'best_effort' or 'reliable'", choices=("auto", "best_effort", "reliable"),
           read_only=True),
+    Param("input_sync", "auto", "sensor input: 'exact' (the five topics synchronised by exact "
+          "stamp), 'streams' (each topic held as it comes, control/input_stage.py: own rates, "
+          "clocks, delays, losses; lockstep needs the plant's sensor_sync) or 'auto' (streams "
+          "when the model's sensor streams are not ideal)", choices=("auto", "exact", "streams"),
+          read_only=True),
     Param("clock_timeout", 1.0, "use_sim_time: the sim clock standing still this long (wall, s) "
           "after the first sample is the blind fault (no /clock)", lo=0.01, hi=600.0),
     MODEL_FILE,
