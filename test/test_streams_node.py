@@ -60,3 +60,82 @@ def test_one_wild_stamp_is_rejected_and_never_blinds_the_controller(ros_context,
     assert stamps == [base + j * MS for j in range(0, 60, 2)]     # every control instant
     assert np.all(np.isfinite([v for _, v in fake.cmds]))
     ctrl.publish_diagnostics()
+
+
+class _Diag:
+    def __init__(self, node):
+        self.seen = []
+        t = CON["diagnostics"]
+        node.create_subscription(endpoints.msg_class(t.type), t.name, self._on,
+                                 endpoints.qos_profile(t.qos, min_depth=100))
+
+    def _on(self, msg):
+        for st in msg.status:
+            if st.name.startswith("controller"):
+                level = st.level[0] if isinstance(st.level, bytes) else int(st.level)
+                self.seen.append((level, st.message, {kv.key: kv.value for kv in st.values}))
+
+
+EXPECT = {"imu_body_front": (2, "failsafe"), "imu_body_rear": (2, "failsafe"),
+          "accel_axle_front": (1, "no_axle_f"), "accel_axle_rear": (1, "no_axle_r"),
+          "damper_stroke": (1, "no_stroke_f+no_stroke_r")}
+
+
+@pytest.mark.parametrize("topic", SENSOR_TOPICS)
+def test_each_sensor_dying_and_returning_in_a_graph(ros_context, graph, topic):
+    # a real-time controller on the streams input (1 kHz tick on its own clock): one topic
+    # falls silent -> /diagnostics names it stale, with the stated mode and level (ERROR and the
+    # fail-safe current without a body sensor); it returns -> OK, mode full
+    ctrl = graph(ControllerNode(context=ros_context, parameter_overrides=[
+        Parameter("sensor_qos", value="reliable"), Parameter("input_sync", value="streams"),
+        Parameter("sensor_timeout", value=0.2), Parameter("algorithm", value="skyhook")]))
+    fake = _Sensors(ros_context, graph)
+    diag = _Diag(fake.node)
+    ex = graph(EventsExecutor(context=ros_context))
+    ex.add_node(ctrl)
+    ex.add_node(fake.node)
+    spin_until(ex, lambda: ctrl._inputs_matched() and ctrl.pub_cmd.get_subscription_count() > 0,
+               what="no match")
+    rows = plant_readings(400)
+    state = {"j": 0, "silent": False, "wall": 0, "diag": 0}
+
+    def publish_some():
+        j = state["j"]
+        stamp = ctrl.get_clock().now().nanoseconds
+        if stamp - state["wall"] < MS:            # about 1 kHz at most
+            return
+        state["wall"] = stamp
+        for k, data in fake.codec.encode(stamp, list(rows[j % len(rows)])).items():
+            if not (state["silent"] and k == topic):
+                fake.pubs[k].publish(data)
+        state["j"] = j + 1
+
+    def until(cond, what):
+        def step():
+            publish_some()
+            if state["wall"] - state["diag"] > 50 * MS:
+                state["diag"] = state["wall"]
+                ctrl.publish_diagnostics()
+            return cond()
+        spin_until(ex, step, 30.0, what)
+
+    def last():
+        return diag.seen[-1] if diag.seen else (None, "", {})
+
+    until(lambda: last()[2].get("input_mode") == "full", "never full")
+    state["silent"] = True
+    level, mode = EXPECT[topic]
+    until(lambda: last()[2].get("input_mode") == mode, f"no {mode}: {last()}")
+    lv, msg, vals = last()
+    # (a loaded machine may add a rate warning or error of its own: the level is at least ours)
+    assert lv >= level and vals[f"sensor.{topic}"] == "stale" and topic in msg, (lv, msg)
+    assert ("fail-safe current" if mode == "failsafe" else f"degraded ({mode})") in msg
+    assert all(vals[f"sensor.{t}"] == "ok" for t in SENSOR_TOPICS if t != topic)
+    if mode == "failsafe":
+        n = len(fake.cmds)
+        until(lambda: len(fake.cmds) > n + 5, "no commands")
+        assert all(v == (0.5, 0.5) for _, v in fake.cmds[n + 2:])
+    state["silent"] = False
+    until(lambda: last()[2].get("input_mode") == "full" and "degraded" not in last()[1]
+          and "sensors" not in last()[1], "no recovery")
+    assert last()[2][f"sensor.{topic}"] == "ok"
