@@ -24,7 +24,12 @@ from mr_halfcar_ros.offline.results import (
     compute_indices,
 )
 from mr_halfcar_ros.offline.sweep import table_from_batch
-from mr_halfcar_ros.params import ALGORITHMS, STREAM_NAMES, load_controller_params, load_model_params
+from mr_halfcar_ros.params import (
+    ALGORITHMS,
+    STREAM_NAMES,
+    load_controller_params,
+    load_model_params,
+)
 
 ALL = {f"stream_{t}": {} for t in STREAM_NAMES}
 CASES: dict[str, dict[str, dict[str, float]]] = {
