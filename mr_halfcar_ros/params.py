@@ -265,7 +265,7 @@ class StreamParams:
     clock_offset: float = _opt(0.0, -10.0, 10.0, doc="constant offset of the sensor's clock, s "
                                "(added to every stamp)")
     delay: float = _opt(0.0, 0.0, 1.0, doc="transport delay, s (rounded to whole plant periods)")
-    dropout: float = _opt(0.0, 0.0, 0.999999, doc="probability that a message is lost, "
+    dropout: float = _opt(0.0, 0.0, 1.0, doc="probability that a message is lost, "
                           "independently, [0, 1)")
     burst_rate: float = _opt(0.0, 0.0, 100.0, doc="expected starts of a dropout burst per "
                              "second, 1/s")
@@ -317,6 +317,9 @@ class ModelParams:
             if name != "imu_body_front" and (s.gyro_lsb or s.gyro_drift or s.gyro_range):
                 raise ParameterError(f"stream_{name}: gyro_* options belong to imu_body_front "
                                      f"(the only topic with a gyro)")
+            if s.dropout >= 1.0:
+                raise ParameterError(f"stream_{name}.dropout = {s.dropout!r}: must be in [0, 1) "
+                                     f"(1 would lose every message)")
             if s.fail_channel > len(_STREAM_WIDTH[name]):
                 raise ParameterError(f"stream_{name}.fail_channel = {s.fail_channel}: the topic "
                                      f"has {len(_STREAM_WIDTH[name])} channel(s)")

@@ -114,7 +114,7 @@ def test_a_scenario_sees_the_same_stream_in_any_batch_and_reset_repeats_it():
 
 @pytest.mark.parametrize("section, value, reason", [
     ({"jitter": -1e-4}, None, "jitter = -0.0001: must be >= 0"),
-    ({"dropout": 1.0}, None, "dropout = 1.0: must be <= "),
+    ({"dropout": 1.0}, None, "dropout = 1.0: must be in [0, 1)"),
     ({"dropout": -0.1}, None, "dropout = -0.1: must be >= 0"),
     ({"rate_hz": 1500.0}, None, "rate_hz = 1500.0: must be <= the plant rate 1000 Hz"),
     ({"burst_rate": 1.0}, None, "burst_rate and burst_length go together"),

@@ -139,3 +139,18 @@ def test_each_sensor_dying_and_returning_in_a_graph(ros_context, graph, topic):
     until(lambda: last()[2].get("input_mode") == "full" and "degraded" not in last()[1]
           and "sensors" not in last()[1], "no recovery")
     assert last()[2][f"sensor.{topic}"] == "ok"
+
+
+def test_max_stamp_jump_is_checked_at_run_time_and_retunes_the_gates(ros_context):
+    ctrl = ControllerNode(context=ros_context, parameter_overrides=[
+        Parameter("input_sync", value="streams")])
+    try:
+        bad = ctrl.set_parameters([Parameter("max_stamp_jump", value=-1.0)])[0]
+        assert not bad.successful and "max_stamp_jump" in bad.reason
+        assert ctrl.cp.max_stamp_jump == 0.5
+        assert ctrl.set_parameters([Parameter("max_stamp_jump", value=2.0)])[0].successful
+        assert all(g.max_jump_ns == 2 * 10**9 for g in ctrl.stream_in.stage.gates)
+        bad = ctrl.set_parameters([Parameter("input_sync", value="exact")])[0]
+        assert not bad.successful                          # read-only: fixed at start
+    finally:
+        ctrl.destroy_node()

@@ -17,5 +17,8 @@ def stamp_gate(node: Any, key: str) -> ScalarStampGate:
 
 def retune(node: Any) -> None:
     """A new max_stamp_jump: every gate keeps its clock and uses the new bound."""
-    for gate in node.stamp_gates.values():
+    gates = list(node.stamp_gates.values())
+    if getattr(node, "stream_in", None) is not None:      # the streams input's own gates
+        gates += node.stream_in.stage.gates
+    for gate in gates:
         gate.max_jump_ns = int(node.cp.max_stamp_jump * 1e9)
