@@ -68,7 +68,7 @@ topics:
     name: /halfcar/sensor_sync
     type: sensor_msgs/msg/JointState
     qos: reliable
-    rate_hz: 1000.0         # lockstep plant with a non-ideal sensor stream only (docs/streams.md)
+    rate_hz: 1000.0         # lockstep plant only (docs/streams.md)
     publisher: plant
     vector: true
     names: [imu_body_front, imu_body_rear, accel_axle_front, accel_axle_rear, damper_stroke]

@@ -54,7 +54,7 @@ from mr_halfcar_ros.nodes.scheduler import (
     RealtimeScheduler,
     State,
 )
-from mr_halfcar_ros.nodes.stream_output import StreamOutput
+from mr_halfcar_ros.nodes.stream_output import StreamOutput, sync_ones
 from mr_halfcar_ros.offline.evaluation import SIGNALS, transmissibilities_from_sums
 from mr_halfcar_ros.params import load_model_params
 from mr_halfcar_ros.signals import GroundTruth
@@ -149,8 +149,10 @@ class PlantNode(Node):
                                           event_callbacks=self.qos_watch.publisher(ros_name(k))))
                             for k in SENSOR_TOPICS]
         self._sensor_out = [(pub, sc.codecs[k], sc.index[k]) for k, pub in self.pub_sensors]
-        self.stream_out = None if self.mp.ideal_streams else StreamOutput(   # docs/streams.md
-            self, dict(self.pub_sensors), self.lockstep)
+        # lockstep: a sensor_sync after each sample's sensor messages (docs/streams.md)
+        self.pub_sync = publisher(self, "sensor_sync", min_depth=depth) if self.lockstep else None
+        self.stream_out = None if self.mp.ideal_streams else StreamOutput(
+            self, dict(self.pub_sensors), self.pub_sync)
         self.truth_codec, self.cmd_codec = codec("truth"), codec("current_cmd")
         self.seg_codec, self.ack_codec = codec("segment"), codec("segment_ack")
         self.pub_truth = publisher(self, "truth", min_depth=depth)
@@ -342,6 +344,8 @@ class PlantNode(Node):
             row = readings[0].tolist()
             for pub, sensor_codec, index in self._sensor_out:
                 pub.publish(sensor_codec.encode(stamp, [row[i] for i in index]))
+            if self.pub_sync is not None:
+                self.pub_sync.publish(sync_ones(stamp))
         self.pub_truth.publish(self.truth_codec.encode(stamp, truth[0]))
         self.published["sensors"] += 1
         self.published["truth"] += 1

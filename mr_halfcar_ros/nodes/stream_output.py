@@ -9,18 +9,17 @@ from typing import Any
 
 from mr_halfcar_ros.model.streams import STREAM_CHANNELS, SensorStreams
 from mr_halfcar_ros.nodes.codec import SensorCodec, codec
-from mr_halfcar_ros.nodes.endpoints import publisher
 from mr_halfcar_ros.params import STREAM_NAMES
 
 
 class StreamOutput:
-    def __init__(self, node: Any, pubs: dict[str, Any], lockstep: bool) -> None:
+    def __init__(self, node: Any, pubs: dict[str, Any], pub_sync: Any | None) -> None:
         self.streams = SensorStreams(node.mp, 1)
         sc = SensorCodec()
         self.out = [(pubs[k], sc.codecs[k]) for k in STREAM_NAMES]
         self.dt_ns = node.dt_ns
         self.sync_codec = codec("sensor_sync")
-        self.pub_sync = publisher(node, "sensor_sync", min_depth=1000) if lockstep else None
+        self.pub_sync = pub_sync
         assert all(tuple(sc.index[k]) == STREAM_CHANNELS[k] for k in STREAM_NAMES)
 
     def publish(self, k: int, stamp: int, readings) -> None:
@@ -36,3 +35,8 @@ class StreamOutput:
                 counts[m.stream] += 1.0
         if self.pub_sync is not None:
             self.pub_sync.publish(self.sync_codec.encode(stamp, counts))
+
+
+def sync_ones(stamp: int) -> bytes:
+    """The sensor_sync of an ideal stream's sample: one message on every topic."""
+    return codec("sensor_sync").encode(stamp, [1.0] * len(STREAM_NAMES))
