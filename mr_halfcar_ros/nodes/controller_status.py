@@ -30,6 +30,8 @@ def controller_status(node, now: int) -> tuple[int, str, dict[str, Any]]:
             "unsafe_outputs": n.runtime.unsafe_outputs,
             "fxlms_weight_resets": n.runtime.weight_resets,
             "invalid_messages": n.n_invalid_msgs,
+            "stamp_backwards": sum(g.backwards for g in n.stamp_gates.values()),
+            "stamp_jumps": sum(g.jumps for g in n.stamp_gates.values()),
             "sensor_timeouts": n.n_sensor_timeouts,
             "sensor_timeout_active": blind and not n.program_ended,
             "program_ended": blind and n.program_ended,
@@ -56,6 +58,11 @@ def controller_status(node, now: int) -> tuple[int, str, dict[str, Any]]:
         reasons = [f"{slow} control law call(s) longer than the control period "
                    f"{n.runtime.period_ns / 1e6:g} ms (longest "
                    f"{n.runtime.call_max_ns / 1e6:.3f} ms)", *reasons]
+    if n.stream_in is not None:             # per-sensor health (nodes/stream_input.py)
+        s_level, s_msg, s_vals = n.stream_in.status()
+        vals |= s_vals
+        if s_level:
+            level, reasons = max(level, s_level), [s_msg, *reasons]
     msg = "; ".join(reasons) or "ok"
     if n.qos_watch.incompatible:
         level, msg = 2, n.qos_watch.summary()
