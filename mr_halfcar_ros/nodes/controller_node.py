@@ -42,6 +42,9 @@ the stamp of the sample they were computed from.
 - Parameters from a --params-file or -p that no node of the package knows are refused at start.
 - QoS (nodes/qos.py): sensors 'auto' = reliable with use_sim_time, else best effort; both match
   the plant's offer; an incompatible-QoS event is an ERROR. Levels: nodes/health.py.
+- A managed (lifecycle) node: the endpoints below are made on `configure`; inactive answers with
+  the fail-safe current, active with the law; an exception escaping a callback deactivates it.
+  `autostart` (default true) configures and activates it at start (nodes/lifecycle*.py).
 """
 from __future__ import annotations
 
@@ -51,7 +54,7 @@ import time
 import numpy as np
 from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
 from rclpy.clock import Clock, ClockType
-from rclpy.node import Node
+from rclpy.lifecycle import LifecycleNode
 
 from mr_halfcar_ros.accel.backend import kernels_for, make_runtime, warm_up
 from mr_halfcar_ros.contract import SENSOR_TOPICS
@@ -61,6 +64,7 @@ from mr_halfcar_ros.nodes.codec import SensorCodec, codec, truth_from_row
 from mr_halfcar_ros.nodes.controller_status import controller_status
 from mr_halfcar_ros.nodes.diagnostics import PeriodStats, Stats, diagnostic_array
 from mr_halfcar_ros.nodes.endpoints import publisher, ros_name, subscription
+from mr_halfcar_ros.nodes.lifecycle_node import ManagedController
 from mr_halfcar_ros.nodes.watchdog import SensorWatchdog
 from mr_halfcar_ros.params import (
     ControllerParams,
@@ -81,7 +85,7 @@ def controller_descriptors() -> dict[str, ParameterDescriptor]:
             if p.name in describe(ControllerParams)}
 
 
-class ControllerNode(Node):
+class ControllerNode(ManagedController, LifecycleNode):
     def __init__(self, *, context=None, parameter_overrides=None, cli_args=None,
                  node_name: str = NODE_NAME) -> None:
         super().__init__(node_name, context=context, parameter_overrides=parameter_overrides,
@@ -114,16 +118,14 @@ class ControllerNode(Node):
         self.reset_on_segment = bool(self.get_parameter("reset_on_segment").value)
         self.trigger = self.get_parameter("trigger").value
         self.use_sim = use_sim = bool(self.get_parameter("use_sim_time").value)
-        sensor_rel = qos.controller_sensor_reliability(self.get_parameter("sensor_qos").value,
-                                                       use_sim)
+        self.sensor_rel = sensor_rel = qos.controller_sensor_reliability(
+            self.get_parameter("sensor_qos").value, use_sim)
         self.qos_watch = qos.QosWatch(self.get_logger(), lambda: self.publish_diagnostics())
         self.health = health.Health({n: self.get_parameter(n).value for n in health.NAMES})
         self.sensor_codec = SensorCodec()
         self.truth_codec, self.cmd_codec = codec("truth"), codec("current_cmd")
         self.seg_codec, self.ack_codec = codec("segment"), codec("segment_ack")
-        self.pub_cmd = publisher(self, "current_cmd",
-                                 event_callbacks=self.qos_watch.publisher(ros_name("current_cmd")))
-        self.pub_ack = publisher(self, "segment_ack")
+        self.pub_cmd = self.pub_ack = None        # made on configure (_make_endpoints)
         self.pub_params = publisher(self, "run_params")
         self.pub_diag = publisher(self, "diagnostics")
         # sample synchronisation and segment state
@@ -137,16 +139,8 @@ class ControllerNode(Node):
         self.unacked: list[tuple[int, int]] = []
         self.acked: set[tuple[int, int]] = set()
         self._pending_cp: ControllerParams | None = None
-        depth = 1000 if use_sim else 0
-        if self.ideal:
-            self.inputs = [subscription(self, "truth", self._on_truth, min_depth=depth)]
-        else:
-            self._full = (1 << len(SENSOR_TOPICS)) - 1
-            self.inputs = [subscription(self, key, self._sensor_cb(key, 1 << bit),
-                                        reliability=sensor_rel, min_depth=depth,
-                                        event_callbacks=self.qos_watch.subscription(ros_name(key)))
-                           for bit, key in enumerate(SENSOR_TOPICS)]
-        subscription(self, "segment", self._on_segment)
+        self._full = (1 << len(SENSOR_TOPICS)) - 1
+        self.inputs: list = []
         # statistics
         self.wall = Clock(clock_type=ClockType.STEADY_TIME)
         self.n_samples = 0
@@ -160,7 +154,6 @@ class ControllerNode(Node):
         self.lat_stamp = Stats()
         self.lat_proc = Stats()
         self.create_timer(1.0, self.publish_diagnostics, clock=self.wall)
-        self.create_timer(0.01, self._ack_pending, clock=self.wall)
         # safety: sensor watchdog (wall clock; not in lockstep) and fault counters
         self.n_invalid_msgs = 0
         self.n_sensor_timeouts = 0
@@ -174,14 +167,9 @@ class ControllerNode(Node):
         self.seg_end: int | None = None          # end of the current announced segment
         self.program_ended = False
         self._last_diag_wall = 0
-        if not self.ideal:
-            self.create_timer(min(0.02, self.cp.sensor_timeout / 2.0), self._sensor_watchdog,
-                              clock=self.wall)
-        if self.trigger == "timer":
-            if use_sim:
-                self.get_logger().warning("trigger 'timer' with use_sim_time: a lockstep plant "
-                                          "waits for exact stamps; use trigger 'sample'")
-            self.create_timer(1.0 / self.mp.timing.control_rate_hz, self._on_timer)
+        if self.trigger == "timer" and use_sim:
+            self.get_logger().warning("trigger 'timer' with use_sim_time: a lockstep plant "
+                                      "waits for exact stamps; use trigger 'sample'")
         self._was_steady = False
         self.add_on_set_parameters_callback(self._validate)
         self.add_post_set_parameters_callback(self._apply)
@@ -189,6 +177,35 @@ class ControllerNode(Node):
         self.get_logger().info(
             f"{self.cp.algorithm}, {'ideal sensing' if self.ideal else 'sensor-based'}, trigger "
             f"{self.trigger}, sensor QoS {sensor_rel if not self.ideal else 'reliable'}")
+        self._setup_lifecycle()                   # lifecycle_node.py; autostart
+
+    def _make_endpoints(self) -> list:
+        """The command publishers, input subscriptions and timers (made on `configure`; message
+        callbacks through the lifecycle's fault guard)."""
+        g = self.guard
+        self.pub_cmd = publisher(self, "current_cmd",
+                                 event_callbacks=self.qos_watch.publisher(ros_name("current_cmd")))
+        self.pub_ack = publisher(self, "segment_ack")
+        depth = 1000 if self.use_sim else 0
+        if self.ideal:
+            self.inputs = [subscription(self, "truth", g("truth", self._on_truth),
+                                        min_depth=depth)]
+        else:
+            self.inputs = [subscription(self, key, g(key, self._sensor_cb(key, 1 << bit)),
+                                        reliability=self.sensor_rel, min_depth=depth,
+                                        event_callbacks=self.qos_watch.subscription(ros_name(key)))
+                           for bit, key in enumerate(SENSOR_TOPICS)]
+        made = [self.pub_cmd, self.pub_ack, *self.inputs,
+                subscription(self, "segment", g("segment", self._on_segment)),
+                self.create_timer(0.01, g("ack", self._ack_pending), clock=self.wall)]
+        if not self.ideal:
+            made.append(self.create_timer(min(0.02, self.cp.sensor_timeout / 2.0),
+                                          g("sensor watchdog", self._sensor_watchdog),
+                                          clock=self.wall))
+        if self.trigger == "timer":
+            made.append(self.create_timer(1.0 / self.mp.timing.control_rate_hz,
+                                          g("control timer", self._on_timer)))
+        return made
 
     @property
     def blind(self) -> bool:
@@ -441,7 +458,7 @@ class ControllerNode(Node):
             self.publish_diagnostics()            # at once, at most 5/s
 
     def _publish_cmd(self, stamp: int, out: np.ndarray, arrived: int) -> None:
-        cur = out[0]
+        cur = self.lifecycle.gate(out[0], self.cp.failsafe_current)    # inactive: fail-safe
         self.pub_cmd.publish(self.cmd_codec.encode(stamp, cur))
         now_wall = time.monotonic_ns()
         self.n_cmds += 1
@@ -457,16 +474,20 @@ class ControllerNode(Node):
 
     # ------------------------------------------------------------------ diagnostics
     def publish_diagnostics(self) -> None:
+        if self.lifecycle.finalized:
+            return
         self._last_diag_wall = time.monotonic_ns()
         self._rejected_reported = self.runtime.rejected
-        level, msg, vals = controller_status(self, self._last_diag_wall)
+        level, msg, vals = self.lifecycle.status(*controller_status(self, self._last_diag_wall),
+                                                 self.cp.failsafe_current)
         self.pub_diag.publish(diagnostic_array(
             self.get_clock().now().nanoseconds, f"{self.get_name()}: MR damper controller",
             "mr_halfcar_controller", level, msg, vals))
 
 
 def main(argv=None) -> int:
-    return process.run_node("mr-halfcar-controller", argv, ControllerNode)
+    return process.run_node("mr-halfcar-controller", argv, ControllerNode,
+                            finished=lambda node: node.lifecycle.finalized)
 
 
 if __name__ == "__main__":

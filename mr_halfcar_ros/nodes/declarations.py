@@ -82,6 +82,9 @@ CONTROLLER_EXTRA = (
           read_only=True),
     Param("clock_timeout", 1.0, "use_sim_time: the sim clock standing still this long (wall, s) "
           "after the first sample is the blind fault (no /clock)", lo=0.01, hi=600.0),
+    Param("autostart", True, "managed node: configure and activate at start (true); false: "
+          "stay unconfigured until a lifecycle manager configures and activates it",
+          read_only=True),
     MODEL_FILE,
     *health.TABLE,
 )

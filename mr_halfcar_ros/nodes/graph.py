@@ -153,6 +153,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help="contract topic keys to record (default: all but clock; a full bag is "
                         "~2.2 MB per simulated second, the sensors ~75 %% of it), e.g. "
                         "truth,current_cmd,segment,segment_ack,run_params,diagnostics")
+    p.add_argument("--hold-inactive", action="store_true",
+                   help="hold the controller (a managed node) configured but inactive: it "
+                        "answers every control instant with its fail-safe current")
     p.add_argument("--ideal-sensing", action="store_true",
                    help="the controller reads the ground truth instead of the sensors")
     p.add_argument("--params-file", metavar="YAML",
@@ -264,8 +267,11 @@ def run(args: argparse.Namespace) -> dict:
 
         controller = ControllerNode(context=ctx, parameter_overrides=[
             Parameter("use_sim_time", value=lockstep), Parameter("model_file", value=model_file),
+            Parameter("autostart", value=not args.hold_inactive),
             *ctrl_params(configs[0].cp, True)])
         nodes.append(controller)
+        if args.hold_inactive:
+            controller.trigger_configure()
         law_defaults.update(controller.law_defaults)
         if args.bag:
             try:
@@ -353,6 +359,7 @@ def run(args: argparse.Namespace) -> dict:
                    "realtime_factor": steps * mp.timing.dt / wall if wall > 0 else math.nan,
                    "command_timeouts": plant.n_timeouts, "clipped_commands": plant.clipped_total,
                    "dropped_samples": controller.n_dropped,
+                   "controller_state": controller.lifecycle.state,
                    "bag": str(args.bag) if args.bag else None,
                    "recorded": dict(recorder.counts) if recorder is not None else None}
         segs = []

@@ -7,7 +7,13 @@ Arguments (both graphs): namespace ('' = the root: topics /halfcar/...; '/car1':
 /car1/halfcar/...),
 algorithm ('' = the params file's, else the controller's default), params_file ('' = none; a
 --params-file keyed '/**', e.g. the package's msg_configs/params_<name>.yaml), record
-('true'/'false'), bag ('' = halfcar_<date>_<time>), frequencies, dwell, phase.
+('true'/'false'), bag ('' = halfcar_<date>_<time>), frequencies, dwell, phase, autostart
+('true'/'false': the controller configures and activates itself; with 'false' it waits,
+unconfigured, for `ros2 lifecycle set`).
+
+The controller is a managed node (nodes/lifecycle.py): launch_ros starts it as a `LifecycleNode`
+action (its transitions become launch events; the action's own `autostart` is left off, the node's
+parameter of that name does it, so that `ros2 run` and `mr-halfcar-run` behave the same).
 """
 from __future__ import annotations
 
@@ -32,6 +38,7 @@ class NodeSpec:
     name: str
     parameters: list[Any] = field(default_factory=list)   # dicts and params file paths
     namespace: str = ""
+    lifecycle: bool = False          # a managed node: launch_ros.actions.LifecycleNode
 
 
 ARGUMENTS = (
@@ -44,6 +51,8 @@ ARGUMENTS = (
     Argument("frequencies", "[2.0, 5.0]", "bump frequencies of the program, Hz (a YAML list)"),
     Argument("dwell", "8.0", "segment length, s"),
     Argument("phase", "in", "'in' or 'anti'"),
+    Argument("autostart", "true", "the controller (a managed node) configures and activates "
+             "itself (true/false; false: unconfigured until `ros2 lifecycle set`)"),
 )
 GRAPHS = ("realtime", "lockstep")
 
@@ -68,10 +77,14 @@ def node_specs(graph: str, args: dict[str, str]) -> list[NodeSpec]:
         "mode": graph, "frequencies": [float(f) for f in yaml.safe_load(a["frequencies"])],
         "dwell": float(a["dwell"]), "eval_window": min(4.0, float(a["dwell"])),
         "phase": a["phase"]}], ns)
-    ctrl: dict[str, Any] = {"use_sim_time": lockstep}
+    autostart = str(a["autostart"]).lower()
+    if autostart not in ("true", "false"):
+        raise ValueError(f"autostart must be true or false, not {a['autostart']!r}")
+    ctrl: dict[str, Any] = {"use_sim_time": lockstep, "autostart": autostart == "true"}
     if a["algorithm"]:
         ctrl["algorithm"] = a["algorithm"]
-    nodes = [plant, NodeSpec("mr-halfcar-controller", "controller", [*files, ctrl], ns)]
+    nodes = [plant, NodeSpec("mr-halfcar-controller", "controller", [*files, ctrl], ns,
+                             lifecycle=True)]
     if str(a["record"]).lower() in ("true", "1", "yes"):
         nodes.append(NodeSpec("mr-halfcar-recorder", "recorder", [*files, {
             "bag": a["bag"], "use_sim_time": lockstep,
@@ -85,14 +98,15 @@ def launch_description(graph: str) -> Any:
     not on PyPI: the tests check the data above without it)."""
     from launch.actions import DeclareLaunchArgument, OpaqueFunction
     from launch.substitutions import LaunchConfiguration
-    from launch_ros.actions import Node
+    from launch_ros.actions import LifecycleNode, Node
 
     from launch import LaunchDescription
 
     def nodes(context: Any) -> list[Any]:
         args = {a.name: LaunchConfiguration(a.name).perform(context) for a in ARGUMENTS}
-        return [Node(package=PACKAGE, executable=n.executable, name=n.name,
-                     namespace=n.namespace, parameters=n.parameters, output="screen")
+        return [(LifecycleNode if n.lifecycle else Node)(
+                    package=PACKAGE, executable=n.executable, name=n.name,
+                    namespace=n.namespace, parameters=n.parameters, output="screen")
                 for n in node_specs(graph, args)]
 
     return LaunchDescription(
