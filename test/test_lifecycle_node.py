@@ -9,6 +9,7 @@ from helpers import console, spin_until, start_process
 from lifecycle_msgs.msg import Transition
 from lifecycle_msgs.srv import ChangeState, GetState
 from rclpy.experimental import EventsExecutor
+from rclpy.lifecycle import TransitionCallbackReturn
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from test_nodes_controller import _graph
@@ -238,3 +239,25 @@ def test_the_executable_waits_unconfigured_and_exits_when_shut_down(ros_context,
             proc.communicate()
     assert proc.returncode == 0, out
     assert "lifecycle: finalized" in out and "Traceback" not in out
+
+
+def test_cleanup_destroys_the_endpoints_and_configure_makes_them_again(ros_context, graph):
+    ctrl = graph(ControllerNode(context=ros_context, parameter_overrides=[
+        Parameter("autostart", value=False)]))
+
+    def endpoints():
+        """The node's own halfcar publishers, subscriptions and its timers."""
+        return (sorted(p.topic_name for p in ctrl.publishers if "halfcar/" in p.topic_name),
+                sorted(s.topic_name for s in ctrl.subscriptions if "halfcar/" in s.topic_name),
+                len(list(ctrl.timers)))
+    bare = endpoints()
+    assert CMD_TOPIC not in bare[0] and bare[1] == []
+    for _ in range(2):
+        assert ctrl.trigger_configure() == TransitionCallbackReturn.SUCCESS
+        assert ctrl.lifecycle.state == "inactive"
+        pubs, subs, timers = endpoints()
+        assert set(pubs) - set(bare[0]) == {CMD_TOPIC, "/halfcar/segment_ack"}
+        assert "/halfcar/excitation_segment" in subs and "/halfcar/sensors/imu_body_front" in subs
+        assert len(subs) == 6 and timers == bare[2] + 2        # ack, sensor watchdog
+        assert ctrl.trigger_cleanup() == TransitionCallbackReturn.SUCCESS
+        assert ctrl.lifecycle.state == "unconfigured" and endpoints() == bare

@@ -111,7 +111,7 @@ class ManagedController:
             kind = type(e).__name__
             {"Subscription": self.destroy_subscription, "Timer": self.destroy_timer,
              "Publisher": self.destroy_publisher}[kind](e)
-        self._endpoints = []
+        self._endpoints, self.inputs = [], []
         self.pub_cmd = self.pub_ack = None
 
     def _publish_failsafe(self: Any) -> None:
