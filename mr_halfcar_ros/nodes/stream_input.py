@@ -50,14 +50,15 @@ class StreamInput:
         self.ticks = 0
         self.sync_codec = codec("sensor_sync")
         self.lockstep = bool(node.use_sim)
-        node.inputs = [subscription(node, key, self._cb(i), reliability=sensor_rel,
+        g = node.guard                            # the lifecycle's fault guard
+        node.inputs = [subscription(node, key, g(key, self._cb(i)), reliability=sensor_rel,
                                     min_depth=depth,
                                     event_callbacks=node.qos_watch.subscription(ros_name(key)))
                        for i, key in enumerate(STREAM_NAMES)]
-        if self.lockstep:
-            subscription(node, "sensor_sync", self._on_sync, min_depth=depth)
-        else:
-            node.create_timer(node.mp.timing.dt, self._on_timer)
+        # what the node destroys on cleanup besides its inputs
+        self.endpoints = ([subscription(node, "sensor_sync", g("sensor_sync", self._on_sync),
+                                        min_depth=depth)] if self.lockstep else
+                          [node.create_timer(node.mp.timing.dt, g("stream tick", self._on_timer))])
 
     def _cb(self, i: int):
         c = self.codecs[i]
