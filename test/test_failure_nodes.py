@@ -283,22 +283,36 @@ def test_sigkilled_controller_plant_falls_back_and_a_new_controller_takes_over(r
                    "the plant stopped after the kill", [plant])
         assert diag["fallback_active"] == "True"
         n_cmds = int(diag["commands"])
+        cmd_name = con["current_cmd"].name
+
+        def cmd_publishers():
+            return {bytes(i.endpoint_gid) for i in obs.get_publishers_info_by_topic(cmd_name)}
+        before = cmd_publishers()            # may still list the killed one (DDS lease)
         ctrl2 = _controller_proc()
+        # synchronised on events, not on a fixed wait from the spawn: the new process starts
+        # (imports, kernels from the cache, or compiled on a cold one) and its command publisher
+        # is discovered, however long a loaded machine takes; from then on it must take over
+        spin_until(ex, lambda: cmd_publishers() - before, 300.0,
+                   "the new controller's publisher never appeared", [plant, ctrl2])
         spin_until(ex, lambda: diag.get("fallback_active") == "False"
-                   and int(diag.get("commands", 0)) > n_cmds + 200, 60.0,
+                   and int(diag.get("commands", 0)) > n_cmds + 200, 30.0,
                    "the new controller did not take over", [plant, ctrl2])
         assert diag["_level"] == 0
     finally:
         for p in (plant, ctrl, ctrl2):
             if p is not None and p.poll() is None:
                 p.send_signal(signal.SIGINT)
+        outs = {}
         for p in (plant, ctrl, ctrl2):
             if p is not None:
                 try:
-                    p.communicate(timeout=20)
+                    outs[p.pid] = p.communicate(timeout=20)[0]
                 except subprocess.TimeoutExpired:
                     p.kill()
     assert plant.returncode == 0
+    # the new controller joined the running segment (its start adopted from the latched
+    # announcement, whichever of it and the first samples came first): never "late"
+    assert "announced after its start" not in outs[ctrl2.pid], outs[ctrl2.pid]
 
 
 def test_end_of_the_plants_program_is_not_a_sensor_fault(ros_context, graph):

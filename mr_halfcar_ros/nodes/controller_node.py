@@ -56,11 +56,12 @@ from rclpy.node import Node
 from mr_halfcar_ros.accel.backend import kernels_for, make_runtime, warm_up
 from mr_halfcar_ros.contract import SENSOR_TOPICS
 from mr_halfcar_ros.control import registry
-from mr_halfcar_ros.nodes import declarations, health, parameters, process, qos
+from mr_halfcar_ros.nodes import declarations, health, parameters, process, qos, segments
 from mr_halfcar_ros.nodes.codec import SensorCodec, codec, truth_from_row
 from mr_halfcar_ros.nodes.controller_status import controller_status
 from mr_halfcar_ros.nodes.diagnostics import PeriodStats, Stats, diagnostic_array
 from mr_halfcar_ros.nodes.endpoints import publisher, ros_name, subscription
+from mr_halfcar_ros.nodes.guard import InvalidInput
 from mr_halfcar_ros.nodes.watchdog import SensorWatchdog
 from mr_halfcar_ros.params import (
     ControllerParams,
@@ -146,6 +147,9 @@ class ControllerNode(Node):
                                         reliability=sensor_rel, min_depth=depth,
                                         event_callbacks=self.qos_watch.subscription(ros_name(key)))
                            for bit, key in enumerate(SENSOR_TOPICS)]
+        self.invalid_input = InvalidInput(self.get_logger().warning)
+        self.n_new_programs = 0
+        self._new_program: tuple[segments.Announcement, int | None] | None = None
         subscription(self, "segment", self._on_segment)
         # statistics
         self.wall = Clock(clock_type=ClockType.STEADY_TIME)
@@ -300,19 +304,39 @@ class ControllerNode(Node):
         self._process(stamp, None, truth_from_row(values), time.monotonic_ns())
 
     def _on_segment(self, data: bytes) -> None:
-        stamp, values = self.seg_codec.decode(data)
-        index = int(values[0])
-        self.seg_dwell_ns[stamp] = int(round(values[4] * 1e9))
-        if self.last_stamp is not None and stamp <= self.last_stamp:
-            if stamp != self.seg_start and self.reset_on_segment:   # not a latched repeat
+        """An announcement (nodes/segments.py): junk is dropped and counted, never raised."""
+        try:
+            a = segments.parse(*self.seg_codec.decode(data))
+        except Exception as exc:                    # a foreign publisher's junk: drop, count
+            self.n_invalid_msgs += 1
+            self.invalid_input.count("segment", exc)
+            return
+        stamp, index = a.stamp, a.index
+        meaning = segments.classify(a, last_stamp=self.last_stamp, seg_start=self.seg_start,
+                                    seg_index=self.seg_index,
+                                    armed=(stamp, index) in self.seg_starts)
+        M = segments.Meaning
+        if meaning is M.NEW_PROGRAM:
+            # the plant restarted, or a foreign publisher's stray announcement: taken as a new
+            # program only once the samples of the present one have stopped (_ack_pending)
+            self._new_program = (a, self.last_stamp)
+            return
+        self.seg_dwell_ns[stamp] = a.dwell_ns
+        if meaning is M.ARM:
+            # armed also without reset_on_segment: the segment start fixes the control instants
+            self.seg_starts.append((stamp, index))
+            self.seg_starts.sort()
+        elif meaning in (M.JOIN, M.LATE):           # in progress: adopt its start and end
+            if meaning is M.LATE and self.reset_on_segment:
                 self.n_late_segments += 1
                 self.get_logger().warning(
                     f"segment {index} announced after its start (t = {stamp * 1e-9:.3f} s) was "
                     f"already processed: not reset")
-        elif (stamp, index) not in self.seg_starts:
-            # armed also without reset_on_segment: the segment start fixes the control instants
-            self.seg_starts.append((stamp, index))
-            self.seg_starts.sort()
+            elif meaning is M.JOIN:
+                self.get_logger().info(f"joined segment {index} in progress (started at "
+                                       f"t = {stamp * 1e-9:.3f} s)")
+            self.seg_start, self.seg_index = stamp, index
+            self.seg_end = stamp + a.dwell_ns
         if (stamp, index) not in self.acked:        # a latched repeat is acknowledged once
             self.acked.add((stamp, index))
             self.unacked.append((stamp, index))
@@ -321,7 +345,34 @@ class ControllerNode(Node):
     def _inputs_matched(self) -> bool:
         return all(s.get_publisher_count() > 0 for s in self.inputs)
 
+    def _start_new_program(self, a: segments.Announcement) -> None:
+        self.get_logger().warning(
+            f"segment {a.index} starts at t = {a.stamp * 1e-9:.3f} s, before the segment in "
+            f"progress, and the samples stopped: a new program (the plant restarted); "
+            f"starting over")
+        self.last_stamp = None                      # what counted as "older" is forgotten
+        self.pending.clear()
+        self.seg_starts.clear()
+        self.seg_start, self.seg_index, self.seg_end = None, -1, None
+        self.acked.clear()
+        self.unacked.clear()
+        self.n_new_programs += 1
+        self.seg_dwell_ns[a.stamp] = a.dwell_ns
+        self.seg_starts.append((a.stamp, a.index))  # the runtime resets at its first sample
+        self.acked.add((a.stamp, a.index))
+        self.unacked.append((a.stamp, a.index))
+
     def _ack_pending(self) -> None:
+        if self._new_program is not None:
+            a, last = self._new_program
+            if self.last_stamp != last:             # the present program goes on: stray
+                self._new_program = None
+                self.invalid_input.count("segment", segments.InvalidMessage(
+                    f"segment {a.index} at t = {a.stamp * 1e-9:.3f} s: before the segment in "
+                    f"progress while its samples go on"))
+            elif time.monotonic_ns() - self.watch.last_wall > self.watch.sensor_timeout_ns:
+                self._new_program = None
+                self._start_new_program(a)
         if self.unacked and self._inputs_matched():
             for stamp, index in self.unacked:
                 self.pub_ack.publish(self.ack_codec.encode(stamp, [float(index)]))

@@ -37,6 +37,8 @@ def controller_status(node, now: int) -> tuple[int, str, dict[str, Any]]:
             "all_samples_rejected": bool(n.runtime.blind.any()),
             "failsafe_commands": n.n_failsafe_cmds,
             "late_segment_announcements": n.n_late_segments,
+            "new_programs": getattr(n, "n_new_programs", 0),
+            **(n.invalid_input.values() if hasattr(n, "invalid_input") else {}),
             "incompatible_qos": bool(n.qos_watch.incompatible),
             "law_failures": n.runtime.law_failures,
             "law_failing": n._law_failing,
