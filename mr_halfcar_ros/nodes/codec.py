@@ -166,6 +166,22 @@ def _zero_padding(msg: Any, data: bytes) -> bytes:
     return bytes(b & m for b, m in zip(data, mask))
 
 
+def locate_fields(probe: bytes, sentinels: Sequence[float], key: str) -> list[int]:
+    """The offsets of the `sentinels` (packed little-endian doubles) in `probe`, a serialized
+    message holding them whose padding and trailing slack are zeroed (`_zero_padding`): only the
+    message's own data is searched. rclpy's serializer leaves padding and slack uninitialised,
+    and a buffer it reuses may still hold an earlier probe's sentinels: searching the raw buffer
+    found a sentinel twice in about one start in 180 ("cannot locate the field offsets")."""
+    offsets = []
+    for s in sentinels:
+        packed = struct.pack("<d", s)
+        off = probe.find(packed)
+        if off < 0 or probe.find(packed, off + 1) >= 0:
+            raise RuntimeError(f"{key}: cannot locate the field offsets in the CDR template")
+        offsets.append(off)
+    return offsets
+
+
 class TopicCodec:
     """Stamped float vector <-> serialized message of one contract topic (Imu or JointState).
 
@@ -190,19 +206,12 @@ class TopicCodec:
         tmpl = self._template_msg()
         sentinels = [_SENTINEL0 * (1.0 + 1e-3 * j) for j in range(self.n)]
         self._fill(tmpl, sentinels)
-        probe = serialize_message(tmpl)
-        offsets = []
-        for s in sentinels:
-            packed = struct.pack("<d", s)
-            off = probe.find(packed)
-            if off < 0 or probe.find(packed, off + 1) >= 0:
-                raise RuntimeError(f"{topic.key}: cannot locate the field offsets in the CDR "
-                                   f"template")
-            offsets.append(off)
+        raw = serialize_message(tmpl)
+        if raw[:1] != b"\x00" or raw[1] != 1:
+            raise RuntimeError("expected little-endian CDR from this rmw")
+        offsets = locate_fields(_zero_padding(tmpl, raw), sentinels, topic.key)
         self._fill(tmpl, [0.0] * self.n)
         self.template = _zero_padding(tmpl, serialize_message(tmpl))
-        if probe[:1] != b"\x00" or probe[1] != 1:
-            raise RuntimeError("expected little-endian CDR from this rmw")
         self.offsets = tuple(offsets)
         self.contiguous = all(b - a == 8 for a, b in zip(offsets, offsets[1:]))
         self._fmt = struct.Struct("<" + "d" * self.n)
