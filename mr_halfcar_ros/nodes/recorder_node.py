@@ -43,6 +43,7 @@ from mr_halfcar_ros.nodes.bagmeta import name_distribution
 from mr_halfcar_ros.nodes.codec import has_leading_stamp, stamp_from_cdr
 from mr_halfcar_ros.nodes.diagnostics import diagnostic_array
 from mr_halfcar_ros.nodes.endpoints import msg_class, publisher, subscription
+from mr_halfcar_ros.nodes.guard import InvalidInput
 from mr_halfcar_ros.nodes.loss import LossAccount
 
 NODE_NAME = "recorder"
@@ -132,6 +133,8 @@ class RecorderNode(Node):
         self.loss = LossAccount(self.counts, self.get_namespace())
         self.pub_diag = publisher(self, "diagnostics")
         self.create_timer(1.0, self.publish_diagnostics)
+        # a message without a readable stamp (short, not CDR) is dropped and counted per topic
+        self.invalid_input = InvalidInput(self.get_logger().warning)
         for key in keys:
             t = contract[key]
             rel = "reliable" if (key in SENSOR_TOPICS and sensor_qos == "reliable") else None
@@ -139,8 +142,9 @@ class RecorderNode(Node):
                                               offered_qos_profiles=[_rosbags_qos(t.qos)])
             self.counts[key] = 0
             latched = t.qos.durability == "transient_local"
-            subscription(self, key, self._callback(key, conn, has_leading_stamp(t.type), latched),
-                         reliability=rel, min_depth=1000)
+            subscription(self, key, self.invalid_input.wrap(
+                key, self._callback(key, conn, has_leading_stamp(t.type), latched)),
+                reliability=rel, min_depth=1000)
         self.get_logger().info(f"recording {len(keys)} topics to {self.path} ({storage})")
 
     def _callback(self, key: str, conn, leading_stamp: bool, latched: bool):
@@ -199,7 +203,8 @@ class RecorderNode(Node):
         self.pub_diag.publish(diagnostic_array(
             stamp, f"{self.get_name()}: bag recorder",
             "mr_halfcar_recorder", level, msg,
-            {"node": self.get_fully_qualified_name(), "bag": str(self.path), **values}))
+            {"node": self.get_fully_qualified_name(), "bag": str(self.path), **values,
+             **self.invalid_input.values()}))
 
     def _remember_params(self, data: bytes) -> None:
         try:
