@@ -294,9 +294,16 @@ def test_sigkilled_controller_plant_falls_back_and_a_new_controller_takes_over(r
         # is discovered, however long a loaded machine takes; from then on it must take over
         spin_until(ex, lambda: cmd_publishers() - before, 300.0,
                    "the new controller's publisher never appeared", [plant, ctrl2])
-        spin_until(ex, lambda: diag.get("fallback_active") == "False"
-                   and int(diag.get("commands", 0)) > n_cmds + 200, 30.0,
-                   "the new controller did not take over", [plant, ctrl2])
+        try:
+            spin_until(ex, lambda: diag.get("fallback_active") == "False"
+                       and int(diag.get("commands", 0)) > n_cmds + 200, 30.0,
+                       "the new controller did not take over", [plant, ctrl2])
+        except AssertionError:
+            for p in (plant, ctrl2):
+                p.send_signal(signal.SIGINT)
+            raise AssertionError(f"the new controller did not take over: {diag}\n"
+                                 f"plant: {plant.communicate(timeout=20)[0]}\n"
+                                 f"controller: {ctrl2.communicate(timeout=20)[0]}") from None
         assert diag["_level"] == 0
     finally:
         for p in (plant, ctrl, ctrl2):

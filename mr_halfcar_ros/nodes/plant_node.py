@@ -45,6 +45,7 @@ from mr_halfcar_ros.nodes import declarations, health, parameters, process, qos,
 from mr_halfcar_ros.nodes.codec import SensorCodec, clock_cdr, codec
 from mr_halfcar_ros.nodes.diagnostics import PeriodStats, Stats, diagnostic_array, latency_summary
 from mr_halfcar_ros.nodes.endpoints import publisher, ros_name, subscription
+from mr_halfcar_ros.nodes.guard import InvalidInput, InvalidMessage, finite
 from mr_halfcar_ros.nodes.program import Segment, make_program, realtime_backend_refusal
 from mr_halfcar_ros.nodes.scheduler import (
     Action,
@@ -62,6 +63,7 @@ NODE_NAME = "plant"
 # the wall clock of the node's timers (ROS steady time is CLOCK_MONOTONIC); read directly, it
 # costs 0.1 us instead of rclpy Clock.now()'s ~4 us, several times per sample
 wall_ns = time.monotonic_ns
+KICK_BUDGET_NS = 2_000_000        # kicks (degraded lockstep steps) per timer call: at most 2 ms
 
 
 class PlantNode(Node):
@@ -110,10 +112,13 @@ class PlantNode(Node):
                           Do.FINISH: lambda a: self._finish(),
                           Do.INFO: lambda a: self.get_logger().info(a.text),
                           Do.WARN: lambda a: self.get_logger().warning(a.text)}
-        # a one-shot "run again soon" (EventsExecutor has no guard conditions): a cancelled
-        # timer that _kick() re-arms; it lets the executor serve other callbacks in between
-        self._kick_timer = self.create_timer(1e-9, self._on_kick, clock=self.wall,
-                                             autostart=False)
+        # "run again soon" (EventsExecutor has no guard conditions): a flag that a periodic
+        # 1 ms wall timer serves, running kicks for at most KICK_BUDGET_NS per call so that the
+        # executor serves the other callbacks (commands, acknowledgements, the watchdog) in
+        # between. A 1 ns timer re-armed per step (before) starved the watchdog: an
+        # acknowledgement wait of 0.5 s lasted 25 s after a degraded segment (issue 16, item 2)
+        self._kick_wanted = False
+        self.create_timer(0.001, self._on_kick, clock=self.wall)
         self.program: list[Segment] = []
         self.done_future = None               # an rclpy Future to complete when done (optional)
         self.on_segment_start = None          # hook(Segment) called before a segment is announced
@@ -155,8 +160,10 @@ class PlantNode(Node):
         self.pub_params = publisher(self, "run_params")
         self.pub_diag = publisher(self, "diagnostics")
         self.pub_clock = publisher(self, "clock") if self.lockstep else None
-        self.sub_cmd = subscription(self, "current_cmd", self._on_cmd)
-        subscription(self, "segment_ack", self._on_ack)
+        self.invalid_input = InvalidInput(self.get_logger().warning)
+        self.sub_cmd = subscription(self, "current_cmd", self.invalid_input.wrap("current_cmd",
+                                                                                  self._on_cmd))
+        subscription(self, "segment_ack", self.invalid_input.wrap("segment_ack", self._on_ack))
 
     # ------------------------------------------------------------------ state, for callers
     @property
@@ -259,11 +266,15 @@ class PlantNode(Node):
             handlers[a.do](a)
 
     def _kick(self) -> None:
-        self._kick_timer.reset()
+        self._kick_wanted = True
 
     def _on_kick(self) -> None:
-        self._kick_timer.cancel()
-        self._do(self.sched.kick())
+        end = wall_ns() + KICK_BUDGET_NS
+        while self._kick_wanted:
+            self._kick_wanted = False
+            self._do(self.sched.kick())
+            if wall_ns() >= end:
+                break
 
     def _rt_tick(self) -> None:
         self._do(self.sched.tick(self.get_clock().now().nanoseconds))
@@ -272,14 +283,24 @@ class PlantNode(Node):
         self._do(self.sched.poll())
 
     def _on_ack(self, data: bytes) -> None:
-        stamp, values = self.ack_codec.decode(data)
+        try:
+            stamp, values = self.ack_codec.decode(data)
+            finite(values, "segment_ack")
+            if len(values) != 1 or values[0] != int(values[0]):
+                raise InvalidMessage(f"segment_ack: index {values!r} is not one whole number")
+        except Exception as exc:          # a foreign publisher's junk: ignored, counted
+            self.invalid_input.count("segment_ack", exc)
+            return
         self._do(self.sched.ack(stamp, int(values[0])))
 
     def _on_cmd(self, data: bytes) -> None:
         try:
-            stamp, values = self.cmd_codec.decode(data)
-        except Exception:                 # a foreign publisher's junk: ignored, counted
+            stamp, values = self.cmd_codec.decode(data)   # NaN/inf: held, counted (clipped)
+            if len(values) != 2:
+                raise InvalidMessage(f"current_cmd: {len(values)} currents, expected 2")
+        except Exception as exc:          # a foreign publisher's junk: ignored, counted
             self.n_invalid_cmds += 1
+            self.invalid_input.count("current_cmd", exc)
             return
         now = wall_ns()
         self.n_cmds += 1
@@ -400,6 +421,8 @@ class PlantNode(Node):
                 "late_segment_starts": getattr(sched, "n_late_starts", 0),
                 "clipped_commands": int(self.sim.clipped.sum()),
                 "invalid_commands": self.n_invalid_cmds,
+                "command_publishers": self.sub_cmd.get_publisher_count(),
+                **self.invalid_input.values(),
                 "fallback_active": self.fallback_active,
                 "published_samples": self.published["sensors"],
                 "incompatible_qos": bool(self.qos_watch.incompatible)}
