@@ -189,6 +189,7 @@ class ControllerNode(Node):
         self._was_steady = False
         self.add_on_set_parameters_callback(self._validate)
         self.add_post_set_parameters_callback(self._apply)
+        parameters.all_or_nothing_set_parameters(self)   # a mixed request: all or none
         self.publish_run_params()
         self.get_logger().info(
             f"{self.cp.algorithm}, {'ideal sensing' if self.ideal else 'sensor-based'}, trigger "

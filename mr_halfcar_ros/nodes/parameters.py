@@ -139,3 +139,30 @@ def run_params_msg(node: Node):
     """The std_msgs/String of /halfcar/run_params: `parameters_yaml(node)`."""
     from std_msgs.msg import String
     return String(data=parameters_yaml(node))
+
+
+def all_or_nothing_set_parameters(node: Node) -> None:
+    """Make `node`'s ~/set_parameters service all-or-nothing, as ~/set_parameters_atomically
+    is: rclpy's applies each parameter of a request on its own, so the good ones of a mixed
+    request were applied and the bad ones refused. Now a request with any refused (or
+    undeclared) parameter changes nothing, and every result carries the refusal's reason."""
+    from rcl_interfaces.msg import SetParametersResult
+    from rclpy.exceptions import ParameterNotDeclaredException
+    from rclpy.parameter import Parameter
+
+    def callback(request, response):
+        params = [Parameter.from_parameter_msg(p) for p in request.parameters]
+        try:
+            result = node.set_parameters_atomically(params)
+        except ParameterNotDeclaredException as exc:
+            result = SetParametersResult(successful=False, reason=str(exc))
+        if not result.successful:
+            result.reason = f"nothing applied: {result.reason}"
+        response.results = [result] * len(params)
+        return response
+
+    name = f"{node.get_name()}/set_parameters"          # as rclpy's ParameterService names it
+    services = [s for s in node.services if s.srv_name.endswith(name)]
+    if len(services) != 1:
+        raise RuntimeError(f"{name}: no parameter service to make all-or-nothing")
+    services[0].callback = callback

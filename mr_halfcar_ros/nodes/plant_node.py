@@ -143,6 +143,7 @@ class PlantNode(Node):
         self._rt_timer = None
         self.add_on_set_parameters_callback(self._validate)
         self.add_post_set_parameters_callback(self._apply)
+        parameters.all_or_nothing_set_parameters(self)   # a mixed request: all or none
         self.publish_run_params()
 
     def _make_endpoints(self, sensor_qos: str) -> None:

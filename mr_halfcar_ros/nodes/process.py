@@ -77,6 +77,15 @@ def init_process(args) -> StopFlag:
     return install_stop_handlers()
 
 
+def usage(prog: str) -> str:
+    """The `--help` text of a node executable."""
+    return (f"usage: {prog} [--ros-args [-p NAME:=VALUE]... [--params-file FILE] "
+            f"[-r __ns:=/NAMESPACE]]\n"
+            f"Runs the {prog.removeprefix('mr-halfcar-')} node of mr_halfcar_ros until its work "
+            f"is done or SIGINT/SIGTERM.\nIts parameters (names, ranges, descriptions): "
+            f"`ros2 param describe` on the running node, or docs/ros_graph.md.")
+
+
 def run_node(prog: str, argv, make_node, finished=lambda node: False, linger: float = 0.0,
              user_errors: tuple = (), destroy=None) -> int:
     """The body of a node executable's main(): init (flag-based SIGINT/SIGTERM), build the node,
@@ -92,6 +101,12 @@ def run_node(prog: str, argv, make_node, finished=lambda node: False, linger: fl
     import rclpy.exceptions
     import rclpy.executors
     args = sys.argv if argv is None else argv
+    own = list(args[1:])
+    if "--ros-args" in own:
+        own = own[:own.index("--ros-args")]
+    if "-h" in own or "--help" in own:          # usage only: no node, no run, no bag
+        print(usage(prog))
+        return 0
     try:
         stop = init_process(args)
     except Exception as exc:         # RCLError: e.g. a --params-file that is not valid YAML

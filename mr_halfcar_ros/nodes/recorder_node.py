@@ -87,8 +87,12 @@ class RecorderNode(Node):
                          cli_args=cli_args)
         contract = load_contract()
         try:
-            # (other names are accepted, as they always were: the recorder takes any section)
-            parameters.declare(self, declarations.RECORDER_TABLE, known_elsewhere=None)
+            # the names of the package's other nodes are accepted (a shared `/**` section of a
+            # --params-file), and `<law>.<name>` (a `module:Class` law's own, controller-side);
+            # anything else is a typo: refused at start, one line, exit 2
+            dotted = [n for n in self._parameter_overrides if "." in n]
+            parameters.declare(self, declarations.RECORDER_TABLE, known_elsewhere=(
+                *declarations.known_to_others("recorder"), *dotted))
         except ValueError as exc:          # e.g. storage = 'zip': the recorder's own error
             raise RecorderError(str(exc)) from None
         g = lambda n: self.get_parameter(n).value

@@ -1,0 +1,66 @@
+"""Node-side smaller items of issue 16 (item 10): a mixed SetParameters request through the real
+service is all-or-nothing (as SetParametersAtomically is); the recorder refuses unknown
+parameters (one line, exit 2); `--help` of a node executable prints its usage and does nothing
+(no run, no bag)."""
+import subprocess
+import sys
+
+import pytest
+from helpers import env, spin_until
+from rclpy.experimental import EventsExecutor
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rclpy.parameter_client import AsyncParameterClient
+
+from mr_halfcar_ros.nodes.controller_node import ControllerNode
+from mr_halfcar_ros.nodes.plant_node import PlantNode
+
+
+@pytest.mark.parametrize("make, good, bad", [
+    (ControllerNode, ("failsafe_current", 0.3), ("damper_travel", -0.1)),
+    (PlantNode, ("command_timeout", 0.7), ("fallback", "explode"))])
+def test_a_mixed_set_parameters_request_changes_nothing(ros_context, graph, make, good, bad):
+    node = graph(make(context=ros_context))
+    client_node = graph(Node("param_client", context=ros_context))
+    ex = graph(EventsExecutor(context=ros_context))
+    ex.add_node(node)
+    ex.add_node(client_node)
+    client = AsyncParameterClient(client_node, node.get_fully_qualified_name())
+    spin_until(ex, client.services_are_ready, 30.0, "no parameter services")
+    before = node.get_parameter(good[0]).value
+    fut = client.set_parameters([Parameter(good[0], value=good[1]), Parameter(bad[0], value=bad[1])])
+    spin_until(ex, fut.done, 30.0, "no answer")
+    results = fut.result().results
+    assert len(results) == 2 and not any(r.successful for r in results)
+    assert all(bad[0] in r.reason and "nothing applied" in r.reason for r in results)
+    assert node.get_parameter(good[0]).value == before           # the good one was not applied
+    fut = client.set_parameters([Parameter(good[0], value=good[1])])               # alone it is accepted
+    spin_until(ex, fut.done, 30.0, "no answer")
+    assert fut.result().results[0].successful
+    assert node.get_parameter(good[0]).value == good[1]
+
+
+def _run(module, *args, cwd):
+    return subprocess.run([sys.executable, "-m", module, *args], env=env(), cwd=cwd,
+                          capture_output=True, text=True, timeout=120)
+
+
+def test_recorder_refuses_unknown_parameters(tmp_path):
+    r = _run("mr_halfcar_ros.nodes.recorder_node", "--ros-args", "-p",
+             f"bag:={tmp_path / 'b'}", "-p", "storgae:=mcap", cwd=tmp_path)
+    assert r.returncode == 2
+    lines = r.stderr.strip().splitlines()
+    assert len(lines) == 1 and "unknown parameter(s) storgae" in lines[0], r.stderr
+    assert not (tmp_path / "b").exists()
+    # the other nodes' names (a shared /** section) are not the recorder's typo
+    ok = _run("mr_halfcar_ros.nodes.recorder_node", "--help", cwd=tmp_path)
+    assert ok.returncode == 0
+
+
+@pytest.mark.parametrize("module", ["plant_node", "recorder_node", "controller_node"])
+def test_help_prints_usage_and_does_nothing(tmp_path, module):
+    r = _run(f"mr_halfcar_ros.nodes.{module}", "--help", cwd=tmp_path)
+    assert r.returncode == 0, r.stderr
+    assert r.stdout.startswith("usage: mr-halfcar-") and "--ros-args" in r.stdout
+    assert "[INFO]" not in r.stdout + r.stderr                    # no node ran
+    assert list(tmp_path.iterdir()) == []                         # no bag, no file
