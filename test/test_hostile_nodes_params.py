@@ -28,7 +28,8 @@ def test_a_mixed_set_parameters_request_changes_nothing(ros_context, graph, make
     client = AsyncParameterClient(client_node, node.get_fully_qualified_name())
     spin_until(ex, client.services_are_ready, 30.0, "no parameter services")
     before = node.get_parameter(good[0]).value
-    fut = client.set_parameters([Parameter(good[0], value=good[1]), Parameter(bad[0], value=bad[1])])
+    fut = client.set_parameters([Parameter(good[0], value=good[1]),
+                                 Parameter(bad[0], value=bad[1])])
     spin_until(ex, fut.done, 30.0, "no answer")
     results = fut.result().results
     assert len(results) == 2 and not any(r.successful for r in results)
