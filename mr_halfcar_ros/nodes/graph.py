@@ -20,6 +20,7 @@ import argparse
 import gc
 import json
 import math
+import os
 import sys
 import time
 from collections.abc import Sequence
@@ -325,6 +326,12 @@ def run(args: argparse.Namespace) -> dict:
                 plant.done_future.set_result(False)
 
         plant.create_timer(0.25, on_tick, clock=plant.wall)
+        # another graph on this domain publishing our topics: its messages would mix into
+        # this run's (nodes/domain.py); looked for once a second, reported in the summary
+        from mr_halfcar_ros.nodes.domain import ForeignPublishers
+        foreign = ForeignPublishers(nodes)
+        plant.create_timer(1.0, foreign.check, clock=plant.wall)
+        foreign.check()
         while ctx.ok() and not plant.done and not stop:
             # the C++ loop of spin_until_future_complete, not one Python call per event
             ex.spin_until_future_complete(plant.done_future, timeout_sec=1.0)
@@ -347,7 +354,8 @@ def run(args: argparse.Namespace) -> dict:
         while ctx.ok() and time.monotonic() < end:
             ex.spin_once(timeout_sec=0.01)
         steps = plant.k_global
-        summary = {"mode": args.mode, "executor": args.executor, "steps": steps,
+        foreign.check()
+        summary = {"foreign_publishers": foreign.summary(), "mode": args.mode, "executor": args.executor, "steps": steps,
                    "interrupted": bool(stop),
                    "wall_s": wall, "steps_per_s": steps / wall if wall > 0 else math.nan,
                    "realtime_factor": steps * mp.timing.dt / wall if wall > 0 else math.nan,
@@ -425,6 +433,11 @@ def _run_command(argv: Sequence[str] | None) -> int:
     isolation_defaults(private_domain=True)
     out = run(args)
     s = out["summary"]
+    if s["foreign_publishers"]:              # two graphs on one domain: not this run's numbers
+        print(f"mr-halfcar-run: another graph on ROS domain {os.environ.get('ROS_DOMAIN_ID')} "
+              f"published on this run's topics: {s['foreign_publishers']}; no results written",
+              file=sys.stderr)
+        return 1
     if not args.quiet:
         print(f"mr-halfcar-run: {s['steps']} steps in {s['wall_s']:.1f} s wall = "
               f"{s['steps_per_s']:.0f} steps/s ({s['realtime_factor']:.2f}x real time), "

@@ -46,14 +46,15 @@ def isolation_defaults(env=None, *, private_domain: bool = False) -> dict[str, s
     """Keep discovery on this machine unless the user chose otherwise:
     ROS_AUTOMATIC_DISCOVERY_RANGE defaults to LOCALHOST (Jazzy's own default is SUBNET) and,
     with `private_domain` (a one-process graph that nothing else needs to find), ROS_DOMAIN_ID
-    to one of 82..101 from the PID. Values already set are kept. Returns what is in effect.
+    to one of 82..101 that no other run on this machine holds (nodes/domain.py). Values already set are kept. Returns what is in effect.
     LOCALHOST alone does not isolate two graphs on one machine (docs/ros_platform.md): that is
     what the domain id is for."""
     import os
     env = os.environ if env is None else env
     env.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
-    if private_domain:
-        env.setdefault("ROS_DOMAIN_ID", str(101 - os.getpid() % 20))
+    if private_domain and not env.get("ROS_DOMAIN_ID"):
+        from mr_halfcar_ros.nodes.domain import claim_domain
+        env["ROS_DOMAIN_ID"] = str(claim_domain())      # one no other run here holds
     return {k: env.get(k, "") for k in ("ROS_DOMAIN_ID", "ROS_AUTOMATIC_DISCOVERY_RANGE")}
 
 
