@@ -35,7 +35,7 @@ def test_a_mixed_set_parameters_request_changes_nothing(ros_context, graph, make
     assert len(results) == 2 and not any(r.successful for r in results)
     assert all(bad[0] in r.reason and "nothing applied" in r.reason for r in results)
     assert node.get_parameter(good[0]).value == before      # the good one was not applied
-    fut = client.set_parameters([Parameter(good[0], value=good[1])])               # alone it is accepted
+    fut = client.set_parameters([Parameter(good[0], value=good[1])])     # alone: accepted
     spin_until(ex, fut.done, 30.0, "no answer")
     assert fut.result().results[0].successful
     assert node.get_parameter(good[0]).value == good[1]

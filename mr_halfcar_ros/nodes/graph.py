@@ -355,7 +355,8 @@ def run(args: argparse.Namespace) -> dict:
             ex.spin_once(timeout_sec=0.01)
         steps = plant.k_global
         foreign.check()
-        summary = {"foreign_publishers": foreign.summary(), "mode": args.mode, "executor": args.executor, "steps": steps,
+        summary = {"foreign_publishers": foreign.summary(),
+                   "mode": args.mode, "executor": args.executor, "steps": steps,
                    "interrupted": bool(stop),
                    "wall_s": wall, "steps_per_s": steps / wall if wall > 0 else math.nan,
                    "realtime_factor": steps * mp.timing.dt / wall if wall > 0 else math.nan,

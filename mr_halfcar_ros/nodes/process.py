@@ -46,7 +46,8 @@ def isolation_defaults(env=None, *, private_domain: bool = False) -> dict[str, s
     """Keep discovery on this machine unless the user chose otherwise:
     ROS_AUTOMATIC_DISCOVERY_RANGE defaults to LOCALHOST (Jazzy's own default is SUBNET) and,
     with `private_domain` (a one-process graph that nothing else needs to find), ROS_DOMAIN_ID
-    to one of 82..101 that no other run on this machine holds (nodes/domain.py). Values already set are kept. Returns what is in effect.
+    to one of 82..101 that no other run on this machine holds (nodes/domain.py). Values already
+    set are kept. Returns what is in effect.
     LOCALHOST alone does not isolate two graphs on one machine (docs/ros_platform.md): that is
     what the domain id is for."""
     import os
