@@ -65,3 +65,21 @@ def test_help_prints_usage_and_does_nothing(tmp_path, module):
     assert r.stdout.startswith("usage: mr-halfcar-") and "--ros-args" in r.stdout
     assert "[INFO]" not in r.stdout + r.stderr                    # no node ran
     assert list(tmp_path.iterdir()) == []                         # no bag, no file
+
+
+@pytest.mark.parametrize("section, text, says", [
+    ("recorder", "storage: zip", "recorder: storage = 'zip'"),
+    ("/**", "command_timeout: -1.0", "plant: command_timeout = -1.0"),
+    ("plant", "fallback: explode", "plant: fallback = 'explode'")])
+def test_run_params_file_plant_and_recorder_values_are_validated(tmp_path, capfd, section,
+                                                                   text, says):
+    from mr_halfcar_ros.nodes import graph as run_graph
+    f = tmp_path / "p.yaml"
+    f.write_text(f"'{section}':\n  ros__parameters:\n    {text}\n")
+    rc = run_graph.main(["--quiet", "--params-file", str(f), "--controllers", "skyhook",
+                         "--phases", "in", "--freqs", "2.0:2.0:1.0", "--dwell", "0.2",
+                         "--eval-window", "0.1", "--out", str(tmp_path / "out")])
+    err = capfd.readouterr().err.strip().splitlines()
+    assert rc == 2 and len(err) == 1, err
+    assert str(f) in err[0] and says in err[0]        # the user's file, the value
+    assert not (tmp_path / "out").exists()

@@ -78,6 +78,19 @@ def _read_yaml(path: Path) -> dict:
     return doc or {}
 
 
+def check_node_values(path: Path, doc: dict) -> None:
+    """The plant's and the recorder's values in a ROS --params-file, checked against their
+    declaration tables before any work (UsageError naming the user's file and the value)."""
+    from mr_halfcar_ros.nodes import declarations, parameters
+    for node, table in (("plant", declarations.plant_table()),
+                        ("recorder", declarations.RECORDER_TABLE)):
+        values = _ros_section(doc, node) or {}
+        known = {p.name for p in table}
+        for reason in parameters.problems(table, {k: v for k, v in values.items()
+                                                  if k in known}):
+            raise UsageError(f"{path}: {node}: {reason}")
+
+
 def controller_values(path: Path) -> dict:
     """Controller parameters of a params file (ROS form, or a plain controller.yaml subset)."""
     doc = _read_yaml(path)
@@ -219,6 +232,7 @@ def run(args: argparse.Namespace) -> dict:
         path = Path(args.params_file)
         doc = _read_yaml(path)
         if is_ros_params_file(doc):
+            check_node_values(path, doc)
             ros_args = ["--ros-args", "--params-file", str(path)]
         user = controller_values(path)
     names = [s.strip() for s in args.controllers.split(",") if s.strip()]
