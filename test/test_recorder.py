@@ -49,7 +49,9 @@ def test_bag_holds_every_contract_topic_with_expected_counts(tmp_path, storage):
     for k in SENSOR_TOPICS + ("truth",):
         assert counts[k] == n, k
     assert counts["current_cmd"] == n // 2
-    assert counts["segment"] == counts["segment_ack"] == len(freqs)
+    # (an acknowledgement not followed by its segment's first sample within 0.1 s is repeated)
+    acks = {raw for _, raw, _ in msgs[expected["segment_ack"]]}
+    assert counts["segment"] == len(acks) == len(freqs)
     assert counts["run_params"] >= 2 and counts["diagnostics"] >= 2
     # raw CDR, bag time = header stamp = sample time; deserialisable by rosbags
     tc = codec.codec("truth")

@@ -73,6 +73,7 @@ from mr_halfcar_ros.params import (
 from mr_halfcar_ros.signals import Estimates, GroundTruth
 
 NODE_NAME = "controller"
+ACK_REPEAT_NS = 100_000_000      # a segment acknowledgement is repeated every 0.1 s until used
 
 
 def controller_descriptors() -> dict[str, ParameterDescriptor]:
@@ -149,7 +150,8 @@ class ControllerNode(Node):
                            for bit, key in enumerate(SENSOR_TOPICS)]
         self.invalid_input = InvalidInput(self.get_logger().warning)
         self.n_new_programs = 0
-        self._new_program: tuple[segments.Announcement, int | None] | None = None
+        self._new_program: segments.Announcement | None = None
+        self._last_ack_wall = 0
         subscription(self, "segment", self._on_segment)
         # statistics
         self.wall = Clock(clock_type=ClockType.STEADY_TIME)
@@ -320,7 +322,7 @@ class ControllerNode(Node):
         if meaning is M.NEW_PROGRAM:
             # the plant restarted, or a foreign publisher's stray announcement: taken as a new
             # program only once the samples of the present one have stopped (_ack_pending)
-            self._new_program = (a, self.last_stamp)
+            self._new_program = a
             return
         self.seg_dwell_ns[stamp] = a.dwell_ns
         if meaning is M.ARM:
@@ -364,20 +366,25 @@ class ControllerNode(Node):
         self.unacked.append((a.stamp, a.index))
 
     def _ack_pending(self) -> None:
-        if self._new_program is not None:
-            a, last = self._new_program
-            if self.last_stamp != last:             # the present program goes on: stray
-                self._new_program = None
-                self.invalid_input.count("segment", segments.InvalidMessage(
-                    f"segment {a.index} at t = {a.stamp * 1e-9:.3f} s: before the segment in "
-                    f"progress while its samples go on"))
-            elif time.monotonic_ns() - self.watch.last_wall > self.watch.sensor_timeout_ns:
-                self._new_program = None
-                self._start_new_program(a)
+        # a new program is taken once the present one's samples have stopped (the dead plant's
+        # last samples may still be queued); while they go on it waits (a stray announcement
+        # changes nothing in the running program)
+        if (self._new_program is not None
+                and time.monotonic_ns() - self.watch.last_wall > self.watch.sensor_timeout_ns):
+            a, self._new_program = self._new_program, None
+            self._start_new_program(a)
         if self.unacked and self._inputs_matched():
             for stamp, index in self.unacked:
                 self.pub_ack.publish(self.ack_codec.encode(stamp, [float(index)]))
             self.unacked.clear()
+            self._last_ack_wall = time.monotonic_ns()
+        elif (self.seg_starts and self.seg_starts[0] in self.acked
+              and time.monotonic_ns() - self._last_ack_wall > ACK_REPEAT_NS):
+            # the next segment's first sample has not come: its acknowledgement again (a lost
+            # or late-repaired one kept a lockstep plant waiting for its whole timeout)
+            stamp, index = self.seg_starts[0]
+            self.pub_ack.publish(self.ack_codec.encode(stamp, [float(index)]))
+            self._last_ack_wall = time.monotonic_ns()
 
     # ------------------------------------------------------------------ one sample
     def _process(self, stamp: int, row, truth: GroundTruth | None, arrived: int) -> None:
