@@ -61,11 +61,12 @@ from rclpy.lifecycle import LifecycleNode
 from mr_halfcar_ros.accel.backend import kernels_for, make_runtime, warm_up
 from mr_halfcar_ros.contract import SENSOR_TOPICS
 from mr_halfcar_ros.control import registry
-from mr_halfcar_ros.nodes import declarations, health, parameters, process, qos
+from mr_halfcar_ros.nodes import declarations, health, parameters, process, qos, segments
 from mr_halfcar_ros.nodes.codec import SensorCodec, codec, truth_from_row
 from mr_halfcar_ros.nodes.controller_status import controller_status
 from mr_halfcar_ros.nodes.diagnostics import PeriodStats, Stats, diagnostic_array
 from mr_halfcar_ros.nodes.endpoints import publisher, ros_name, subscription
+from mr_halfcar_ros.nodes.guard import InvalidInput
 from mr_halfcar_ros.nodes.lifecycle_node import ManagedController
 from mr_halfcar_ros.nodes.stamp_checks import retune, stamp_gate
 from mr_halfcar_ros.nodes.stream_input import attach as attach_streams
@@ -80,6 +81,7 @@ from mr_halfcar_ros.params import (
 from mr_halfcar_ros.signals import Estimates, GroundTruth
 
 NODE_NAME = "controller"
+ACK_REPEAT_NS = 100_000_000      # a segment acknowledgement is repeated every 0.1 s until used
 
 
 def controller_descriptors() -> dict[str, ParameterDescriptor]:
@@ -147,6 +149,10 @@ class ControllerNode(ManagedController, LifecycleNode):
         self._full = (1 << len(SENSOR_TOPICS)) - 1
         self.inputs: list = []
         self.stream_in = None                     # the streams input (made on configure)
+        self.invalid_input = InvalidInput(self.get_logger().warning)
+        self.n_new_programs = 0
+        self._new_program: segments.Announcement | None = None
+        self._last_ack_wall = 0
         # statistics
         self.wall = Clock(clock_type=ClockType.STEADY_TIME)
         self.n_samples = 0
@@ -179,6 +185,7 @@ class ControllerNode(ManagedController, LifecycleNode):
         self._was_steady = False
         self.add_on_set_parameters_callback(self._validate)
         self.add_post_set_parameters_callback(self._apply)
+        parameters.all_or_nothing_set_parameters(self)   # a mixed request: all or none
         self.publish_run_params()
         self.get_logger().info(
             f"{self.cp.algorithm}, {'ideal sensing' if self.ideal else 'sensor-based'}, trigger "
@@ -331,19 +338,39 @@ class ControllerNode(ManagedController, LifecycleNode):
         self._process(stamp, None, truth_from_row(values), time.monotonic_ns())
 
     def _on_segment(self, data: bytes) -> None:
-        stamp, values = self.seg_codec.decode(data)
-        index = int(values[0])
-        self.seg_dwell_ns[stamp] = int(round(values[4] * 1e9))
-        if self.last_stamp is not None and stamp <= self.last_stamp:
-            if stamp != self.seg_start and self.reset_on_segment:   # not a latched repeat
+        """An announcement (nodes/segments.py): junk is dropped and counted, never raised."""
+        try:
+            a = segments.parse(*self.seg_codec.decode(data))
+        except Exception as exc:                    # a foreign publisher's junk: drop, count
+            self.n_invalid_msgs += 1
+            self.invalid_input.count("segment", exc)
+            return
+        stamp, index = a.stamp, a.index
+        meaning = segments.classify(a, last_stamp=self.last_stamp, seg_start=self.seg_start,
+                                    seg_index=self.seg_index,
+                                    armed=(stamp, index) in self.seg_starts)
+        M = segments.Meaning
+        if meaning is M.NEW_PROGRAM:
+            # the plant restarted, or a foreign publisher's stray announcement: taken as a new
+            # program only once the samples of the present one have stopped (_ack_pending)
+            self._new_program = a
+            return
+        self.seg_dwell_ns[stamp] = a.dwell_ns
+        if meaning is M.ARM:
+            # armed also without reset_on_segment: the segment start fixes the control instants
+            self.seg_starts.append((stamp, index))
+            self.seg_starts.sort()
+        elif meaning in (M.JOIN, M.LATE):           # in progress: adopt its start and end
+            if meaning is M.LATE and self.reset_on_segment:
                 self.n_late_segments += 1
                 self.get_logger().warning(
                     f"segment {index} announced after its start (t = {stamp * 1e-9:.3f} s) was "
                     f"already processed: not reset")
-        elif (stamp, index) not in self.seg_starts:
-            # armed also without reset_on_segment: the segment start fixes the control instants
-            self.seg_starts.append((stamp, index))
-            self.seg_starts.sort()
+            elif meaning is M.JOIN:
+                self.get_logger().info(f"joined segment {index} in progress (started at "
+                                       f"t = {stamp * 1e-9:.3f} s)")
+            self.seg_start, self.seg_index = stamp, index
+            self.seg_end = stamp + a.dwell_ns
         if (stamp, index) not in self.acked:        # a latched repeat is acknowledged once
             self.acked.add((stamp, index))
             self.unacked.append((stamp, index))
@@ -352,11 +379,43 @@ class ControllerNode(ManagedController, LifecycleNode):
     def _inputs_matched(self) -> bool:
         return all(s.get_publisher_count() > 0 for s in self.inputs)
 
+    def _start_new_program(self, a: segments.Announcement) -> None:
+        self.get_logger().warning(
+            f"segment {a.index} starts at t = {a.stamp * 1e-9:.3f} s, before the segment in "
+            f"progress, and the samples stopped: a new program (the plant restarted); "
+            f"starting over")
+        self.last_stamp = None                      # what counted as "older" is forgotten
+        self.pending.clear()
+        self.seg_starts.clear()
+        self.seg_start, self.seg_index, self.seg_end = None, -1, None
+        self.acked.clear()
+        self.unacked.clear()
+        self.n_new_programs += 1
+        self.seg_dwell_ns[a.stamp] = a.dwell_ns
+        self.seg_starts.append((a.stamp, a.index))  # the runtime resets at its first sample
+        self.acked.add((a.stamp, a.index))
+        self.unacked.append((a.stamp, a.index))
+
     def _ack_pending(self) -> None:
+        # a new program is taken once the present one's samples have stopped (the dead plant's
+        # last samples may still be queued); while they go on it waits (a stray announcement
+        # changes nothing in the running program)
+        if (self._new_program is not None
+                and time.monotonic_ns() - self.watch.last_wall > self.watch.sensor_timeout_ns):
+            a, self._new_program = self._new_program, None
+            self._start_new_program(a)
         if self.unacked and self._inputs_matched():
             for stamp, index in self.unacked:
                 self.pub_ack.publish(self.ack_codec.encode(stamp, [float(index)]))
             self.unacked.clear()
+            self._last_ack_wall = time.monotonic_ns()
+        elif (self.seg_starts and self.seg_starts[0] in self.acked
+              and time.monotonic_ns() - self._last_ack_wall > ACK_REPEAT_NS):
+            # the next segment's first sample has not come: its acknowledgement again (a lost
+            # or late-repaired one kept a lockstep plant waiting for its whole timeout)
+            stamp, index = self.seg_starts[0]
+            self.pub_ack.publish(self.ack_codec.encode(stamp, [float(index)]))
+            self._last_ack_wall = time.monotonic_ns()
 
     # ------------------------------------------------------------------ one sample
     def _process(self, stamp: int, row, truth: GroundTruth | None, arrived: int) -> None:

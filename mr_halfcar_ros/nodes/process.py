@@ -46,14 +46,16 @@ def isolation_defaults(env=None, *, private_domain: bool = False) -> dict[str, s
     """Keep discovery on this machine unless the user chose otherwise:
     ROS_AUTOMATIC_DISCOVERY_RANGE defaults to LOCALHOST (Jazzy's own default is SUBNET) and,
     with `private_domain` (a one-process graph that nothing else needs to find), ROS_DOMAIN_ID
-    to one of 82..101 from the PID. Values already set are kept. Returns what is in effect.
+    to one of 82..101 that no other run on this machine holds (nodes/domain.py). Values already
+    set are kept. Returns what is in effect.
     LOCALHOST alone does not isolate two graphs on one machine (docs/ros_platform.md): that is
     what the domain id is for."""
     import os
     env = os.environ if env is None else env
     env.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
-    if private_domain:
-        env.setdefault("ROS_DOMAIN_ID", str(101 - os.getpid() % 20))
+    if private_domain and not env.get("ROS_DOMAIN_ID"):
+        from mr_halfcar_ros.nodes.domain import claim_domain
+        env["ROS_DOMAIN_ID"] = str(claim_domain())      # one no other run here holds
     return {k: env.get(k, "") for k in ("ROS_DOMAIN_ID", "ROS_AUTOMATIC_DISCOVERY_RANGE")}
 
 
@@ -77,6 +79,15 @@ def init_process(args) -> StopFlag:
     return install_stop_handlers()
 
 
+def usage(prog: str) -> str:
+    """The `--help` text of a node executable."""
+    return (f"usage: {prog} [--ros-args [-p NAME:=VALUE]... [--params-file FILE] "
+            f"[-r __ns:=/NAMESPACE]]\n"
+            f"Runs the {prog.removeprefix('mr-halfcar-')} node of mr_halfcar_ros until its work "
+            f"is done or SIGINT/SIGTERM.\nIts parameters (names, ranges, descriptions): "
+            f"`ros2 param describe` on the running node, or docs/ros_graph.md.")
+
+
 def run_node(prog: str, argv, make_node, finished=lambda node: False, linger: float = 0.0,
              user_errors: tuple = (), destroy=None) -> int:
     """The body of a node executable's main(): init (flag-based SIGINT/SIGTERM), build the node,
@@ -92,6 +103,12 @@ def run_node(prog: str, argv, make_node, finished=lambda node: False, linger: fl
     import rclpy.exceptions
     import rclpy.executors
     args = sys.argv if argv is None else argv
+    own = list(args[1:])
+    if "--ros-args" in own:
+        own = own[:own.index("--ros-args")]
+    if "-h" in own or "--help" in own:          # usage only: no node, no run, no bag
+        print(usage(prog))
+        return 0
     try:
         stop = init_process(args)
     except Exception as exc:         # RCLError: e.g. a --params-file that is not valid YAML
