@@ -3,6 +3,7 @@ unwritable path or a full disk gives a clear error, a non-zero exit and no bag t
 a bag of a run with faults (a broken stroke sensor) has them reported by the analysis."""
 import errno
 import os
+import re
 import shutil
 import signal
 import subprocess
@@ -24,7 +25,7 @@ from mr_halfcar_ros.nodes.plant_node import PlantNode, make_program
 from mr_halfcar_ros.nodes.recorder_node import RecorderNode, RecorderWriteError
 from mr_halfcar_ros.nodes.recorder_node import main as recorder_main
 from mr_halfcar_ros.offline import analyze
-from mr_halfcar_ros.offline.bagio import BagError
+from mr_halfcar_ros.offline.bagio import Bag, BagError
 
 
 @pytest.fixture
@@ -120,47 +121,71 @@ def test_unwritable_bag_path_is_refused_and_nothing_is_created(tmp_path, capsys)
     assert sorted(p.name for p in tmp_path.iterdir()) == ["a_file"]
 
 
-class _FullDisk:
-    """A file object that runs out of space after `budget` bytes (ENOSPC), like a full disk."""
+def _full_disk(sink, budget):
+    """Make the recorder's file run out of space after `budget` bytes, like a full disk: the
+    write that crosses it writes what fits, the next one fails with ENOSPC."""
+    real = sink.os_write
+    left = [budget]
 
-    def __init__(self, raw, budget):
-        self.raw, self.budget = raw, budget
-
-    def write(self, data):
-        if len(data) > self.budget:
+    def write(fd, data):
+        if left[0] <= 0:
             raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
-        self.budget -= len(data)
-        return self.raw.write(data)
-
-    def flush(self):
-        return self.raw.flush()
-
-    def __getattr__(self, name):
-        return getattr(self.raw, name)
+        n = real(fd, data[:left[0]])
+        left[0] -= n
+        return n
+    sink.os_write = write
 
 
-def test_full_disk_sets_the_bag_aside_with_a_clear_error(ros_context, graph, tmp_path):
-    """In-process, with a write hook (portable; the tmpfs test below does it for real)."""
+_N_WRITTEN = re.compile(r"the (\d+) messages of its complete chunks are in (\S+) ")
+
+
+@pytest.mark.parametrize("budget", [10_000, 1_600_000])
+def test_full_disk_sets_the_bag_aside_holding_what_the_error_says(ros_context, graph, tmp_path,
+                                                                   budget):
+    """In-process, with a write hook (portable; the tmpfs test below does it for real): the
+    error names the messages the .incomplete bag holds, and --recover reads exactly those (the
+    first ones published, none lost in between) and finds the topic even when no chunk was
+    complete (10 kB)."""
     bag = tmp_path / "full"
-    rec = RecorderNode(context=ros_context, parameter_overrides=[Parameter("bag", value=str(bag))])
-    storage = rec.writer.storage
-    storage.bio = _FullDisk(storage.bio, 10_000)
+    rec = RecorderNode(context=ros_context, parameter_overrides=[
+        Parameter("bag", value=str(bag)), Parameter("topics", value=["truth"])])
+    _full_disk(rec.writer.storage.bio, budget)
     node = graph(Node("feeder", context=ros_context))
-    pub = endpoints.publisher(node, "truth", min_depth=1000)
+    pub = endpoints.publisher(node, "truth", min_depth=5000)
     ex = graph(EventsExecutor(context=ros_context))
     ex.add_node(node)
     ex.add_node(rec)
     spin_until(ex, lambda: pub.get_subscription_count() > 0, 20.0, "no match")
     tc = codec.codec("truth")
-    for k in range(100):
+    n = 4000                           # ~2.6 MB of truth: past both budgets
+    for k in range(n):
         pub.publish(tc.encode(k * 1_000_000, np.zeros(tc.n)))
-    spin_until(ex, lambda: rec.counts["truth"] == 100, 20.0, "not received")
+        if k % 100 == 99:              # never more than the subscription's depth in flight
+            spin_until(ex, lambda: rec.failed is not None or rec.counts["truth"] == k + 1,
+                       30.0, f"message {k} not received ({rec.counts['truth']})")
+        if rec.failed is not None:
+            break
+    # until the write fails (or everything arrived: the close then fails)
+    spin_until(ex, lambda: rec.failed is not None or rec.counts["truth"] == n, 30.0,
+               f"neither a write failure nor all {n} messages ({rec.counts['truth']})")
     with pytest.raises(RecorderWriteError, match="No space left on device") as info:
         rec.close()
-    assert "full.incomplete" in str(info.value) and "--recover" in str(info.value)
+    msg = str(info.value)
+    m = _N_WRITTEN.search(msg)
+    assert m, msg
+    kept = int(m.group(1))
+    assert m.group(2) == str(tmp_path / "full.incomplete")
     assert not bag.exists()
-    assert (tmp_path / "full.incomplete").is_dir()
     assert not (tmp_path / "full.incomplete" / "metadata.yaml").exists()
+    with Bag(tmp_path / "full.incomplete", recover=True) as b:
+        assert b.topics[load_contract()["truth"].name].count == kept
+        got = b.read_vectors(load_contract()["truth"].name)
+    assert len(got) == kept
+    np.testing.assert_array_equal(got.stamp, np.arange(kept) * 1_000_000)
+    if budget > 1_100_000:
+        assert kept > 0                 # the first 1 MiB chunk was complete
+    else:
+        assert kept == 0
     with pytest.raises(RecorderWriteError):        # it keeps saying so
         rec.destroy_node()
 
@@ -168,9 +193,11 @@ def test_full_disk_sets_the_bag_aside_with_a_clear_error(ros_context, graph, tmp
 @pytest.mark.skipif(os.geteuid() != 0 or shutil.which("mount") is None,
                     reason="needs root to mount a tmpfs")
 def test_full_tmpfs_recorder_process_exits_3_and_sets_the_bag_aside(ros_context, graph, tmp_path):
+    """A real full disk (1.2 MB tmpfs): exit 3, the bag set aside, and --recover reads exactly
+    the messages the error says are in it (at least one complete 1 MiB chunk)."""
     mnt = tmp_path / "tiny"
     mnt.mkdir()
-    if subprocess.run(["mount", "-t", "tmpfs", "-o", "size=64k", "tmpfs", str(mnt)],
+    if subprocess.run(["mount", "-t", "tmpfs", "-o", "size=1200k", "tmpfs", str(mnt)],
                       capture_output=True).returncode != 0:
         pytest.skip("mount failed")
     try:
@@ -185,11 +212,16 @@ def test_full_tmpfs_recorder_process_exits_3_and_sets_the_bag_aside(ros_context,
             ex.add_node(node)
             spin_until(ex, lambda: pub.get_subscription_count() > 0, 30.0, "no match", [proc])
             tc = codec.codec("truth")
-            for k in range(1000):                        # ~0.5 MB: far more than 64 kB
+            for k in range(12000):               # ~6 MB: far more than 1.2 MB
                 pub.publish(tc.encode(k * 1_000_000, np.zeros(tc.n)))
                 if k % 50 == 0:
                     ex.spin_once(timeout_sec=0.001)
-            time.sleep(1.0)
+            # wait for the failure the recorder logs (bounded; the exit status is checked below)
+            end = time.monotonic() + 60.0
+            while not (mnt / "bag.incomplete").exists() and time.monotonic() < end:
+                if proc.poll() is not None:
+                    break
+                ex.spin_once(timeout_sec=0.05)
             proc.send_signal(signal.SIGINT)
             output = proc.communicate(timeout=30)[0]
         finally:
@@ -199,6 +231,11 @@ def test_full_tmpfs_recorder_process_exits_3_and_sets_the_bag_aside(ros_context,
         assert "No space left on device" in output and "bag.incomplete" in output
         assert not bag.exists() and (mnt / "bag.incomplete").is_dir()
         assert not (mnt / "bag.incomplete" / "metadata.yaml").exists()
+        m = _N_WRITTEN.search(output)
+        assert m, output
+        with Bag(mnt / "bag.incomplete", recover=True) as b:
+            assert b.topics[t.name].count == int(m.group(1)) > 0
+            assert len(b.read_vectors(t.name)) == int(m.group(1))
     finally:
         subprocess.run(["umount", str(mnt)], capture_output=True)
 

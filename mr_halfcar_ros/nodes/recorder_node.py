@@ -105,11 +105,13 @@ class RecorderNode(Node):
         if self.path.exists():
             raise RecorderError(f"bag {self.path} exists already; refusing to overwrite it "
                                 f"(choose another path or remove it)")
-        from rosbags.rosbag2 import StoragePlugin, Writer
+        from rosbags.rosbag2 import StoragePlugin
         from rosbags.typesys import Stores, get_typestore
+
+        from mr_halfcar_ros.nodes.bagwriter import BagWriter
         self.typestore = get_typestore(Stores.ROS2_JAZZY)
         plugin = StoragePlugin.MCAP if storage == "mcap" else StoragePlugin.SQLITE3
-        self.writer = Writer(self.path, version=9, storage_plugin=plugin)
+        self.writer = BagWriter(self.path, version=9, storage_plugin=plugin)
         self.failed: str | None = None
         try:
             self.writer.open()
@@ -233,6 +235,36 @@ class RecorderNode(Node):
             self.get_logger().error(self.failed + "; recording stopped")
         self.closed = True
 
+    def _keep_what_is_complete(self) -> str:
+        """After a write error: write nothing more (the disk is full, or the file is bad), cut
+        the MCAP file after its last complete record and say what it holds, as
+        ``mr-halfcar-analyze --recover`` will read it."""
+        received = sum(self.counts.values())
+        storage = getattr(self.writer, "storage", None)
+        cut = getattr(storage, "cut_to_complete", None)
+        try:
+            self.writer.abort()
+        except Exception:                                     # noqa: BLE001
+            pass
+        if cut is None:                                       # sqlite3: what is there stays
+            return (f"{received} messages were received; what was written is in "
+                    f"{self.incomplete_path} (no metadata.yaml)")
+        from mr_halfcar_ros.offline.bagio import BagError
+        from mr_halfcar_ros.offline.bagio.recover import ScannedMcap
+        try:
+            cut()
+            sc = ScannedMcap(storage.path)
+            try:
+                kept = sc.recoverable().messages
+            finally:
+                sc.close()
+        except (BagError, OSError):
+            kept = 0
+        lost = received - kept
+        return (f"the {kept} messages of its complete chunks are in {self.incomplete_path} (no "
+                f"metadata.yaml: read it with mr-halfcar-analyze --recover); the last {lost} "
+                f"of the {received} received were not written")
+
     def _set_aside(self) -> None:
         """No metadata.yaml (it would mark the bag complete); rename the directory."""
         try:
@@ -247,14 +279,8 @@ class RecorderNode(Node):
         if self.failed is not None:
             if not getattr(self, "_aside", False):
                 self._aside = True
-                try:
-                    self.writer.close()       # may fail again (disk full): what is there stays
-                except Exception:
-                    pass
+                self.failed += "; " + self._keep_what_is_complete()
                 self._set_aside()
-                self.failed += (f"; the {sum(self.counts.values())} messages written are in "
-                                f"{self.incomplete_path} (no metadata.yaml: read it with "
-                                f"mr-halfcar-analyze --recover)")
             raise RecorderWriteError(self.failed)
         if self.closed:
             return
