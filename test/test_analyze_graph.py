@@ -113,3 +113,41 @@ def test_ctrl_c_is_one_line_exit_130_and_nothing_written(graph_bag, tmp_path):
     assert proc.returncode == 130, (seen + err).decode()
     assert (seen + err).decode().rstrip().endswith("mr-halfcar-analyze: interrupted")
     assert list(tmp_path.iterdir()) == []
+
+
+def test_recorder_bag_chunks_carry_crcs_and_a_flipped_bit_is_reported(graph_bag, tmp_path,
+                                                                       capsys):
+    """Every chunk of a recorder bag carries the CRC-32 of its records (MCAP "Chunk"
+    uncompressed_crc); one flipped bit in a chunk's data is an error naming the topic being read
+    and the chunk's log-time span, not a changed T (exit 2, nothing written)."""
+    import shutil
+
+    from mcap.data_stream import ReadDataStream
+    from mcap.reader import make_reader
+    from mcap.records import Chunk
+    bag, _ = graph_bag
+    bad = tmp_path / "flipped"
+    shutil.copytree(bag, bad)
+    mcap = next(bad.glob("*.mcap"))
+    with mcap.open("rb") as fh:
+        summary = make_reader(fh).get_summary()
+        assert summary is not None and summary.chunk_indexes
+        crcs = []
+        for ci in summary.chunk_indexes:
+            fh.seek(ci.chunk_start_offset + 9)
+            crcs.append(Chunk.read(ReadDataStream(fh)).uncompressed_crc)
+    assert all(c != 0 for c in crcs), crcs
+    ci = summary.chunk_indexes[0]
+    data_start = ci.chunk_start_offset + 9 + 8 + 8 + 8 + 4 + 4 + len(ci.compression) + 8
+    pos = data_start + ci.uncompressed_size // 2
+    raw = bytearray(mcap.read_bytes())
+    raw[pos] ^= 0x10
+    mcap.write_bytes(bytes(raw))
+    out = tmp_path / "res"
+    assert analyze.main([str(bad), "--out", str(out), "--quiet"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1, err
+    truth = load_contract()["truth"].name
+    span = f"{ci.message_start_time / 1e9:.3f} s to {ci.message_end_time / 1e9:.3f} s"
+    assert "CRC mismatch" in err and truth in err and span in err, err
+    assert not out.exists()

@@ -153,12 +153,15 @@ class Bag:
                         raise BagError(f"{src.path}: topic {topic} is encoded {c.encoding!r}, "
                                        f"not cdr")
                     cids.add(c.id)
-            for nbytes, batch in src.batches(cids):
-                done += nbytes
-                if batch is not None:
-                    yield batch
-                if progress is not None and nbytes:
-                    progress(done, total)
+            try:
+                for nbytes, batch in src.batches(cids):
+                    done += nbytes
+                    if batch is not None:
+                        yield batch
+                    if progress is not None and nbytes:
+                        progress(done, total)
+            except BagError as exc:        # a damaged chunk: which topic was being read
+                raise BagError(f"{exc}; reading topic {topic}") from None
         if progress is not None:
             progress(total, total)
 

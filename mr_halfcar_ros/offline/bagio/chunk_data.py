@@ -3,7 +3,8 @@ by the `mcap` library, without copying an uncompressed chunk out of the memory-m
 
 A Chunk record body is (MCAP specification, "Chunk", op 0x06): message_start_time u64,
 message_end_time u64, uncompressed_size u64, uncompressed_crc u32 (CRC-32 of the uncompressed
-records; 0 = not computed, which is what rosbags' writer, hence our recorder, writes),
+records; 0 = not computed, which is what rosbags' own writer writes; the recorder's writer,
+nodes/bagwriter.py, computes it), checked here whenever it is not 0,
 compression string ("", "lz4" or "zstd"), records (u64-length-prefixed bytes).
 """
 from __future__ import annotations
@@ -62,9 +63,16 @@ def payload(chunk: Chunk, where: str) -> np.ndarray:
             stream, size = get_chunk_data_stream(chunk, validate_crc=True)
             data = np.frombuffer(stream.read(size), dtype=np.uint8)
         except CRCValidationError:
-            raise BagError(f"{where}: CRC mismatch") from None
+            raise BagError(f"{where} (messages logged {_span(chunk)}): CRC mismatch: the chunk's "
+                           f"data is corrupt") from None
         except Exception as exc:  # noqa: BLE001 - lz4 and zstandard raise their own kinds
             raise BagError(f"{where}: cannot decompress ({chunk.compression}: {exc})") from None
     if data.shape[0] != chunk.uncompressed_size:
-        raise BagError(f"{where}: size mismatch")
+        raise BagError(f"{where} (messages logged {_span(chunk)}): size mismatch")
     return data
+
+
+def _span(chunk: Chunk) -> str:
+    """The chunk's log-time span, e.g. '12.345 s to 13.346 s' (bag time: sample time for the
+    recorder's header stamps)."""
+    return f"{chunk.message_start_time / 1e9:.3f} s to {chunk.message_end_time / 1e9:.3f} s"

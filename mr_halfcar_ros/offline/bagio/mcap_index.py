@@ -141,7 +141,7 @@ class McapIndex:
                 if ci.message_index_offsets:
                     data = payload(self._chunk(ci, where), where)
                     off = record_offsets(self._index(ci, cids, where), cids)
-                    batch = Batch(data, *message_records(data, off, where))
+                    batch = Batch(data, *message_records(data, off, where, cids))
                 else:
                     batch = _joined([m for m in self._unindexed(ci) if m.channel_id in cids])
                 if not batch.data_off.size:

@@ -22,9 +22,12 @@ _MESSAGE = int(Opcode.MESSAGE)              # plain ints: numpy compares them fa
 _MESSAGE_INDEX = int(Opcode.MESSAGE_INDEX)
 
 
-def message_records(buf: np.ndarray, rec_off: np.ndarray, where: str
+def message_records(buf: np.ndarray, rec_off: np.ndarray, where: str,
+                    cids: set[int] | None = None
                     ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """(log_time, data offset, data length), int64, of the Message records at `rec_off`."""
+    """(log_time, data offset, data length), int64, of the Message records at `rec_off`; with
+    `cids`, each must be on one of those channels (a damaged index pointing at another
+    channel's message is an error, not another topic's data)."""
     if rec_off.size == 0:
         e = np.empty(0, dtype=np.int64)
         return e, e, e
@@ -33,6 +36,10 @@ def message_records(buf: np.ndarray, rec_off: np.ndarray, where: str
     head = np.lib.stride_tricks.sliding_window_view(buf, MESSAGE_HEAD)[rec_off]
     if not np.all(head[:, 0] == _MESSAGE):
         raise BagError(f"{where}: message index does not point at message records")
+    if cids is not None:
+        chan = np.ascontiguousarray(head[:, 9:11]).view("<u2")[:, 0]
+        if not np.all(np.isin(chan, np.fromiter(cids, dtype=np.int64, count=len(cids)))):
+            raise BagError(f"{where}: message index points at another channel's message")
     length = np.ascontiguousarray(head[:, 1:9]).view("<u8")[:, 0].astype(np.int64)
     log_time = np.ascontiguousarray(head[:, 15:23]).view("<u8")[:, 0].astype(np.int64)
     data_len = length - (MESSAGE_HEAD - 9)

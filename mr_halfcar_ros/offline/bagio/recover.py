@@ -187,9 +187,9 @@ class ScannedMcap:
                     off = (np.sort(np.concatenate(parts), kind="stable") if parts
                            else np.empty(0, dtype=np.int64))
                 if off.size:
-                    batch = Batch(data, *message_records(data, off, self._where(ch)))
+                    batch = Batch(data, *message_records(data, off, self._where(ch), cids))
             yield len(ch.chunk.data), batch
         rec = np.array([p for p in self._loose if _U16.unpack_from(self.mm, p + 9)[0] in cids],
                        dtype=np.int64)
         if rec.size:
-            yield 0, Batch(self.buf, *message_records(self.buf, rec, str(self.path)))
+            yield 0, Batch(self.buf, *message_records(self.buf, rec, str(self.path), cids))
