@@ -8,7 +8,8 @@ nanosecond rounding of the stamps does not matter. It is evaluated over its last
 the front wheel, T_vs = sqrt(sum v_s^2 / sum v_rf^2), T_ws = sqrt(sum w_s^2 / sum v_rf^2),
 T_as = sqrt(sum a_s^2 / sum a_rf^2), T_es = sqrt(sum eps_s^2 / sum a_rf^2) (eq. 20-23,
 docs/model.md). The window must be complete: a missing or duplicated sample there is an error,
-never silently summed over.
+never silently summed over; so is an implausible (non-finite, out-of-range) truth sample there
+(:mod:`.plausible`). With ``--recover`` such a segment is skipped and listed instead.
 """
 from __future__ import annotations
 
@@ -18,6 +19,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from mr_halfcar_ros.offline.analyze.errors import AnalysisError
+from mr_halfcar_ros.offline.analyze.plausible import truth_problem
 from mr_halfcar_ros.offline.analyze.runinfo import ControllerSetting, RunInfo
 from mr_halfcar_ros.offline.bagio import Bag, VectorSeries
 from mr_halfcar_ros.offline.evaluation import TRANSMISSIBILITIES, transmissibility
@@ -117,11 +119,20 @@ def split_segments(bag: Bag, run: RunInfo, truth: VectorSeries,
             raise AnalysisError(f"{where}: {n_win} ground-truth samples in a window of {m}: the "
                                 f"stamps are not at the plant rate of {rate:g} Hz")
         rows = truth.values[srt[w_lo:hi]]
+        bad = truth_problem(truth.names, rows, stamps_sorted[w_lo:hi], setting.params,
+                            run.model.bouc_wen.i_max)
+        if bad is not None:
+            if recover:
+                skipped.append(f"{title}: {bad}")
+                continue
+            raise AnalysisError(f"{where} ({label}, {freq:g} Hz {phase}): {bad}; not evaluated "
+                                f"(rerun with --recover to skip it)")
         T = {name: float(transmissibility(rows[:, col[b]], rows[:, col[r]]))
              for name, (b, r) in TRANSMISSIBILITIES.items()}
         if not all(math.isfinite(v) for v in T.values()):
-            raise AnalysisError(f"{where}: transmissibility is not finite ({T}); is the road "
-                                f"input zero over the evaluation window?")
+            zero = not np.any(rows[:, col["v_rf"]]) or not np.any(rows[:, col["a_rf"]])
+            raise AnalysisError(f"{where}: transmissibility is not finite ({T})" + (
+                "; the road input is zero over the evaluation window" if zero else ""))
         s = Segment(str(bag.path), idx, label, setting.params, phase, freq, amp, dwell, eval_s,
                     start, n_exp, n_seg, n_win, T)
         if n_seg < n_exp:
