@@ -161,7 +161,7 @@ def test_full_disk_sets_the_bag_aside_holding_what_the_error_says(ros_context, g
     for k in range(n):
         pub.publish(tc.encode(k * 1_000_000, np.zeros(tc.n)))
         if k % 100 == 99:              # never more than the subscription's depth in flight
-            spin_until(ex, lambda: rec.failed is not None or rec.counts["truth"] == k + 1,
+            spin_until(ex, lambda k=k: rec.failed is not None or rec.counts["truth"] == k + 1,
                        30.0, f"message {k} not received ({rec.counts['truth']})")
         if rec.failed is not None:
             break

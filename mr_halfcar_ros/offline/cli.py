@@ -13,6 +13,13 @@ MAX_POINTS = 100_000
 
 class CommandError(Exception):
     """A command cannot go on (bad input, an unwritable output): one `error: ...` line, exit 2."""
+    status = 2
+
+
+class ResultError(CommandError):
+    """The work was done but its results cannot be trusted (a NaN or an inf in a result): one
+    `error: ...` line naming the scenarios, nothing written, exit 3."""
+    status = 3
 
 
 class UsageError(CommandError):
@@ -63,7 +70,8 @@ def positive_float(text: str) -> float:
 def run_command(prog: str, body: Callable[[], int],
                 errors: tuple[type[BaseException], ...] = ()) -> int:
     """Run a command's body: its return value is the exit status; `--help` exits 0; a
-    CommandError or one of `errors` prints one `error: ...` line and gives 2; Ctrl-C prints
+    CommandError or one of `errors` prints one `error: ...` line and gives 2 (a ResultError
+    3); Ctrl-C prints
     `prog: interrupted` and gives 130. Anything else is a bug and keeps its traceback."""
     reported: tuple[type[BaseException], ...] = (CommandError, *errors)
     try:
@@ -72,7 +80,7 @@ def run_command(prog: str, body: Callable[[], int],
         return int(exc.code or 0) if not isinstance(exc.code, str) else 2
     except reported as exc:
         print(f"error: {exc}", file=sys.stderr)
-        return 2
+        return exc.status if isinstance(exc, CommandError) else 2
     except KeyboardInterrupt:
         print(f"{prog}: interrupted", file=sys.stderr)
         return 130

@@ -17,13 +17,16 @@ SIGNALS = ("v_s", "w_s", "a_s", "eps_s", "v_rf", "a_rf")
 
 
 def transmissibility(body: np.ndarray, road: np.ndarray, axis: int = -1) -> np.ndarray:
-    """sqrt(sum body^2 / sum road^2) over the evaluation window (eq. 20-23)."""
-    return np.sqrt(np.sum(np.square(body), axis=axis) / np.sum(np.square(road), axis=axis))
+    """sqrt(sum body^2 / sum road^2) over the evaluation window (eq. 20-23). A zero road sum
+    gives inf or NaN without a warning: the commands check every result (results.non_finite)."""
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return np.sqrt(np.sum(np.square(body), axis=axis) / np.sum(np.square(road), axis=axis))
 
 
 def transmissibilities_from_sums(sums: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
     """The four T from running sums of squares of SIGNALS over the window."""
-    return {name: np.sqrt(sums[b] / sums[r]) for name, (b, r) in TRANSMISSIBILITIES.items()}
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return {name: np.sqrt(sums[b] / sums[r]) for name, (b, r) in TRANSMISSIBILITIES.items()}
 
 
 def quality_index(freqs: np.ndarray, T: np.ndarray, T0: np.ndarray, df: float = 0.1,
@@ -37,4 +40,6 @@ def quality_index(freqs: np.ndarray, T: np.ndarray, T0: np.ndarray, df: float = 
     if hi < lo:
         raise ValueError(f"no frequencies inside {f_lo}..{f_hi} Hz")
     grid = lo + df * np.arange(int(np.floor((hi - lo) / df + 1e-9)) + 1)
-    return float(np.sum(np.interp(grid, freqs, T) * df) / np.sum(np.interp(grid, freqs, T0) * df))
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return float(np.sum(np.interp(grid, freqs, T) * df)
+                     / np.sum(np.interp(grid, freqs, T0) * df))

@@ -226,6 +226,26 @@ def compute_indices(table: Sequence[TransmissibilityRow], reference: str = REFER
     return rows
 
 
+def non_finite(table: Iterable[TransmissibilityRow], indices: Iterable[IndexRow],
+               most: int = 5) -> str | None:
+    """What is not finite in a table and its indices, naming the scenarios (controller, phase,
+    frequency) and the values, e.g. 'passive_0A in 1 Hz: T_vs = nan, T_ws = nan; ...', or None
+    when every number is finite. A result file never holds a NaN or an inf without a word."""
+    bad = []
+    for r in table:
+        vals = [f"{n} = {r.T(n):g}" for n in T_NAMES if not math.isfinite(r.T(n))]
+        if vals:
+            bad.append(f"{r.controller} {r.phase} {r.frequency_hz:g} Hz: {', '.join(vals)}")
+    for ir in indices:
+        vals = [f"{n} = {ir.J(n):g}" for n in J_NAMES if not math.isfinite(ir.J(n))]
+        if vals:
+            bad.append(f"{ir.controller} {ir.phase}: {', '.join(vals)}")
+    if not bad:
+        return None
+    more = f"; and {len(bad) - most} more" if len(bad) > most else ""
+    return f"{len(bad)} non-finite result(s): {'; '.join(bad[:most])}{more}"
+
+
 def write_indices_csv(path: str | Path, rows: Iterable[IndexRow]) -> Path:
     """Write ``indices.csv`` (columns :data:`J_COLUMNS`) atomically."""
     out = []

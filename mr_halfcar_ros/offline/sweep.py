@@ -24,6 +24,7 @@ from mr_halfcar_ros.offline.batch import PHASES, BatchResult, run_batch, sweep_s
 from mr_halfcar_ros.offline.cli import (
     CliParser,
     CommandError,
+    ResultError,
     UsageError,
     parse_freqs,
     positive_float,
@@ -35,6 +36,7 @@ from mr_halfcar_ros.offline.results import (
     compute_indices,
     controller_label,
     format_index_table,
+    non_finite,
     out_dir_problem,
     write_indices_csv,
     write_transmissibility_csv,
@@ -196,6 +198,8 @@ def _sweep(argv: Sequence[str] | None) -> int:
 
     table = table_from_batch(labels, result)
     rows = compute_indices(table, reference=REFERENCE_LABEL)
+    if bad := non_finite(table, rows):
+        raise ResultError(f"{bad}; nothing written to {out}")
     try:
         out.mkdir(parents=True, exist_ok=True)
         written = [write_transmissibility_csv(out / "transmissibility.csv", table),

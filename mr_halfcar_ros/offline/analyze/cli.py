@@ -13,8 +13,8 @@ from mr_halfcar_ros.offline.analyze.errors import AnalysisError
 from mr_halfcar_ros.offline.analyze.report import Report, assemble, fault_lines
 from mr_halfcar_ros.offline.analyze.write import publish
 from mr_halfcar_ros.offline.bagio import BagError
-from mr_halfcar_ros.offline.cli import CliParser, CommandError, run_command
-from mr_halfcar_ros.offline.results import format_index_table, out_dir_problem
+from mr_halfcar_ros.offline.cli import CliParser, CommandError, ResultError, run_command
+from mr_halfcar_ros.offline.results import format_index_table, non_finite, out_dir_problem
 from mr_halfcar_ros.params import ParameterError
 
 PROG = "mr-halfcar-analyze"
@@ -42,7 +42,8 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Exit status: 0 done (faults, if any, are reported in summary.md and on stdout), 2 bad
-    input (one ``error: ...`` line on stderr, nothing written), 130 interrupted."""
+    input (one ``error: ...`` line on stderr, nothing written), 3 a result is not finite (the
+    line names the scenarios; nothing written), 130 interrupted."""
     return run_command(PROG, lambda: _analyze(argv))
 
 
@@ -53,6 +54,8 @@ def _analyze(argv: Sequence[str] | None) -> int:
         report = _report(args, out)
     except (AnalysisError, BagError, ParameterError) as exc:
         raise CommandError(_one_line(exc)) from None
+    if bad := non_finite(report.table, report.indices):
+        raise ResultError(f"{bad}; nothing written to {out}")
     try:
         written = publish(out, report)
     except OSError as exc:
