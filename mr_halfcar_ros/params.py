@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import re
 from collections.abc import Mapping
 from dataclasses import dataclass, field, fields
 from pathlib import Path
@@ -17,6 +18,23 @@ if TYPE_CHECKING:
     from _typeshed import DataclassInstance
 
     _D = TypeVar("_D", bound=DataclassInstance)
+
+
+class NumberLoader(yaml.SafeLoader):
+    r"""PyYAML's safe loader, reading numbers as YAML 1.2 does: PyYAML follows YAML 1.1, where
+    a float needs a dot, so `1e9` or `1E-3` would be strings (YAML 1.2 core schema, 10.3.2:
+    ``[-+]?(\.[0-9]+|[0-9]+(\.[0-9]*)?)([eE][-+]?[0-9]+)?``)."""
+
+
+NumberLoader.add_implicit_resolver(
+    "tag:yaml.org,2002:float",
+    re.compile(r"^[-+]?(?:\.[0-9]+|[0-9]+(?:\.[0-9]*)?)(?:[eE][-+]?[0-9]+)$"),
+    list("-+0123456789."))
+
+
+def load_yaml(text: str | bytes):
+    """A YAML document with YAML 1.2 numbers (:class:`NumberLoader`)."""
+    return yaml.load(text, Loader=NumberLoader)     # noqa: S506 - a SafeLoader subclass
 
 
 class ParameterError(ValueError):
@@ -315,11 +333,14 @@ class ControllerParams:
 
 def _read_yaml(path: Path) -> dict:
     try:
-        data = yaml.safe_load(path.read_text())
+        data = load_yaml(path.read_bytes())
     except FileNotFoundError:
         raise ParameterError(f"parameter file not found: {path}") from None
+    except OSError as exc:
+        raise ParameterError(f"{path}: cannot read: {exc.strerror or exc}") from None
     except yaml.YAMLError as exc:
-        raise ParameterError(f"{path}: not valid YAML: {exc}") from None
+        first = " ".join(str(exc).split())
+        raise ParameterError(f"{path}: not valid YAML (text, UTF-8): {first}") from None
     if data is None:
         return {}
     if not isinstance(data, dict):

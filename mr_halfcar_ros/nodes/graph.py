@@ -30,13 +30,20 @@ import yaml
 
 from mr_halfcar_ros.config import config_path
 from mr_halfcar_ros.control import registry
-from mr_halfcar_ros.offline.cli import UsageError, parse_freqs, run_command
+from mr_halfcar_ros.offline.cli import (
+    CliParser,
+    ResultError,
+    UsageError,
+    parse_freqs,
+    run_command,
+)
 from mr_halfcar_ros.offline.evaluation import PHASES
 from mr_halfcar_ros.params import (
     ControllerParams,
     ParameterError,
     load_controller_params,
     load_model_params,
+    load_yaml,
 )
 
 DEFAULT_CONTROLLERS = ("passive_0A", "skyhook", "skyhook2d_heave", "skyhook2d_pitch",
@@ -69,11 +76,12 @@ def is_ros_params_file(doc) -> bool:
 
 def _read_yaml(path: Path) -> dict:
     try:
-        doc = yaml.safe_load(path.read_text())
+        doc = load_yaml(path.read_bytes())
     except OSError as exc:
-        raise UsageError(f"{path}: {exc.strerror}") from None
+        raise UsageError(f"{path}: {exc.strerror or exc}") from None
     except yaml.YAMLError as exc:
-        raise UsageError(f"{path}: not valid YAML: {exc}") from None
+        raise UsageError(f"{path}: not valid YAML (text, UTF-8): "
+                         f"{' '.join(str(exc).split())}") from None
     return doc or {}
 
 
@@ -132,8 +140,27 @@ def build_configs(names: Sequence[str], user: dict, ideal: bool) -> list[Config]
     return out
 
 
+def _plant_range(name: str):
+    """argparse type: a finite number in the plant parameter `name`'s declared range
+    (nodes/declarations.py), the bound the plant would refuse anyway, checked before any
+    work."""
+    from mr_halfcar_ros.nodes.declarations import plant_table
+    spec = next(p for p in plant_table() if p.name == name)
+
+    def parse(text: str) -> float:
+        try:
+            v = float(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
+        if not (math.isfinite(v) and spec.lo <= v <= spec.hi):
+            raise argparse.ArgumentTypeError(f"{text!r}: must be a number in "
+                                             f"[{spec.lo:g}, {spec.hi:g}] s")
+        return v
+    return parse
+
+
 def build_parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(
+    p = CliParser(
         prog="mr-halfcar-run",
         description="Run the ROS 2 graph (plant + controller + recorder, one process) on a sweep.")
     p.add_argument("--controllers", default=",".join(DEFAULT_CONTROLLERS), metavar="LIST",
@@ -144,8 +171,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--phases", default="in,anti", metavar="LIST", help="comma list from in,anti")
     p.add_argument("--freqs", default="1.0:10.0:0.1", metavar="START:STOP:STEP",
                    help="bump frequencies, Hz, inclusive (default 1.0:10.0:0.1)")
-    p.add_argument("--dwell", type=float, default=8.0, metavar="S", help="seconds per point (8)")
-    p.add_argument("--eval-window", type=float, default=4.0, metavar="S",
+    p.add_argument("--dwell", type=_plant_range("dwell"), default=8.0, metavar="S",
+                   help="seconds per point (8)")
+    p.add_argument("--eval-window", type=_plant_range("eval_window"), default=4.0, metavar="S",
                    help="evaluation window at the end of each point, s (4)")
     p.add_argument("--bag", metavar="PATH", help="record the run into this new bag directory")
     p.add_argument("--storage", choices=("mcap", "sqlite3"), default="mcap")
@@ -165,7 +193,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--mode", choices=("lockstep", "realtime"), default="lockstep")
     p.add_argument("--executor", choices=("events", "single"), default="events",
                    help="rclpy executor (default events; 'single' = SingleThreadedExecutor)")
-    p.add_argument("--command-timeout", type=float, default=2.0, metavar="S",
+    p.add_argument("--command-timeout", type=_plant_range("command_timeout"), default=2.0,
+                   metavar="S",
                    help="plant: wall-clock wait for a command before its fallback (2.0)")
     p.add_argument("--out", metavar="DIR", help="write transmissibility.csv and indices.csv here")
     p.add_argument("--results-json", metavar="FILE", help="per-segment results as JSON")
@@ -220,6 +249,11 @@ def run(args: argparse.Namespace) -> dict:
         if is_ros_params_file(doc):
             ros_args = ["--ros-args", "--params-file", str(path)]
         user = controller_values(path)
+        try:                        # the user's values on their own: errors name their file
+            load_controller_params(overrides={k: v for k, v in user.items()
+                                              if k != "algorithm"})
+        except ParameterError as exc:
+            raise UsageError(f"{path}: {exc}") from None
     names = [s.strip() for s in args.controllers.split(",") if s.strip()]
     if not names:
         raise UsageError("--controllers: empty list")
@@ -237,6 +271,7 @@ def run(args: argparse.Namespace) -> dict:
                                           args.dwell, args.eval_window)))
     if args.bag and Path(args.bag).exists():
         raise UsageError(f"--bag {args.bag}: exists already; refusing to overwrite it")
+    _check_outputs(args)
 
     lockstep = args.mode == "lockstep"
     from rclpy.signals import SignalHandlerOptions
@@ -380,6 +415,19 @@ def run(args: argparse.Namespace) -> dict:
             raise UsageError(str(write_error))   # not the run's results: the bag is incomplete
 
 
+def _check_outputs(args) -> None:
+    """--out and --results-json are checked before the run, not after it."""
+    from mr_halfcar_ros.offline.results import file_problem, out_dir_problem
+    if args.out and (problem := out_dir_problem(Path(args.out))):
+        raise UsageError(problem)
+    if args.results_json and (problem := file_problem(Path(args.results_json),
+                                                      "--results-json")):
+        raise UsageError(problem)
+
+
+RUN_OUTPUTS = ("transmissibility.csv", "indices.csv")
+
+
 def _write_outputs(args, out: dict) -> None:
     from mr_halfcar_ros.offline.results import (
         REFERENCE_LABEL,
@@ -387,7 +435,10 @@ def _write_outputs(args, out: dict) -> None:
         compute_indices,
         controller_label,
         format_index_table,
+        non_finite,
+        publish_dir,
         write_indices_csv,
+        write_text_file,
         write_transmissibility_csv,
     )
     rows = []
@@ -396,22 +447,30 @@ def _write_outputs(args, out: dict) -> None:
         rows.append(TransmissibilityRow(controller_label(cp.algorithm, cp.passive_current),
                                         s["phase"], s["frequency_hz"], s["T_vs"], s["T_ws"],
                                         s["T_as"], s["T_es"]))
-    if args.out:
-        d = Path(args.out)
-        d.mkdir(parents=True, exist_ok=True)
-        write_transmissibility_csv(d / "transmissibility.csv", rows)
+    idx = []
     if any(r.controller == REFERENCE_LABEL for r in rows):
         try:
             idx = compute_indices(rows, reference=REFERENCE_LABEL)
-            if args.out:
-                write_indices_csv(Path(args.out) / "indices.csv", idx)
             if not args.quiet:
                 print(format_index_table(idx))
         except ValueError as exc:                     # e.g. no point inside 1-10 Hz
             print(f"mr-halfcar-run: no quality indices: {exc}", file=sys.stderr)
-    if args.results_json:
-        Path(args.results_json).write_text(json.dumps(
-            {"summary": out["summary"], "segments": out["segments"]}, indent=1))
+    bad = non_finite(rows, idx)
+    try:
+        if args.results_json:       # the per-segment record, also (above all) of a bad run
+            write_text_file(Path(args.results_json), json.dumps(
+                {"summary": out["summary"], "segments": out["segments"]}, indent=1))
+        if bad:
+            raise ResultError(f"{bad}; nothing written to {args.out}" if args.out else bad)
+        if args.out:
+            def write(d: Path) -> list[Path]:
+                files = [write_transmissibility_csv(d / "transmissibility.csv", rows)]
+                if idx:
+                    files.append(write_indices_csv(d / "indices.csv", idx))
+                return files
+            publish_dir(Path(args.out), write, RUN_OUTPUTS)
+    except OSError as exc:
+        raise UsageError(f"writing results: {exc}") from None
 
 
 def main(argv: Sequence[str] | None = None) -> int:

@@ -25,6 +25,7 @@ from mr_halfcar_ros.offline.results import (  # noqa: E402
     TransmissibilityRow,
     controllers_of,
     curve,
+    file_mode,
     phases_of,
 )
 
@@ -44,6 +45,7 @@ def save_png(fig, path: Path, dpi: int = 110) -> Path:
     """savefig to a temporary file next to `path`, then os.replace: never a half-written PNG;
     closes the figure."""
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    os.fchmod(fd, file_mode())                 # mkstemp's 0600 -> what open() would give
     os.close(fd)
     try:
         fig.savefig(tmp, dpi=dpi, format="png")

@@ -26,11 +26,13 @@ Writes are atomic: a temporary file in the target directory, then ``os.replace``
 from __future__ import annotations
 
 import csv
+import fnmatch
 import io
 import math
 import os
+import shutil
 import tempfile
-from collections.abc import Iterable, Sequence
+from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -96,23 +98,93 @@ def _fmt(x: float) -> str:
     return repr(float(x))
 
 
+def _writable_parent(path: Path) -> str | None:
+    parent = path.parent
+    while not parent.exists():
+        parent = parent.parent
+    if not parent.is_dir():
+        return f"{parent} is not a directory"
+    if not os.access(parent, os.W_OK):
+        return f"{parent} is not writable"
+    return None
+
+
 def out_dir_problem(out: Path) -> str | None:
     """Why `out` cannot be an output directory (an existing file, or its nearest existing
     parent not writable), or None: the CLIs check it before any long work."""
     if out.exists() and not out.is_dir():
         return f"--out {out}: exists and is not a directory"
-    parent = out if out.exists() else out.parent
-    while not parent.exists():
-        parent = parent.parent
-    if not os.access(parent, os.W_OK):
-        return f"--out {out}: {parent} is not writable"
+    if out.is_dir():
+        return None if os.access(out, os.W_OK) else f"--out {out}: not writable"
+    if problem := _writable_parent(out):
+        return f"--out {out}: {problem}"
     return None
+
+
+def file_problem(path: Path, option: str) -> str | None:
+    """Why `path` cannot be an output file (a directory, unwritable), or None."""
+    if path.is_dir():
+        return f"{option} {path}: is a directory"
+    if path.exists() and not os.access(path, os.W_OK):
+        return f"{option} {path}: not writable"
+    if problem := _writable_parent(path):
+        return f"{option} {path}: {problem}"
+    return None
+
+
+def _umask() -> int:
+    mask = os.umask(0o022)
+    os.umask(mask)
+    return mask
+
+
+def file_mode() -> int:
+    """The mode a new file gets from open(): 0o666 without the process's umask (mkstemp's
+    files are 0o600 whatever the umask; results are meant to be read by others, like any
+    file the user creates)."""
+    return 0o666 & ~_umask()
+
+
+def publish_dir(out: Path, write: Callable[[Path], list[Path]], own: Sequence[str]
+                ) -> list[Path]:
+    """Write a command's results into a temporary directory beside `out` (`write(tmp)` gives
+    the files it wrote), then move them into `out` (a new `out`: the directory itself), so that
+    a failure leaves nothing half written. Afterwards `out` holds only this run's results: a
+    file of an earlier run matching the glob patterns `own` (what the command writes) that
+    this run did not write is removed (an old transmissibility_anti.png next to in-phase-only
+    results); other files are the user's and stay. The paths written."""
+    out.parent.mkdir(parents=True, exist_ok=True)
+    tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.", suffix=".tmp", dir=out.parent))
+    try:
+        os.chmod(tmp, 0o777 & ~_umask())              # mkdtemp's 0700 -> what mkdir gives
+        names = [f.name for f in write(tmp)]
+        if not out.exists():
+            os.rename(tmp, out)
+        else:
+            stale = [p for p in out.iterdir() if p.name not in names and not p.is_dir()
+                     and any(fnmatch.fnmatchcase(p.name, o) for o in own)]
+            for name in names:
+                os.replace(tmp / name, out / name)
+            for p in stale:
+                p.unlink(missing_ok=True)
+            shutil.rmtree(tmp, ignore_errors=True)
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise
+    return [out / n for n in names]
+
+
+def write_text_file(path: str | Path, text: str) -> Path:
+    """`text` into `path` atomically (a temporary file beside it, fsync, os.replace), with the
+    mode open() would give it."""
+    return _atomic_write_text(path, text)
 
 
 def _atomic_write_text(path: str | Path, text: str) -> Path:
     path = Path(path)
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
     try:
+        os.fchmod(fd, file_mode())
         with os.fdopen(fd, "w", newline="") as fh:
             fh.write(text)
             fh.flush()

@@ -38,6 +38,7 @@ from mr_halfcar_ros.offline.results import (
     format_index_table,
     non_finite,
     out_dir_problem,
+    publish_dir,
     write_indices_csv,
     write_transmissibility_csv,
 )
@@ -49,7 +50,12 @@ from mr_halfcar_ros.params import (
     ParameterError,
     load_controller_params,
     load_model_params,
+    load_yaml,
 )
+
+# the files a sweep writes into --out (those of an earlier run that this one does not write
+# are removed)
+SWEEP_OUTPUTS = ("transmissibility.csv", "indices.csv", "transmissibility_*.png", "indices.png")
 
 
 def _parse_list(text: str, allowed: Sequence[str], option: str) -> list[str]:
@@ -87,7 +93,7 @@ def _parse_set(items: Sequence[str]) -> dict[str, object]:
         if not sep or not key:
             raise UsageError(f"--set {item!r}: expected KEY=VALUE, e.g. g_f=1500")
         try:
-            out[key] = yaml.safe_load(value) if value.strip() else None
+            out[key] = load_yaml(value) if value.strip() else None
         except yaml.YAMLError:
             raise UsageError(f"--set {item!r}: VALUE is not a YAML scalar") from None
     return out
@@ -200,13 +206,15 @@ def _sweep(argv: Sequence[str] | None) -> int:
     rows = compute_indices(table, reference=REFERENCE_LABEL)
     if bad := non_finite(table, rows):
         raise ResultError(f"{bad}; nothing written to {out}")
-    try:
-        out.mkdir(parents=True, exist_ok=True)
-        written = [write_transmissibility_csv(out / "transmissibility.csv", table),
-                   write_indices_csv(out / "indices.csv", rows)]
+    def write(d: Path) -> list[Path]:
+        files = [write_transmissibility_csv(d / "transmissibility.csv", table),
+                 write_indices_csv(d / "indices.csv", rows)]
         from mr_halfcar_ros.offline.plots import plot_indices, plot_transmissibilities
-        written += plot_transmissibilities(table, out)
-        written.append(plot_indices(rows, out))
+        files += plot_transmissibilities(table, d)
+        files.append(plot_indices(rows, d))
+        return files
+    try:
+        written = publish_dir(out, write, SWEEP_OUTPUTS)
     except OSError as exc:
         raise CommandError(f"writing results to {out}: {exc}") from None
 

@@ -1,40 +1,36 @@
 """Writing a report: transmissibility.csv and indices.csv (the columns of ``mr-halfcar-sweep``),
 the same PNG plots, and summary.md. Everything is written into a temporary directory beside the
-output directory and then moved into place, so that a failure leaves nothing half written."""
+output directory and then moved into it (results.publish_dir), so that a failure leaves
+nothing half written and the directory holds only this analysis's results."""
 from __future__ import annotations
 
-import os
-import shutil
-import tempfile
 from pathlib import Path
 
 from mr_halfcar_ros.offline.analyze.report import Report
 from mr_halfcar_ros.offline.analyze.summary import summary_markdown
-from mr_halfcar_ros.offline.results import write_indices_csv, write_transmissibility_csv
+from mr_halfcar_ros.offline.results import (
+    publish_dir,
+    write_indices_csv,
+    write_text_file,
+    write_transmissibility_csv,
+)
+
+# the files an analysis writes into --out (those of an earlier run that this one does not
+# write are removed)
+ANALYZE_OUTPUTS = ("transmissibility.csv", "indices.csv", "transmissibility_*.png",
+                   "indices.png", "summary.md")
 
 
 def publish(out: Path, report: Report) -> list[Path]:
-    """Write everything into a temporary directory beside `out`, then move it into place; the
+    """Write everything into a temporary directory beside `out`, then move it into `out`; the
     paths written."""
-    out.parent.mkdir(parents=True, exist_ok=True)
-    tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.", suffix=".tmp", dir=out.parent))
-    try:
+    def write(tmp: Path) -> list[Path]:
         # imported here: matplotlib takes about a second, and only writing needs it
         from mr_halfcar_ros.offline.plots import plot_indices, plot_transmissibilities
         files = [write_transmissibility_csv(tmp / "transmissibility.csv", report.table),
                  write_indices_csv(tmp / "indices.csv", report.indices)]
         files += plot_transmissibilities(report.table, tmp)
         files.append(plot_indices(report.indices, tmp))
-        (tmp / "summary.md").write_text(summary_markdown(report))
-        files.append(tmp / "summary.md")
-        names = [f.name for f in files]
-        if not out.exists():
-            os.rename(tmp, out)
-        else:
-            for name in names:
-                os.replace(tmp / name, out / name)
-            shutil.rmtree(tmp, ignore_errors=True)
-    except BaseException:
-        shutil.rmtree(tmp, ignore_errors=True)
-        raise
-    return [out / n for n in names]
+        files.append(write_text_file(tmp / "summary.md", summary_markdown(report)))
+        return files
+    return publish_dir(out, write, ANALYZE_OUTPUTS)

@@ -61,12 +61,54 @@ def _bare_file(path: Path) -> Storage:
 def _without_metadata(path: Path) -> Storage:
     """A recorder that was killed leaves its storage file without metadata.yaml."""
     mcaps = sorted(path.glob("*.mcap"))
-    if len(mcaps) == 1 and _sniff(mcaps[0]).startswith(MCAP_MAGIC):
-        return Storage(path, "mcap", (mcaps[0],), None, mcaps[0])
+    if len(mcaps) == 1:
+        head = _sniff(mcaps[0])
+        if head.startswith(MCAP_MAGIC):
+            return Storage(path, "mcap", (mcaps[0],), None, mcaps[0])
+        what = "an empty file" if not head else "bad magic"
+        raise BagError(f"{mcaps[0]}: not an MCAP file ({what}; no metadata.yaml in {path})")
     if mcaps:
         raise BagError(f"{path}: no metadata.yaml and {len(mcaps)} .mcap files: which "
                        f"order? (analyse them one by one)")
     raise BagError(f"{path}: not a ROS 2 bag (no metadata.yaml, no .mcap file)")
+
+
+# the fields of rosbag2_bagfile_information this package reads, and the types they must have
+_FIELDS: dict[str, tuple[type, ...]] = {"storage_identifier": (str,),
+                                        "relative_file_paths": (list,),
+                                        "compression_mode": (str, type(None)),
+                                        "custom_data": (dict, type(None))}
+
+
+def read_metadata(meta_file: Path) -> dict:
+    """rosbag2_bagfile_information of a metadata.yaml, the fields read here type-checked
+    (:class:`BagError` naming the field, never a TypeError later)."""
+    def bad(why: str) -> BagError:
+        return BagError(f"{meta_file}: not a rosbag2 metadata file ({why})")
+    try:
+        loader = getattr(yaml, "CSafeLoader", yaml.SafeLoader)
+        data = yaml.load(meta_file.read_bytes(), Loader=loader)    # noqa: S506 - a safe loader
+    except OSError as exc:
+        raise bad(f"cannot read: {exc.strerror or exc}") from None
+    except (yaml.YAMLError, ValueError) as exc:    # binary: the reader's error, or a decoder's
+        raise bad(f"not YAML text: {' '.join(str(exc).split())[:200]}") from None
+    info = data.get("rosbag2_bagfile_information") if isinstance(data, dict) else None
+    if not isinstance(info, dict):
+        raise bad("no rosbag2_bagfile_information mapping")
+    for name, types in _FIELDS.items():
+        if name not in info and type(None) in types:
+            continue
+        if name not in info:
+            raise bad(f"no {name}")
+        if not isinstance(info[name], types):
+            raise bad(f"{name} is {type(info[name]).__name__}: {info[name]!r:.80}")
+    rel = info["relative_file_paths"]
+    if not rel or not all(isinstance(r, str) and r for r in rel):
+        raise bad(f"relative_file_paths must be a list of file names: {rel!r:.80}")
+    custom = info.get("custom_data") or {}
+    if not all(isinstance(k, str) and isinstance(v, str) for k, v in custom.items()):
+        raise bad("custom_data must map names to strings")
+    return info
 
 
 def locate(path: Path) -> Storage:
@@ -78,15 +120,8 @@ def locate(path: Path) -> Storage:
     meta_file = path / "metadata.yaml"
     if not meta_file.is_file():
         return _without_metadata(path)
-    try:
-        loader = getattr(yaml, "CSafeLoader", yaml.SafeLoader)
-        data = yaml.load(meta_file.read_text(), Loader=loader)
-        info = data["rosbag2_bagfile_information"]
-        storage = info["storage_identifier"]
-        rel = info["relative_file_paths"]
-    except (OSError, yaml.YAMLError, KeyError, TypeError) as exc:
-        raise BagError(f"{meta_file}: not a rosbag2 metadata file "
-                       f"({type(exc).__name__}: {exc})") from None
+    info = read_metadata(meta_file)
+    storage, rel = info["storage_identifier"], info["relative_file_paths"]
     if storage not in ("mcap", "sqlite3"):
         raise BagError(f"{path}: storage {storage!r} is not supported (mcap or sqlite3)")
     files = tuple(path / Path(r).name for r in rel)

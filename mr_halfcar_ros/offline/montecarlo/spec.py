@@ -21,7 +21,7 @@ import yaml
 
 from mr_halfcar_ros.offline.cli import UsageError, parse_freqs
 from mr_halfcar_ros.offline.evaluation import PHASES
-from mr_halfcar_ros.params import ALGORITHMS, ModelParams, ParameterError
+from mr_halfcar_ros.params import ALGORITHMS, ModelParams, ParameterError, load_yaml
 
 DISTRIBUTIONS = ("uniform", "normal", "truncnorm")
 METHODS = ("sobol", "lhs")
@@ -219,9 +219,11 @@ def load_experiment(path: str | Path, mp: ModelParams) -> Experiment:
     """Read and validate an uncertainty YAML."""
     path = Path(path)
     try:
-        data = yaml.safe_load(path.read_text())
+        data = load_yaml(path.read_bytes())
     except FileNotFoundError:
         raise ParameterError(f"uncertainty file not found: {path}") from None
-    except (yaml.YAMLError, UnicodeDecodeError) as exc:
+    except OSError as exc:
+        raise ParameterError(f"{path}: cannot read: {exc.strerror or exc}") from None
+    except yaml.YAMLError as exc:
         raise ParameterError(f"{path}: not valid YAML: {exc}".splitlines()[0]) from None
     return parse_experiment(data, mp)

@@ -30,6 +30,7 @@ from mr_halfcar_ros.params import (
     ParameterError,
     load_controller_params,
     load_model_params,
+    load_yaml,
 )
 
 SAMPLERS = ("tpe", "cmaes", "random")
@@ -176,7 +177,7 @@ def spec_from_mapping(data: Any) -> TuneSpec:
 def load_spec(path: str | Path) -> TuneSpec:
     path = Path(path)
     try:
-        data = yaml.safe_load(path.read_text())
+        data = load_yaml(path.read_bytes())
     except OSError as exc:
         raise UsageError(f"{path}: {exc.strerror or exc}") from None
     except yaml.YAMLError as exc:
