@@ -16,16 +16,25 @@ from contextlib import AbstractContextManager, nullcontext
 from pathlib import Path
 from typing import Any
 
-from mr_halfcar_ros.offline.cli import CliParser, CommandError, UsageError, run_command
+from mr_halfcar_ros.offline.cli import (
+    CliParser,
+    CommandError,
+    UsageError,
+    positive_float,
+    run_command,
+)
 from mr_halfcar_ros.offline.montecarlo import execute, outputs
 from mr_halfcar_ros.offline.montecarlo.sampling import make_samples
 from mr_halfcar_ros.offline.montecarlo.spec import check_samples, load_experiment
 from mr_halfcar_ros.offline.montecarlo.work import make_plan
-from mr_halfcar_ros.offline.results import out_dir_problem
+from mr_halfcar_ros.offline.results import out_dir_problem, publish_dir
 from mr_halfcar_ros.params import ParameterError, load_controller_params, load_model_params
 
 PROG = "mr-halfcar-montecarlo"
 
+
+MONTECARLO_OUTPUTS = ("samples.csv", "samples.parquet", "percentiles.csv", "sensitivity.csv",
+                      "ecdf.png", "sensitivity.png")
 
 def _int(text: str) -> int:
     try:
@@ -54,7 +63,7 @@ def build_parser() -> argparse.ArgumentParser:
                         f"{execute.cpu_count()})")
     p.add_argument("--chunk", type=_int, metavar="K", help="samples per Dask task (default: "
                    f"about {execute.CHUNKS_PER_WORKER} tasks per worker)")
-    p.add_argument("--timeout", type=float, default=10.0, metavar="S",
+    p.add_argument("--timeout", type=positive_float, default=10.0, metavar="S",
                    help="seconds to wait for --scheduler ADDR (default 10)")
     p.add_argument("--format", choices=outputs.FORMATS, default="csv",
                    help="per-sample table: csv (default) or parquet (needs pyarrow)")
@@ -127,15 +136,16 @@ def _montecarlo(argv: Sequence[str] | None) -> int:
     table = outputs.make_table(results, values, exp.names, plan)
     prows = outputs.percentile_rows(table, plan)
     srows = outputs.sensitivity_rows(table, plan)
-    try:
-        out.mkdir(parents=True, exist_ok=True)
-        written = [outputs.write_samples(out, table, args.format),
-                   outputs.write_rows(out / "percentiles.csv", outputs.P_COLUMNS, prows),
-                   outputs.write_rows(out / "sensitivity.csv", outputs.S_COLUMNS, srows)]
+    def write(d: Path) -> list[Path]:
+        files = [outputs.write_samples(d, table, args.format),
+                 outputs.write_rows(d / "percentiles.csv", outputs.P_COLUMNS, prows),
+                 outputs.write_rows(d / "sensitivity.csv", outputs.S_COLUMNS, srows)]
         if not args.no_plots:
             from mr_halfcar_ros.offline.montecarlo.figures import plot_ecdf, plot_sensitivity
-            written += [plot_ecdf(table, plan, out),
-                        plot_sensitivity(srows, plan, exp.names, out)]
+            files += [plot_ecdf(table, plan, d), plot_sensitivity(srows, plan, exp.names, d)]
+        return files
+    try:                   # a previous run's files this one does not write (plots) are removed
+        written = publish_dir(out, write, MONTECARLO_OUTPUTS)
     except OSError as exc:
         raise CommandError(f"writing results to {out}: {exc}") from None
     print(outputs.format_percentiles(prows))

@@ -16,7 +16,7 @@ from mr_halfcar_ros.offline.batch import Scenario, run_batch
 from mr_halfcar_ros.offline.cli import CommandError, UsageError
 from mr_halfcar_ros.offline.metrics.iso2631 import comfort_reaction
 from mr_halfcar_ros.offline.metrics.stream import METRICS, RunMetrics
-from mr_halfcar_ros.offline.results import out_dir_problem
+from mr_halfcar_ros.offline.results import out_dir_problem, publish_dir
 from mr_halfcar_ros.offline.roadsweep.options import road_specs
 from mr_halfcar_ros.offline.roadsweep.tables import (
     MetricsRow,
@@ -25,6 +25,8 @@ from mr_halfcar_ros.offline.roadsweep.tables import (
 )
 from mr_halfcar_ros.params import ControllerParams, ModelParams
 
+ROAD_OUTPUTS = ("metrics.csv", "summary.csv", "comfort_vs_speed.png", "tyre_load_vs_speed.png",
+                "tradeoff.png", "psd_body_acceleration.png")
 
 def run_roads(configs: Sequence[tuple[str, ControllerParams]], specs: Sequence[RoadSpec],
               mp: ModelParams, duration: float, progress: bool = False
@@ -65,12 +67,12 @@ def road_sweep(args: argparse.Namespace, configs: Sequence[tuple[str, Controller
         rows, f, psd, wall = run_roads(configs, specs, mp, duration, progress=not args.quiet)
     except ProfileError as exc:
         raise UsageError(f"--profile-file: {exc}") from None
-    try:
-        out.mkdir(parents=True, exist_ok=True)
-        written = [write_metrics_csv(out / "metrics.csv", rows),
-                   write_summary_csv(out / "summary.csv", rows)]
+    def write(d: Path) -> list[Path]:
         from mr_halfcar_ros.offline.roadsweep.plots import plot_all
-        written += plot_all(rows, f, psd, out)
+        return ([write_metrics_csv(d / "metrics.csv", rows),
+                 write_summary_csv(d / "summary.csv", rows)] + plot_all(rows, f, psd, d))
+    try:
+        written = publish_dir(out, write, ROAD_OUTPUTS)
     except OSError as exc:
         raise CommandError(f"writing results to {out}: {exc}") from None
     sim = n * duration
