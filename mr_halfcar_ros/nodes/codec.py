@@ -51,7 +51,10 @@ def has_leading_stamp(type_name: str) -> bool:
 
 
 def stamp_from_cdr(data: bytes) -> int:
-    """The leading stamp (header.stamp or Clock.clock) of a serialized message, ns."""
+    """The leading stamp (header.stamp or Clock.clock) of a serialized message, ns (ValueError
+    when `data` is too short to hold one)."""
+    if len(data) < 12:
+        raise ValueError(f"a serialized message of {len(data)} bytes holds no stamp")
     if data[1] == 1:                                   # CDR little endian
         sec, nsec = struct.unpack_from("<iI", data, 4)
     else:
