@@ -32,7 +32,7 @@ NumberLoader.add_implicit_resolver(
     list("-+0123456789."))
 
 
-def load_yaml(text: str | bytes):
+def load_yaml(text: str | bytes) -> Any:
     """A YAML document with YAML 1.2 numbers (:class:`NumberLoader`)."""
     return yaml.load(text, Loader=NumberLoader)     # noqa: S506 - a SafeLoader subclass
 

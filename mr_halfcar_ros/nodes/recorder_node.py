@@ -1,6 +1,8 @@
 """Recorder node: the contract's topics into a rosbag2 bag with `rosbags` (MCAP by default, or
 sqlite3), from raw serialized subscriptions: the CDR bytes are written as they arrive, never
-deserialized and re-serialized.
+deserialized and re-serialized. MCAP goes through nodes/bagwriter.py (the mcap library's
+writer): every chunk carries the CRC of its records, which the analysis checks, and the topics'
+Schema/Channel records precede the first chunk.
 
 - Topics: every contract topic except /clock (`record_clock: true` adds it; the header stamps
   already carry the sample time). /halfcar/run_params (latched std_msgs/String, both nodes' full
@@ -16,16 +18,20 @@ deserialized and re-serialized.
   (reliable) plant; 'reliable' makes the recording lossless against a lockstep plant.
 - Refuses to write into an existing path. Closes the bag (metadata.yaml, MCAP summary) on
   Ctrl-C / SIGTERM and at normal shutdown.
-- Crash safety: MCAP chunks (1 MiB each) are pushed to the OS at least once a second (a 1 s
-  flush timer), so after a SIGKILL (or a power cut, minus what the OS had not written) every
-  chunk completed more than ~1 s before is on disk; the bag then has no metadata.yaml and
-  `mr-halfcar-analyze --recover` reads its complete chunks (the open chunk is lost).
+- Crash safety: each MCAP chunk (1 MiB) is handed to the OS as soon as it is complete (no
+  user-space buffer; a 1 s flush timer serves other storage), so after a SIGKILL (or a power
+  cut, minus what the OS had not written) every complete chunk is on disk; the bag then has no
+  metadata.yaml and `mr-halfcar-analyze --recover` reads its complete chunks (the open chunk is
+  lost).
 - Loss (nodes/loss.py): per topic, received against expected (the publishers' counts on
   /diagnostics, the per-sample topics against each other), reported on /diagnostics every
   second (WARN while anything is lost), in the metadata (`mr_halfcar.recorder`: `loss`) and at
   close; mr-halfcar-analyze lists it. metadata.yaml names the ROS distribution (`jazzy`).
-- Write errors (unwritable path, full disk): a clear error and exit status 3; the bag directory
-  is renamed to `<bag>.incomplete` without metadata.yaml, so it never looks like a complete bag.
+- Write errors (unwritable path, full disk): a clear error and exit status 3; nothing more is
+  written, the MCAP file is cut after its last complete record, and the bag directory is
+  renamed to `<bag>.incomplete` without metadata.yaml, so it never looks like a complete bag.
+  The error says how many messages it holds (those of its complete chunks: what
+  `mr-halfcar-analyze --recover` reads) and how many of those received were not written.
 """
 from __future__ import annotations
 
