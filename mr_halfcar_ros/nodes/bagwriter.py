@@ -121,7 +121,7 @@ class McapStorage:
         """After :meth:`abort`: cut the file after its last complete record (a failed write can
         leave part of one); the bytes kept."""
         from mr_halfcar_ros.offline.bagio.recover import ScannedMcap
-        sc = ScannedMcap(self.path)
+        sc = ScannedMcap(self.path)            # BagError: not even a header to keep
         try:
             keep = sc.complete_bytes
         finally:

@@ -259,12 +259,15 @@ class RecorderNode(Node):
         from mr_halfcar_ros.offline.bagio.recover import ScannedMcap
         try:
             cut()
+        except (BagError, OSError):     # too short to be cut, or cannot be: read as it is
+            pass
+        try:
             sc = ScannedMcap(storage.path)
             try:
                 kept = sc.recoverable().messages
             finally:
                 sc.close()
-        except (BagError, OSError):
+        except (BagError, OSError):     # not even a header was written
             kept = 0
         lost = received - kept
         return (f"the {kept} messages of its complete chunks are in {self.incomplete_path} (no "
