@@ -1,6 +1,8 @@
 """Recorder node: the contract's topics into a rosbag2 bag with `rosbags` (MCAP by default, or
 sqlite3), from raw serialized subscriptions: the CDR bytes are written as they arrive, never
-deserialized and re-serialized.
+deserialized and re-serialized. MCAP goes through nodes/bagwriter.py (the mcap library's
+writer): every chunk carries the CRC of its records, which the analysis checks, and the topics'
+Schema/Channel records precede the first chunk.
 
 - Topics: every contract topic except /clock (`record_clock: true` adds it; the header stamps
   already carry the sample time). /halfcar/run_params (latched std_msgs/String, both nodes' full
@@ -16,16 +18,20 @@ deserialized and re-serialized.
   (reliable) plant; 'reliable' makes the recording lossless against a lockstep plant.
 - Refuses to write into an existing path. Closes the bag (metadata.yaml, MCAP summary) on
   Ctrl-C / SIGTERM and at normal shutdown.
-- Crash safety: MCAP chunks (1 MiB each) are pushed to the OS at least once a second (a 1 s
-  flush timer), so after a SIGKILL (or a power cut, minus what the OS had not written) every
-  chunk completed more than ~1 s before is on disk; the bag then has no metadata.yaml and
-  `mr-halfcar-analyze --recover` reads its complete chunks (the open chunk is lost).
+- Crash safety: each MCAP chunk (1 MiB) is handed to the OS as soon as it is complete (no
+  user-space buffer; a 1 s flush timer serves other storage), so after a SIGKILL (or a power
+  cut, minus what the OS had not written) every complete chunk is on disk; the bag then has no
+  metadata.yaml and `mr-halfcar-analyze --recover` reads its complete chunks (the open chunk is
+  lost).
 - Loss (nodes/loss.py): per topic, received against expected (the publishers' counts on
   /diagnostics, the per-sample topics against each other), reported on /diagnostics every
   second (WARN while anything is lost), in the metadata (`mr_halfcar.recorder`: `loss`) and at
   close; mr-halfcar-analyze lists it. metadata.yaml names the ROS distribution (`jazzy`).
-- Write errors (unwritable path, full disk): a clear error and exit status 3; the bag directory
-  is renamed to `<bag>.incomplete` without metadata.yaml, so it never looks like a complete bag.
+- Write errors (unwritable path, full disk): a clear error and exit status 3; nothing more is
+  written, the MCAP file is cut after its last complete record, and the bag directory is
+  renamed to `<bag>.incomplete` without metadata.yaml, so it never looks like a complete bag.
+  The error says how many messages it holds (those of its complete chunks: what
+  `mr-halfcar-analyze --recover` reads) and how many of those received were not written.
 """
 from __future__ import annotations
 
@@ -110,11 +116,13 @@ class RecorderNode(Node):
         if self.path.exists():
             raise RecorderError(f"bag {self.path} exists already; refusing to overwrite it "
                                 f"(choose another path or remove it)")
-        from rosbags.rosbag2 import StoragePlugin, Writer
+        from rosbags.rosbag2 import StoragePlugin
         from rosbags.typesys import Stores, get_typestore
+
+        from mr_halfcar_ros.nodes.bagwriter import BagWriter
         self.typestore = get_typestore(Stores.ROS2_JAZZY)
         plugin = StoragePlugin.MCAP if storage == "mcap" else StoragePlugin.SQLITE3
-        self.writer = Writer(self.path, version=9, storage_plugin=plugin)
+        self.writer = BagWriter(self.path, version=9, storage_plugin=plugin)
         self.failed: str | None = None
         try:
             self.writer.open()
@@ -242,6 +250,39 @@ class RecorderNode(Node):
             self.get_logger().error(self.failed + "; recording stopped")
         self.closed = True
 
+    def _keep_what_is_complete(self) -> str:
+        """After a write error: write nothing more (the disk is full, or the file is bad), cut
+        the MCAP file after its last complete record and say what it holds, as
+        ``mr-halfcar-analyze --recover`` will read it."""
+        received = sum(self.counts.values())
+        storage = getattr(self.writer, "storage", None)
+        cut = getattr(storage, "cut_to_complete", None)
+        try:
+            self.writer.abort()
+        except Exception:                                     # noqa: BLE001
+            pass
+        if cut is None:                                       # sqlite3: what is there stays
+            return (f"{received} messages were received; what was written is in "
+                    f"{self.incomplete_path} (no metadata.yaml)")
+        from mr_halfcar_ros.offline.bagio import BagError
+        from mr_halfcar_ros.offline.bagio.recover import ScannedMcap
+        try:
+            cut()
+        except (BagError, OSError):     # too short to be cut, or cannot be: read as it is
+            pass
+        try:
+            sc = ScannedMcap(storage.path)
+            try:
+                kept = sc.recoverable().messages
+            finally:
+                sc.close()
+        except (BagError, OSError):     # not even a header was written
+            kept = 0
+        lost = received - kept
+        return (f"the {kept} messages of its complete chunks are in {self.incomplete_path} (no "
+                f"metadata.yaml: read it with mr-halfcar-analyze --recover); the last {lost} "
+                f"of the {received} received were not written")
+
     def _set_aside(self) -> None:
         """No metadata.yaml (it would mark the bag complete); rename the directory."""
         try:
@@ -256,14 +297,8 @@ class RecorderNode(Node):
         if self.failed is not None:
             if not getattr(self, "_aside", False):
                 self._aside = True
-                try:
-                    self.writer.close()       # may fail again (disk full): what is there stays
-                except Exception:
-                    pass
+                self.failed += "; " + self._keep_what_is_complete()
                 self._set_aside()
-                self.failed += (f"; the {sum(self.counts.values())} messages written are in "
-                                f"{self.incomplete_path} (no metadata.yaml: read it with "
-                                f"mr-halfcar-analyze --recover)")
             raise RecorderWriteError(self.failed)
         if self.closed:
             return
