@@ -8,7 +8,6 @@ from __future__ import annotations
 from types import ModuleType
 
 import numpy as np
-from scipy.linalg import expm
 
 from mr_halfcar_ros.elementwise import Elem
 from mr_halfcar_ros.model.linear import LQ_V_S, LQ_W_S, linear_model
@@ -114,6 +113,7 @@ def zoh(A: np.ndarray, B: np.ndarray, C: np.ndarray, D: np.ndarray,
     importing scipy.signal (~1 s of the controller's start-up)."""
     n, m = A.shape[0], B.shape[1]
     em = np.vstack((np.hstack((A, B)), np.zeros((m, n + m))))
+    from scipy.linalg import expm  # here: scipy.linalg costs a command start ~0.2 s
     ms = expm(T * em)[:n, :]
     return ms[:, :n], ms[:, n:], C, D
 

@@ -3,7 +3,6 @@ from __future__ import annotations
 
 import numpy as np
 from numpy.typing import ArrayLike
-from scipy.linalg import solve_continuous_are
 
 from mr_halfcar_ros.model.linear import LQ_V_S, LQ_W_S, linear_model
 from mr_halfcar_ros.params import VehicleParams
@@ -13,6 +12,7 @@ def lq_gain(A: np.ndarray, B: np.ndarray, Q: np.ndarray,
             R: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """G = R^-1 B' P (eq. 17) with P from A'P + PA - P B R^-1 B' P + Q = 0 (eq. 16, the standard
     sign; the paper prints + before the quadratic term)."""
+    from scipy.linalg import solve_continuous_are  # here: a command start need not load it
     P = solve_continuous_are(A, B, Q, R)
     G = np.linalg.solve(R, B.T @ P)
     return G, P

@@ -13,7 +13,6 @@ import math
 from pathlib import Path
 
 import numpy as np
-from scipy.interpolate import CubicSpline
 
 
 class ProfileError(ValueError):
@@ -73,6 +72,7 @@ def profile_track(path: str | Path, length: float, dx: float) -> tuple[np.ndarra
     if x[-1] < length:
         raise ProfileError(f"profile file {path}: {x[-1]:g} m long, shorter than the run's "
                            f"{length:g} m (speed x duration)")
+    from scipy.interpolate import CubicSpline  # here: only a profile road needs scipy
     spline = CubicSpline(x, z, bc_type="natural")
     grid = dx * np.arange(int(math.ceil(length / dx)) + 1)
     grid = np.minimum(grid, x[-1])

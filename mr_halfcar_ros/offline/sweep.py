@@ -16,11 +16,11 @@ import sys
 import time
 from collections.abc import Sequence
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import yaml
 
 from mr_halfcar_ros.control import registry
-from mr_halfcar_ros.offline.batch import PHASES, BatchResult, run_batch, sweep_scenarios
 from mr_halfcar_ros.offline.cli import (
     CliParser,
     CommandError,
@@ -29,6 +29,7 @@ from mr_halfcar_ros.offline.cli import (
     positive_float,
     run_command,
 )
+from mr_halfcar_ros.offline.evaluation import PHASES
 from mr_halfcar_ros.offline.results import (
     REFERENCE_LABEL,
     TransmissibilityRow,
@@ -40,7 +41,6 @@ from mr_halfcar_ros.offline.results import (
     write_transmissibility_csv,
 )
 from mr_halfcar_ros.offline.roadsweep.options import add_road_arguments
-from mr_halfcar_ros.offline.roadsweep.run import road_sweep
 from mr_halfcar_ros.params import (
     ALGORITHMS,
     ControllerParams,
@@ -48,6 +48,13 @@ from mr_halfcar_ros.params import (
     load_controller_params,
     load_model_params,
 )
+
+if TYPE_CHECKING:
+    from mr_halfcar_ros.offline.batch import BatchResult
+
+# The batch engine (the compiled kernels), the road sweep (scipy.signal) and the plots
+# (matplotlib) are imported where they are used, after the arguments are parsed: `--help` and a
+# bad option answer without loading them (scripts/bench startup).
 
 
 def _parse_list(text: str, allowed: Sequence[str], option: str) -> list[str]:
@@ -156,6 +163,7 @@ def _sweep(argv: Sequence[str] | None) -> int:
     algorithms = _controller_names(args.controllers)
     if args.road != "bumps":            # ISO 8608 roads, obstacles, profiles: offline/roadsweep
         base = load_controller_params(args.params_file, overrides=_parse_set(args.sets))
+        from mr_halfcar_ros.offline.roadsweep.run import road_sweep
         return road_sweep(args, _configs(algorithms, base, args.ideal_sensing),
                           load_model_params(args.model_params))
     phases = _parse_list(args.phases, PHASES, "--phases")
@@ -177,6 +185,7 @@ def _sweep(argv: Sequence[str] | None) -> int:
     if problem := out_dir_problem(out):
         raise UsageError(problem)
 
+    from mr_halfcar_ros.offline.batch import run_batch, sweep_scenarios
     labels: list[str] = []
     scenarios = []
     for label, cp in configs:

@@ -7,15 +7,18 @@ import argparse
 import sys
 from collections.abc import Sequence
 from pathlib import Path
+from typing import TYPE_CHECKING
 
-from mr_halfcar_ros.offline.analyze.bag_analysis import BagAnalysis, analyze_bag
 from mr_halfcar_ros.offline.analyze.errors import AnalysisError
-from mr_halfcar_ros.offline.analyze.report import Report, assemble, fault_lines
-from mr_halfcar_ros.offline.analyze.write import publish
-from mr_halfcar_ros.offline.bagio import BagError
 from mr_halfcar_ros.offline.cli import CliParser, CommandError, run_command
-from mr_halfcar_ros.offline.results import format_index_table, out_dir_problem
 from mr_halfcar_ros.params import ParameterError
+
+if TYPE_CHECKING:
+    from mr_halfcar_ros.offline.analyze.bag_analysis import BagAnalysis
+    from mr_halfcar_ros.offline.analyze.report import Report
+
+# The bag reader, the analysis and the plots are imported after the arguments are parsed:
+# `--help` and a bad option answer without loading them (scripts/bench startup).
 
 PROG = "mr-halfcar-analyze"
 
@@ -48,6 +51,8 @@ def main(argv: Sequence[str] | None = None) -> int:
 
 def _analyze(argv: Sequence[str] | None) -> int:
     args = build_parser().parse_args(argv)
+    from mr_halfcar_ros.offline.analyze.write import publish
+    from mr_halfcar_ros.offline.bagio import BagError
     out = Path(args.out)
     try:
         report = _report(args, out)
@@ -63,6 +68,10 @@ def _analyze(argv: Sequence[str] | None) -> int:
 
 def _report(args: argparse.Namespace, out: Path) -> Report:
     """Read and check every input (nothing is written yet)."""
+    from mr_halfcar_ros.offline.analyze.bag_analysis import analyze_bag
+    from mr_halfcar_ros.offline.analyze.report import assemble
+    from mr_halfcar_ros.offline.bagio import BagError
+    from mr_halfcar_ros.offline.results import out_dir_problem
     if problem := out_dir_problem(out):
         raise AnalysisError(problem)
     progress = not args.quiet
@@ -90,6 +99,8 @@ def _report(args: argparse.Namespace, out: Path) -> Report:
 
 
 def _print_report(report: Report, out: Path, written: list[Path]) -> None:
+    from mr_halfcar_ros.offline.analyze.report import fault_lines
+    from mr_halfcar_ros.offline.results import format_index_table
     print(format_index_table(report.indices))
     print("J < 1: better than passive 0 A. Heave: J_vs, J_as (in); pitch: J_ws, J_es (anti).")
     print(f"reference: {report.reference.description}")

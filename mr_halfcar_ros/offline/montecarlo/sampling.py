@@ -13,7 +13,6 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.stats import qmc
 
 from mr_halfcar_ros.offline.montecarlo.spec import SCALED, Experiment
 from mr_halfcar_ros.params import ModelParams, build
@@ -31,6 +30,7 @@ class Sample:
 def unit_samples(method: str, d: int, n: int, seed: int) -> np.ndarray:
     """(n, d) points in [0, 1): scrambled Sobol (the first n points of the sequence: a run of
     N samples is the prefix of a run of more) or a Latin hypercube."""
+    from scipy.stats import qmc  # here: scipy.stats costs `mr-halfcar-montecarlo --help` ~1 s
     if method == "sobol":
         engine: qmc.QMCEngine = qmc.Sobol(d, scramble=True, rng=seed)
         with warnings.catch_warnings():     # balance properties need n = 2^m: a note, not a fault

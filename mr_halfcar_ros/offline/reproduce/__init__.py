@@ -24,39 +24,68 @@ evaluator on the batch engine), noise.py, claims.py, body_modes.py, instrumented
 runs), figures.py, report.py with report_claims.py and report_fxlms.py, run.py (steps 1-5 in
 order), cli.py (the command; `python -m mr_halfcar_ros.offline.reproduce` runs it too).
 """
+from __future__ import annotations
+
+import importlib
+from typing import TYPE_CHECKING, Any
+
+# body_modes (numpy only) is imported here: a lazy name equal to its submodule's would be
+# shadowed by the submodule once that is imported.
 from mr_halfcar_ros.offline.reproduce.body_modes import body_modes
-from mr_halfcar_ros.offline.reproduce.claims import (
-    FAILS,
-    HOLDS,
-    NOISE,
-    Claim,
-    ClaimInputs,
-    claim_inputs,
-    claim_inputs_from,
-    evaluate_claims,
-    format_claims,
-)
 from mr_halfcar_ros.offline.reproduce.cli import build_parser, main
-from mr_halfcar_ros.offline.reproduce.evaluate import Evaluator
-from mr_halfcar_ros.offline.reproduce.instrumented import (
-    Instrumented,
-    fxlms_diagnostics,
-    lms_steady_state,
-    run_instrumented,
-)
-from mr_halfcar_ros.offline.reproduce.noise import noise_level, scan_roughness
-from mr_halfcar_ros.offline.reproduce.plans import (
-    CONTROLLED,
-    FINAL_LABELS,
-    MODE_TITLES,
-    MODES,
-    PAPER_GAINS,
-    Plan,
-    full_plan,
-    quick_plan,
-)
-from mr_halfcar_ros.offline.reproduce.run import finish, report_from_dump, reproduce
-from mr_halfcar_ros.offline.reproduce.search import PatternSearch, flat_interval, minimise
+
+if TYPE_CHECKING:
+    from mr_halfcar_ros.offline.reproduce.claims import (
+        FAILS,
+        HOLDS,
+        NOISE,
+        Claim,
+        ClaimInputs,
+        claim_inputs,
+        claim_inputs_from,
+        evaluate_claims,
+        format_claims,
+    )
+    from mr_halfcar_ros.offline.reproduce.evaluate import Evaluator
+    from mr_halfcar_ros.offline.reproduce.instrumented import (
+        Instrumented,
+        fxlms_diagnostics,
+        lms_steady_state,
+        run_instrumented,
+    )
+    from mr_halfcar_ros.offline.reproduce.noise import noise_level, scan_roughness
+    from mr_halfcar_ros.offline.reproduce.plans import (
+        CONTROLLED,
+        FINAL_LABELS,
+        MODE_TITLES,
+        MODES,
+        PAPER_GAINS,
+        Plan,
+        full_plan,
+        quick_plan,
+    )
+    from mr_halfcar_ros.offline.reproduce.run import finish, report_from_dump, reproduce
+    from mr_halfcar_ros.offline.reproduce.search import PatternSearch, flat_interval, minimise
+
+# The rest is imported on first use (PEP 562): `mr-halfcar-reproduce --help` (this package's
+# main) need not load the batch engine and matplotlib.
+_WHERE = {"Claim": "claims", "ClaimInputs": "claims",
+          "FAILS": "claims", "HOLDS": "claims", "NOISE": "claims", "claim_inputs": "claims",
+          "claim_inputs_from": "claims", "evaluate_claims": "claims", "format_claims": "claims",
+          "Evaluator": "evaluate", "Instrumented": "instrumented",
+          "fxlms_diagnostics": "instrumented", "lms_steady_state": "instrumented",
+          "run_instrumented": "instrumented", "noise_level": "noise", "scan_roughness": "noise",
+          "CONTROLLED": "plans", "FINAL_LABELS": "plans", "MODES": "plans",
+          "MODE_TITLES": "plans", "PAPER_GAINS": "plans", "Plan": "plans", "full_plan": "plans",
+          "quick_plan": "plans", "finish": "run", "report_from_dump": "run", "reproduce": "run",
+          "PatternSearch": "search", "flat_interval": "search", "minimise": "search"}
+
+
+def __getattr__(name: str) -> Any:
+    if name in _WHERE:
+        return getattr(importlib.import_module(f"{__name__}.{_WHERE[name]}"), name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
 
 __all__ = [
     "CONTROLLED", "FAILS", "FINAL_LABELS", "HOLDS", "MODES", "MODE_TITLES", "NOISE",

@@ -15,11 +15,11 @@ from mr_halfcar_ros.offline.cli import (
     positive_float,
     run_command,
 )
-from mr_halfcar_ros.offline.reproduce.claims import format_claims
-from mr_halfcar_ros.offline.reproduce.plans import MODE_TITLES, MODES, full_plan, quick_plan
-from mr_halfcar_ros.offline.reproduce.run import log_stderr, reproduce
 from mr_halfcar_ros.offline.results import out_dir_problem
 from mr_halfcar_ros.params import ParameterError, load_controller_params, load_model_params
+
+# The reproduction itself (the batch engine, the compiled kernels, matplotlib) is imported after
+# the arguments are parsed: `--help` and a bad option answer without it (scripts/bench startup).
 
 PROG = "mr-halfcar-reproduce"
 
@@ -65,6 +65,9 @@ def _reproduce(argv: list[str]) -> int:
     out = Path(args.out)
     if problem := out_dir_problem(out):
         raise UsageError(problem)
+    from mr_halfcar_ros.offline.reproduce.claims import format_claims
+    from mr_halfcar_ros.offline.reproduce.plans import MODE_TITLES, MODES, full_plan, quick_plan
+    from mr_halfcar_ros.offline.reproduce.run import log_stderr, reproduce
     plan = (quick_plan if args.quick else full_plan)(freqs, dwell, window)
     log = (lambda msg: None) if args.quiet else log_stderr
     try:
