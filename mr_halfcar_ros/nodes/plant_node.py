@@ -336,9 +336,13 @@ class PlantNode(Node):
         row = readings[0].tolist()
         for pub, sensor_codec, index in self._sensor_out:
             pub.publish(sensor_codec.encode(stamp, [row[i] for i in index]))
-        self.pub_truth.publish(self.truth_codec.encode(stamp, truth[0]))
         self.published["sensors"] += 1
-        self.published["truth"] += 1
+        # the truth only when someone subscribes (a recorder, an ideal-sensing controller): a
+        # volatile writer's message reaches only the readers matched at that moment anyway, and
+        # the encode + DDS write is the costliest publication (24 values, reliable); ~2 us check
+        if self.pub_truth.get_subscription_count():
+            self.pub_truth.publish(self.truth_codec.encode(stamp, truth[0]))
+            self.published["truth"] += 1
         if a.k >= self.k_eval:
             for name, j in self._signal_columns:
                 self.sums[name] += np.square(truth[:, j])

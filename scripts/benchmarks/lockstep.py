@@ -12,7 +12,8 @@ so machine load hits them alike); the figure is simulated steps per wall second 
                use_sim_time:=true` as two processes (rate from the plant's "program done" line);
 - bare*:       this script's --bare mode: the same nodes, topics, types, QoS, rates and
                executor with no model: the plant publishes /clock, the five sensor topics and
-               the truth per step from pre-serialized templates (stamp patched), waits for the
+               the truth per step from pre-serialized templates (stamp patched; the truth only
+               while it has a subscriber, as the plant node does), waits for the
                command every 2nd step; the controller waits for all five sensor messages of a
                stamp and answers every 2nd; the recorder writes the same topics to an MCAP bag
                with rosbags' Writer (as the real recorder does).
@@ -95,7 +96,8 @@ def bare_nodes(ctx, con, role, steps, bag, args_realtime=False):
             stamp = T0_NS + state['k'] * DT_NS
             for pub, tp in zip(pubs, sensor_tpl):
                 pub.publish(_stamped(tp, stamp))
-            pub_truth.publish(_stamped(tpl['truth'], stamp))
+            if pub_truth.get_subscription_count():  # as the plant node: only when subscribed
+                pub_truth.publish(_stamped(tpl['truth'], stamp))
             state['k'] += 1
             if state['k'] >= steps:
                 state['t_end'] = time.perf_counter()
@@ -130,7 +132,8 @@ def bare_nodes(ctx, con, role, steps, bag, args_realtime=False):
                 pub_clock.publish(_stamped(tpl['clock'], stamp))
                 for pub, tp in zip(pubs, sensor_tpl):
                     pub.publish(_stamped(tp, stamp))
-                pub_truth.publish(_stamped(tpl['truth'], stamp))
+                if pub_truth.get_subscription_count():  # as the plant node
+                    pub_truth.publish(_stamped(tpl['truth'], stamp))
                 if state['k'] % 2 == 0:
                     state['wait'] = stamp
                     return

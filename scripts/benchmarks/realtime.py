@@ -2,6 +2,7 @@
 """Benchmark: the real-time graph, plant and controller as two OS processes on the wall clock.
 
     scripts/benchmarks/realtime.py [--duration 60] [--repeat 3] [--algorithm mixed_fxlms]
+                                   [--load N]
 
 Starts `mr-halfcar-plant --ros-args -p mode:=realtime` (one segment of --duration s) and
 `mr-halfcar-controller` (sensor-based, trigger 'sample') on a private ROS_DOMAIN_ID with
@@ -19,6 +20,11 @@ Figures (per run; the summary line is the median over runs):
   (command arrival - arrival of the sample with the same stamp) as a cross-check;
 - CPU % of one core per node: /proc utime+stime over the measured window; RSS at the end.
 The observer itself costs CPU on the same 2 cores (~10-20 % of a core).
+
+--load N starts N CPU-bound processes (`while True: pass`, normal priority) beside each run,
+graph and bare-bones alike, and stops them after it: the nodes' own rates (plant step_rate_hz,
+controller command_rate_hz from /diagnostics) should then stay within 1 % of 1000 / 500 Hz.
+The last column is graph / bare-bones.
 """
 
 import argparse
@@ -32,7 +38,26 @@ import benchlib
 benchlib.reexec_in_venv(__file__)
 
 
+def start_load(n):
+    """n busy-looping processes (the --load option)."""
+    return [subprocess.Popen([sys.executable, '-c', 'while True: pass']) for _ in range(n)]
+
+
+def stop_load(procs):
+    for p in procs:
+        p.kill()
+        p.wait()
+
+
 def run_once(args, domain, bare=False):
+    load = start_load(args.load)
+    try:
+        return _run_once(args, domain, bare)
+    finally:
+        stop_load(load)
+
+
+def _run_once(args, domain, bare=False):
     import rclpy
     from rclpy.experimental import EventsExecutor
     from rclpy.node import Node
@@ -203,6 +228,10 @@ def analyse(args, samples, cmds, diag, cpu0, cpu1, rss0, rss1):
     out['plant_period_diag_p99_ms_median'] = benchlib.median(p99)
     out['plant_period_diag_p99_ms_worst'] = max(p99) if p99 else float('nan')
     out['plant_rate_diag_hz'] = benchlib.median(num(running, 'step_rate_hz'))
+    out['plant_rate_diag_hz_worst'] = min(num(running, 'step_rate_hz'), default=float('nan'))
+    steady = [r for r in cd if float(r.get('command_rate_hz', 0) or 0) > 0]
+    out['ctrl_rate_diag_hz'] = benchlib.median(num(steady, 'command_rate_hz'))
+    out['ctrl_rate_diag_hz_worst'] = min(num(steady, 'command_rate_hz'), default=float('nan'))
     final = running[-1] if running else {}
     lat = num(running, 'command_latency_p99_ms')
     out['latency_plant_p99_ms'] = benchlib.median(lat)
@@ -222,7 +251,10 @@ def analyse(args, samples, cmds, diag, cpu0, cpu1, rss0, rss1):
 
 KEYS = [
     ('plant_rate_hz', 'plant rate at observer [Hz]', 'target 999-1001'),
-    ('plant_rate_diag_hz', 'plant rate, own diagnostics [Hz]', ''),
+    ('plant_rate_diag_hz', 'plant rate, own diagnostics, median 1 s [Hz]', 'target 990-1010'),
+    ('plant_rate_diag_hz_worst', 'plant rate, own diagnostics, worst 1 s [Hz]', ''),
+    ('ctrl_rate_diag_hz', 'controller command rate, own, median 1 s [Hz]', 'target 495-505'),
+    ('ctrl_rate_diag_hz_worst', 'controller command rate, own, worst 1 s [Hz]', ''),
     ('missed_periods', 'plant slipped periods (whole run)', ''),
     (
         'plant_period_diag_p99_ms_median',
@@ -269,10 +301,17 @@ def main():
         action='store_true',
         help='skip the bare-bones pair measured after each run (same traffic, no model)',
     )
+    ap.add_argument(
+        '--load',
+        type=int,
+        default=0,
+        metavar='N',
+        help='CPU-bound processes started beside each run (default 0)',
+    )
     args = ap.parse_args()
     print(
-        f'# bench_realtime: {args.repeat} x {args.duration:g} s, algorithm {args.algorithm}; '
-        f'{benchlib.machine()}',
+        f'# bench_realtime: {args.repeat} x {args.duration:g} s, algorithm {args.algorithm}, '
+        f'{args.load} CPU-bound process(es) beside it; {benchlib.machine()}',
         flush=True,
     )
     runs, bares = [], []
@@ -301,15 +340,14 @@ def main():
             flush=True,
         )
     print(f'# median over {len(runs)} runs; {benchlib.machine()}')
-    print(f'{"":58s} {"graph":>10s}   {"bare-bones" if bares else "":>10s}')
+    print(f'{"":58s} {"graph":>10s}   {"bare-bones" if bares else "":>10s}   {"ratio":>6s}')
     for k, label, target in KEYS:
         vals = [float(r[k]) for r in runs if k in r]
-        bv = benchlib.median([float(b[k]) for b in bares if k in b])
+        bv = benchlib.median([float(b[k]) for b in bares if k in b]) if bares else float('nan')
         if vals:
-            print(
-                f'{label:58s} {benchlib.median(vals):10.4g}   '
-                f'{bv if bares else float("nan"):10.4g}   {target}'
-            )
+            gv = benchlib.median(vals)
+            ratio = gv / bv if bv == bv and bv != 0 else float('nan')
+            print(f'{label:58s} {gv:10.4g}   {bv:10.4g}   {ratio:6.2f}   {target}')
     return 0
 
 
