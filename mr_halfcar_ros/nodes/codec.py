@@ -211,6 +211,13 @@ class TopicCodec:
         self.check_end = offsets[0] if self.vector else 16 + frame_len
         self._check = self.template[12:self.check_end]
         self.size = len(self.template)
+        # contiguous values: the whole message is ONE struct of (header, stamp, template bytes,
+        # values, template bytes), packed in one call (half the time of patching a copy)
+        self._whole = None
+        if self.contiguous:
+            o, end = offsets[0], offsets[0] + 8 * self.n
+            self._parts = (self.template[:4], self.template[12:o], self.template[end:])
+            self._whole = struct.Struct(f"<4siI{o - 12}s{'d' * self.n}{self.size - end}s")
 
     def _template_msg(self) -> Any:
         msg = self.cls()
@@ -233,8 +240,13 @@ class TopicCodec:
     # -- encoding
     def encode(self, stamp: int, values: Sequence[float] | np.ndarray) -> bytes:
         """Serialized message with header.stamp = `stamp` (ns) carrying `values`."""
-        buf = bytearray(self.template)
         sec, nsec = divmod(stamp, 1_000_000_000)
+        if self._whole is not None:
+            if isinstance(values, np.ndarray):
+                values = values.tolist()
+            head, mid, tail = self._parts
+            return self._whole.pack(head, sec, nsec, mid, *values, tail)
+        buf = bytearray(self.template)
         struct.pack_into("<iI", buf, 4, sec, nsec)
         if self.contiguous:
             if isinstance(values, np.ndarray):

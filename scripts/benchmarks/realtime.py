@@ -286,6 +286,11 @@ KEYS = [
 ]
 
 
+# the figures whose graph / bare-bones ratio is a target of issue 15 (or reads like one)
+RATIOS = {'plant_rate_hz', 'plant_period_obs_p99_ms', 'ctrl_period_p99_ms', 'latency_obs_p99_ms',
+          'cpu_plant_pct', 'cpu_controller_pct', 'rss_plant_mb', 'rss_controller_mb'}
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument('--duration', type=float, default=60.0, help='wall seconds per run (60)')
@@ -346,8 +351,8 @@ def main():
         bv = benchlib.median([float(b[k]) for b in bares if k in b]) if bares else float('nan')
         if vals:
             gv = benchlib.median(vals)
-            ratio = gv / bv if bv == bv and bv != 0 else float('nan')
-            print(f'{label:58s} {gv:10.4g}   {bv:10.4g}   {ratio:6.2f}   {target}')
+            ratio = f'{gv / bv:6.2f}' if bv > 0 and k in RATIOS else ''
+            print(f'{label:58s} {gv:10.4g}   {bv:10.4g}   {ratio:>6s}   {target}')
     return 0
 
 

@@ -82,12 +82,13 @@ def command_runs(trees, repeat, sections, timeout):
     jobs = []
     for name, mod, fn in console_scripts(trees[0]):
         if 'help' in sections:
-            jobs.append((f'{name} --help', mod, fn, ['--help'], 1.0))
-        if name == 'mr-halfcar-sweep' and 'sweep' in sections:
-            jobs.append(('mr-halfcar-sweep (one scenario)', mod, fn, SWEEP_ONE, 2.5))
+            jobs.append((f'{name} --help', mod, fn, ['--help'], 1.0, timeout))
+        if name == 'mr-halfcar-sweep' and 'sweep' in sections:     # its warm-up may compile
+            jobs.append(('mr-halfcar-sweep (one scenario)', mod, fn, SWEEP_ONE, 2.5,
+                         max(10 * timeout, 300.0)))
     res = {}
     with tempfile.TemporaryDirectory(prefix='bench_startup_') as tmp:
-        for j, (label, mod, fn, extra, _) in enumerate(jobs):
+        for j, (label, mod, fn, extra, _, limit) in enumerate(jobs):
             for it in range(repeat + 1):                    # run 0: warm-up, not counted
                 for ti, tree in enumerate(trees):
                     runs = res.setdefault((label, ti), [])
@@ -104,11 +105,11 @@ def command_runs(trees, repeat, sections, timeout):
                     cmd = [sys.executable, '-c',
                            f'import sys; sys.argv[0] = {label.split()[0]!r}; '
                            f'from {mod} import {fn}; sys.exit({fn}())'] + args
-                    r = timed(cmd, cwd, env, timeout)
+                    r = timed(cmd, cwd, env, limit)
                     if it or r[2] == 'timeout':
                         runs.append(r)
         return [(label, target, [res[(label, ti)] for ti in range(len(trees))])
-                for label, _, _, _, target in jobs]
+                for label, _, _, _, target, _ in jobs]
 
 
 def print_commands(rows, trees, repeat):
