@@ -148,8 +148,8 @@ def main():
                     help='comma list from help, sweep, controller (default: all three)')
     ap.add_argument('--against', metavar='TREE',
                     help='another checkout to time the help and sweep runs of side by side')
-    ap.add_argument('--timeout', type=float, default=30.0,
-                    help='seconds before a command that does not exit is stopped (default 30)')
+    ap.add_argument('--timeout', type=float, default=15.0,
+                    help='seconds before a command that does not exit is stopped (default 15)')
     args = ap.parse_args()
     sections = {s.strip() for s in args.sections.split(',') if s.strip()}
     unknown = sections - {'help', 'sweep', 'controller'}
