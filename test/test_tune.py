@@ -1,14 +1,17 @@
 """mr-halfcar-tune: the search space, the batched evaluation, real SQLite studies (create, carry
 on after a killed process, refuse bad input without touching them) and the outputs."""
 import hashlib
-import os
+import sqlite3
 import subprocess
 import sys
+import time
+from contextlib import closing
 
 import numpy as np
 import optuna
 import pytest
 import yaml
+from optuna.storages import RetryHeartbeatStaleTrialCallback
 from optuna.trial import TrialState
 
 from mr_halfcar_ros.nodes.graph import controller_values
@@ -197,34 +200,64 @@ def test_cmaes_runs_a_generation_per_batch(tmp_path):
     assert any(k.startswith("cma:") for t in study.trials for k in t.system_attrs)
 
 
-def test_a_killed_study_carries_on_when_the_command_is_rerun(tmp_path):
-    """Kill -9 a real tuning process once its study file holds 4 trials; the same command
-    then completes the study (waiting on the child's output and the study, never on time)."""
-    spec = _write(tmp_path / "spec.yaml", {**SPEC, "constraints": {},
-                                           "study": {"trials": 30, "batch": 2, "seed": 3}})
-    out = tmp_path / "out"
-    cmd = [sys.executable, "-m", "mr_halfcar_ros.offline.tune", str(spec), "--out", str(out)]
-    child = subprocess.Popen(cmd, stderr=subprocess.PIPE, stdout=subprocess.DEVNULL)
-    held = 0
+def _held(out):
+    """(complete, running with a heartbeat) trial numbers in out/study.db, or None before it
+    has them: read through a read-only sqlite3 connection, which cannot race the child creating
+    the tables (Optuna's storage would create them too)."""
+    if not (out / "study.db").exists():
+        return None
     try:
-        while held < 4:            # the progress bar writes after each batch is told
-            chunk = os.read(child.stderr.fileno(), 4096)
-            assert chunk, "the tuning process ended before its study held 4 trials"
-            if (out / "study.db").exists():
-                try:
-                    held = len(_complete(_study(out)))
-                except KeyError:   # the study is not created yet
-                    pass
+        with closing(sqlite3.connect(f"file:{out / 'study.db'}?mode=ro", uri=True)) as db:
+            rows = db.execute("SELECT number, state, EXISTS (SELECT 1 FROM trial_heartbeats h "
+                              "WHERE h.trial_id = t.trial_id) FROM trials t").fetchall()
+    except sqlite3.OperationalError:        # no table yet, or locked by a writer
+        return None
+    return ([n for n, state, _ in rows if state == "COMPLETE"],
+            [n for n, state, beat in rows if state == "RUNNING" and beat])
+
+
+@pytest.mark.filterwarnings("ignore::optuna.exceptions.ExperimentalWarning")
+def test_a_killed_study_fails_its_stale_trials_and_carries_on_when_rerun(tmp_path):
+    """Kill -9 a real tuning process while its study holds complete trials and a RUNNING batch
+    (polling the SQLite study, never timing the child). The same command then carries on: the
+    batch the killed process left RUNNING goes stale (no heartbeat for `grace` s), is failed
+    and its parameters are retried, and the study ends with the requested complete trials."""
+    spec = _write(tmp_path / "spec.yaml", {**SPEC, "constraints": {},
+                                           "study": {"trials": 16, "batch": 2, "seed": 3,
+                                                     "heartbeat": 1, "grace": 2}})
+    out = tmp_path / "out"
+    cmd = [sys.executable, "-m", "mr_halfcar_ros.offline.tune", str(spec), "--out", str(out),
+           "--quiet"]
+    with open(tmp_path / "child.log", "wb") as log:
+        child = subprocess.Popen(cmd, stderr=log, stdout=subprocess.DEVNULL)
+    try:
+        while (held := _held(out)) is None or not (held[0] and held[1]):
+            assert child.poll() is None, (tmp_path / "child.log").read_text()
+            time.sleep(0.02)
     finally:
         child.kill()
         child.wait()
-        child.stderr.close()
-    killed = len(_complete(_study(out)))
-    assert 4 <= killed < 30
+    complete, running = _held(out)
+    assert running and 1 <= len(complete) < 16
+    killed = {t.number: t.params for t in _study(out).trials if t.number in running}
     assert main([str(spec), "--out", str(out), "--quiet"]) == 0
     study = _study(out)
     complete = _complete(study)
-    assert len(complete) == 30
-    assert len({(t.params["g_f"], t.params["g_r"]) for t in complete}) == 30
-    assert len(study.trials) - 30 <= 2            # at most the killed batch is left running
+    assert len(complete) == 16
+    assert not study.get_trials(states=(TrialState.RUNNING,))
+    assert len({(t.params["g_f"], t.params["g_r"]) for t in complete}) == 16
     assert np.isfinite([t.value for t in complete]).all()
+    for number, params in killed.items():
+        assert study.trials[number].state == TrialState.FAIL, number
+        retries = [t for t in study.trials
+                   if RetryHeartbeatStaleTrialCallback.retried_trial_number(t) == number]
+        assert [(t.state, t.params) for t in retries] == [(TrialState.COMPLETE, params)]
+    assert len(study.trials) == 16 + len(killed)      # the stale ones are the only extra
+
+
+def test_a_short_grace_is_refused(tmp_path, capsys):
+    spec = _write(tmp_path / "g.yaml", {**SPEC, "study": {"heartbeat": 5, "grace": 5}})
+    assert main([str(spec), "--out", str(tmp_path / "out"), "--quiet"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "study.grace = 5: must be longer" in err[0]
+    assert not (tmp_path / "out").exists()

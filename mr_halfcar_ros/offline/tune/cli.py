@@ -93,7 +93,7 @@ def _tune(argv: Sequence[str] | None) -> int:
         url = f"sqlite:///{(out / 'study.db').resolve()}"
     else:
         url = args.storage
-    storage = open_storage(url)
+    storage = open_storage(url, spec.heartbeat, spec.grace)
     study = open_study(storage, name, spec)
     _mkdir(out)
     return _run(study, spec, out, url, quiet=args.quiet)

@@ -7,7 +7,12 @@ anything is run or written:
     objective: {J_avg: 1.0}            # minimise sum weight * metric (offline/tune/metrics.py)
     constraints: {stroke_peak: 0.05}   # metric <= limit
     sweep: {freqs: "1.0:10.0:0.1", phases: [in, anti], dwell: 8.0, eval_window: 4.0}
-    study: {sampler: tpe, seed: 0, trials: 48, batch: 8}
+    study: {sampler: tpe, seed: 0, trials: 48, batch: 8, heartbeat: 5, grace: 30}
+
+`heartbeat` (s) is how often a running trial's process records that it is alive in the
+storage, `grace` (s) how long after its last heartbeat a RUNNING trial counts as left by a
+killed process: it is then failed and its parameters retried (offline/tune/loop.py). Neither is
+part of the study's fingerprint.
 """
 from __future__ import annotations
 
@@ -58,6 +63,8 @@ class TuneSpec:
     seed: int | None
     trials: int
     batch: int
+    heartbeat: int = 5                     # s between a running trial's heartbeats
+    grace: int = 30                        # s without one before a RUNNING trial is stale
 
     def fingerprint(self) -> str:
         """What defines the study's objective (not how it is searched): a study made with one
@@ -163,12 +170,17 @@ def spec_from_mapping(data: Any) -> TuneSpec:
                              "{J_avg: 1.0}")
     constraints = _metrics_section(data, "constraints", known, "upper limit")
     study = _mapping(data, "study")
-    unknown = sorted(set(study) - {"sampler", "seed", "trials", "batch"})
+    unknown = sorted(set(study) - {"sampler", "seed", "trials", "batch", "heartbeat", "grace"})
     if unknown:
         raise ParameterError(f"study: unknown key(s) {', '.join(unknown)}")
+    heartbeat = _count("study.heartbeat", study.get("heartbeat", 5))
+    grace = _count("study.grace", study.get("grace", 6 * heartbeat))
+    if grace <= heartbeat:
+        raise UsageError(f"study.grace = {grace}: must be longer than study.heartbeat = "
+                         f"{heartbeat} s, or live trials would count as stale")
     spec = TuneSpec(fixed, model, base, mp, space, objective, constraints, sweep,
                     str(study.get("sampler", "tpe")), study.get("seed", 0),
-                    study.get("trials", 48), study.get("batch", 8))
+                    study.get("trials", 48), study.get("batch", 8), heartbeat, grace)
     _check_study(spec.sampler, spec.seed, spec.trials, spec.batch, len(space))
     return spec
 

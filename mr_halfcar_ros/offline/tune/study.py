@@ -1,5 +1,11 @@
 """The Optuna side: the storage (any database URL Optuna accepts; an SQLite file by default),
-the study (created, or loaded to carry on), and the sampler."""
+the study (created, or loaded to carry on), and the sampler.
+
+The storage has Optuna's heartbeat on: a running trial's process records a heartbeat every
+`heartbeat` s (offline/tune/loop.py), and a RUNNING trial whose last heartbeat is older than
+`grace` s was left by a killed process: `optuna.storages.fail_stale_trials` marks it FAIL and
+Optuna's RetryHeartbeatStaleTrialCallback queues its parameters again as a WAITING trial, which
+the next `study.ask` hands out (up to MAX_RETRY times per original trial)."""
 from __future__ import annotations
 
 import math
@@ -8,12 +14,13 @@ from typing import Any
 
 import optuna
 from optuna.distributions import BaseDistribution, FloatDistribution, IntDistribution
-from optuna.storages import RDBStorage
+from optuna.storages import RDBStorage, RetryHeartbeatStaleTrialCallback
 
 from mr_halfcar_ros.offline.cli import CommandError
 from mr_halfcar_ros.offline.tune.spec import TuneSpec
 
 SPEC_ATTR = "mr_halfcar_tune_spec"          # study user attribute: TuneSpec.fingerprint()
+MAX_RETRY = 2            # a trial whose process was killed is retried at most this often
 
 
 def _first_line(exc: BaseException) -> str:
@@ -22,11 +29,16 @@ def _first_line(exc: BaseException) -> str:
     return text[:200] or type(orig).__name__
 
 
-def open_storage(url: str) -> RDBStorage:
-    """Connect to `url` (creating Optuna's tables in a new database), or a CommandError."""
+def open_storage(url: str, heartbeat: int = 5, grace: int = 30) -> RDBStorage:
+    """Connect to `url` (creating Optuna's tables in a new database), or a CommandError; with
+    heartbeats every `heartbeat` s and stale trials after `grace` s (see the module text)."""
     import sqlalchemy.exc
     try:
-        return RDBStorage(url)
+        with warnings.catch_warnings():     # the heartbeat is experimental in Optuna
+            warnings.simplefilter("ignore", optuna.exceptions.ExperimentalWarning)
+            return RDBStorage(url, heartbeat_interval=heartbeat, grace_period=grace,
+                              heartbeat_stale_trial_callback=RetryHeartbeatStaleTrialCallback(
+                                  max_retry=MAX_RETRY))
     except ModuleNotFoundError as exc:
         raise CommandError(f"--storage {url}: the database driver {exc.name!r} is not "
                            f"installed (docs/tuning.md, several machines)") from None
