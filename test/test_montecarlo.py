@@ -150,7 +150,8 @@ def test_dask_run_is_bit_identical_to_the_plain_run(tmp_path):
 def _worker_settings():
     import dask
     import numba
-    return numba.config.NUMBA_NUM_THREADS, dask.config.get("distributed.worker.profile.enabled")
+    return (numba.config.NUMBA_NUM_THREADS, dask.config.get("distributed.worker.profile.enabled"),
+            dask.config.get("distributed.admin.tick.interval"))
 
 
 class _Watch(SchedulerPlugin):
@@ -178,8 +179,9 @@ def test_a_killed_worker_is_rerun_and_the_result_is_identical(tmp_path):
     expected = execute.run_plain(samples, plan, size=2)
     got, failed = [], []
     with execute.local_cluster(2) as client:
-        # each worker: numba single-threaded, no stack profiler (the LocalCluster's settings)
-        assert set(client.run(_worker_settings).values()) == {(1, False)}
+        # each worker: numba single-threaded, no stack profiler, a 1 s event-loop tick (the
+        # LocalCluster's settings, handed over by the nanny)
+        assert set(client.run(_worker_settings).values()) == {(1, False, "1s")}
         pids = client.run(os.getpid)
         watch = _Watch(client.cluster.scheduler)
         client.cluster.scheduler.add_plugin(watch, name="montecarlo-test-watch")

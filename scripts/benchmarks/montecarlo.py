@@ -3,19 +3,25 @@
 
     scripts/benchmarks/montecarlo.py [--samples 16] [--dwell 4] [--repeat 3]
 
-The same work three ways, --samples vehicles of msg_configs/uncertainty_example.yaml's
+The same work four ways, --samples vehicles of msg_configs/uncertainty_example.yaml's
 distributions, each a sweep of skyhook + the passive 0 A reference x 2 phases x 1..10 Hz
 (10 frequencies) of --dwell s, numba single-threaded everywhere:
 1. plain: run_batch per vehicle in one process without Dask (work.run_chunk over all samples,
-   timed inside that process: a child of this one, since this one hosts the clusters' schedulers);
-2. Dask, a LocalCluster of 1 worker process (1 thread): Dask's overhead = 2 / 1 - 1;
-3. Dask, a LocalCluster of 2 worker processes: the speed-up 1 -> 2 workers = 2 / 3.
+   timed inside that process: a child of this one, since this one hosts the clusters'
+   schedulers and nannies), spawned with the workers' environment;
+2. Dask, a LocalCluster of 1 worker process (1 thread) with Dask's own event-loop tick (20 ms)
+   and system monitor (0.5 s), only the profiler off: the worker settings before issue 12's
+   fix (--no-before leaves it out);
+3. Dask, a LocalCluster of 1 worker with execute.WORKER_CONFIG (what the command runs):
+   Dask's overhead = 3 / 1 - 1;
+4. Dask, a LocalCluster of 2 worker processes: the speed-up 1 -> 2 workers = 3 / 4.
 Each cluster's workers are warmed first (imports, numba cache load: a worker's first chunk
-pays ~2-5 s otherwise, once per worker process); the cluster start is not timed. The three
-run in turn --repeat times (so a change of the machine's load hits all three alike); the best
-and the median are printed. The results must be identical (bit for bit) to the plain run. The CPU
-time of all processes (client with its in-process scheduler, and workers) is printed too: on a
-shared machine it shows Dask's cost when the wall clock cannot.
+pays ~2-5 s otherwise, once per worker process); the cluster start is not timed. The four run
+in turn --repeat times (so a change of the machine's load hits all alike); the best and the
+median are printed. The results must be identical (bit for bit) to the plain run. CPU time is
+printed per process kind: the chunks' processes (the plain process, the workers), and this one
+(client, schedulers, nannies): on a shared machine it shows Dask's cost when the wall clock
+cannot.
 """
 import argparse
 import multiprocessing
@@ -23,6 +29,7 @@ import os
 import sys
 import time
 from concurrent.futures import ProcessPoolExecutor
+from contextlib import ExitStack
 
 import benchlib
 
@@ -36,6 +43,9 @@ from mr_halfcar_ros.offline.montecarlo.spec import parse_experiment  # noqa: E40
 from mr_halfcar_ros.offline.montecarlo.work import make_plan, run_chunk  # noqa: E402
 from mr_halfcar_ros.params import load_controller_params, load_model_params  # noqa: E402
 
+# the workers' settings before issue 12's fix: Dask's intervals, only the profiler off
+BEFORE = {"distributed.worker.profile.enabled": False}
+
 
 def timed_run(samples, plan):
     """In the plain process: run_chunk over all samples, with its wall and CPU time."""
@@ -44,11 +54,17 @@ def timed_run(samples, plan):
     return time.perf_counter() - t0, time.process_time() - c0, out
 
 
+def worker_cpu(client):
+    return sum(client.run(time.process_time).values())
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--samples", type=int, default=16)
     ap.add_argument("--dwell", type=float, default=4.0)
     ap.add_argument("--repeat", type=int, default=3)
+    ap.add_argument("--no-before", action="store_true",
+                    help="leave out the 1-worker cluster with Dask's default intervals")
     args = ap.parse_args()
 
     mp = load_model_params()
@@ -67,48 +83,59 @@ def main() -> int:
     print(f"  work: {len(samples)} vehicles x {plan.scenarios_per_sample} scenarios x "
           f"{plan.dwell:g} s = {work:g} scenario-s, repeat {args.repeat} (median)")
 
+    import dask
+    import distributed  # noqa: F401  (loads its config: the nanny's pre-spawn environment)
+    pre_spawn = {k: str(v) for k, v in
+                 dask.config.get("distributed.nanny.pre-spawn-environ").items()}
+    os.environ.update({**pre_spawn, **execute.WORKER_ENV})  # the plain child's = the workers'
+    runs = {"before": (1, BEFORE), "after": (1, None), "two": (2, None)}
+    if args.no_before:
+        del runs["before"]
     spawn = multiprocessing.get_context("spawn")
-    with ProcessPoolExecutor(1, mp_context=spawn) as plain_process, \
-            execute.local_cluster(1) as one, execute.local_cluster(2) as two:
+    with ProcessPoolExecutor(1, mp_context=spawn) as plain_process, ExitStack() as stack:
         plain_process.submit(run_chunk, samples[:1], warm).result()
-        clients = {1: one, 2: two}
+        clients = {k: stack.enter_context(execute.local_cluster(n, config))
+                   for k, (n, config) in runs.items()}
         for client in clients.values():
             client.run(run_chunk, samples[:1], warm)
-        sizes = {w: execute.chunk_size(len(samples), w) for w in clients}
-        times: dict[object, list[float]] = {"plain": [], 1: [], 2: []}
-        cpu: dict[object, list[float]] = {"plain": [], 1: [], 2: []}
+        sizes = {k: execute.chunk_size(len(samples), runs[k][0]) for k in clients}
+        times: dict[str, list[float]] = {"plain": [], **{k: [] for k in clients}}
+        cpu: dict[str, list[tuple[float, float]]] = {"plain": [], **{k: [] for k in clients}}
         reference = run_chunk(samples, plan)
-        for _ in range(args.repeat):       # interleaved: a load change hits all three alike
+        for _ in range(args.repeat):       # interleaved: a load change hits all alike
             wall, cpu_s, _ = plain_process.submit(timed_run, samples, plan).result()
             times["plain"].append(wall)
-            cpu["plain"].append(cpu_s)
-            for w, client in clients.items():
-                w0 = sum(client.run(time.process_time).values())
+            cpu["plain"].append((cpu_s, 0.0))
+            for k, client in clients.items():
+                w0 = worker_cpu(client)
                 t0, c0 = time.perf_counter(), time.process_time()
-                got = execute.run_dask(client, samples, plan, sizes[w])
-                times[w].append(time.perf_counter() - t0)
-                cpu[w].append(time.process_time() - c0       # client + in-process scheduler
-                              + sum(client.run(time.process_time).values()) - w0)
+                got = execute.run_dask(client, samples, plan, sizes[k])
+                times[k].append(time.perf_counter() - t0)
+                cpu[k].append((worker_cpu(client) - w0, time.process_time() - c0))
                 if got != reference:
                     print("  RESULTS DIFFER from the plain run", file=sys.stderr)
                     return 1
     t = {k: (min(v), benchlib.median(v)) for k, v in times.items()}
-    print("                                         best    median")
-    print(f"  plain run_batch loop, 1 process     : {t['plain'][0]:6.2f} s {t['plain'][1]:6.2f} s")
-    for w in (1, 2):
-        print(f"  Dask LocalCluster, {w} worker(s), chunk {sizes[w]:2d}: {t[w][0]:6.2f} s "
-              f"{t[w][1]:6.2f} s")
+    names = {"plain": "plain run_batch loop, 1 process",
+             "before": f"1 worker, Dask's intervals, chunk {sizes.get('before', 0):2d}",
+             "after": f"1 worker, WORKER_CONFIG, chunk {sizes['after']:2d}",
+             "two": f"2 workers, WORKER_CONFIG, chunk {sizes['two']:2d}"}
+    print(f"  {'':44s}   best   median   CPU: chunks  this process (median)")
+    for k in times:
+        chunks = benchlib.median([c[0] for c in cpu[k]])
+        host = benchlib.median([c[1] for c in cpu[k]])
+        print(f"  {names[k]:44s} {t[k][0]:6.2f} s {t[k][1]:6.2f} s   {chunks:6.2f} s  "
+              f"{host:6.2f} s")
     print(f"  (workers warmed first; cluster start not included)  loadavg after: "
           f"{' '.join(f'{x:.2f}' for x in os.getloadavg())}")
     for i, what in ((0, "best"), (1, "median")):
-        overhead = 100 * (t[1][i] / t["plain"][i] - 1)
-        print(f"  {what:6s}: Dask overhead 1 worker vs plain {overhead:+6.1f} %"
-              f" (target <= 10 %), speed-up 1 -> 2 workers {t[1][i] / t[2][i]:5.2f} x"
-              f" (target >= 1.7 x), plain -> 2 workers {t['plain'][i] / t[2][i]:5.2f} x")
-    c = {k: benchlib.median(v) for k, v in cpu.items()}
-    print(f"  CPU time (median; all processes: client, scheduler, workers): plain "
-          f"{c['plain']:.2f} s, 1 worker {c[1]:.2f} s ({100 * (c[1] / c['plain'] - 1):+.1f} %), "
-          f"2 workers {c[2]:.2f} s ({100 * (c[2] / c['plain'] - 1):+.1f} %)")
+        line = [f"  {what:6s}: Dask overhead 1 worker vs plain "
+                f"{100 * (t['after'][i] / t['plain'][i] - 1):+6.1f} % (target <= 10 %)"]
+        if "before" in t:
+            line.append(f"(Dask's intervals {100 * (t['before'][i] / t['plain'][i] - 1):+.1f} %)")
+        line.append(f"speed-up 1 -> 2 workers {t['after'][i] / t['two'][i]:5.2f} x "
+                    f"(target >= 1.7 x), plain -> 2 workers {t['plain'][i] / t['two'][i]:5.2f} x")
+        print(", ".join(line))
     print("  results: identical to the plain run, bit for bit, in every Dask run")
     return 0
 

@@ -5,7 +5,8 @@ tuning throughput in trials per second.
 
     scripts/benchmarks/tune.py [--freqs 1.0:10.0:0.25] [--dwell 8] [--eval-window 4]
                                [--plan full|quick] [--batch 8] [--samplers tpe,cmaes]
-                               [--throughput-trials 16] [--seed 0]
+                               [--throughput-trials 16] [--seed 0] [--seeds 5]
+                               [--problems quarter,heave]
 
 1. The pattern search exactly as the reproduction runs it (plans.searches: quarter Skyhook
    (g_f, g_r) on J_avg from the Fig. 7 lines, 2-D heave Skyhook s_vs on J_vs in phase from the
@@ -14,6 +15,9 @@ tuning throughput in trials per second.
    run_batch each) on the same problem with the same budget of evaluations: the best J reached,
    and how many evaluations it took to come within 0 / 0.1 / 1 % of the pattern search's best.
    CMA-ES only for the 2-D problem (Optuna's CMA-ES samples a single parameter at random).
+   Each sampler runs with --seeds seeds (--seed, --seed + 1, ...): one line per seed, then the
+   mean, standard deviation and range of its best J over the seeds and how many seeds matched
+   the pattern search (the pattern search is deterministic: one run).
 3. Throughput: --throughput-trials TPE trials of the quarter problem at batch sizes 1, 4, 16.
 """
 import argparse
@@ -65,13 +69,14 @@ def pattern_search(plan, mp, base, name):
     return j, x, len(search.history), rounds, time.perf_counter() - t0
 
 
-def tune_spec(args, name, sampler, trials, batch):
+def tune_spec(args, name, sampler, trials, batch, seed=None):
     algorithm, space, objective, _ = PROBLEMS[name]
     return spec_from_mapping({
         "controller": {"algorithm": algorithm, "ideal_sensing": True}, "space": space,
         "objective": {objective: 1.0},
         "sweep": {"freqs": args.freqs, "dwell": args.dwell, "eval_window": args.eval_window},
-        "study": {"sampler": sampler, "seed": args.seed, "trials": trials, "batch": batch}})
+        "study": {"sampler": sampler, "seed": args.seed if seed is None else seed,
+                  "trials": trials, "batch": batch}})
 
 
 def optuna_run(spec):
@@ -104,7 +109,10 @@ def main():
     ap.add_argument('--batch', type=int, default=8)
     ap.add_argument('--samplers', default='tpe,cmaes')
     ap.add_argument('--throughput-trials', type=int, default=16)
-    ap.add_argument('--seed', type=int, default=0)
+    ap.add_argument('--seed', type=int, default=0, help='first sampler seed')
+    ap.add_argument('--seeds', type=int, default=5, help='sampler seeds per optimiser')
+    ap.add_argument('--problems', default=','.join(PROBLEMS),
+                    help=f"a subset of {', '.join(PROBLEMS)}")
     args = ap.parse_args()
     optuna.logging.set_verbosity(optuna.logging.WARNING)
     freqs = parse_freqs(args.freqs)
@@ -118,7 +126,10 @@ def main():
     print(f"{'problem':8} {'optimiser':15} {'best J':>9} {'evals':>6} {'batches':>7} "
           f"{'wall s':>7}  evals to reach the pattern search's best (0 / 0.1 / 1 %)")
     samplers = [s for s in args.samplers.split(',') if s]
-    for name in PROBLEMS:
+    problems = [p for p in args.problems.split(',') if p]
+    if unknown := sorted(set(problems) - set(PROBLEMS)):
+        ap.error(f"--problems: unknown {', '.join(unknown)}")
+    for name in problems:
         j_ps, x_ps, n_ps, rounds, wall = pattern_search(plan, mp, base, name)
         point = ', '.join(f'{v:.4g}' for v in x_ps)
         print(f"{name:8} {'pattern search':15} {j_ps:9.5f} {n_ps:6d} {rounds:7d} {wall:7.1f}  "
@@ -126,12 +137,23 @@ def main():
         for sampler in samplers:
             if sampler == 'cmaes' and len(PROBLEMS[name][1]) < 2:
                 continue
-            study, stats = optuna_run(tune_spec(args, name, sampler, n_ps, args.batch))
-            reach = evals_to_reach(study, j_ps)
-            cells = ' / '.join(str(reach.get(t, '-')) for t in TOLERANCES)
-            best = ', '.join(f'{v:.4g}' for v in study.best_params.values())
-            print(f"{name:8} {'optuna ' + sampler:15} {study.best_value:9.5f} {stats.trials:6d} "
-                  f"{stats.batches:7d} {stats.wall:7.1f}  {cells}   at ({best})", flush=True)
+            bests = []
+            for seed in range(args.seed, args.seed + args.seeds):
+                study, stats = optuna_run(tune_spec(args, name, sampler, n_ps, args.batch, seed))
+                reach = evals_to_reach(study, j_ps)
+                cells = ' / '.join(str(reach.get(t, '-')) for t in TOLERANCES)
+                best = ', '.join(f'{v:.4g}' for v in study.best_params.values())
+                label = f'optuna {sampler} s{seed}'
+                print(f"{name:8} {label:15} {study.best_value:9.5f} {stats.trials:6d} "
+                      f"{stats.batches:7d} {stats.wall:7.1f}  {cells}   at ({best})", flush=True)
+                bests.append(study.best_value)
+            mean = sum(bests) / len(bests)
+            sd = math.sqrt(sum((b - mean) ** 2 for b in bests) / max(1, len(bests) - 1))
+            matched = sum(b <= j_ps * (1 + 1e-12) for b in bests)
+            print(f"{name:8} {'optuna ' + sampler:15} mean {mean:.5f} sd {sd:.5f} over "
+                  f"{len(bests)} seeds, range {min(bests):.5f}-{max(bests):.5f}, "
+                  f"{mean / j_ps - 1:+.3%} vs the pattern search; {matched}/{len(bests)} seeds "
+                  f"reach it", flush=True)
     if args.throughput_trials > 0:
         print(f'\n# throughput: {args.throughput_trials} TPE trials of the quarter problem')
         print(f"{'batch':>5} {'trials/s':>9} {'scenarios/s':>12} {'engine share':>13}")

@@ -25,9 +25,16 @@ from mr_halfcar_ros.offline.montecarlo.work import Plan, SampleResult, run_chunk
 
 KEY_PREFIX = "montecarlo-chunk"
 WORKER_ENV = {"NUMBA_NUM_THREADS": "1", "OMP_NUM_THREADS": "1"}
-# no statistical profiler in the workers (a thread that samples the running task's stack every
-# 10 ms, contending for the GIL with it, for a dashboard view); the nanny hands its config over
-WORKER_CONFIG = {"distributed.worker.profile.enabled": False}
+# The chunk runs on a worker thread while the worker's event loop runs on its main thread: each
+# time that loop wakes it takes the GIL from the chunk (the batch engine is a Python loop over
+# samples), and on a loaded machine the chunk then waits to be scheduled again. So the workers
+# run without what only feeds the dashboard: no statistical profiler (a thread sampling the
+# task's stack every 10 ms), the event-loop health tick every 1 s instead of 20 ms, the system
+# monitor every 2 s instead of 0.5 s. Heartbeats, the memory monitor and task handling are as
+# Dask sets them. The nanny hands this config over to its worker.
+WORKER_CONFIG = {"distributed.worker.profile.enabled": False,
+                 "distributed.admin.tick.interval": "1s",
+                 "distributed.admin.system-monitor.interval": "2s"}
 CHUNKS_PER_WORKER = 4       # enough to balance the load; a lost chunk costs ~1/4 of a worker's
 
 
@@ -100,13 +107,14 @@ def run_dask(client: Any, samples: Sequence[Sample], plan: Plan, size: int,
 
 
 @contextmanager
-def local_cluster(n_workers: int) -> Iterator[Any]:
+def local_cluster(n_workers: int, config: dict[str, Any] | None = None) -> Iterator[Any]:
     """A Client on an in-process LocalCluster: n single-threaded worker processes, numba
-    single-threaded in each, on 127.0.0.1; its HTTP server (the dashboard, where bokeh is
-    installed) on a free port, so that several runs on one machine do not fight for 8787."""
+    single-threaded in each, on 127.0.0.1, with WORKER_CONFIG (or `config`); its HTTP server
+    (the dashboard, where bokeh is installed) on a free port, so that several runs on one
+    machine do not fight for 8787."""
     import dask
     from distributed import Client, LocalCluster
-    with dask.config.set(WORKER_CONFIG), \
+    with dask.config.set(WORKER_CONFIG if config is None else config), \
             LocalCluster(n_workers=n_workers, threads_per_worker=1, processes=True,
                          host="127.0.0.1", dashboard_address=":0", env=dict(WORKER_ENV),
                          silence_logs=logging.ERROR) as cluster, \
