@@ -5,7 +5,7 @@ tuning throughput in trials per second.
 
     scripts/benchmarks/tune.py [--freqs 1.0:10.0:0.25] [--dwell 8] [--eval-window 4]
                                [--plan full|quick] [--batch 8] [--samplers tpe,cmaes]
-                               [--throughput-trials 16] [--seed 0] [--seeds 5]
+                               [--throughput-trials 16] [--seed 0] [--seeds 3]
                                [--problems quarter,heave]
 
 1. The pattern search exactly as the reproduction runs it (plans.searches: quarter Skyhook
@@ -110,7 +110,7 @@ def main():
     ap.add_argument('--samplers', default='tpe,cmaes')
     ap.add_argument('--throughput-trials', type=int, default=16)
     ap.add_argument('--seed', type=int, default=0, help='first sampler seed')
-    ap.add_argument('--seeds', type=int, default=5, help='sampler seeds per optimiser')
+    ap.add_argument('--seeds', type=int, default=3, help='sampler seeds per optimiser')
     ap.add_argument('--problems', default=','.join(PROBLEMS),
                     help=f"a subset of {', '.join(PROBLEMS)}")
     args = ap.parse_args()
