@@ -210,3 +210,18 @@ def test_a_killed_worker_is_rerun_and_the_result_is_identical(tmp_path):
     assert victim in watch.removed
     assert [k for k, _ in watch.processing].count(key) >= 2     # the lost chunk ran again
     assert got == expected
+
+
+def test_the_shipped_uncertainty_file_is_valid_and_its_draws_stay_in_their_supports():
+    """The embedded example (what a fresh clone runs) passes the same checks as any file, and
+    its 64 Sobol vehicles each hold the drawn values, inside the declared truncations."""
+    from mr_halfcar_ros.config import config_path
+    data = yaml.safe_load(config_path("uncertainty_example.yaml").read_text())
+    exp = parse_experiment(data, MP)
+    samples = make_samples(exp, MP)
+    assert len(samples) == exp.samples == 64 and [s.index for s in samples] == list(range(64))
+    m_s = np.array([s.mp.vehicle.m_s for s in samples])
+    assert 290.0 <= m_s.min() < m_s.max() <= 420.0          # truncnorm, low 290, high 420
+    t_mr = np.array([s.mp.bouc_wen.t_mr for s in samples])
+    assert 0.008 <= t_mr.min() < t_mr.max() <= 0.020
+    assert len({float(v) for v in m_s}) == 64                # every vehicle differs

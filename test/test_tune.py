@@ -261,3 +261,15 @@ def test_a_short_grace_is_refused(tmp_path, capsys):
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "study.grace = 5: must be longer" in err[0]
     assert not (tmp_path / "out").exists()
+
+
+def test_the_shipped_tuning_file_is_valid():
+    """The embedded default (what `mr-halfcar-tune --out DIR` runs from a fresh clone) passes
+    the same checks as any file: the quarter-Skyhook gains on J_avg under the stroke limit."""
+    from mr_halfcar_ros.config import config_path
+    from mr_halfcar_ros.offline.tune.cli import DEFAULT_SPEC
+    from mr_halfcar_ros.offline.tune.spec import load_spec
+    spec = load_spec(config_path(DEFAULT_SPEC))
+    assert [d.name for d in spec.space] == ["g_f", "g_r"] and spec.base.algorithm == "skyhook"
+    assert spec.objective == {"J_avg": 1.0} and spec.constraints == {"stroke_peak": 0.05}
+    assert spec.sampler == "tpe" and spec.grace > spec.heartbeat
