@@ -99,3 +99,20 @@ def test_a_law_that_does_not_load_is_one_line_and_exit_2(args, message):
     assert p.returncode == 2, p.stderr
     lines = [ln for ln in p.stderr.splitlines() if ln.strip()]
     assert len(lines) == 1 and message in lines[0], p.stderr
+
+
+def test_a_module_law_switched_to_at_run_time_gets_its_parameters_declared(ros_context, graph):
+    plant, controller, client, cmds, ex = _graph(ros_context, graph, algorithm="skyhook")
+    assert not controller.has_parameter("flaky.gain")          # not named at start
+    assert _set(ex, client, algorithm="foreign_laws:Flaky")[0].successful
+    assert controller.cp.algorithm == "foreign_laws:Flaky"
+    assert _get(ex, client, "flaky.gain") == 1500.0             # its declared default
+    desc = client.describe_parameters(["flaky.gain"])
+    spin_until(ex, desc.done)
+    d = desc.result().descriptors[0]
+    assert d.floating_point_range[0].to_value == 1e4 and "flaky" in d.description
+    r = _set(ex, client, **{"flaky.gain": 2e4})[0]               # validated like any law's
+    assert not r.successful and "flaky.gain out of range" in r.reason, r.reason
+    assert _set(ex, client, **{"flaky.gain": 800.0})[0].successful
+    assert controller.runtime.controller.p["gain"] == 800.0
+    assert controller.cp.law_values("flaky") == {"gain": 800.0}

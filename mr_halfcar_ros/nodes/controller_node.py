@@ -242,6 +242,11 @@ class ControllerNode(Node):
             self.cp = self._pending_cp
             self._pending_cp = None
             self.runtime.set_params(self.cp)            # effective at the next control instant
+            late = declarations.undeclared_law_params(self.cp.algorithm, self.table)
+            if late:                                    # a module:Class law named just now
+                self.table += late
+                self.law_defaults.update({p.name: p.default for p in late})
+                parameters.declare_late(self, late)     # validated by _validate, applied here
             before = old.flat()
             changed = {k: v for k, v in self.cp.flat().items() if before.get(k) != v}
             if changed:

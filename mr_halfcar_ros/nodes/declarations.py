@@ -15,6 +15,7 @@ from mr_halfcar_ros.nodes.parameters import Param, names, positive_floats
 from mr_halfcar_ros.nodes.road_params import ROAD_TABLE
 from mr_halfcar_ros.params import (
     ControllerParams,
+    ParameterError,
     describe,
     load_controller_params,
     load_model_params,
@@ -116,6 +117,26 @@ def law_table(specs: Mapping[str, Sequence[LawParam]]) -> tuple[Param, ...]:
                              lo=q.lo if ranged else None, hi=q.hi if ranged else None,
                              choices=q.choices))
     return tuple(out)
+
+
+def module_law_table(algorithm: str) -> tuple[Param, ...]:
+    """The own parameters of a `module:Class` law (not in controller_table: such a law is known
+    only once named); () for any other name. ParameterError (one line) if it does not load."""
+    if ":" not in algorithm:
+        return ()
+    cls, prefix, _ = registry.resolve(algorithm)
+    return law_table({prefix: cls.parameters})
+
+
+def undeclared_law_params(algorithm: str, table: Sequence[Param]) -> tuple[Param, ...]:
+    """The parameters of the law `algorithm` missing from the node's `table`: a `module:Class`
+    law switched to at run time without having been named at start (the controller node
+    declares them then, so that they are ROS parameters like every other law's)."""
+    have = {p.name for p in table}
+    try:
+        return tuple(p for p in module_law_table(algorithm) if p.name not in have)
+    except ParameterError:              # it was built a moment ago: cannot happen in practice
+        return ()
 
 
 @cache

@@ -95,6 +95,13 @@ def declare(node: Node, table: Sequence[Param], known_elsewhere: Iterable[str] |
     return values
 
 
+def declare_late(node: Node, entries: Sequence[Param]) -> None:
+    """Declare `entries` on a running node (their values: an override given at start, else the
+    default). The node's set-parameters callbacks see them as any change, and validate them."""
+    for p in entries:
+        node.declare_parameter(p.name, p.default, p.descriptor())
+
+
 def problems(table: Sequence[Param], values: Mapping[str, Any]) -> list[str]:
     """The reasons why `values` (name -> value, any subset of the table) are refused."""
     by_name = {p.name: p for p in table}
