@@ -2,7 +2,7 @@
 (quality indices). Matplotlib with the Agg backend: no display needed.
 
 The package's one matplotlib set-up: other figure modules (offline/reproduce/figures.py) take
-`plt`, `CONTROLLER_COLORS` and `save_png` from here."""
+`plt`, `colors_for`, `controller_name` and `save_png` from here."""
 from __future__ import annotations
 
 import os
@@ -34,10 +34,43 @@ T_LABELS = {"T_vs": r"$T_{v_r,v_s}$ (heave velocity)",
             "T_es": r"$T_{a_r,\varepsilon_s}$ (pitch acceleration)"}
 J_LABELS = {"J_vs": r"$J_{v_s}$", "J_ws": r"$J_{\omega_s}$",
             "J_as": r"$J_{a_s}$", "J_es": r"$J_{\varepsilon_s}$"}
+# the built-ins' own colours: the paper's five (as in every figure so far) and the comparison
+# laws (control/comparison.py); any other label (passive_<i>A, an entry point, module:Class)
+# takes the first colour of the palette not yet used in its figure (colors_for)
 CONTROLLER_COLORS = {REFERENCE_LABEL: "black", "skyhook": "tab:blue",
                      "skyhook2d_heave": "tab:green", "skyhook2d_pitch": "tab:purple",
-                     "mixed_fxlms": "tab:red"}
-_SPARE = ["tab:orange", "tab:brown", "tab:pink", "tab:olive", "tab:cyan", "tab:gray"]
+                     "mixed_fxlms": "tab:red", "groundhook": "tab:orange",
+                     "hybrid": "tab:brown", "skyhook_onoff": "tab:cyan", "add": "tab:olive"}
+_PALETTE = ["tab:pink", "tab:gray", "gold", "navy", "teal", "crimson", "darkkhaki", "indigo",
+            "lightcoral", "lime", "sienna", "deepskyblue"]
+CONTROLLER_NAMES = {REFERENCE_LABEL: "passive 0 A", "skyhook": "quarter Skyhook",
+                    "skyhook2d_heave": "2-D Skyhook (heave)",
+                    "skyhook2d_pitch": "2-D Skyhook (pitch)",
+                    "mixed_fxlms": "mixed Skyhook/FxLMS", "groundhook": "Groundhook",
+                    "hybrid": "hybrid Skyhook-Groundhook", "skyhook_onoff": "on-off Skyhook",
+                    "add": "ADD (acceleration-driven)"}
+
+
+def colors_for(labels: Sequence[str]) -> dict[str, str]:
+    """A colour per controller label: the built-ins' own, the others the palette's colours in
+    order, skipping those already taken in this figure (cycling past the palette's end)."""
+    labels = list(dict.fromkeys(labels))
+    taken = {CONTROLLER_COLORS[c] for c in labels if c in CONTROLLER_COLORS}
+    free = iter([c for c in _PALETTE if c not in taken] or _PALETTE)
+    out = {}
+    for k, c in enumerate(labels):
+        out[c] = CONTROLLER_COLORS.get(c) or next(free, _PALETTE[k % len(_PALETTE)])
+    return out
+
+
+def controller_name(label: str) -> str:
+    """A legend's name for a controller label: 'quarter Skyhook', 'passive 0.5 A', or the label
+    itself (a plug-in's registered name or module:Class)."""
+    if label in CONTROLLER_NAMES:
+        return CONTROLLER_NAMES[label]
+    if label.startswith("passive_") and label.endswith("A"):
+        return f"passive {label[len('passive_'):-1]} A"
+    return label
 
 
 def save_png(fig, path: Path, dpi: int = 110) -> Path:
@@ -57,11 +90,6 @@ def save_png(fig, path: Path, dpi: int = 110) -> Path:
     return path
 
 
-def _colors(labels: Sequence[str]) -> dict[str, str]:
-    spare = iter(_SPARE * (1 + len(labels) // len(_SPARE)))
-    return {c: CONTROLLER_COLORS.get(c) or next(spare) for c in labels}
-
-
 def _display(label: str) -> str:
     return "passive 0 A (reference)" if label == REFERENCE_LABEL else label
 
@@ -72,7 +100,7 @@ def plot_transmissibilities(table: Sequence[TransmissibilityRow], out_dir: str |
     T_vs, T_ws, T_as, T_es vs frequency, one line per controller."""
     out_dir = Path(out_dir)
     controllers = controllers_of(table)
-    colors = _colors(controllers)
+    colors = colors_for(controllers)
     paths = []
     for phase in phases_of(table):
         fig, axes = plt.subplots(2, 2, figsize=(11, 8), sharex=True)
@@ -108,7 +136,7 @@ def plot_indices(rows: Sequence[IndexRow], out_dir: str | Path,
     out_dir = Path(out_dir)
     phases = phases_of(rows)
     controllers = [c for c in controllers_of(rows) if c != reference]
-    colors = _colors(controllers)
+    colors = colors_for(controllers)
     fig, axes = plt.subplots(1, max(len(phases), 1), figsize=(6.5 * max(len(phases), 1), 4.8),
                              sharey=True, squeeze=False)
     x = np.arange(len(J_NAMES))

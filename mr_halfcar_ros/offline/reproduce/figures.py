@@ -9,14 +9,9 @@ from pathlib import Path
 import numpy as np
 
 from mr_halfcar_ros.offline.batch import PHASES
-from mr_halfcar_ros.offline.plots import CONTROLLER_COLORS as _COLORS
-from mr_halfcar_ros.offline.plots import plt, save_png
-from mr_halfcar_ros.offline.reproduce.plans import CONTROLLED
+from mr_halfcar_ros.offline.plots import colors_for, controller_name, plt, save_png
 from mr_halfcar_ros.offline.results import REFERENCE_LABEL
 
-_NAMES = {REFERENCE_LABEL: "passive 0 A", "skyhook": "quarter Skyhook",
-          "skyhook2d_heave": "2-D Skyhook (heave)", "skyhook2d_pitch": "2-D Skyhook (pitch)",
-          "mixed_fxlms": "mixed Skyhook/FxLMS"}
 DPI = 100
 
 
@@ -33,13 +28,14 @@ def fig6_time_domain(traces: Mapping[str, Mapping[str, np.ndarray]], dt: float, 
                                             r"$a_s$ [m/s$^2$]"),
                                            ("eps_s", "(b) pitch acceleration, antiphase 4.8 Hz",
                                             r"$\varepsilon_s$ [rad/s$^2$]"))):
+        colors = colors_for(list(traces))
         for label, tr in traces.items():
             x = tr[key]
             n = min(len(x), int(round(show_s / dt)))
             t = (np.arange(len(x)) * dt)[-n:]
             ref = label == REFERENCE_LABEL
-            ax.plot(t, x[-n:], color=_COLORS.get(label), lw=1.2 if ref else 1.5,
-                    ls="--" if ref else "-", label=_NAMES.get(label, label))
+            ax.plot(t, x[-n:], color=colors[label], lw=1.2 if ref else 1.5,
+                    ls="--" if ref else "-", label=controller_name(label))
         ax.set_title(sub)
         ax.set_ylabel(unit)
         ax.grid(True, alpha=0.4)
@@ -134,11 +130,12 @@ def fig_transmissibility(freqs: np.ndarray, curves: Mapping[str, Mapping[str, np
               "T_ws": r"(a) pitch velocity $T_{v_r,\omega_s}$",
               "T_es": r"(b) pitch acceleration $T_{a_r,\varepsilon_s}$"}
     fig, axes = plt.subplots(1, 2, figsize=(12, 4.8))
+    colors = colors_for(list(curves))
     for ax, name in zip(axes, names):
         for label, T in curves.items():
             ref = label == REFERENCE_LABEL
-            ax.plot(freqs, T[name], color=_COLORS.get(label), lw=1.2 if ref else 1.6,
-                    ls="--" if ref else "-", label=_NAMES.get(label, label))
+            ax.plot(freqs, T[name], color=colors[label], lw=1.2 if ref else 1.6,
+                    ls="--" if ref else "-", label=controller_name(label))
         ax.set_title(labels[name])
         ax.set_xlabel("frequency [Hz]")
         ax.set_xlim(freqs.min(), freqs.max())
@@ -153,18 +150,20 @@ def fig_transmissibility(freqs: np.ndarray, curves: Mapping[str, Mapping[str, np
 def fig_sensing_difference(J: Mapping[str, Mapping[str, dict]], path: Path) -> Path:
     """J_vs (in) and J_ws (anti) of each controller, ideal sensing vs the estimator."""
     fig, axes = plt.subplots(1, 2, figsize=(11, 4.4), sharey=True)
-    x = np.arange(len(CONTROLLED))
+    shown = [c for c in J["ideal"] if c != REFERENCE_LABEL]     # CONTROLLED, then any others
+    colors = colors_for(shown)
+    x = np.arange(len(shown))
     for ax, key, sub in ((axes[0], "J_vs", r"$J_{v_s}$, in phase"),
                          (axes[1], "J_ws", r"$J_{\omega_s}$, antiphase")):
         for k, (mode, hatch) in enumerate((("ideal", None), ("estimator", "//"))):
-            vals = [J[mode][c][key] for c in CONTROLLED]
-            bars = ax.bar(x - 0.2 + 0.4 * k, vals, 0.38, color=[_COLORS[c] for c in CONTROLLED],
+            vals = [J[mode][c][key] for c in shown]
+            bars = ax.bar(x - 0.2 + 0.4 * k, vals, 0.38, color=[colors[c] for c in shown],
                           hatch=hatch, edgecolor="white" if hatch is None else "black",
                           alpha=1.0 if k == 0 else 0.6,
                           label="ideal sensing" if k == 0 else "estimator (hatched)")
             ax.bar_label(bars, fmt="%.3f", fontsize=7)
         ax.axhline(1.0, color="black", ls="--", lw=1, label="passive 0 A = 1")
-        ax.set_xticks(x, [_NAMES[c].replace(" (", "\n(") for c in CONTROLLED], fontsize=8)
+        ax.set_xticks(x, [controller_name(c).replace(" (", "\n(") for c in shown], fontsize=8)
         ax.set_title(sub)
         ax.grid(True, axis="y", alpha=0.4)
     axes[0].set_ylabel("J (passive 0 A = 1)")
