@@ -95,10 +95,14 @@ topics:
     rate_hz: 0.0            # on each segment start
     publisher: plant
     vector: true
-    names: [index, frequency_hz, antiphase, amplitude, dwell_s, eval_s]
+    # the road fields: mr_halfcar_ros.model.roadcode (an older bag has the first six only)
+    names: [index, frequency_hz, antiphase, amplitude, dwell_s, eval_s, road, road_class,
+            speed_m_s, road_seed, length_m]
     fields:
       position: "segment that starts at header.stamp: index (0, 1, ...), bump frequency Hz,
-        antiphase 1 / in phase 0, velocity amplitude m/s, dwell s, evaluation window s"
+        antiphase 1 / in phase 0, velocity amplitude m/s (all three 0 on a road), dwell s,
+        evaluation window s, road (0 bumps, 1 iso8608, 2 bump, 3 pothole, 4 profile), ISO 8608
+        class (A = 0 .. H = 7, -1 none), speed m/s, road seed, road length driven m"
   segment_ack:
     name: /halfcar/segment_ack
     type: sensor_msgs/msg/JointState

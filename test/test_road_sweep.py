@@ -37,6 +37,13 @@ def test_streamed_metrics_are_the_whole_run_formulas():
         assert np.allclose(got[name], np.sqrt(np.mean(y * y, axis=0)), rtol=1e-10), name
         vdv = (np.sum(y ** 4, axis=0) / 1000.0) ** 0.25
         assert np.allclose(got[name.replace("aw", "vdv")], vdv, rtol=1e-10), name
+    # ISO 2631-1 8.2: point vibration total value, k_z = 1, k_ry = 0.4 m/rad (seated comfort)
+    wz = {p: weighted(x, WK, 1000.0) for p, x in (("cg", tr.a_s), ("front", a_f), ("rear", a_r))}
+    wp = weighted(tr.eps_s, WE, 1000.0)
+    for p, y in wz.items():
+        av = np.sqrt(np.mean(y * y + (0.4 * wp) ** 2, axis=0))
+        assert np.allclose(got[f"av_{p}"], av, rtol=1e-10), p
+        assert np.all(got[f"av_{p}"] >= got[f"aw_{p}"])
     rh = road_holding(V, tr)
     for i, axle in enumerate("fr"):
         assert np.allclose(got[f"tyre_load_{axle}"], rh.rms_ratio[i], rtol=1e-10)

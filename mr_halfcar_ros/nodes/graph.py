@@ -170,6 +170,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", metavar="DIR", help="write transmissibility.csv and indices.csv here")
     p.add_argument("--results-json", metavar="FILE", help="per-segment results as JSON")
     p.add_argument("--quiet", action="store_true", help="no progress output")
+    from mr_halfcar_ros.offline.roadsweep.options import add_road_arguments
+    add_road_arguments(p, run=True)        # --road ...: segments on roads (docs/roads.md)
     return p
 
 
@@ -203,6 +205,7 @@ def run(args: argparse.Namespace) -> dict:
     import rclpy
     from rclpy.parameter import Parameter
 
+    from mr_halfcar_ros.nodes import road_params
     from mr_halfcar_ros.nodes.controller_node import ControllerNode
     from mr_halfcar_ros.nodes.plant_node import PlantNode, Segment
     from mr_halfcar_ros.nodes.recorder_node import RecorderError, RecorderNode
@@ -230,7 +233,12 @@ def run(args: argparse.Namespace) -> dict:
     except ParameterError as exc:
         raise UsageError(str(exc)) from None
     plan: list[tuple[Config, Segment]] = []
+    roads, road_overrides = road_params.run_roads(args, mp)   # --road: one segment per road
     for cfg in configs:
+        if roads:
+            plan += [(cfg, Segment(len(plan) + j, 0.0, False, 0.0, d, d, road=spec))
+                     for j, (spec, d) in enumerate(roads)]
+            continue
         for ph in phases:
             for f in freqs:
                 plan.append((cfg, Segment(len(plan), f, ph == "anti", mp.road.amplitude,
@@ -252,7 +260,8 @@ def run(args: argparse.Namespace) -> dict:
         plant = PlantNode(context=ctx, parameter_overrides=[
             Parameter("mode", value=args.mode), Parameter("wait_for_controller", value=5.0),
             Parameter("command_timeout", value=float(args.command_timeout)),
-            Parameter("model_file", value=model_file)])
+            Parameter("model_file", value=model_file),
+            *(Parameter(k, value=v) for k, v in road_overrides.items())])
         nodes.append(plant)
 
         law_defaults: dict = {}         # the laws' own parameters a configuration leaves alone
@@ -280,8 +289,8 @@ def run(args: argparse.Namespace) -> dict:
             nodes.append(recorder)
             recorder.set_custom_data("mr_halfcar.plan", yaml.safe_dump([
                 {"index": s.index, "controller": c.name, "phase": s.phase,
-                 "frequency_hz": s.frequency_hz, "dwell_s": s.dwell, "eval_s": s.eval_window}
-                for c, s in plan], sort_keys=False))
+                 "frequency_hz": s.frequency_hz, "dwell_s": s.dwell, "eval_s": s.eval_window,
+                 **road_params.plan_entry(s.road)} for c, s in plan], sort_keys=False))
             recorder.set_custom_data("mr_halfcar.controllers", yaml.safe_dump(
                 {c.name: law_defaults | c.cp.flat() for c in configs}, sort_keys=True))
         current = {"cfg": configs[0]}
@@ -308,9 +317,10 @@ def run(args: argparse.Namespace) -> dict:
         progress = _Progress(sum(int(round(s.dwell / mp.timing.dt)) for _, s in plan), args.quiet)
         if not args.quiet:
             print(f"mr-halfcar-run: {args.mode}, {len(configs)} controller configuration(s) "
-                  f"({', '.join(c.name for c in configs)}) x {len(phases)} phase(s) x "
-                  f"{len(freqs)} "
-                  f"frequencies = {len(plan)} segments of {args.dwell:g} s"
+                  f"({', '.join(c.name for c in configs)}) x " + (
+                      f"{len(roads)} road(s) ({args.road})" if roads else
+                      f"{len(phases)} phase(s) x {len(freqs)} frequencies") +
+                  f" = {len(plan)} segments of {plan[0][1].dwell:g} s"
                   + (f", bag {args.bag}" if args.bag else ""), file=sys.stderr, flush=True)
         gc.freeze()       # the long-lived set-up out of the collector's scans (process.run_node)
         t0 = time.perf_counter()

@@ -307,11 +307,10 @@ class PlantNode(Node):
         self.seg_clipped0 = int(self.sim.clipped.sum())
         self.k_eval = self._n_samples(seg.dwell) - self._n_samples(seg.eval_window)
         self.sums = {name: np.zeros(1) for name in SIGNALS}
-        self.pub_segment.publish(self.seg_codec.encode(a.stamp, [
-            seg.index, seg.frequency_hz, 1.0 if seg.antiphase else 0.0, seg.amplitude, seg.dwell,
-            seg.eval_window]))
+        self.pub_segment.publish(self.seg_codec.encode(a.stamp,
+                                                       road_params.segment_vector(seg, road)))
         self.published["segment"] += 1
-        self.get_logger().info(f"segment {seg.index}: {seg.frequency_hz:g} Hz, {seg.phase} phase, "
+        self.get_logger().info(f"segment {seg.index}: {road_params.segment_text(seg, road)}, "
                                f"{seg.dwell:g} s, starts at {a.stamp * 1e-9:.3f} s")
 
     def _end_segment(self, a: Action) -> None:

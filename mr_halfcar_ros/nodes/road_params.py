@@ -9,6 +9,7 @@ from typing import Any
 
 from mr_halfcar_ros.model.iso8608 import ROAD_CLASSES
 from mr_halfcar_ros.model.profile_csv import ProfileError, read_profile_csv
+from mr_halfcar_ros.model.roadcode import ROAD_NAMES, road_of, road_values
 from mr_halfcar_ros.model.roadspec import MAX_SPEED, ROADS, RoadSpec, check_duration
 from mr_halfcar_ros.nodes.parameters import Param
 
@@ -61,3 +62,60 @@ def road_problems(get: Callable[[str], Any], changed: Mapping[str, Any], wheelba
     except ValueError as exc:
         return [str(exc)]
     return []
+
+
+def segment_vector(seg: Any, road: RoadSpec | None) -> list[float]:
+    """The segment announcement's values (contract `segment`; model/roadcode.py): on a road,
+    the road's kind, class, speed, seed and length instead of a bump frequency, phase and
+    amplitude that do not apply."""
+    if road is None:
+        head = [seg.frequency_hz, 1.0 if seg.antiphase else 0.0, seg.amplitude]
+    else:
+        head = [0.0, 0.0, 0.0]
+    return [float(seg.index), *head, float(seg.dwell), float(seg.eval_window),
+            *road_values(road, seg.dwell)]
+
+
+def segment_text(seg: Any, road: RoadSpec | None) -> str:
+    """How the plant's log names a segment's excitation."""
+    if road is None:
+        return f"{seg.frequency_hz:g} Hz, {seg.phase} phase"
+    return road_of(dict(zip(ROAD_NAMES, road_values(road, seg.dwell)))).text
+
+
+def plant_values(spec: RoadSpec, duration: float) -> dict[str, Any]:
+    """The plant's road parameters for `spec` (and dwell = eval_window = duration): what
+    `mr-halfcar-run --road ...` gives the plant node, so that the node checks them as at any
+    start and the bag's run parameters name the road."""
+    return {"road": spec.kind, "road_class": spec.road_class or "C", "speed": float(spec.speed),
+            "seed": int(spec.seed), "profile_file": spec.profile_file,
+            "obstacle_height": float(spec.height), "obstacle_length": float(spec.length),
+            "obstacle_position": float(spec.position), "dwell": float(duration),
+            "eval_window": float(duration)}
+
+
+def plan_entry(spec: RoadSpec | None) -> dict[str, Any]:
+    """The road of a segment in the run plan's metadata (custom data mr_halfcar.plan): every
+    field of its RoadSpec, or {"road": "bumps"}."""
+    if spec is None:
+        return {"road": "bumps"}
+    return {"road": spec.kind, "road_class": spec.road_class, "speed_m_s": spec.speed,
+            "road_seed": spec.seed, "obstacle_height_m": spec.height,
+            "obstacle_length_m": spec.length, "obstacle_position_m": spec.position,
+            "profile_file": spec.profile_file, "n_band": list(spec.n_band), "dx_m": spec.dx}
+
+
+def run_roads(args: Any, mp: Any) -> tuple[list[tuple[RoadSpec, float]], dict[str, Any]]:
+    """`mr-halfcar-run --road ...` (the options of `mr-halfcar-sweep --road`): one segment per
+    road x class x speed x seed, each `--duration` s from rest and evaluated whole, like the
+    sweep's scenarios; and the plant's road parameters (the first road). ([], {}) for the bump
+    train. UsageError on bad options, before any node exists."""
+    from mr_halfcar_ros.offline.cli import UsageError
+    from mr_halfcar_ros.offline.roadsweep.options import road_specs
+    if args.road == "bumps":
+        return [], {}
+    if args.out:
+        raise UsageError("--out: a road run has no transmissibilities; record it with --bag "
+                         "and get its metrics.csv from mr-halfcar-analyze")
+    specs, duration = road_specs(args, mp.vehicle.L_f + mp.vehicle.L_r, mp.timing.dt)
+    return [(s, duration) for s in specs], plant_values(specs[0], duration)

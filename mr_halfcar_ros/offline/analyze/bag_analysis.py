@@ -16,6 +16,7 @@ from mr_halfcar_ros.offline.analyze.faults import (
     diagnostic_faults,
 )
 from mr_halfcar_ros.offline.analyze.loss import command_window_loss, recorder_loss_faults
+from mr_halfcar_ros.offline.analyze.road_metrics import count_clipped
 from mr_halfcar_ros.offline.analyze.runinfo import RunInfo, load_run_info
 from mr_halfcar_ros.offline.analyze.segments import Segment, segment_messages, split_segments
 from mr_halfcar_ros.offline.analyze.timeline import Timeline
@@ -62,7 +63,8 @@ def analyze_bag(path: str | Path, *, slow: bool = False, recover: bool = False,
         if len(truth) == 0:
             raise AnalysisError(f"{bag.path}: the ground-truth topic {t_truth.name} has no "
                                 f"messages")
-        announced = segment_messages(bag, bag.read_vectors(t_seg.name, t_seg.names, slow=slow))
+        # the bag's own names: one of before the road fields has six (segments.py)
+        announced = segment_messages(bag, bag.read_vectors(t_seg.name, slow=slow))
         run = load_run_info(bag, Timeline(truth, []).sample_time)
         segments, skipped, spans = split_segments(bag, run, truth, announced, recover)
         if not segments:
@@ -77,6 +79,10 @@ def analyze_bag(path: str | Path, *, slow: bool = False, recover: bool = False,
         command_window_loss(bag, t_cmd.name, t_cmd.names, segments,
                             run.model.timing.control_every, run.model.timing.plant_rate_hz,
                             slow=slow)
+        if t_cmd.name in bag.topics and any(not s.road.is_bumps for s in segments):
+            cmds = bag.read_vectors(t_cmd.name, t_cmd.names, slow=slow)
+            count_clipped(cmds.stamp, cmds.values, segments, run.model.bouc_wen.i_max,
+                          run.model.timing.plant_rate_hz)
         decode = truth.path if truth.path == "slow" else (
             f"fast ({truth.n_fallback} per-message fallbacks)" if truth.n_fallback else "fast")
         return BagAnalysis(bag.path, bag.layout.kind, bag.size_bytes, dict(bag.topics), run,

@@ -23,7 +23,9 @@ PROG = "mr-halfcar-analyze"
 def build_parser() -> argparse.ArgumentParser:
     p = CliParser(prog=PROG,
                   description="Transmissibilities (eq. 20-23) and quality indices J (eq. 24-27, "
-                              "relative to the passive 0 A reference) from recorded bags.")
+                              "relative to the passive 0 A reference) from recorded bags; "
+                              "for road segments the ride metrics of mr-halfcar-sweep "
+                              "--road (metrics.csv, summary.csv).")
     p.add_argument("bags", nargs="+", metavar="BAG",
                    help="rosbag2 directory (or bare .mcap/.db3 file) recorded from the graph")
     p.add_argument("--out", required=True, metavar="DIR", help="output directory (created)")
@@ -90,9 +92,16 @@ def _report(args: argparse.Namespace, out: Path) -> Report:
 
 
 def _print_report(report: Report, out: Path, written: list[Path]) -> None:
-    print(format_index_table(report.indices))
-    print("J < 1: better than passive 0 A. Heave: J_vs, J_as (in); pitch: J_ws, J_es (anti).")
-    print(f"reference: {report.reference.description}")
+    if report.table:
+        print(format_index_table(report.indices))
+        print("J < 1: better than passive 0 A. Heave: J_vs, J_as (in); pitch: J_ws, J_es "
+              "(anti).")
+        print(f"reference: {report.reference.description}")
+    for s in (s for a in report.analyses for s in a.segments if not s.road.is_bumps):
+        m = s.metrics
+        print(f"{s.controller} on {s.road.text}: a_w CG {m['aw_cg']:.4f} m/s^2, tyre load "
+              f"f/r {m['tyre_load_f']:.4f}/{m['tyre_load_r']:.4f}, stroke RMS f/r "
+              f"{1e3 * m['stroke_rms_f']:.2f}/{1e3 * m['stroke_rms_r']:.2f} mm")
     lines = fault_lines(report)
     if lines:
         print(f"WARNING: faults seen during the evaluated segments (details in "

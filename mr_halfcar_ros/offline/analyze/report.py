@@ -3,7 +3,8 @@ with its reference rows, the J indices (eq. 24-27) in the sweep's order, and the
 touched the evaluated segments. write.py writes them, summary.py describes them."""
 from __future__ import annotations
 
-from dataclasses import dataclass
+import dataclasses
+from dataclasses import dataclass, field
 
 from mr_halfcar_ros.offline.analyze.bag_analysis import BagAnalysis
 from mr_halfcar_ros.offline.analyze.errors import AnalysisError
@@ -15,6 +16,7 @@ from mr_halfcar_ros.offline.analyze.reference import (
     segment_rows,
 )
 from mr_halfcar_ros.offline.analyze.segments import Segment
+from mr_halfcar_ros.offline.metrics.iso2631 import comfort_reaction
 from mr_halfcar_ros.offline.results import (
     PHASES,
     REFERENCE_LABEL,
@@ -31,10 +33,50 @@ class Report:
     reference_bag: BagAnalysis | None      # the --reference bag, if it is not one analysed
     table: list[TransmissibilityRow]
     indices: list[IndexRow]
+    roads: list = field(default_factory=list)   # roadsweep.tables.MetricsRow per road segment
+
+
+def road_rows(segments: list[Segment]) -> list:
+    """metrics.csv rows (roadsweep/tables.py) of the road segments, in bag order; the same
+    controller x road x class x speed x seed twice is an error."""
+    from mr_halfcar_ros.offline.roadsweep.tables import MetricsRow
+    seen: dict[tuple, Segment] = {}
+    rows = []
+    for s in segments:
+        r = s.road
+        key = (s.controller, r.kind, r.road_class, r.speed, r.seed)
+        if key in seen:
+            o = seen[key]
+            raise AnalysisError(f"{s.controller} on {r.text} appears twice: {o.bag} segment "
+                                f"{o.index} and {s.bag} segment {s.index}")
+        seen[key] = s
+        rows.append(MetricsRow(s.controller, r, dict(s.metrics),
+                               comfort_reaction(max(s.metrics[f"av_{p}"] for p in
+                                                   ("cg", "front", "rear"))), s.clipped))
+    return rows
 
 
 def assemble(analyses: list[BagAnalysis], ref: BagAnalysis | None, progress: bool) -> Report:
-    """The report of `analyses` against the reference (`ref`: the --reference bag, if given)."""
+    """The report of `analyses` against the reference (`ref`: the --reference bag, if given).
+    Road segments give metrics rows; the bump-train segments the transmissibilities and J."""
+    roads = road_rows([s for a in analyses for s in a.segments if not s.road.is_bumps])
+    if not roads:
+        return _assemble_bumps(analyses, ref, progress)
+    # the bump-train part alone (the reference and J know nothing of roads)
+    copies = {id(a): dataclasses.replace(a, segments=[s for s in a.segments if s.road.is_bumps])
+              for a in [*analyses, *([ref] if ref is not None else [])]}
+    bumps = [copies[id(a)] for a in analyses]
+    if not any(a.segments for a in bumps):
+        return Report(analyses, Reference("none: the bags hold road segments only (no "
+                                          "transmissibilities, no J)", [], []), None, [], [],
+                      roads)
+    report = _assemble_bumps(bumps, copies[id(ref)] if ref is not None else None, progress)
+    return dataclasses.replace(report, analyses=analyses, roads=roads,
+                               reference_bag=ref if report.reference_bag is not None else None)
+
+
+def _assemble_bumps(analyses: list[BagAnalysis], ref: BagAnalysis | None, progress: bool
+                    ) -> Report:
     all_segs = [s for a in analyses for s in a.segments]
     # (controller, phase, frequency) must be unique over the bags
     owner: dict[tuple, Segment] = {}

@@ -17,7 +17,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from mr_halfcar_ros.model.roadcode import BUMPS, AnnouncedRoad, road_of
 from mr_halfcar_ros.offline.analyze.errors import AnalysisError
+from mr_halfcar_ros.offline.analyze.road_metrics import road_metrics
 from mr_halfcar_ros.offline.analyze.runinfo import ControllerSetting, RunInfo
 from mr_halfcar_ros.offline.bagio import Bag, VectorSeries
 from mr_halfcar_ros.offline.evaluation import TRANSMISSIBILITIES, transmissibility
@@ -43,24 +45,41 @@ class Segment:
     n_expected: int
     n_samples: int
     n_eval: int
-    T: dict[str, float]
+    T: dict[str, float]                # bump train: eq. 20-23; {} on a road
     faults: list[str] = field(default_factory=list)
+    road: AnnouncedRoad = BUMPS
+    metrics: dict[str, float] = field(default_factory=dict)   # road: road_metrics.py
+    clipped: int = -1        # road: command entries outside [0, i_max] (-1: none recorded)
+
+    @property
+    def excitation(self) -> str:
+        return (f"{self.frequency_hz:g} Hz {self.phase}" if self.road.is_bumps
+                else self.road.text)
 
     @property
     def title(self) -> str:
-        return f"segment {self.index} ({self.controller}, {self.frequency_hz:g} Hz {self.phase})"
+        return f"segment {self.index} ({self.controller}, {self.excitation})"
 
 
-def segment_messages(bag: Bag, seg: VectorSeries) -> list[tuple[int, list[float]]]:
-    """The segment announcements (stamp, values) in stamp order."""
+ANNOUNCED = ("index", "frequency_hz", "antiphase", "amplitude", "dwell_s", "eval_s")
+
+
+def segment_messages(bag: Bag, seg: VectorSeries) -> list[tuple[int, dict[str, float]]]:
+    """The segment announcements (stamp, values by name) in stamp order; a bag of before the
+    road fields (model/roadcode.py) has the first six names only."""
     if len(seg) == 0:
         raise AnalysisError(f"{bag.path}: the segment topic has no messages: nothing to evaluate")
+    missing = [n for n in ANNOUNCED if n not in seg.names]
+    if missing:
+        raise AnalysisError(f"{bag.path}: the segment topic lacks {', '.join(missing)} (it has "
+                            f"{', '.join(seg.names)})")
     order = np.argsort(seg.stamp, kind="stable")
-    return [(int(seg.stamp[k]), [float(x) for x in seg.values[k]]) for k in order]
+    return [(int(seg.stamp[k]), dict(zip(seg.names, (float(x) for x in seg.values[k]))))
+            for k in order]
 
 
 def split_segments(bag: Bag, run: RunInfo, truth: VectorSeries,
-                   announced: list[tuple[int, list[float]]], recover: bool
+                   announced: list[tuple[int, dict[str, float]]], recover: bool
                    ) -> tuple[list[Segment], list[str], list[Span]]:
     """Evaluate every announced segment: (segments, skipped, spans). With `recover`, a segment
     whose evaluation window is incomplete is skipped and described in `skipped`; without, it is
@@ -77,19 +96,26 @@ def split_segments(bag: Bag, run: RunInfo, truth: VectorSeries,
                             f"({dup.size} duplicates)")
     col = {n: truth.names.index(n) for n in ("v_s", "w_s", "a_s", "eps_s", "v_rf", "a_rf")}
     segments, skipped, spans, seen = [], [], [], set()
-    for k, (start, vec) in enumerate(announced):
+    for k, (start, named) in enumerate(announced):
+        vec = [named[n] for n in ANNOUNCED]
         index, freq, anti, amp, dwell, eval_s = vec
         idx = int(round(index))
         where = f"{bag.path}: segment {idx}"
         if idx in seen:
             raise AnalysisError(f"{where}: announced twice on the segment topic")
         seen.add(idx)
-        if not (all(math.isfinite(x) for x in vec) and freq > 0 and dwell > 0
-                and 0 < eval_s <= dwell and anti in (0.0, 1.0) and amp > 0):
+        try:
+            road = road_of(named)
+        except ValueError as exc:
+            raise AnalysisError(f"{where}: invalid segment message: {exc}") from None
+        bumps = road.is_bumps
+        if not (all(math.isfinite(x) for x in vec) and dwell > 0 and 0 < eval_s <= dwell
+                and anti in (0.0, 1.0) and (not bumps or (freq > 0 and amp > 0))):
             raise AnalysisError(f"{where}: invalid segment message {vec} (index, frequency_hz, "
                                 f"antiphase, amplitude, dwell_s, eval_s)")
         freq = round(freq, 9)
         phase = "anti" if anti == 1.0 else "in"
+        excitation = f"{freq:g} Hz {phase}" if bumps else road.text
         n_exp = int(round(dwell * rate))
         m = int(round(eval_s * rate))
         end = start + int(round(dwell * 1e9))
@@ -104,26 +130,34 @@ def split_segments(bag: Bag, run: RunInfo, truth: VectorSeries,
         hi = np.searchsorted(stamps_sorted, end - dt_ns / 2, side="left")
         w_lo = np.searchsorted(stamps_sorted, end - m * dt_ns - dt_ns / 2, side="left")
         n_seg, n_win = int(hi - lo), int(hi - w_lo)
-        title = f"segment {idx} ({label}, {freq:g} Hz {phase})"
+        title = f"segment {idx} ({label}, {excitation})"
         if n_win < m:
             if recover:
                 skipped.append(f"{title}: {n_win} of the {m} samples of its evaluation window")
                 continue
             hint = "; rerun with --recover to skip it" if k == len(announced) - 1 else ""
-            raise AnalysisError(f"{where} ({label}, {freq:g} Hz {phase}) is too short to "
+            raise AnalysisError(f"{where} ({label}, {excitation}) is too short to "
                                 f"evaluate: {n_win} of the {m} ground-truth samples its last "
                                 f"{eval_s:g} s need{hint}")
         if n_win > m:
             raise AnalysisError(f"{where}: {n_win} ground-truth samples in a window of {m}: the "
                                 f"stamps are not at the plant rate of {rate:g} Hz")
         rows = truth.values[srt[w_lo:hi]]
-        T = {name: float(transmissibility(rows[:, col[b]], rows[:, col[r]]))
-             for name, (b, r) in TRANSMISSIBILITIES.items()}
-        if not all(math.isfinite(v) for v in T.values()):
-            raise AnalysisError(f"{where}: transmissibility is not finite ({T}); is the road "
-                                f"input zero over the evaluation window?")
-        s = Segment(str(bag.path), idx, label, setting.params, phase, freq, amp, dwell, eval_s,
-                    start, n_exp, n_seg, n_win, T)
+        if bumps:
+            T = {name: float(transmissibility(rows[:, col[b]], rows[:, col[r]]))
+                 for name, (b, r) in TRANSMISSIBILITIES.items()}
+            if not all(math.isfinite(v) for v in T.values()):
+                raise AnalysisError(f"{where}: transmissibility is not finite ({T}); is the "
+                                    f"road input zero over the evaluation window?")
+            s = Segment(str(bag.path), idx, label, setting.params, phase, freq, amp, dwell,
+                        eval_s, start, n_exp, n_seg, n_win, T)
+        else:
+            metrics = road_metrics(rows, run.model, setting.params.damper_travel)
+            if not all(math.isfinite(v) for v in metrics.values()):
+                raise AnalysisError(f"{where}: a ride metric is not finite over the evaluation "
+                                    f"window")
+            s = Segment(str(bag.path), idx, label, setting.params, phase, freq, amp, dwell,
+                        eval_s, start, n_exp, n_seg, n_win, {}, road=road, metrics=metrics)
         if n_seg < n_exp:
             s.faults.append(f"{n_exp - n_seg} of its {n_exp} ground-truth samples missing "
                             f"(before the evaluation window)")

@@ -5,23 +5,40 @@ from __future__ import annotations
 
 from mr_halfcar_ros.offline.analyze.report import Report, all_bags, fault_lines
 from mr_halfcar_ros.offline.evaluation import TRANSMISSIBILITIES
+from mr_halfcar_ros.offline.metrics.iso2631 import comfort_reaction
 from mr_halfcar_ros.offline.results import (
     J_COLUMNS,
     REFERENCE_LABEL,
     T_COLUMNS,
     format_index_table,
 )
-from mr_halfcar_ros.params import ControllerParams
+from mr_halfcar_ros.params import ControllerParams, ParameterError
 
-# the parameters that tell one law's settings apart, per algorithm
-_SHOWN_PARAMS = {"passive": ("passive_current",), "skyhook": ("g_f", "g_r"),
+# the ControllerParams fields the paper's five laws read (they predate the laws' own declared
+# parameters, which every other law uses and law_text shows from the registry)
+_PAPER_FIELDS = {"passive": ("passive_current",), "skyhook": ("g_f", "g_r"),
                  "skyhook2d_heave": ("s_vs", "s_F"), "skyhook2d_pitch": ("s_ws", "s_F"),
                  "mixed_fxlms": ("g_f", "fxlms_taps", "fxlms_mu", "fxlms_leakage", "fxlms_zeta",
                                  "c_avg")}
 
 
+def law_text(cp: ControllerParams) -> list[str]:
+    """`name = value` of every parameter the law declares (control/registry.py: its LawParams
+    with the values of cp, defaults for the rest), or, for a law that does not load here (a
+    plug-in not installed on this machine), the values the bag stored for it."""
+    from mr_halfcar_ros.control import registry
+    try:
+        cls, prefix, _ = registry.resolve(cp.algorithm)
+        values = registry.law_values(cls, prefix, cp)
+    except ParameterError:
+        return [f"{k} = {v}" for k, v in cp.law_params]
+    return [f"{prefix}.{k} = {v:g}" if isinstance(v, float) else f"{prefix}.{k} = {v}"
+            for k, v in values.items()]
+
+
 def _params_text(cp: ControllerParams) -> str:
-    shown = ", ".join(f"{k} = {getattr(cp, k):g}" for k in _SHOWN_PARAMS.get(cp.algorithm, ()))
+    shown = ", ".join([f"{k} = {getattr(cp, k):g}" for k in _PAPER_FIELDS.get(cp.algorithm, ())]
+                      + law_text(cp))
     sensing = "ideal sensing" if cp.ideal_sensing else (
         f"sensor-based estimator (f_hp = {cp.estimator_f_hp:g} Hz, "
         f"f_obs = {cp.estimator_f_obs:g} Hz)")
@@ -31,19 +48,52 @@ def _params_text(cp: ControllerParams) -> str:
 def summary_markdown(report: Report) -> str:
     L: list[str] = ["# mr-halfcar-analyze summary", ""]
     L += _bags_section(report)
-    L += _segments_section(report)
-    L += ["", "## Reference", "",
-          f"passive 0 A (`{REFERENCE_LABEL}`): {report.reference.description}", ""]
-    L += ["## Quality indices", "",
-          "J < 1 is better than the passive 0 A reference. Heave indices (J_vs, J_as) are the "
-          "paper's for in-phase excitation, pitch indices (J_ws, J_es) for antiphase.", "",
-          format_index_table(report.indices), ""]
+    if report.table:
+        L += _segments_section(report)
+        L += ["", "## Reference", "",
+              f"passive 0 A (`{REFERENCE_LABEL}`): {report.reference.description}", ""]
+        L += ["## Quality indices", "",
+              "J < 1 is better than the passive 0 A reference. Heave indices (J_vs, J_as) are "
+              "the paper's for in-phase excitation, pitch indices (J_ws, J_es) for antiphase.",
+              "", format_index_table(report.indices), ""]
+    if report.roads:
+        L += road_section(report)
     L += _faults_section(report)
-    L += ["", "## Files", "",
-          "`transmissibility.csv` (" + ",".join(T_COLUMNS) + "), `indices.csv` (" +
-          ",".join(J_COLUMNS) + "): the columns of `mr-halfcar-sweep`; "
-          "`transmissibility_<phase>.png`, `indices.png`.", ""]
+    L += ["", "## Files", ""]
+    if report.table:
+        L += ["`transmissibility.csv` (" + ",".join(T_COLUMNS) + "), `indices.csv` (" +
+              ",".join(J_COLUMNS) + "): the columns of `mr-halfcar-sweep`; "
+              "`transmissibility_<phase>.png`, `indices.png`.", ""]
+    if report.roads:
+        L += ["`metrics.csv`, `summary.csv`: the columns of `mr-halfcar-sweep --road` "
+              "(docs/roads.md); `comfort_vs_speed.png`, `tyre_load_vs_speed.png`, "
+              "`tradeoff.png`.", ""]
     return "\n".join(L)
+
+
+def road_section(report: Report) -> list[str]:
+    """The road segments with their main ride metrics (all of them are in metrics.csv)."""
+    L = ["## Road segments", "",
+         "Each evaluated over its evaluation window from rest (the whole segment when "
+         "eval_window = dwell, as `mr-halfcar-run --road` runs it), with the ride metrics of "
+         "`mr-halfcar-sweep --road` (docs/roads.md).", "",
+         "| bag | # | controller | road | a_w CG [m/s^2] | a_v worst point [m/s^2] | "
+         "a_w pitch [rad/s^2] | tyre load f / r | stroke RMS f / r [mm] | comfort (Annex C) | "
+         "faults |",
+         "|---|--:|---|---|--:|--:|--:|---|---|---|---|"]
+    for a in report.analyses:
+        for s in a.segments:
+            if s.road.is_bumps:
+                continue
+            m = s.metrics
+            worst = max(m[k] for k in ("av_cg", "av_front", "av_rear"))
+            L.append(f"| {a.path.name} | {s.index} | {s.controller} | {s.road.text} | "
+                     f"{m['aw_cg']:.4f} | {worst:.4f} | {m['aw_pitch']:.4f} | "
+                     f"{m['tyre_load_f']:.4f} / {m['tyre_load_r']:.4f} | "
+                     f"{1e3 * m['stroke_rms_f']:.2f} / {1e3 * m['stroke_rms_r']:.2f} | "
+                     f"{comfort_reaction(worst)} | "
+                     + ("; ".join(s.faults) if s.faults else "none") + " |")
+    return L + [""]
 
 
 def _bags_section(report: Report) -> list[str]:
@@ -94,6 +144,8 @@ def _segments_section(report: Report) -> list[str]:
          "|---|--:|---|---|--:|--:|--:|--:|--:|--:|--:|--:|---|"]
     for a in all_bags(report):
         for s in a.segments:
+            if not s.road.is_bumps:
+                continue
             L.append(f"| {a.path.name} | {s.index} | {s.controller} | {s.phase} | "
                      f"{s.frequency_hz:g} | {s.dwell_s:g} | {s.eval_s:g} | "
                      f"{s.n_samples}/{s.n_expected} | " +

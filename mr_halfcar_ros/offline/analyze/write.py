@@ -1,6 +1,8 @@
 """Writing a report: transmissibility.csv and indices.csv (the columns of ``mr-halfcar-sweep``),
-the same PNG plots, and summary.md. Everything is written into a temporary directory beside the
-output directory and then moved into place, so that a failure leaves nothing half written."""
+the same PNG plots, and summary.md; for road segments metrics.csv, summary.csv and the plots of
+``mr-halfcar-sweep --road`` (but the PSD, which needs every sample of every run). Everything is
+written into a temporary directory beside the output directory and then moved into place, so
+that a failure leaves nothing half written."""
 from __future__ import annotations
 
 import os
@@ -21,10 +23,21 @@ def publish(out: Path, report: Report) -> list[Path]:
     try:
         # imported here: matplotlib takes about a second, and only writing needs it
         from mr_halfcar_ros.offline.plots import plot_indices, plot_transmissibilities
-        files = [write_transmissibility_csv(tmp / "transmissibility.csv", report.table),
-                 write_indices_csv(tmp / "indices.csv", report.indices)]
-        files += plot_transmissibilities(report.table, tmp)
-        files.append(plot_indices(report.indices, tmp))
+        files = []
+        if report.table:
+            files += [write_transmissibility_csv(tmp / "transmissibility.csv", report.table),
+                      write_indices_csv(tmp / "indices.csv", report.indices)]
+            files += plot_transmissibilities(report.table, tmp)
+            files.append(plot_indices(report.indices, tmp))
+        if report.roads:                  # road segments: the files of mr-halfcar-sweep --road
+            from mr_halfcar_ros.offline.roadsweep.plots import plot_all
+            from mr_halfcar_ros.offline.roadsweep.tables import (
+                write_metrics_csv,
+                write_summary_csv,
+            )
+            files += [write_metrics_csv(tmp / "metrics.csv", report.roads),
+                      write_summary_csv(tmp / "summary.csv", report.roads)]
+            files += plot_all(report.roads, None, None, tmp)
         (tmp / "summary.md").write_text(summary_markdown(report))
         files.append(tmp / "summary.md")
         names = [f.name for f in files]

@@ -5,8 +5,11 @@ whole run.
 Per scenario (units in METRIC_UNITS):
 - ISO 2631-1 (iso2631.py): Wk-weighted RMS and VDV of the vertical body acceleration at the CG
   (a_s) and above each axle (eq. 2: a_s - L_f eps_s front, a_s + L_r eps_s rear, pitch positive
-  nose-down), We-weighted RMS and VDV of the pitch acceleration eps_s, and the Annex C comfort
-  reaction of the CG value;
+  nose-down), We-weighted RMS and VDV of the pitch acceleration eps_s; at each of the three
+  points the point vibration total value a_v = sqrt(a_wz^2 + (k_ry a_w,pitch)^2) of ISO 2631-1
+  8.2 (comfort, seated: k_z = 1 on the seat surface's vertical axis, k_ry = 0.4 m/rad on its
+  pitch axis; the half car has no fore-aft, lateral, roll or yaw motion, so those axes are
+  zero), and the Annex C comfort reaction of the worst point's a_v (docs/roads.md says why);
 - road holding (road_holding.py): RMS(F_dyn) / F_stat per axle and the fraction of samples in
   lift-off (F_dyn < -F_stat);
 - working space (working_space.py): RMS and peak |z_mr| per damper and the fraction of samples
@@ -27,12 +30,14 @@ METRIC_UNITS = {
     "aw_cg": "m/s^2", "aw_front": "m/s^2", "aw_rear": "m/s^2", "aw_pitch": "rad/s^2",
     "vdv_cg": "m/s^1.75", "vdv_front": "m/s^1.75", "vdv_rear": "m/s^1.75",
     "vdv_pitch": "rad/s^1.75",
+    "av_cg": "m/s^2", "av_front": "m/s^2", "av_rear": "m/s^2",
     "tyre_load_f": "1 (RMS F_dyn / F_stat)", "tyre_load_r": "1 (RMS F_dyn / F_stat)",
     "lift_off_f": "1 (fraction of samples)", "lift_off_r": "1 (fraction of samples)",
     "stroke_rms_f": "m", "stroke_rms_r": "m", "stroke_peak_f": "m", "stroke_peak_r": "m",
     "beyond_travel_f": "1 (fraction of samples)", "beyond_travel_r": "1 (fraction of samples)",
 }
 METRICS = tuple(METRIC_UNITS)
+K_PITCH = 0.4          # m/rad: ISO 2631-1 8.2.2, comfort, seat surface, rotation about y
 _COLUMNS = ("a_s", "eps_s", "z_s", "phi_s", "z_mr_f", "z_mr_r", "v_uf", "v_ur", "z_rf", "v_rf",
             "z_rr", "v_rr")
 _INDEX = {name: GroundTruth.names().index(name) for name in _COLUMNS}
@@ -106,6 +111,9 @@ class RunMetrics:
         out = {"aw_cg": aw[0], "aw_front": aw[1], "aw_rear": aw[2], "aw_pitch": self.pitch.rms,
                "vdv_cg": vdv[0], "vdv_front": vdv[1], "vdv_rear": vdv[2],
                "vdv_pitch": self.pitch.vdv}
+        for point in ("cg", "front", "rear"):
+            out[f"av_{point}"] = np.sqrt(out[f"aw_{point}"] ** 2 +
+                                         (K_PITCH * out["aw_pitch"]) ** 2)
         for i, axle in enumerate("fr"):
             out[f"tyre_load_{axle}"] = np.sqrt(self.tyre2[i] / k) / self.f_stat[i]
             out[f"lift_off_{axle}"] = self.lift[i] / k
@@ -115,11 +123,18 @@ class RunMetrics:
         return out
 
     def comfort(self) -> list[str]:
-        """The Annex C reaction of each scenario's CG value."""
-        return [comfort_reaction(float(a)) for a in self.results()["aw_cg"]]
+        """The Annex C reaction of each scenario's worst point (comfort_of)."""
+        return [comfort_reaction(float(a)) for a in worst_point(self.results())]
 
     def psd(self) -> tuple[np.ndarray, np.ndarray]:
         """(frequencies, Hz; PSD of a_s per scenario, (n_freq, N)); zeros before one segment."""
         f = np.fft.rfftfreq(self.seg, 1.0 / self.fs)
         scale = 2.0 / (self.fs * np.sum(self.window ** 2) * max(self.psd_count, 1))
         return f, self.psd_sum * scale
+
+
+def worst_point(values: dict) -> np.ndarray:
+    """The largest point vibration total value a_v of CG, front and rear, per scenario: the
+    value the Annex C comfort reaction is read from (the seats of a car lie between and near
+    the axles; the worst of the three bounds every seat on the body's centre line)."""
+    return np.maximum(np.maximum(values["av_cg"], values["av_front"]), values["av_rear"])

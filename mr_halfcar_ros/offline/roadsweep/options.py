@@ -12,9 +12,15 @@ from mr_halfcar_ros.model.roadspec import MAX_SPEED, ROADS, RoadSpec
 from mr_halfcar_ros.offline.cli import UsageError
 
 
-def add_road_arguments(p: argparse.ArgumentParser) -> None:
-    g = p.add_argument_group("roads (docs/roads.md); any road but 'bumps' writes metrics.csv, "
-                             "summary.csv and their plots instead of the transmissibilities")
+def add_road_arguments(p: argparse.ArgumentParser, run: bool = False) -> None:
+    """The road options; `run`: of mr-halfcar-run (one segment per road, analysed from the
+    bag), else of mr-halfcar-sweep."""
+    g = p.add_argument_group(
+        "roads (docs/roads.md); any road but 'bumps' runs one segment of --duration s per "
+        "road x class x speed x seed instead of --phases x --freqs (record a --bag: "
+        "mr-halfcar-analyze gives its metrics.csv)" if run else
+        "roads (docs/roads.md); any road but 'bumps' writes metrics.csv, summary.csv and "
+        "their plots instead of the transmissibilities")
     g.add_argument("--road", default="bumps", metavar="ROAD",
                    help=f"one of {', '.join(ROADS)} (default bumps: the paper's sweep)")
     g.add_argument("--road-class", default="C", metavar="LIST",

@@ -15,7 +15,7 @@ from mr_halfcar_ros.model.roadspec import RoadSpec
 from mr_halfcar_ros.offline.batch import Scenario, run_batch
 from mr_halfcar_ros.offline.cli import CommandError, UsageError
 from mr_halfcar_ros.offline.metrics.iso2631 import comfort_reaction
-from mr_halfcar_ros.offline.metrics.stream import METRICS, RunMetrics
+from mr_halfcar_ros.offline.metrics.stream import METRICS, RunMetrics, worst_point
 from mr_halfcar_ros.offline.results import out_dir_problem
 from mr_halfcar_ros.offline.roadsweep.options import road_specs
 from mr_halfcar_ros.offline.roadsweep.tables import (
@@ -43,8 +43,9 @@ def run_roads(configs: Sequence[tuple[str, ControllerParams]], specs: Sequence[R
                        desc="roads", observe=metrics.add)
     wall = time.perf_counter() - t0
     values = metrics.results()
+    worst = worst_point(values)
     rows = [MetricsRow(label, s.road, {m: float(values[m][j]) for m in METRICS},  # type: ignore
-                       comfort_reaction(float(values["aw_cg"][j])), int(result.clipped[j]))
+                       comfort_reaction(float(worst[j])), int(result.clipped[j]))
             for j, (label, s) in enumerate(zip(labels, scenarios))]
     f, psd = metrics.psd()
     return rows, f, psd, wall

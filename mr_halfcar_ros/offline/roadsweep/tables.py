@@ -9,6 +9,7 @@ from pathlib import Path
 
 import numpy as np
 
+from mr_halfcar_ros.model.roadcode import AnnouncedRoad
 from mr_halfcar_ros.model.roadspec import RoadSpec
 from mr_halfcar_ros.offline.metrics.stream import METRIC_UNITS, METRICS
 
@@ -28,7 +29,7 @@ KEYS = ("controller", "road", "class", "speed_m_s", "seed")
 @dataclass(frozen=True)
 class MetricsRow:
     controller: str
-    road: RoadSpec
+    road: RoadSpec | AnnouncedRoad           # a sweep's spec, or a bag segment's announcement
     values: dict[str, float]
     comfort: str
     clipped: int
