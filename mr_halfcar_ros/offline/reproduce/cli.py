@@ -15,6 +15,7 @@ from mr_halfcar_ros.offline.cli import (
     positive_float,
     run_command,
 )
+from mr_halfcar_ros.offline.reproduce import laws
 from mr_halfcar_ros.offline.reproduce.claims import format_claims
 from mr_halfcar_ros.offline.reproduce.plans import MODE_TITLES, MODES, full_plan, quick_plan
 from mr_halfcar_ros.offline.reproduce.run import log_stderr, reproduce
@@ -38,6 +39,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--freqs", metavar="START:STOP:STEP",
                    help="bump frequencies in Hz, inclusive (default 1.0:10.0:0.1, --quick "
                         "1.0:10.0:1.5)")
+    p.add_argument("--laws-only", action="store_true",
+                   help="evaluate only the comparison laws (groundhook, hybrid, skyhook_onoff, "
+                        "add) and replace their section in the existing DIR/report.md")
     p.add_argument("--quiet", action="store_true", help="no progress output")
     return p
 
@@ -67,6 +71,17 @@ def _reproduce(argv: list[str]) -> int:
         raise UsageError(problem)
     plan = (quick_plan if args.quick else full_plan)(freqs, dwell, window)
     log = (lambda msg: None) if args.quiet else log_stderr
+    if args.laws_only:
+        if not (out / "report.md").is_file():
+            raise UsageError(f"--laws-only: {out / 'report.md'} does not exist (run the full "
+                             f"reproduction first)")
+        try:
+            path = laws.laws_only(out, plan, mp, base, progress=not args.quiet, log=log,
+                                  regenerate=f"{PROG} {' '.join(argv)}")
+        except OSError as exc:
+            raise CommandError(f"writing to {args.out}: {exc}") from None
+        print(f"wrote the comparison laws into {path}")
+        return 0
     try:
         s = reproduce(out, plan, mp, base, progress=not args.quiet, log=log,
                       argv_text=" ".join(argv))

@@ -1,6 +1,7 @@
 """report.md: the reproduction's numbers as one Markdown report, written atomically. The
 sections in order: the setting, the claims C1-C8 and their noise (report_claims.py), the
-optimisation, the indices of the optimised controllers, what the FxLMS part contributes
+optimisation, the indices of the optimised controllers, the comparison laws (laws.py), what
+the FxLMS part contributes
 (report_fxlms.py) and the figures. Every number comes from the summary `run.finish` passes."""
 from __future__ import annotations
 
@@ -10,6 +11,7 @@ import tempfile
 from collections.abc import Callable
 from pathlib import Path
 
+from mr_halfcar_ros.offline.reproduce import laws
 from mr_halfcar_ros.offline.reproduce.claims import FLAT_REL
 from mr_halfcar_ros.offline.reproduce.plans import CONTROLLED, MODE_TITLES, MODES, Plan
 from mr_halfcar_ros.offline.reproduce.report_claims import claims_section, noise_section
@@ -28,6 +30,9 @@ def write_report(path: Path, s: dict) -> Path:
     noise_section(a, s)
     _optimisation(a, s)
     _indices(a, s)
+    if "comparison" in s:                  # (a dump of before the comparison laws has none)
+        laws.section(a, s["comparison"], s["plan"], "mr-halfcar-reproduce --laws-only --out "
+                     "DIR" + ("" if not s["plan"].quick else " --quick"))
     fxlms_section(a, s, s["base"])
     _figures(a, s)
     return _atomic_write(path, "\n".join(L) + "\n")

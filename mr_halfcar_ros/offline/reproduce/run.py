@@ -27,6 +27,7 @@ import numpy as np
 
 from mr_halfcar_ros.control.laws import c_avg_of
 from mr_halfcar_ros.offline.batch import PHASES, Scenario, run_batch
+from mr_halfcar_ros.offline.reproduce import laws
 from mr_halfcar_ros.offline.reproduce.body_modes import body_modes
 from mr_halfcar_ros.offline.reproduce.claims import FLAT_REL, claim_inputs_from, evaluate_claims
 from mr_halfcar_ros.offline.reproduce.evaluate import Evaluator
@@ -220,15 +221,18 @@ def reproduce(out: Path, plan: Plan, mp: ModelParams, base: ControllerParams, pr
 
     _optimise(ev, modes, passive)
     _finalise(modes, passive)
+    comparison = {mode: laws.configs(mr.base) for mode, mr in modes.items()}
     ev.run([passive] + [c for mr in modes.values()
-                        for c in (*mr.final.values(), *mr.extra.values())],
-           desc="final controllers and FxLMS variants")
+                        for c in (*mr.final.values(), *mr.extra.values())]
+           + [c for d in comparison.values() for c in d.values()],
+           desc="final controllers, FxLMS variants and comparison laws")
     noise_rows, n_noise = _noise_rows(ev, modes, passive, plan, progress, log)
     traces, n_fig6 = _fig6_traces(modes, mp, plan, progress, log)
     diag = fxlms_diagnostics(mp, {m: mr.final["mixed_fxlms"] for m, mr in modes.items()}, plan,
                              log)
 
-    summary: dict = {"modes": {}, "noise_rows": noise_rows, "diag": diag}
+    summary: dict = {"modes": {}, "noise_rows": noise_rows, "diag": diag,
+                     "comparison": {m: laws.numbers(ev, c) for m, c in comparison.items()}}
     figures: list[Path] = []
     for mode, mr in modes.items():
         summary["modes"][mode] = _summarise_mode(mode, mr, ev, traces, plan, out, figures)
