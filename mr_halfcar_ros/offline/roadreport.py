@@ -2,7 +2,7 @@
 whether the mixed Skyhook/FxLMS controller's preview pays at pitch, from road sweeps run by
 `mr-halfcar-sweep --road` (the sweep's own machinery, its summary.csv read back).
 
-    python -m mr_halfcar_ros.offline.roadsweep.report --out docs/roads [--seeds N]
+    python -m mr_halfcar_ros.offline.roadreport --out docs/roads [--seeds N]
         [--duration S] [--speeds LIST] [--classes LIST] [--quick]
 
 The preview question (issue 10): the mixed controller's FxLMS reference is the front axle's
@@ -29,7 +29,7 @@ from mr_halfcar_ros.offline.plots import controller_name
 from mr_halfcar_ros.offline.results import REFERENCE_LABEL
 from mr_halfcar_ros.params import load_controller_params, load_model_params
 
-PROG = "python -m mr_halfcar_ros.offline.roadsweep.report"
+PROG = "python -m mr_halfcar_ros.offline.roadreport"
 # the judged metrics: comfort (worst point's total value), pitch and heave comfort, road
 # holding (mean of the axles), working space (the larger axle's RMS stroke)
 JUDGED = {"comfort": "a_v worst point [m/s^2]", "pitch": "a_w pitch [rad/s^2]",
@@ -98,6 +98,27 @@ def _winners(summary: Summary, where: str, speeds: Sequence[float]) -> list[str]
                    if ref and ref[q][0] > 0 else "")
             cells.append(f"{best}{rel}")
         L.append(f"| {v:g} | " + " | ".join(cells) + " |")
+    return L
+
+
+def _overall(summary: Summary, classes: Sequence[str], speeds: Sequence[float]) -> list[str]:
+    """Per judged quantity: how often each controller is best over the class x speed points,
+    and its mean ratio to passive 0 A over them."""
+    ctrls = list(dict.fromkeys(k[0] for k in summary))
+    points = [(c, v) for c in classes for v in speeds]
+    L = ["| quantity | most often best (points won of " + str(len(points)) + ") | mean ratio "
+         "to passive 0 A: " + ", ".join(ctrls) + " |", "|---|---|---|"]
+    for q, title in JUDGED.items():
+        wins = dict.fromkeys(ctrls, 0)
+        ratio = dict.fromkeys(ctrls, 0.0)
+        for cls, v in points:
+            vals = {c: _judged(summary[(c, cls, v)])[q][0] for c in ctrls}
+            wins[min(vals, key=vals.__getitem__)] += 1
+            for c in ctrls:
+                ratio[c] += vals[c] / vals[REFERENCE_LABEL] / len(points)
+        top = sorted(wins, key=lambda c: -wins[c])
+        L.append(f"| {q} ({title}) | " + ", ".join(f"{c} {wins[c]}" for c in top if wins[c])
+                 + " | " + ", ".join(f"{ratio[c]:.3f}" for c in ctrls) + " |")
     return L
 
 
@@ -189,7 +210,8 @@ def write_report(out: Path, args: argparse.Namespace, iso: Summary, obstacle: Su
          "stroke of the axle that uses more. Lower is better in every column.", ""]
     if args.quick:
         L += ["**Quick run: smoke-test numbers, not the report's.**", ""]
-    L += ["## Who wins on ISO 8608 roads", ""]
+    L += ["## Who wins on ISO 8608 roads", "", "### Overall", "",
+          *_overall(iso, classes, speeds), ""]
     for cls in classes:
         L += [f"### Class {cls}", "", *_winners(iso, cls, speeds), ""]
     mid = speeds[len(speeds) // 2]
@@ -213,6 +235,14 @@ def write_report(out: Path, args: argparse.Namespace, iso: Summary, obstacle: Su
     L += ["## How to read this", "",
           "- Every figure is a simulation of the paper's half car with the Bouc-Wen dampers; "
           "the controllers were tuned (by the reproduction) on the bump train, not on roads.",
+          "- The comfort column is far above the CG's a_w: this light body (m_s = "
+          f"{mp.vehicle.m_s:g} kg) has its pitch mode near 5 Hz, where Wk weights most, so the "
+          "vertical acceleration above the axles, a_s -/+ L eps_s, is several times the CG's "
+          "(docs/roads.md, 'Comfort'). Read the CG column for heave alone.",
+          "- A pothole gives the same numbers as the bump of that height: the model is "
+          "odd-symmetric (linear springs and tyres, a damper force odd in stroke and velocity, "
+          "sign-symmetric laws), so the response to -z_r is the negated response to z_r (checked "
+          "to the last bit). Only `lift_off` (F_dyn < -F_stat: one sign) may differ.",
           "- A controller's 'best' is by the mean; where two are close, the tables' ± give the "
           "spread over road profiles (seeds).", ""]
     path = out / "report.md"
