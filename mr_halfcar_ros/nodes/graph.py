@@ -2,8 +2,10 @@
 a sweep through the real ROS graph (topics, QoS, parameter service), lockstep by default, and
 exiting when the program is done.
 
-The plan is controllers x phases x frequencies; each point is one plant segment (from rest, the
-controller reset at its start), segment indices run on across the whole plan. Between controller
+The plan is controllers x phases x frequencies (with --road ...: controllers x the roads of
+mr-halfcar-sweep --road, one whole-run segment each; nodes/road_params.run_roads); each point is
+one plant segment (from rest, the controller reset at its start), segment indices run on across
+the whole plan. Between controller
 configurations the controller's parameters are switched through its parameter interface
 (validated like `ros2 param set`). Results: a transmissibility table per segment from the plant's
 own running sums (the same sums as the batch engine), printed and, with --out, written as
