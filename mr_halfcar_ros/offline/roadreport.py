@@ -244,7 +244,10 @@ def write_report(out: Path, args: argparse.Namespace, iso: Summary, obstacle: Su
           "sign-symmetric laws), so the response to -z_r is the negated response to z_r (checked "
           "to the last bit). Only `lift_off` (F_dyn < -F_stat: one sign) may differ.",
           "- A controller's 'best' is by the mean; where two are close, the tables' ± give the "
-          "spread over road profiles (seeds).", ""]
+          "spread over road profiles (seeds).",
+          "- 'within spread' is an unpaired test over the seeds, which are road profiles both "
+          "controllers drive: it is conservative; a paired test (the ratio per seed, from "
+          "iso/metrics.csv) would resolve smaller differences.", ""]
     path = out / "report.md"
     path.write_text("\n".join(L))
     return path
