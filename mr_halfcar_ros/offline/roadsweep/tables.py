@@ -9,11 +9,17 @@ from pathlib import Path
 
 import numpy as np
 
+from mr_halfcar_ros.model.roadcode import AnnouncedRoad
 from mr_halfcar_ros.model.roadspec import RoadSpec
 from mr_halfcar_ros.offline.metrics.stream import METRIC_UNITS, METRICS
 
 _SUFFIX = {"m/s^2": "m_s2", "rad/s^2": "rad_s2", "m/s^1.75": "m_s1.75",
            "rad/s^1.75": "rad_s1.75", "m": "m"}
+
+# the files a road sweep writes into --out (those of an earlier run that this one does not
+# write are removed; the analysis of road bags writes the same but the PSD)
+ROAD_OUTPUTS = ("metrics.csv", "summary.csv", "comfort_vs_speed.png", "tyre_load_vs_speed.png",
+                "tradeoff.png", "psd_body_acceleration.png")
 
 
 def column(metric: str) -> str:
@@ -28,7 +34,7 @@ KEYS = ("controller", "road", "class", "speed_m_s", "seed")
 @dataclass(frozen=True)
 class MetricsRow:
     controller: str
-    road: RoadSpec
+    road: RoadSpec | AnnouncedRoad           # a sweep's spec, or a bag segment's announcement
     values: dict[str, float]
     comfort: str
     clipped: int
