@@ -160,10 +160,10 @@ def _plant_range(name: str):
     """argparse type: a finite number in the plant parameter `name`'s declared range
     (nodes/declarations.py), the bound the plant would refuse anyway, checked before any
     work."""
-    from mr_halfcar_ros.nodes.declarations import plant_table
-    spec = next(p for p in plant_table() if p.name == name)
-
     def parse(text: str) -> float:
+        # the table is read when the option is used: `--help` imports no rclpy
+        from mr_halfcar_ros.nodes.declarations import plant_table
+        spec = next(p for p in plant_table() if p.name == name)
         try:
             v = float(text)
         except ValueError:
