@@ -37,6 +37,12 @@ class StampGate:
         self.jumps = 0
         self.resyncs = 0
 
+    def forget_clock(self) -> None:
+        """A new program (the controller saw the plant restart): every stream's next sample is
+        taken as its first; the counters stay."""
+        self.started[:] = False
+        self.cand_run[:] = 0
+
     def check(self, stamps: np.ndarray, present: np.ndarray | None = None) -> np.ndarray:
         """(N,) bool: which of `stamps` (N,) int64 ns (only where `present`) are accepted; the
         accepted ones become the streams' last stamps."""
@@ -81,6 +87,10 @@ class ScalarStampGate:
         self.last = self.cand = self.cand_run = 0
         self.started = False
         self.backwards = self.jumps = self.resyncs = 0
+
+    def forget_clock(self) -> None:
+        """As StampGate.forget_clock."""
+        self.started, self.cand_run = False, 0
 
     def check(self, stamp: int) -> bool:
         if not self.started:

@@ -390,6 +390,11 @@ class ControllerNode(ManagedController, LifecycleNode):
             f"progress, and the samples stopped: a new program (the plant restarted); "
             f"starting over")
         self.last_stamp = None                      # what counted as "older" is forgotten
+        for gate in self.stamp_gates.values():      # and each topic's clock (stamp_checks.py)
+            gate.forget_clock()
+        if self.stream_in is not None:
+            for g in self.stream_in.stage.gates:
+                g.forget_clock()
         self.pending.clear()
         self.seg_starts.clear()
         self.seg_start, self.seg_index, self.seg_end = None, -1, None
