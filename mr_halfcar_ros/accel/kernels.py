@@ -2,7 +2,8 @@
 rows of N scenarios, each compiled with its helpers rebound to their compiled versions; the
 kernels just loop over scenarios. Plant: half_car_rhs, rk4_step, sample_signals (halfcar.py) with
 the damper and road formulas (road.py's bump train and track.py's sampled tracks, picked per
-scenario by roads.py). Controller: the plausibility check (safety.py), the estimator
+scenario by roads.py, evaluated once per step at all of RK4's times before the substeps).
+Controller: the plausibility check (safety.py), the estimator
 (estimator.py), the FxLMS filter and its secondary path (fxlms.py), the inverse tanh model
 (damper.py). One scenario's numbers do not depend on how many run beside it.
 
@@ -31,8 +32,8 @@ _FORMULAS = (
     (damper, ("cubic", "bouc_wen_force", "bouc_wen_hysteresis_rate", "inverse_tanh")),
     (road, ("road_inputs", "road_accelerations")),
     (track, ("as_index", "hermite_at", "track_inputs", "track_accelerations")),
-    (roads, ("wheel_inputs_one", "wheel_accelerations_one")),
-    (halfcar, ("PlantConstants", "half_car_rhs", "rk4_step", "sample_signals")),
+    (roads, ("wheel_inputs_one", "wheel_accelerations_one", "wheel_points_one")),
+    (halfcar, ("PlantConstants", "half_car_rhs", "rk4_times", "rk4_step", "sample_signals")),
     (safety, ("readings_plausible",)),
     (estimator, ("EstimatorConstants", "estimator_update", "estimates_of")),
     (fxlms, ("state_space_step", "fir_output", "fxlms_update")),
@@ -60,6 +61,13 @@ def _cache_dir() -> str:
 numba.config.CACHE_DIR = _cache_dir()  # type: ignore[attr-defined]
 _jit = numba.njit(cache=True)
 _jit_parallel = numba.njit(cache=True, parallel=True)
+# The per-scenario formulas and the row loops that call them allocate nothing: they are compiled
+# without numba's reference counting (_nrt=False). With it, every array argument, view (x[j]) and
+# tuple holding an array (the road's table) costs an atomic incref/decref pair per call, per
+# scenario: in the serial loops that was ~45 % of the plant's time (perf), and 2.5x for sample
+# (the parallel chunks escaped it: numba hands their arrays to the threads without a meminfo).
+# Callers keep their references while a leaf runs, so nothing is freed under it.
+_leaf = numba.njit(cache=True, _nrt=False)  # type: ignore[call-overload]  # (not in the stubs)
 
 # Large batches run the plant kernels in chunks of scenarios on numba's threads (NUMBA_NUM_THREADS,
 # default: one per core); each scenario's arithmetic is the same either way, so are its numbers.
@@ -82,39 +90,41 @@ def _rebind(fn, **names):
                               fn.__defaults__, fn.__closure__)
 
 
-cubic = _jit(damper.cubic)
-bouc_wen_force = _jit(damper.bouc_wen_force)
-bouc_wen_hysteresis_rate = _jit(damper.bouc_wen_hysteresis_rate)
-road_inputs = _jit(road.road_inputs)
-road_accelerations = _jit(road.road_accelerations)
+cubic = _leaf(damper.cubic)
+bouc_wen_force = _leaf(damper.bouc_wen_force)
+bouc_wen_hysteresis_rate = _leaf(damper.bouc_wen_hysteresis_rate)
+road_inputs = _leaf(road.road_inputs)
+road_accelerations = _leaf(road.road_accelerations)
 
 
-@_jit
+@_leaf
 def select(cond, a, b):
     return a if cond else b
 
 
-@_jit
+@_leaf
 def as_index(u):
     return int(u)
 
 
-hermite_at = _jit(_rebind(track.hermite_at, select=select, as_index=as_index))
-track_inputs = _jit(_rebind(track.track_inputs, hermite_at=hermite_at))
-track_accelerations = _jit(_rebind(track.track_accelerations, hermite_at=hermite_at))
-wheel_inputs = _jit(_rebind(roads.wheel_inputs_one, road_inputs=road_inputs,
+hermite_at = _leaf(_rebind(track.hermite_at, select=select, as_index=as_index))
+track_inputs = _leaf(_rebind(track.track_inputs, hermite_at=hermite_at))
+track_accelerations = _leaf(_rebind(track.track_accelerations, hermite_at=hermite_at))
+wheel_inputs = _leaf(_rebind(roads.wheel_inputs_one, road_inputs=road_inputs,
                             track_inputs=track_inputs))
-wheel_accelerations = _jit(_rebind(roads.wheel_accelerations_one,
+wheel_accelerations = _leaf(_rebind(roads.wheel_accelerations_one,
                                    road_accelerations=road_accelerations,
                                    track_accelerations=track_accelerations))
-half_car_rhs = _jit(_rebind(halfcar.half_car_rhs, bouc_wen_force=bouc_wen_force,
+wheel_points = _leaf(_rebind(roads.wheel_points_one, road_inputs=road_inputs,
+                            track_inputs=track_inputs))
+half_car_rhs = _leaf(_rebind(halfcar.half_car_rhs, bouc_wen_force=bouc_wen_force,
                             bouc_wen_hysteresis_rate=bouc_wen_hysteresis_rate))
-rk4_step = _jit(_rebind(halfcar.rk4_step, wheel_inputs=wheel_inputs, half_car_rhs=half_car_rhs))
-sample_signals = _jit(_rebind(halfcar.sample_signals, wheel_inputs=wheel_inputs,
-                              wheel_accelerations=wheel_accelerations, half_car_rhs=half_car_rhs))
+rk4_times = _leaf(halfcar.rk4_times)
+rk4_step = _leaf(_rebind(halfcar.rk4_step, half_car_rhs=half_car_rhs))
+sample_signals = _leaf(_rebind(halfcar.sample_signals, half_car_rhs=half_car_rhs))
 
 
-@_jit
+@_leaf
 def _one(road, j):
     """Scenario j's road (model/roads.py) from the rows of all scenarios."""
     kind, omega, antiphase, amplitude, row, scale, speed, wheelbase, tz, ts, dx = road
@@ -123,23 +133,32 @@ def _one(road, j):
 
 
 @_jit
-def _step_rows(out, a, b, t, dt, substeps, road, currents, polys, P):
-    """Rows a..b of `out` (the states) from t to t + dt, in place."""
-    n = out.shape[1]
-    k1, k2, k3, k4, tmp = np.empty(n), np.empty(n), np.empty(n), np.empty(n), np.empty(n)
+def _step_work(t, dt, substeps, n_state):
+    """A step's work arrays: the road's evaluation times (halfcar.rk4_times), one scenario's
+    road at those times (roads.wheel_points) and RK4's k1..k4, tmp."""
+    times = np.empty(2 * substeps + 1)
+    rk4_times(t, dt, substeps, times)
+    return times, np.empty((times.shape[0], 4)), np.empty((5, n_state))
+
+
+@_leaf
+def _step_rows(out, a, b, times, dt, substeps, road, currents, polys, P, w, k):
+    """Rows a..b of `out` (the states) from times[0] to times[0] + dt, in place; w, k: work
+    arrays (_step_work)."""
     alpha_poly = (polys[0, 0], polys[0, 1], polys[0, 2], polys[0, 3])
     c_poly = (polys[1, 0], polys[1, 1], polys[1, 2], polys[1, 3])
     for j in range(a, b):
         i_f, i_r = currents[j, 0], currents[j, 1]
-        rk4_step(out[j], t, dt, substeps, _one(road, j),
-                 cubic(i_f, alpha_poly), cubic(i_f, c_poly), cubic(i_r, alpha_poly),
-                 cubic(i_r, c_poly), P, k1, k2, k3, k4, tmp)
+        wheel_points(times, _one(road, j), w)
+        rk4_step(out[j], dt, substeps, w, cubic(i_f, alpha_poly), cubic(i_f, c_poly),
+                 cubic(i_r, alpha_poly), cubic(i_r, c_poly), P, k[0], k[1], k[2], k[3], k[4])
 
 
 @_jit
 def _step_loop(x, t, dt, substeps, road, currents, polys, P):
     out = x.copy()
-    _step_rows(out, 0, x.shape[0], t, dt, substeps, road, currents, polys, P)
+    times, w, k = _step_work(t, dt, substeps, x.shape[1])
+    _step_rows(out, 0, x.shape[0], times, dt, substeps, road, currents, polys, P, w, k)
     return out
 
 
@@ -148,7 +167,8 @@ def _step_chunks(x, t, dt, substeps, road, currents, polys, P, n_chunks):
     out = x.copy()
     for c in numba.prange(n_chunks):
         a, b = _chunk(x.shape[0], n_chunks, c)
-        _step_rows(out, a, b, t, dt, substeps, road, currents, polys, P)
+        times, w, k = _step_work(t, dt, substeps, x.shape[1])
+        _step_rows(out, a, b, times, dt, substeps, road, currents, polys, P, w, k)
     return out
 
 
@@ -162,19 +182,21 @@ def step(x, t, dt, substeps, road, currents, polys, P):
     return _step_loop(x, float(t), dt, substeps, road, currents, polys, P)
 
 
-@_jit
-def _sample_rows(x, a, b, t, road, currents, P, g, truth, clean):
-    ds = np.empty(x.shape[1])
+@_leaf
+def _sample_rows(x, a, b, t, road, currents, P, g, truth, clean, ds):
     for j in range(a, b):
-        sample_signals(x[j], t, _one(road, j), currents[j, 0], currents[j, 1], P, g, ds,
-                       truth[j], clean[j])
+        r = _one(road, j)
+        z_rf, v_rf, z_rr, v_rr = wheel_inputs(t, r)
+        a_rf, a_rr = wheel_accelerations(t, r)
+        sample_signals(x[j], z_rf, v_rf, z_rr, v_rr, a_rf, a_rr, currents[j, 0], currents[j, 1],
+                       P, g, ds, truth[j], clean[j])
 
 
 @_jit
 def _sample_loop(x, t, road, currents, P, g):
     truth = np.empty((x.shape[0], halfcar.N_TRUTH))
     clean = np.empty((x.shape[0], halfcar.N_READINGS))
-    _sample_rows(x, 0, x.shape[0], t, road, currents, P, g, truth, clean)
+    _sample_rows(x, 0, x.shape[0], t, road, currents, P, g, truth, clean, np.empty(x.shape[1]))
     return truth, clean
 
 
@@ -184,7 +206,7 @@ def _sample_chunks(x, t, road, currents, P, g, n_chunks):
     clean = np.empty((x.shape[0], halfcar.N_READINGS))
     for c in numba.prange(n_chunks):
         a, b = _chunk(x.shape[0], n_chunks, c)
-        _sample_rows(x, a, b, t, road, currents, P, g, truth, clean)
+        _sample_rows(x, a, b, t, road, currents, P, g, truth, clean, np.empty(x.shape[1]))
     return truth, clean
 
 
@@ -197,13 +219,13 @@ def sample(x, t, road, currents, P, g):
 
 
 # ------------------------------------------------------------------------------ controller
-readings_plausible = _jit(safety.readings_plausible)
-estimator_update = _jit(_rebind(estimator.estimator_update, select=select))
-estimates_of = _jit(estimator.estimates_of)
-state_space_step = _jit(fxlms.state_space_step)
-fir_output = _jit(fxlms.fir_output)
-fxlms_update = _jit(fxlms.fxlms_update)
-inverse_tanh = _jit(_rebind(damper.inverse_tanh, select=select))
+readings_plausible = _leaf(safety.readings_plausible)
+estimator_update = _leaf(_rebind(estimator.estimator_update, select=select))
+estimates_of = _leaf(estimator.estimates_of)
+state_space_step = _leaf(fxlms.state_space_step)
+fir_output = _leaf(fxlms.fir_output)
+fxlms_update = _leaf(fxlms.fxlms_update)
+inverse_tanh = _leaf(_rebind(damper.inverse_tanh, select=select))
 
 
 @_jit

@@ -13,7 +13,12 @@ from mr_halfcar_ros.model.damper import (
     bouc_wen_force,
     bouc_wen_hysteresis_rate,
 )
-from mr_halfcar_ros.model.roads import PlantRoad, wheel_accelerations, wheel_inputs
+from mr_halfcar_ros.model.roads import (
+    PlantRoad,
+    wheel_accelerations,
+    wheel_inputs,
+    wheel_points,
+)
 from mr_halfcar_ros.params import ModelParams
 from mr_halfcar_ros.signals import GroundTruth, SensorReadings
 
@@ -98,43 +103,55 @@ def half_car_rhs(s: np.ndarray, z_rf: Elem, v_rf: Elem, z_rr: Elem, v_rr: Elem, 
                - F_r) / P.t_mr
 
 
-def rk4_step(s: np.ndarray, t: float, dt: float, substeps: int, road: tuple, alpha_f: Elem,
+def rk4_times(t: float, dt: float, substeps: int, out: np.ndarray) -> None:
+    """The times at which rk4_step reads the road, into out[0 .. 2 substeps]: t, then per
+    substep j (h = dt / substeps) its midpoint t + (j + 1/2) h and its end t + (j + 1) h."""
+    h = dt / substeps
+    out[0] = t
+    for j in range(substeps):
+        out[2 * j + 1] = t + (j + 0.5) * h
+        out[2 * j + 2] = t + (j + 1) * h
+
+
+def rk4_step(s: np.ndarray, dt: float, substeps: int, w: np.ndarray, alpha_f: Elem,
              c_f: Elem, alpha_r: Elem, c_r: Elem, P: PlantConstants, k1: np.ndarray,
              k2: np.ndarray, k3: np.ndarray, k4: np.ndarray, tmp: np.ndarray) -> None:
-    """Classical RK4, `substeps` steps from t to t + dt, currents held (their Bouc-Wen
-    coefficients given), on the road tuple `road` of model/roads.py; updates s in place.
-    k1..k4, tmp are work arrays shaped like s. The element loops keep the compiled kernel free
-    of temporary arrays (4x faster there)."""
+    """Classical RK4, `substeps` steps of dt / substeps, currents held (their Bouc-Wen
+    coefficients given); updates s in place. The road is evaluated before, outside the
+    derivative: w[m] = (z_rf, v_rf, z_rr, v_rr) at the times of rk4_times (roads.wheel_points),
+    so the substeps read four numbers instead of calling the road's formula (9 times a step at
+    4 substeps). k1..k4, tmp are work arrays shaped like s. The element loops keep the compiled
+    kernel free of temporary arrays (4x faster there)."""
     h = dt / substeps
-    z_rf, v_rf, z_rr, v_rr = wheel_inputs(t, road)
     for j in range(substeps):
-        half_car_rhs(s, z_rf, v_rf, z_rr, v_rr, alpha_f, c_f, alpha_r, c_r, P, k1)
-        z_rf, v_rf, z_rr, v_rr = wheel_inputs(t + (j + 0.5) * h, road)
+        m = 2 * j
+        half_car_rhs(s, w[m, 0], w[m, 1], w[m, 2], w[m, 3], alpha_f, c_f, alpha_r, c_r, P, k1)
         for i in range(N_STATE):
             tmp[i] = s[i] + (0.5 * h) * k1[i]
-        half_car_rhs(tmp, z_rf, v_rf, z_rr, v_rr, alpha_f, c_f, alpha_r, c_r, P, k2)
+        half_car_rhs(tmp, w[m + 1, 0], w[m + 1, 1], w[m + 1, 2], w[m + 1, 3], alpha_f, c_f,
+                     alpha_r, c_r, P, k2)
         for i in range(N_STATE):
             tmp[i] = s[i] + (0.5 * h) * k2[i]
-        half_car_rhs(tmp, z_rf, v_rf, z_rr, v_rr, alpha_f, c_f, alpha_r, c_r, P, k3)
-        z_rf, v_rf, z_rr, v_rr = wheel_inputs(t + (j + 1) * h, road)
+        half_car_rhs(tmp, w[m + 1, 0], w[m + 1, 1], w[m + 1, 2], w[m + 1, 3], alpha_f, c_f,
+                     alpha_r, c_r, P, k3)
         for i in range(N_STATE):
             tmp[i] = s[i] + h * k3[i]
-        half_car_rhs(tmp, z_rf, v_rf, z_rr, v_rr, alpha_f, c_f, alpha_r, c_r, P, k4)
+        half_car_rhs(tmp, w[m + 2, 0], w[m + 2, 1], w[m + 2, 2], w[m + 2, 3], alpha_f, c_f,
+                     alpha_r, c_r, P, k4)
         for i in range(N_STATE):
             s[i] = s[i] + (h / 6.0) * (k1[i] + 2.0 * (k2[i] + k3[i]) + k4[i])
 
 
-def sample_signals(s: np.ndarray, t: float, road: tuple, i_f: Elem, i_r: Elem,
-                   P: PlantConstants, g: float, ds: np.ndarray, truth: np.ndarray,
-                   clean: np.ndarray) -> None:
-    """What a plant sample shows at state s, time t: the truth (GroundTruth field order) and the
+def sample_signals(s: np.ndarray, z_rf: Elem, v_rf: Elem, z_rr: Elem, v_rr: Elem, a_rf: Elem,
+                   a_rr: Elem, i_f: Elem, i_r: Elem, P: PlantConstants, g: float,
+                   ds: np.ndarray, truth: np.ndarray, clean: np.ndarray) -> None:
+    """What a plant sample shows at state s on the road (z, v, a under each wheel at the sample's
+    time: roads.wheel_inputs, wheel_accelerations): the truth (GroundTruth field order) and the
     sensors' noise-free readings (SensorReadings order: specific force = acceleration + g at
     the body points above the axles (eq. 2) and at the wheels, gyro w_s, strokes z_mr). The
     accelerations come from eq. 1 at s and depend on the lagged forces F* only, not on the
     current, so the Bouc-Wen coefficients passed to half_car_rhs do not matter here.
     Scalars (compiled kernel) or rows of N scenarios, like half_car_rhs."""
-    z_rf, v_rf, z_rr, v_rr = wheel_inputs(t, road)
-    a_rf, a_rr = wheel_accelerations(t, road)
     half_car_rhs(s, z_rf, v_rf, z_rr, v_rr, 0.0, 0.0, 0.0, 0.0, P, ds)
     z_s, phi, z_uf, z_ur, v_s, w_s, v_uf, v_ur = s[0], s[1], s[2], s[3], s[4], s[5], s[6], s[7]
     a_s, eps_s = ds[4], ds[5]
@@ -176,8 +193,12 @@ class HalfCarModel:
         alpha_bw, c_bw = bouc_wen_coefficients(currents, self.bw)
         s = x.T.copy()
         work = [np.empty_like(s) for _ in range(5)]
-        rk4_step(s, t, dt, substeps, road.kernel_args, alpha_bw[:, 0], c_bw[:, 0],
-                 alpha_bw[:, 1], c_bw[:, 1], self.P, *work)
+        times = np.empty(2 * substeps + 1)
+        rk4_times(t, dt, substeps, times)
+        w = np.empty((times.size, 4, x.shape[0]))
+        wheel_points(times, road.kernel_args, w)
+        rk4_step(s, dt, substeps, w, alpha_bw[:, 0], c_bw[:, 0], alpha_bw[:, 1], c_bw[:, 1],
+                 self.P, *work)
         return np.ascontiguousarray(s.T)
 
     def sample(self, x: np.ndarray, t: float, road: PlantRoad,
@@ -188,8 +209,9 @@ class HalfCarModel:
             return self._kernels[1](x, t, road.kernel_args, currents, self.P, self.g)
         n = x.shape[0]
         truth, clean = np.empty((N_TRUTH, n)), np.empty((N_READINGS, n))
-        sample_signals(x.T, t, road.kernel_args, currents[:, 0], currents[:, 1], self.P,
-                       self.g, np.empty((N_STATE, n)), truth, clean)
+        r = road.kernel_args
+        sample_signals(x.T, *wheel_inputs(t, r), *wheel_accelerations(t, r), currents[:, 0],
+                       currents[:, 1], self.P, self.g, np.empty((N_STATE, n)), truth, clean)
         return truth.T, clean.T
 
 

@@ -10,10 +10,16 @@ wheelbase). BumpTrain.kernel_args and TrackRoad.kernel_args build it.
 
 `wheel_inputs` / `wheel_accelerations` evaluate both and pick per row (the numpy path, where
 `select` is np.where); the compiled kernels use `wheel_inputs_one` / `wheel_accelerations_one`,
-which branch on a scenario's kind and evaluate only its own road."""
+which branch on a scenario's kind and evaluate only its own road.
+
+The integrator reads the road at all its evaluation times of a step at once, before the RK4
+substeps (`wheel_points`, `wheel_points_one`: one branch on the kind per scenario and step, not
+per evaluation): the derivative itself never sees the road tuple."""
 from __future__ import annotations
 
 from typing import Protocol
+
+import numpy as np
 
 from mr_halfcar_ros.elementwise import Elem, select
 from mr_halfcar_ros.model.road import road_accelerations, road_inputs
@@ -65,3 +71,24 @@ def wheel_accelerations_one(t: float, r: tuple) -> tuple[float, float]:
     if kind == KIND_BUMPS:
         return road_accelerations(t, omega, antiphase, amplitude)
     return track_accelerations(t, row, scale, speed, wheelbase, tz, ts, dx)
+
+
+def wheel_points(times: np.ndarray, r: tuple, out: np.ndarray) -> None:
+    """out[m] = (z_rf, v_rf, z_rr, v_rr) at times[m] (halfcar.rk4_times), rows of scenarios of
+    either kind: out is (len(times), 4, N)."""
+    for m in range(times.shape[0]):
+        out[m, 0], out[m, 1], out[m, 2], out[m, 3] = wheel_inputs(times[m], r)
+
+
+def wheel_points_one(times: np.ndarray, r: tuple, out: np.ndarray) -> None:
+    """wheel_points for one scenario (scalars; out is (len(times), 4)): one branch on its kind,
+    then only its own road's formula, at each time."""
+    kind, omega, antiphase, amplitude, row, scale, speed, wheelbase, tz, ts, dx = r
+    if kind == KIND_BUMPS:
+        for m in range(times.shape[0]):
+            out[m, 0], out[m, 1], out[m, 2], out[m, 3] = road_inputs(times[m], omega, antiphase,
+                                                                     amplitude)
+    else:
+        for m in range(times.shape[0]):
+            out[m, 0], out[m, 1], out[m, 2], out[m, 3] = track_inputs(
+                times[m], row, scale, speed, wheelbase, tz, ts, dx)

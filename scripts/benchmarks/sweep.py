@@ -15,6 +15,8 @@ side.
    --ivp-scenarios frequencies spread over 1-10 Hz in both phases; the same scenarios through
    run_batch; the largest relative T difference; the speed ratio per scenario against the
    full sweep's run_batch time per scenario measured above.
+Each full sweep is followed by the same sweep on one numba thread (NUMBA_NUM_THREADS=1), so that
+the threads speed-up (median over the pairs) is measured side by side under the same load.
 """
 import argparse
 import os
@@ -43,7 +45,7 @@ def ivp_passive(mp, f_hz, antiphase, dwell, eval_window, rtol, compiled=True):
         plant_constants,
         sample_signals,
     )
-    from mr_halfcar_ros.model.road import road_inputs
+    from mr_halfcar_ros.model.road import road_accelerations, road_inputs
     from mr_halfcar_ros.offline.evaluation import SIGNALS, transmissibilities_from_sums
     from mr_halfcar_ros.signals import GroundTruth
 
@@ -72,7 +74,8 @@ def ivp_passive(mp, f_hz, antiphase, dwell, eval_window, rtol, compiled=True):
         raise RuntimeError(sol.message)
     m = t_eval.size
     truth, clean = np.empty((N_TRUTH, m)), np.empty((N_READINGS, m))
-    sample_signals(sol.y, t_eval, omega, anti, amp, 0.0, 0.0, P, mp.vehicle.g,
+    sample_signals(sol.y, *road_inputs(t_eval, omega, anti, amp),
+                   *road_accelerations(t_eval, omega, anti, amp), 0.0, 0.0, P, mp.vehicle.g,
                    np.empty((N_STATE, m)), truth, clean)
     names = GroundTruth.names()
     sums = {s: np.array([np.sum(np.square(truth[names.index(s)]))]) for s in SIGNALS}
@@ -88,7 +91,7 @@ def main():
     args = ap.parse_args()
     print(f'# bench_sweep: {benchlib.machine()}', flush=True)
 
-    runs = []
+    runs, singles = [], []
     with tempfile.TemporaryDirectory() as tmp:
         # untimed: compiles the kernels once if this checkout's numba cache is cold (364
         # scenarios: the chunked parallel plant kernels too)
@@ -103,10 +106,13 @@ def main():
                   f'({r["rate"]:.0f} scenario-s per wall-s), '
                   f'process {r["process_wall_s"]:.2f} s, peak RSS {r["peak_rss_mb"]:.0f} MB',
                   flush=True)
-        # side by side: the plant kernels on one thread (NUMBA_NUM_THREADS=1)
-        single = benchlib.run_sweep_cli([], os.path.join(tmp, 'single'),
-                                       NUMBA_NUM_THREADS='1')
-        print(f'sweep, one numba thread: run_batch {single["batch_wall_s"]:.2f} s', flush=True)
+            # side by side, alternating: the kernels on one thread (NUMBA_NUM_THREADS=1)
+            singles.append(benchlib.run_sweep_cli([], os.path.join(tmp, f'single{i}'),
+                                                  NUMBA_NUM_THREADS='1'))
+            print(f'sweep run {i + 1}, one numba thread: run_batch '
+                  f'{singles[-1]["batch_wall_s"]:.2f} s (load average '
+                  f'{" ".join(f"{x:.2f}" for x in os.getloadavg())})', flush=True)
+    single = {'batch_wall_s': benchlib.median([r['batch_wall_s'] for r in singles])}
     med = lambda k: benchlib.median([r[k] for r in runs])
     n = runs[0]['n']
     per_scn_batch = med('batch_wall_s') / n
