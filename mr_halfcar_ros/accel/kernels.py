@@ -126,7 +126,9 @@ sample_signals = _leaf(_rebind(halfcar.sample_signals, half_car_rhs=half_car_rhs
 
 @_leaf
 def _one(road, j):
-    """Scenario j's road (model/roads.py) from the rows of all scenarios."""
+    """Scenario j's road (model/roads.py) from the rows of all scenarios. A leaf returning
+    arrays without a reference: call it from leaves (or Python) only, never from a function
+    with reference counting, which would release references it was never given."""
     kind, omega, antiphase, amplitude, row, scale, speed, wheelbase, tz, ts, dx = road
     return (kind[j], omega[j], antiphase[j], amplitude, row[j], scale[j], speed[j], wheelbase,
             tz, ts, dx)
