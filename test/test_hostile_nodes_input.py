@@ -44,9 +44,10 @@ def _semantic_junk(key):
     nan = [math.nan] * c.n
     out.append(c.encode(5_000_000, nan))                     # NaN everywhere
     if key == "segment":                                     # out of order / implausible
-        out += [c.encode(1, [0.0, 2.0, 0.0, 0.3, -1.0, 0.5]),
-                c.encode(2, [0.5, 2.0, 0.0, 0.3, 1.0, 0.5]),
-                c.encode(3, [1e300, 2.0, 0.0, 0.3, 1.0, 0.5])]
+        road = [0.0] * (c.n - 6)                             # the bump train's road fields
+        out += [c.encode(1, [0.0, 2.0, 0.0, 0.3, -1.0, 0.5, *road]),
+                c.encode(2, [0.5, 2.0, 0.0, 0.3, 1.0, 0.5, *road]),
+                c.encode(3, [1e300, 2.0, 0.0, 0.3, 1.0, 0.5, *road])]
     if key == "segment_ack":
         out.append(c.encode(0, [0.5]))
     if key == "current_cmd":

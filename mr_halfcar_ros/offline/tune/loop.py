@@ -70,9 +70,15 @@ def _running(study: optuna.Study) -> set[int]:
 def reclaim(study: optuna.Study, spec: TuneSpec, say: bool = False) -> list[int]:
     """Wait until none of the trials RUNNING now is: each either finishes (its process is alive
     and tells it) or goes stale and is failed and queued again; at most spec.grace + 2
-    heartbeats (a trial without heartbeats, e.g. from a run before heartbeats, never goes
-    stale). Returns the numbers of the trials failed as stale."""
+    heartbeats. Optuna never fails a RUNNING trial without a heartbeat: one whose process was
+    killed between asking it and its first heartbeat (a batch asks several) would stay RUNNING
+    for ever. So each RUNNING trial gets one heartbeat here: a live process beats on (nothing
+    changes), a dead one's trial goes stale after `grace` like the others. Returns the numbers
+    of the trials failed as stale."""
     waiting = _running(study)
+    if waiting and _beats(study):
+        for t in study.get_trials(deepcopy=False, states=(TrialState.RUNNING,)):
+            study._storage.record_heartbeat(t._trial_id)  # type: ignore[attr-defined]
     if waiting and say:
         print(f"study {study.study_name!r}: trial(s) {', '.join(map(str, sorted(waiting)))} "
               f"RUNNING: waiting up to {spec.grace + 2 * spec.heartbeat} s for them to finish "
