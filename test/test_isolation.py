@@ -55,7 +55,9 @@ def test_node_processes_default_to_localhost(monkeypatch):
 def test_scripts_set_discovery_range_and_domain():
     main = (ROOT / "scripts" / "main").read_text()
     assert 'ROS_AUTOMATIC_DISCOVERY_RANGE="${ROS_AUTOMATIC_DISCOVERY_RANGE:-LOCALHOST}"' in main
-    assert 'ROS_DOMAIN_ID="${ROS_DOMAIN_ID:-' in main
+    # no domain id of its own: mr-halfcar-run's locked automatic id applies (a PID-derived id
+    # could meet another run's; test_concurrent_runs_get_different_automatic_domain_ids)
+    assert "ROS_DOMAIN_ID=" not in main
     test = (ROOT / "scripts" / "test").read_text()
     assert 'ROS_AUTOMATIC_DISCOVERY_RANGE="${ROS_AUTOMATIC_DISCOVERY_RANGE:-LOCALHOST}"' in test
     conftest = (ROOT / "test" / "conftest.py").read_text()
