@@ -20,8 +20,16 @@ import os
 import types
 from pathlib import Path
 
-import numba
-import numpy as np
+# numba's OpenMP threads: idle threads sleep instead of spinning (unless the user chose). With
+# GNU OpenMP's default, the spinning threads of every short parallel region take the CPU the
+# working thread needs as soon as another process is busy on the machine: a 370-scenario sweep
+# took 66 s on 2 threads against 7.6 s on one with one other CPU-bound process beside it, and
+# 6.7 s with passive waiting (BENCHMARKS.md). Read by libgomp when numba first loads its
+# OpenMP pool, which is after this import.
+os.environ.setdefault("OMP_WAIT_POLICY", "passive")
+
+import numba  # noqa: E402
+import numpy as np  # noqa: E402
 
 from mr_halfcar_ros.control import estimator, fxlms, safety
 from mr_halfcar_ros.model import damper, halfcar, road, roads, track
