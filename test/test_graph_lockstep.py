@@ -10,6 +10,7 @@ import pytest
 from helpers import console, env
 
 from mr_halfcar_ros.nodes import graph as run_graph
+from mr_halfcar_ros.nodes.run_plan import build_configs
 from mr_halfcar_ros.offline.batch import Scenario, run_batch
 from mr_halfcar_ros.params import load_model_params
 
@@ -59,7 +60,7 @@ def test_lockstep_ideal_sensing_cli_outputs(tmp_path):
     assert (tmp_path / "res" / "indices.csv").is_file()
     data = json.loads((tmp_path / "r.json").read_text())
     out = {"segments": data["segments"],
-           "configs": run_graph.build_configs(["passive_0A", "skyhook"], {}, True)}
+           "configs": build_configs(["passive_0A", "skyhook"], {}, True)}
     _assert_same(out, _batch_T(out, 0.6, 0.3))
 
 

@@ -14,7 +14,7 @@ import yaml
 from optuna.storages import RetryHeartbeatStaleTrialCallback
 from optuna.trial import TrialState
 
-from mr_halfcar_ros.nodes.graph import controller_values
+from mr_halfcar_ros.nodes.run_plan import controller_values
 from mr_halfcar_ros.offline.tune import main
 from mr_halfcar_ros.offline.tune.evaluate import BatchEvaluator
 from mr_halfcar_ros.offline.tune.space import tunable
