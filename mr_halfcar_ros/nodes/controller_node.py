@@ -47,6 +47,8 @@ the stamp of the sample they were computed from.
 - A managed (lifecycle) node: the endpoints below are made on `configure`; inactive answers with
   the fail-safe current, active with the law; an exception escaping a callback deactivates it.
   `autostart` (default true) configures and activates it at start (nodes/lifecycle*.py).
+This module: the endpoints, the inputs, the control path; functions of the node in nodes/:
+controller_params (parameters), controller_segments, controller_faults, controller_status.
 """
 from __future__ import annotations
 
@@ -58,17 +60,27 @@ from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
 from rclpy.clock import Clock, ClockType
 from rclpy.lifecycle import LifecycleNode
 
-from mr_halfcar_ros.accel.backend import kernels_for, make_runtime, warm_up
+from mr_halfcar_ros.accel.backend import make_runtime, warm_up
 from mr_halfcar_ros.contract import SENSOR_TOPICS
 from mr_halfcar_ros.control import registry
-from mr_halfcar_ros.nodes import declarations, health, parameters, process, qos, segments
+from mr_halfcar_ros.nodes import (
+    controller_faults,
+    controller_params,
+    controller_segments,
+    declarations,
+    health,
+    parameters,
+    process,
+    qos,
+    segments,
+)
 from mr_halfcar_ros.nodes.codec import SensorCodec, codec, truth_from_row
 from mr_halfcar_ros.nodes.controller_status import controller_status
 from mr_halfcar_ros.nodes.diagnostics import PeriodStats, Stats, diagnostic_array
 from mr_halfcar_ros.nodes.endpoints import publisher, ros_name, subscription
 from mr_halfcar_ros.nodes.guard import InvalidInput
 from mr_halfcar_ros.nodes.lifecycle_node import ManagedController
-from mr_halfcar_ros.nodes.stamp_checks import retune, stamp_gate
+from mr_halfcar_ros.nodes.stamp_checks import stamp_gate
 from mr_halfcar_ros.nodes.stream_input import attach as attach_streams
 from mr_halfcar_ros.nodes.watchdog import SensorWatchdog
 from mr_halfcar_ros.params import (
@@ -81,7 +93,6 @@ from mr_halfcar_ros.params import (
 from mr_halfcar_ros.signals import Estimates, GroundTruth
 
 NODE_NAME = "controller"
-ACK_REPEAT_NS = 100_000_000      # a segment acknowledgement is repeated every 0.1 s until used
 
 
 def controller_descriptors() -> dict[str, ParameterDescriptor]:
@@ -96,7 +107,7 @@ class ControllerNode(ManagedController, LifecycleNode):
                  node_name: str = NODE_NAME) -> None:
         super().__init__(node_name, context=context, parameter_overrides=parameter_overrides,
                          cli_args=cli_args)
-        self.table = declarations.controller_table() + self._start_law_table()
+        self.table = declarations.controller_table() + controller_params.start_law_table(self)
         parameters.declare(self, self.table,
                            known_elsewhere=declarations.known_to_others("controller"))
         self.law_defaults = {p.name: p.default for p in self.table if "." in p.name}
@@ -227,72 +238,11 @@ class ControllerNode(ManagedController, LifecycleNode):
         return self.watch.blind
 
     # ------------------------------------------------------------------ parameters
-    def _start_law_table(self) -> tuple:
-        """The own parameters of a `module:Class` law named at start (the registered laws' are
-        in the declaration table); a name that does not load: ValueError, one line."""
-        given = self._parameter_overrides.get("algorithm")
-        name = given.value if given is not None else None
-        for problem in registry.law_specs()[1]:
-            self.get_logger().warning(f"an installed controller does not load: {problem}")
-        if not isinstance(name, str) or ":" not in name:
-            return ()
-        try:
-            cls, prefix, _ = registry.resolve(name)
-        except ParameterError as exc:
-            raise ValueError(str(exc)) from None
-        return declarations.law_table({prefix: cls.parameters})
-
     def _validate(self, params) -> SetParametersResult:
-        changes, other = {}, {}
-        for p in params:
-            own = p.name in self.cp.__dataclass_fields__ or p.name in self.law_defaults
-            (changes if own else other)[p.name] = p.value
-        reasons = parameters.problems(self.table, {**changes, **other})
-        if reasons:
-            return SetParametersResult(successful=False, reason="; ".join(reasons))
-        if "trigger" in other and other["trigger"] != self.trigger:
-            return SetParametersResult(successful=False, reason="trigger can only be set at "
-                                       "start-up (allowed: sample, timer)")
-        if changes:
-            try:
-                cp = self.cp.replace(**changes)
-                registry.check(cp)
-                # can it be built? (e.g. a Riccati solution must exist)
-                registry.make_controller(cp, self.mp, 1, kernels=kernels_for())
-            except ParameterError as exc:
-                return SetParametersResult(successful=False, reason=str(exc))
-            except Exception as exc:         # numerical, or a foreign law's constructor
-                return SetParametersResult(successful=False,
-                                           reason=f"controller cannot be built with these "
-                                                  f"values: {exc}")
-            self._pending_cp = cp
-        return SetParametersResult(successful=True)
+        return controller_params.validate(self, params)     # nodes/controller_params.py
 
     def _apply(self, params) -> None:
-        if self._pending_cp is not None:
-            old = self.cp
-            self.cp = self._pending_cp
-            self._pending_cp = None
-            self.runtime.set_params(self.cp)            # effective at the next control instant
-            late = declarations.undeclared_law_params(self.cp.algorithm, self.table)
-            if late:                                    # a module:Class law named just now
-                self.table += late
-                self.law_defaults.update({p.name: p.default for p in late})
-                parameters.declare_late(self, late)     # validated by _validate, applied here
-            before = old.flat()
-            changed = {k: v for k, v in self.cp.flat().items() if before.get(k) != v}
-            if changed:
-                self.get_logger().info("parameters: " + ", ".join(
-                    f"{k} = {v}" for k, v in changed.items()))
-        for p in params:
-            if p.name == "reset_on_segment":
-                self.reset_on_segment = bool(p.value)
-            self.health.update(p.name, p.value)
-            if p.name == "clock_timeout":
-                self.watch.clock_timeout_ns = int(p.value * 1e9)
-        self.watch.sensor_timeout_ns = int(self.cp.sensor_timeout * 1e9)
-        retune(self)
-        self.publish_run_params()
+        controller_params.apply(self, params)
 
     def publish_run_params(self) -> None:
         self.pub_params.publish(parameters.run_params_msg(self))
@@ -343,89 +293,13 @@ class ControllerNode(ManagedController, LifecycleNode):
         self._process(stamp, None, truth_from_row(values), time.monotonic_ns())
 
     def _on_segment(self, data: bytes) -> None:
-        """An announcement (nodes/segments.py): junk is dropped and counted, never raised."""
-        try:
-            a = segments.parse(*self.seg_codec.decode(data))
-        except Exception as exc:                    # a foreign publisher's junk: drop, count
-            self.n_invalid_msgs += 1
-            self.invalid_input.count("segment", exc)
-            return
-        stamp, index = a.stamp, a.index
-        meaning = segments.classify(a, last_stamp=self.last_stamp, seg_start=self.seg_start,
-                                    seg_index=self.seg_index,
-                                    armed=(stamp, index) in self.seg_starts)
-        M = segments.Meaning
-        if meaning is M.NEW_PROGRAM:
-            # the plant restarted, or a foreign publisher's stray announcement: taken as a new
-            # program only once the samples of the present one have stopped (_ack_pending)
-            self._new_program = a
-            return
-        self.seg_dwell_ns[stamp] = a.dwell_ns
-        if meaning is M.ARM:
-            # armed also without reset_on_segment: the segment start fixes the control instants
-            self.seg_starts.append((stamp, index))
-            self.seg_starts.sort()
-        elif meaning in (M.JOIN, M.LATE):           # in progress: adopt its start and end
-            if meaning is M.LATE and self.reset_on_segment:
-                self.n_late_segments += 1
-                self.get_logger().warning(
-                    f"segment {index} announced after its start (t = {stamp * 1e-9:.3f} s) was "
-                    f"already processed: not reset")
-            elif meaning is M.JOIN:
-                self.get_logger().info(f"joined segment {index} in progress (started at "
-                                       f"t = {stamp * 1e-9:.3f} s)")
-            self.seg_start, self.seg_index = stamp, index
-            self.seg_end = stamp + a.dwell_ns
-        if (stamp, index) not in self.acked:        # a latched repeat is acknowledged once
-            self.acked.add((stamp, index))
-            self.unacked.append((stamp, index))
-        self._ack_pending()
+        controller_segments.on_segment(self, data)          # nodes/controller_segments.py
 
     def _inputs_matched(self) -> bool:
         return all(s.get_publisher_count() > 0 for s in self.inputs)
 
-    def _start_new_program(self, a: segments.Announcement) -> None:
-        self.get_logger().warning(
-            f"segment {a.index} starts at t = {a.stamp * 1e-9:.3f} s, before the segment in "
-            f"progress, and the samples stopped: a new program (the plant restarted); "
-            f"starting over")
-        self.last_stamp = None                      # what counted as "older" is forgotten
-        for gate in self.stamp_gates.values():      # and each topic's clock (stamp_checks.py)
-            gate.forget_clock()
-        if self.stream_in is not None:
-            for g in self.stream_in.stage.gates:
-                g.forget_clock()
-        self.pending.clear()
-        self.seg_starts.clear()
-        self.seg_start, self.seg_index, self.seg_end = None, -1, None
-        self.acked.clear()
-        self.unacked.clear()
-        self.n_new_programs += 1
-        self.seg_dwell_ns[a.stamp] = a.dwell_ns
-        self.seg_starts.append((a.stamp, a.index))  # the runtime resets at its first sample
-        self.acked.add((a.stamp, a.index))
-        self.unacked.append((a.stamp, a.index))
-
     def _ack_pending(self) -> None:
-        # a new program is taken once the present one's samples have stopped (the dead plant's
-        # last samples may still be queued); while they go on it waits (a stray announcement
-        # changes nothing in the running program)
-        if (self._new_program is not None
-                and time.monotonic_ns() - self.watch.last_wall > self.watch.sensor_timeout_ns):
-            a, self._new_program = self._new_program, None
-            self._start_new_program(a)
-        if self.unacked and self._inputs_matched():
-            for stamp, index in self.unacked:
-                self.pub_ack.publish(self.ack_codec.encode(stamp, [float(index)]))
-            self.unacked.clear()
-            self._last_ack_wall = time.monotonic_ns()
-        elif (self.seg_starts and self.seg_starts[0] in self.acked
-              and time.monotonic_ns() - self._last_ack_wall > ACK_REPEAT_NS):
-            # the next segment's first sample has not come: its acknowledgement again (a lost
-            # or late-repaired one kept a lockstep plant waiting for its whole timeout)
-            stamp, index = self.seg_starts[0]
-            self.pub_ack.publish(self.ack_codec.encode(stamp, [float(index)]))
-            self._last_ack_wall = time.monotonic_ns()
+        controller_segments.ack_pending(self)
 
     # ------------------------------------------------------------------ one sample
     def _process(self, stamp: int, row, truth: GroundTruth | None, arrived: int) -> None:
@@ -437,7 +311,7 @@ class ControllerNode(ManagedController, LifecycleNode):
         now_wall = time.monotonic_ns()
         self.sample_stats.tick(now_wall)
         if self.watch.sample(stamp, now_wall):
-            self._recover(now_wall)
+            controller_faults.recover(self, now_wall)
         if self.watch.blind:                     # no /clock: the fail-safe current stays
             return
         starts = self.seg_starts
@@ -468,42 +342,9 @@ class ControllerNode(ManagedController, LifecycleNode):
                                       f"{self.cp.fxlms_weight_limit:g}): reset to zero "
                                       f"({self._resets_logged} resets so far)")
 
-    # ------------------------------------------------------------------ sensor watchdog
+    # ------------------------------------------------------------------ faults
     def _sensor_watchdog(self) -> None:
-        became, ended = self.watch.check(time.monotonic_ns(), self.get_clock().now().nanoseconds
-                                         if self.use_sim else None)
-        if ended is not None:
-            self._recover(0)
-        if became is not None:
-            # the last announced segment is over (and the next, if armed, yet to come): the
-            # plant's program ended or pauses, not a sensor fault (fail-safe current, no ERROR)
-            self.program_ended = (self.seg_end is not None and self.last_stamp is not None
-                                  and self.last_stamp + self.dt_ns >= self.seg_end)
-            if self.program_ended:
-                self.get_logger().info(f"the plant's program ended: idle at the fail-safe "
-                                       f"current {self.cp.failsafe_current:g} A")
-            else:
-                self.n_sensor_timeouts += 1
-                self.get_logger().error(
-                    f"{became} for {self._timeout_text()}: commanding the fail-safe current "
-                    f"{self.cp.failsafe_current:g} A until data returns")
-            self.publish_diagnostics()
-        if not self.watch.blind:
-            return
-        i = float(self.cp.failsafe_current)
-        self.pub_cmd.publish(self.cmd_codec.encode(self.get_clock().now().nanoseconds, [i, i]))
-        self.n_failsafe_cmds += 1
-
-    def _timeout_text(self) -> str:
-        if self.watch.reason == "no /clock":
-            return f"{self.watch.clock_timeout_ns * 1e-9:g} s (wall, use_sim_time)"
-        return f"{self.cp.sensor_timeout:g} s" + (" (sim time)" if self.use_sim else "")
-
-    def _recover(self, now: int) -> None:
-        self.program_ended = False
-        self.runtime.estimator.reset()            # stale state: restart from the fresh samples
-        self.get_logger().info("sensor data is back: estimator restarted, control resumed")
-        self.publish_diagnostics()
+        controller_faults.sensor_watchdog(self)             # nodes/controller_faults.py
 
     def _on_timer(self) -> None:
         if self.latest_stamp is None or self.latest_stamp == self.last_cmd_stamp:
@@ -517,28 +358,7 @@ class ControllerNode(ManagedController, LifecycleNode):
         self._watch_law()
 
     def _watch_law(self) -> None:
-        """A law that raised: its traceback logged once per failure episode and ERROR on
-        /diagnostics (the runtime commanded the fail-safe current); its recovery logged too.
-        Calls longer than the control period: WARN on /diagnostics."""
-        rt = self.runtime
-        if rt.law_failures != self._law_failures_seen:
-            first = self._law_failures_seen == 0 or not self._law_failing
-            self._law_failures_seen = rt.law_failures
-            if first and rt.law_error is not None:
-                self._law_failing = True
-                self.get_logger().error(
-                    f"control law {self.cp.algorithm!r} raised: commanding the fail-safe "
-                    f"current {self.cp.failsafe_current:g} A until it works again\n"
-                    f"{rt.law_error.rstrip()}")
-                self.publish_diagnostics()
-        if self._law_failing and rt.law_error is None:
-            self._law_failing = False
-            self.get_logger().info(f"control law {self.cp.algorithm!r} works again "
-                                   f"({rt.law_failures} failed calls so far)")
-            self.publish_diagnostics()
-        if (rt.slow_calls != self._slow_reported and not self.use_sim
-                and time.monotonic_ns() - self._last_diag_wall > 200_000_000):
-            self.publish_diagnostics()            # at once, at most 5/s
+        controller_faults.watch_law(self)
 
     def _publish_cmd(self, stamp: int, out: np.ndarray, arrived: int) -> None:
         cur = self.lifecycle.gate(out[0], self.cp.failsafe_current)    # inactive: fail-safe

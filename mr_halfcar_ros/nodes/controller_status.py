@@ -5,6 +5,7 @@ from __future__ import annotations
 
 from typing import Any
 
+from mr_halfcar_ros.nodes.controller_faults import timeout_text
 from mr_halfcar_ros.nodes.diagnostics import latency_summary
 
 
@@ -72,7 +73,7 @@ def controller_status(node, now: int) -> tuple[int, str, dict[str, Any]]:
         level, msg = 0, f"program ended: idle at the fail-safe current {n.cp.failsafe_current:g} A"
     elif blind or n.runtime.blind.any():
         level, msg = 2, (f"{n.watch.reason or 'no plausible sensor data'} for more than "
-                         f"{n._timeout_text()}: fail-safe current {n.cp.failsafe_current:g} A")
+                         f"{timeout_text(n)}: fail-safe current {n.cp.failsafe_current:g} A")
     elif n._law_failing:
         last = (n.runtime.law_error or "").rstrip().splitlines()[-1:] or [""]
         level, msg = 2, (f"control law {n.cp.algorithm!r} raised ({last[0]}): fail-safe "

@@ -23,6 +23,7 @@ import numpy as np
 
 from mr_halfcar_ros.control.input_stage import InputStage
 from mr_halfcar_ros.model.streams import StreamMessage
+from mr_halfcar_ros.nodes import controller_faults
 from mr_halfcar_ros.nodes.codec import SensorCodec, codec
 from mr_halfcar_ros.nodes.endpoints import ros_name, subscription
 from mr_halfcar_ros.params import STREAM_NAMES
@@ -113,7 +114,7 @@ class StreamInput:
         now_wall = time.monotonic_ns()
         n.sample_stats.tick(now_wall)
         if n.watch.sample(stamp, now_wall):
-            n._recover(now_wall)
+            controller_faults.recover(n, now_wall)
         if n.watch.blind:
             return
         starts = n.seg_starts
