@@ -26,6 +26,8 @@ Modes (`mode`, read-only; the scheduling itself is `nodes.scheduler`, this node 
 
 Stamps: every message of sample k carries header.stamp = segment start + k*dt (lockstep: exactly
 the sim time; realtime: the wall-clock schedule).
+This module: the endpoints, the scheduler's events and the samples; functions of the node in
+nodes/: plant_params (parameters, program), plant_segments (start, result), plant_status.
 """
 from __future__ import annotations
 
@@ -40,12 +42,21 @@ from rclpy.node import Node
 from mr_halfcar_ros.accel.backend import backend_name, kernels_for, make_plant
 from mr_halfcar_ros.contract import SENSOR_TOPICS
 from mr_halfcar_ros.model.road import BumpTrain
-from mr_halfcar_ros.model.roadspec import check_duration, track_road
-from mr_halfcar_ros.nodes import declarations, health, parameters, process, qos, road_params
+from mr_halfcar_ros.nodes import (
+    declarations,
+    health,
+    parameters,
+    plant_params,
+    plant_segments,
+    process,
+    qos,
+    road_params,
+)
 from mr_halfcar_ros.nodes.codec import SensorCodec, clock_cdr, codec
-from mr_halfcar_ros.nodes.diagnostics import PeriodStats, Stats, diagnostic_array, latency_summary
+from mr_halfcar_ros.nodes.diagnostics import PeriodStats, Stats, diagnostic_array
 from mr_halfcar_ros.nodes.endpoints import publisher, ros_name, subscription
 from mr_halfcar_ros.nodes.guard import InvalidInput, InvalidMessage, finite
+from mr_halfcar_ros.nodes.plant_status import plant_status
 from mr_halfcar_ros.nodes.program import Segment, make_program, realtime_backend_refusal
 from mr_halfcar_ros.nodes.scheduler import (
     Action,
@@ -56,9 +67,12 @@ from mr_halfcar_ros.nodes.scheduler import (
     State,
 )
 from mr_halfcar_ros.nodes.stream_output import StreamOutput, sync_ones
-from mr_halfcar_ros.offline.evaluation import SIGNALS, transmissibilities_from_sums
+from mr_halfcar_ros.offline.evaluation import SIGNALS
 from mr_halfcar_ros.params import load_model_params
 from mr_halfcar_ros.signals import GroundTruth
+
+# make_program, Segment: the program a caller hands to PlantNode.begin (nodes/program.py)
+__all__ = ["NODE_NAME", "PlantNode", "Segment", "main", "make_program", "realtime_backend_refusal"]
 
 NODE_NAME = "plant"
 # the wall clock of the node's timers (ROS steady time is CLOCK_MONOTONIC); read directly, it
@@ -108,7 +122,8 @@ class PlantNode(Node):
                       RealtimeScheduler(self.dt_ns, self.ce, max_catchup=p["max_catchup"],
                                         lead_periods=10, **kw))
         self._handlers = {Do.PUBLISH: self._publish_sample, Do.ADVANCE: self._advance,
-                          Do.ANNOUNCE: self._announce, Do.END_SEGMENT: self._end_segment,
+                          Do.ANNOUNCE: lambda a: plant_segments.announce(self, a),
+                          Do.END_SEGMENT: lambda a: plant_segments.end_segment(self, a),
                           Do.FALLBACK: self._on_fallback, Do.KICK: lambda a: self._kick(),
                           Do.FINISH: lambda a: self._finish(),
                           Do.INFO: lambda a: self.get_logger().info(a.text),
@@ -199,43 +214,16 @@ class PlantNode(Node):
 
     # ------------------------------------------------------------------ parameters
     def _validate(self, params) -> SetParametersResult:
-        values = {p.name: p.value for p in params}
-        reasons = parameters.problems(self.table, values)
-        if not reasons:
-            dwell = values.get("dwell", self.get_parameter("dwell").value)
-            ev = values.get("eval_window", self.get_parameter("eval_window").value)
-            if not 0 < ev <= dwell:
-                reasons.append(f"eval_window = {ev} must be in (0, dwell = {dwell}]")
-            reasons += road_params.road_problems(lambda n: self.get_parameter(n).value, values,
-                                                 self.wheelbase, float(dwell))
-        return SetParametersResult(successful=not reasons, reason="; ".join(reasons))
+        return plant_params.validate(self, params)          # nodes/plant_params.py
 
     def _apply(self, params) -> None:
-        for p in params:
-            if p.name == "command_timeout":
-                self.sched.command_timeout_ns = int(float(p.value) * 1e9)
-            elif p.name == "fallback":
-                self.sched.fallback = p.value
-            elif p.name == "max_catchup" and not self.lockstep:
-                self.sched.max_catchup = int(p.value)
-            self.health.update(p.name, p.value)
-        self.publish_run_params()
+        plant_params.apply(self, params)
 
     def publish_run_params(self) -> None:
         self.pub_params.publish(parameters.run_params_msg(self))
 
     def program_from_parameters(self) -> list[Segment]:
-        g = lambda n: self.get_parameter(n).value
-        dwell, ev = float(g("dwell")), float(g("eval_window"))
-        if not 0 < ev <= dwell:
-            raise ValueError(f"eval_window = {ev} must be in (0, dwell = {dwell}]")
-        for reason in parameters.problems(self.table, {"frequencies": g("frequencies")}):
-            raise ValueError(reason)
-        road = road_params.road_spec(g)
-        if road is not None:
-            check_duration(road, dwell, self.wheelbase)
-        return make_program(list(g("frequencies")), g("phase"), dwell, ev, float(g("amplitude")),
-                            road=road)
+        return plant_params.program_from_parameters(self)
 
     # ------------------------------------------------------------------ program control
     def begin(self, program: list[Segment] | None = None) -> None:
@@ -318,41 +306,6 @@ class PlantNode(Node):
         self._do(self.sched.command(stamp) if self.lockstep else self.sched.command())
 
     # ------------------------------------------------------------------ actions
-    def _announce(self, a: Action) -> None:
-        """Segment a.segment from rest; announce it."""
-        seg = self.program[a.segment]
-        if self.on_segment_start is not None:
-            self.on_segment_start(seg)
-        # from rest; the sensor noise stream restarts too (stream 0 = batch Scenario's default
-        # seed: every segment, and so every controller, meets the same noise)
-        # the `road` parameter drives every segment of a program that does not name its own
-        road = seg.road if seg.road is not None else road_params.road_spec(
-            lambda n: self.get_parameter(n).value)
-        self.seg_road = road
-        self.sim.reset(BumpTrain([seg.frequency_hz], [seg.antiphase], seg.amplitude)
-                       if road is None else track_road([road], seg.dwell, self.wheelbase))
-        self.seg_clipped0 = int(self.sim.clipped.sum())
-        self.k_eval = self._n_samples(seg.dwell) - self._n_samples(seg.eval_window)
-        self.sums = {name: np.zeros(1) for name in SIGNALS}
-        self.pub_segment.publish(self.seg_codec.encode(a.stamp,
-                                                       road_params.segment_vector(seg, road)))
-        self.published["segment"] += 1
-        self.get_logger().info(f"segment {seg.index}: {road_params.segment_text(seg, road)}, "
-                               f"{seg.dwell:g} s, starts at {a.stamp * 1e-9:.3f} s")
-
-    def _end_segment(self, a: Action) -> None:
-        seg = self.program[a.segment]
-        T = transmissibilities_from_sums(self.sums)
-        res = {"index": seg.index, "frequency_hz": seg.frequency_hz, "phase": seg.phase,
-               **{k: float(v[0]) for k, v in T.items()},
-               "clipped": int(self.sim.clipped.sum()) - self.seg_clipped0, "seed": 0}
-        if self.seg_road is not None:
-            res |= {"road": self.seg_road.kind, "road_class": self.seg_road.road_class,
-                    "speed": self.seg_road.speed, "road_seed": self.seg_road.seed}
-        self.results.append(res)
-        self.get_logger().debug(f"segment {seg.index} done: " + ", ".join(
-            f"{k} {res[k]:.4g}" for k in T))
-
     def _publish_sample(self, a: Action) -> None:
         readings, truth = self.sim.sample_arrays()       # (1, 7), (1, 24) in the records' order
         stamp = a.stamp
@@ -415,45 +368,12 @@ class PlantNode(Node):
 
     # ------------------------------------------------------------------ diagnostics
     def publish_diagnostics(self) -> None:
-        s = self.step_stats.summary(wall_ns())
         sched = self.sched
-        vals = {"node": self.get_fully_qualified_name(), "mode": self.mode,
-                "state": sched.state.value, "segment": sched.index,
-                "plant_time_s": sched.k_global * self.dt,
-                "steps": sched.k_global,
-                "step_rate_hz": s["rate_hz"],
-                "realtime_factor": s["rate_hz"] * self.dt,
-                "period_p50_ms": s["period_p50_ms"], "period_p99_ms": s["period_p99_ms"],
-                "period_max_ms": s["period_max_ms"],
-                "period_jitter_p99_ms": s["jitter_p99_ms"],
-                **latency_summary(self.cmd_latency_run if self.done else self.cmd_latency,
-                                  "command_latency"),
-                "commands": self.n_cmds,
-                "command_timeouts": sched.n_timeouts,
-                "missed_periods": getattr(sched, "n_missed", 0),
-                "late_commands": getattr(sched, "n_late", 0),
-                "late_segment_starts": getattr(sched, "n_late_starts", 0),
-                "clipped_commands": int(self.sim.clipped.sum()),
-                "invalid_commands": self.n_invalid_cmds,
-                "command_publishers": self.sub_cmd.get_publisher_count(),
-                **self.invalid_input.values(),
-                "fallback_active": self.fallback_active,
-                "published_samples": self.published["sensors"],
-                "incompatible_qos": bool(self.qos_watch.incompatible)}
-        running = sched.state.value == "run" and not self.lockstep
-        level, reasons = self.health.window({"step rate": (s["rate_hz"], 1.0 / self.dt)},
-                                            {"missed_periods": vals["missed_periods"]},
-                                            running and self._was_running)
-        self._was_running = running
-        if self.fallback_active:
-            level, reasons = max(level, 1), ["fallback active", *reasons]
-        if self.qos_watch.incompatible:
-            level, reasons = 2, [self.qos_watch.summary()]
+        level, msg, vals = plant_status(self, wall_ns())     # nodes/plant_status.py
         stamp = (sched.seg_start_ns + sched.k * self.dt_ns if self.lockstep
                  else self.get_clock().now().nanoseconds)
         self.pub_diag.publish(diagnostic_array(stamp, f"{self.get_name()}: half-car plant",
-                                               "mr_halfcar_plant", level,
-                                               "; ".join(reasons) or "ok", vals))
+                                               "mr_halfcar_plant", level, msg, vals))
 
 
 def main(argv=None) -> int:
