@@ -241,11 +241,15 @@ def test_sigkilled_controller_plant_falls_back_and_a_new_controller_takes_over(r
     obs = graph(Node("observer", context=ros_context))
     diag, cmds = {}, [0]
 
+    ctrl_diag: dict = {}
+
     def on_diag(msg):
         for st in msg.status:
             if st.name.startswith("plant"):
                 diag.update({kv.key: kv.value for kv in st.values})
                 diag["_level"] = st.level[0] if isinstance(st.level, bytes) else int(st.level)
+            elif st.name.startswith("controller"):
+                ctrl_diag.update({kv.key: kv.value for kv in st.values})
 
     obs.create_subscription(endpoints.msg_class(con["diagnostics"].type), con["diagnostics"].name,
                             on_diag, endpoints.qos_profile(con["diagnostics"].qos, min_depth=100))
@@ -287,13 +291,23 @@ def test_sigkilled_controller_plant_falls_back_and_a_new_controller_takes_over(r
 
         def cmd_publishers():
             return {bytes(i.endpoint_gid) for i in obs.get_publishers_info_by_topic(cmd_name)}
-        before = cmd_publishers()            # may still list the killed one (DDS lease)
+        # the restart comes once DDS has dropped the killed participant (its lease ran out and
+        # its command publisher left the graph), as a supervisor's restart after a crash would;
+        # a process started while the dead one is still listed can take its participant id,
+        # hence its ports, and a writer may then go on delivering to the dead reader's proxy
+        spin_until(ex, lambda: not cmd_publishers(), 120.0,
+                   "the killed controller's publisher never left the graph", [plant])
+        before = cmd_publishers()
+        ctrl_diag.clear()                    # from here on: the new controller's
         ctrl2 = _controller_proc()
         # synchronised on events, not on a fixed wait from the spawn: the new process starts
-        # (imports, kernels from the cache, or compiled on a cold one) and its command publisher
-        # is discovered, however long a loaded machine takes; from then on it must take over
-        spin_until(ex, lambda: cmd_publishers() - before, 300.0,
-                   "the new controller's publisher never appeared", [plant, ctrl2])
+        # (imports, kernels from the cache, or compiled on a cold one), its command publisher
+        # is discovered and it receives the plant's samples (discovery of the five sensor
+        # topics both ways), however long a loaded machine takes; from then on it must take
+        # over within 30 s
+        spin_until(ex, lambda: cmd_publishers() - before
+                   and int(ctrl_diag.get("samples", 0)) > 0, 300.0,
+                   "the new controller never received samples", [plant, ctrl2])
         try:
             spin_until(ex, lambda: diag.get("fallback_active") == "False"
                        and int(diag.get("commands", 0)) > n_cmds + 200, 30.0,
