@@ -34,7 +34,8 @@ WORKER_ENV = {"NUMBA_NUM_THREADS": "1", "OMP_NUM_THREADS": "1"}
 # Dask sets them. The nanny hands this config over to its worker.
 WORKER_CONFIG = {"distributed.worker.profile.enabled": False,
                  "distributed.admin.tick.interval": "1s",
-                 "distributed.admin.system-monitor.interval": "2s"}
+                 "distributed.admin.system-monitor.interval": "2s",
+                 "distributed.worker.memory.monitor-interval": "1s"}
 CHUNKS_PER_WORKER = 4       # enough to balance the load; a lost chunk costs ~1/4 of a worker's
 
 
