@@ -302,26 +302,27 @@ class ControllerNode(ManagedController, LifecycleNode):
         controller_segments.ack_pending(self)
 
     # ------------------------------------------------------------------ one sample
-    def _process(self, stamp: int, row, truth: GroundTruth | None, arrived: int) -> None:
+    def _admit(self, stamp: int) -> int | None:
+        """What both input paths (this one and nodes/stream_input.py) do with a sample first: a
+        stamp not after the last one is dropped and counted (None); otherwise it is counted and
+        feeds the watchdog (recovery), and the wall time is returned, or None while blind (no
+        /clock: the fail-safe current stays)."""
         if self.last_stamp is not None and stamp <= self.last_stamp:
             self.n_dropped += 1
-            return
+            return None
         self.last_stamp = stamp
         self.n_samples += 1
         now_wall = time.monotonic_ns()
         self.sample_stats.tick(now_wall)
         if self.watch.sample(stamp, now_wall):
             controller_faults.recover(self, now_wall)
-        if self.watch.blind:                     # no /clock: the fail-safe current stays
+        return None if self.watch.blind else now_wall
+
+    def _process(self, stamp: int, row, truth: GroundTruth | None, arrived: int) -> None:
+        now_wall = self._admit(stamp)
+        if now_wall is None:
             return
-        starts = self.seg_starts
-        while starts and starts[0][0] <= stamp:
-            self.seg_start, self.seg_index = starts.pop(0)
-            self.seg_end = self.seg_start + self.seg_dwell_ns.get(self.seg_start, 0)
-            if self.reset_on_segment:
-                self.runtime.reset()
-        if self.seg_start is None:
-            self.seg_start = stamp                    # no program: count from the first sample
+        controller_segments.enter_segments(self, stamp, self.runtime.reset)
         k = (stamp - self.seg_start) // self.dt_ns
         readings = None if row is None else row[None, :]      # (1, 7), SensorReadings order
         if self.trigger == "sample":

@@ -99,3 +99,19 @@ def ack_pending(node: Any) -> None:
         node.pub_ack.publish(node.ack_codec.encode(stamp, [float(index)]))
         node._last_ack_wall = time.monotonic_ns()
 
+
+def enter_segments(node: Any, stamp: int, reset) -> bool:
+    """The armed segments starting at or before `stamp` begin (each calls `reset` when
+    reset_on_segment); without a program the first sample is the origin. True if a segment
+    reset (both input paths: _process and nodes/stream_input.py)."""
+    did = False
+    starts = node.seg_starts
+    while starts and starts[0][0] <= stamp:
+        node.seg_start, node.seg_index = starts.pop(0)
+        node.seg_end = node.seg_start + node.seg_dwell_ns.get(node.seg_start, 0)
+        if node.reset_on_segment:
+            reset()
+            did = True
+    if node.seg_start is None:
+        node.seg_start = stamp
+    return did

@@ -15,7 +15,6 @@ after the segment's start, as the exact-stamp path resets its runtime.
 """
 from __future__ import annotations
 
-import time
 from collections import deque
 from typing import Any
 
@@ -23,7 +22,7 @@ import numpy as np
 
 from mr_halfcar_ros.control.input_stage import InputStage
 from mr_halfcar_ros.model.streams import StreamMessage
-from mr_halfcar_ros.nodes import controller_faults
+from mr_halfcar_ros.nodes import controller_segments
 from mr_halfcar_ros.nodes.codec import SensorCodec, codec
 from mr_halfcar_ros.nodes.endpoints import ros_name, subscription
 from mr_halfcar_ros.params import STREAM_NAMES
@@ -104,29 +103,17 @@ class StreamInput:
         self._tick(now, [], k=self.ticks)
         self.ticks += 1
 
+    def _reset(self) -> None:
+        self.stage.reset()
+        self.ticks = 0
+
     def _tick(self, stamp: int, msgs: list, k: int | None = None) -> None:
         n = self.node
-        if n.last_stamp is not None and stamp <= n.last_stamp:
-            n.n_dropped += 1
+        now_wall = n._admit(stamp)
+        if now_wall is None:
             return
-        n.last_stamp = stamp
-        n.n_samples += 1
-        now_wall = time.monotonic_ns()
-        n.sample_stats.tick(now_wall)
-        if n.watch.sample(stamp, now_wall):
-            controller_faults.recover(n, now_wall)
-        if n.watch.blind:
-            return
-        starts = n.seg_starts
-        while starts and starts[0][0] <= stamp:
-            n.seg_start, n.seg_index = starts.pop(0)
-            n.seg_end = n.seg_start + n.seg_dwell_ns.get(n.seg_start, 0)
-            if n.reset_on_segment:
-                self.stage.reset()
-                self.ticks = 0
-                k = 0 if k is not None else None
-        if n.seg_start is None:
-            n.seg_start = stamp
+        if controller_segments.enter_segments(n, stamp, self._reset) and k is not None:
+            k = 0
         for m in msgs:
             self.stage.receive(m, stamp)
         if k is None:
