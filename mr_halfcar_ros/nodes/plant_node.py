@@ -318,7 +318,9 @@ class PlantNode(Node):
             row = readings[0].tolist()
             for pub, sensor_codec, index in self._sensor_out:
                 pub.publish(sensor_codec.encode(stamp, [row[i] for i in index]))
-            if self.pub_sync is not None:
+            # the ideal stream's sync only to a reader (a streams-input controller, a
+            # recorder): the exact-stamp controller needs none, volatile as the truth (below)
+            if self.pub_sync is not None and self.pub_sync.get_subscription_count():
                 self.pub_sync.publish(sync_ones(stamp))
         self.published["sensors"] += 1
         # the truth only when someone subscribes (a recorder, an ideal-sensing controller): a
