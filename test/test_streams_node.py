@@ -3,7 +3,7 @@ stamped far in the future (or past) is rejected and counted, and the controller 
 controlling on the samples after it."""
 import numpy as np
 import pytest
-from helpers import plant_readings, spin_for, spin_until
+from helpers import plant_readings, spin_until
 from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
@@ -54,7 +54,7 @@ def test_one_wild_stamp_is_rejected_and_never_blinds_the_controller(ros_context,
         n = ctrl.n_samples
         fake.publish(base + j * MS, row)
         spin_until(ex, lambda n=n: ctrl.n_samples > n, 5.0, f"sample {j} not processed")
-    spin_for(ex, 0.05)
+    spin_until(ex, lambda: len(fake.cmds) >= 30, 10.0, "not every command arrived")
     assert ctrl.n_samples == 60 and ctrl.n_dropped == 0
     stamps = [s for s, _ in fake.cmds]
     assert stamps == [base + j * MS for j in range(0, 60, 2)]     # every control instant
