@@ -84,6 +84,8 @@ MIN_CHUNK = 128
 
 
 def _n_chunks(n: int) -> int:
+    if n < 2 * MIN_CHUNK:        # the nodes' single scenario: no call into numba's thread pool
+        return 1
     return max(1, min(numba.get_num_threads(), n // MIN_CHUNK))
 
 

@@ -61,7 +61,12 @@ class PlantSimulator:
         """Hold `currents` (N, 2), A, from now on; NaN keeps the previous command, values
         outside [0, i_max] are clipped. Returns how many entries were not usable as given."""
         currents = np.asarray(currents, dtype=float)
-        if np.all((currents >= 0.0) & (currents <= self.i_max)):     # False for NaN
+        if self.n == 1 and currents.shape == (1, 2):    # the nodes' scenario: plain floats
+            i_f, i_r = float(currents[0, 0]), float(currents[0, 1])
+            if 0.0 <= i_f <= self.i_max and 0.0 <= i_r <= self.i_max:     # False for NaN
+                self.currents = currents.copy()
+                return 0
+        elif np.all((currents >= 0.0) & (currents <= self.i_max)):     # False for NaN
             self.currents = currents.copy()
             return 0
         bad_nan = ~np.isfinite(currents)

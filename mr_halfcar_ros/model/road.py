@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -77,10 +78,10 @@ class BumpTrain:
     def n(self) -> int:
         return self.frequency_hz.size
 
-    @property
+    @cached_property
     def kernel_args(self) -> tuple:
         """The plant formulas' road (model/roads.py): kind 0 (this formula) for every scenario,
-        an unused one-point track."""
+        an unused one-point track. Built once: the plant reads it at every step."""
         n, flat = self.n, np.zeros((1, 2))
         return (np.zeros(n, dtype=np.int64), self.omega, self.antiphase_f, self.amplitude,
                 np.zeros(n, dtype=np.int64), np.ones(n), np.ones(n), 1.0, flat, flat, 1.0)

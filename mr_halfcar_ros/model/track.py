@@ -14,6 +14,8 @@ the end of the grid the last value holds (tracks are built longer than the run).
 compiles them with `select` and `as_index` rebound to scalar versions)."""
 from __future__ import annotations
 
+from functools import cached_property
+
 import numpy as np
 from numpy.typing import ArrayLike
 
@@ -103,8 +105,9 @@ class TrackRoad:
         """Length of the table's grid, m."""
         return self.dx * (self.tz.shape[1] - 1)
 
-    @property
+    @cached_property
     def kernel_args(self) -> tuple:
+        """The plant formulas' road (model/roads.py), built once: read at every step."""
         n = self.n
         return (np.ones(n, dtype=np.int64), np.ones(n), np.zeros(n), 1.0, self.row,
                 self.scale, self.speed, self.wheelbase, self.tz, self.ts, self.dx)
