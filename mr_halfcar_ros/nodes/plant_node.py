@@ -57,6 +57,7 @@ from mr_halfcar_ros.nodes.diagnostics import PeriodStats, Stats, diagnostic_arra
 from mr_halfcar_ros.nodes.endpoints import publisher, ros_name, subscription
 from mr_halfcar_ros.nodes.guard import InvalidInput, InvalidMessage, finite
 from mr_halfcar_ros.nodes.plant_status import plant_status
+from mr_halfcar_ros.nodes.readers import MatchedReaders
 from mr_halfcar_ros.nodes.program import Segment, make_program, realtime_backend_refusal
 from mr_halfcar_ros.nodes.scheduler import (
     Action,
@@ -141,8 +142,8 @@ class PlantNode(Node):
         self.results: list[dict] = []
         self.currents = np.zeros((1, 2))      # the last command received
         self.control_pub_wall: dict[int, int] = {}   # stamp -> wall ns of publication
-        self._signal_columns = [(name, GroundTruth.names().index(name)) for name in SIGNALS]
-        self.sums: dict[str, np.ndarray] = {}
+        self._signal_index = np.array([GroundTruth.names().index(name) for name in SIGNALS])
+        self.sum_sq = np.zeros(len(SIGNALS))     # the segment's sums of squares, SIGNALS order
         self.seg_road = None
         self.k_eval = 0
         self.seg_clipped0 = 0
@@ -177,6 +178,10 @@ class PlantNode(Node):
         self.truth_codec, self.cmd_codec = codec("truth"), codec("current_cmd")
         self.seg_codec, self.ack_codec = codec("segment"), codec("segment_ack")
         self.pub_truth = publisher(self, "truth", min_depth=depth)
+        # readers of the truth and the sync, asked of DDS every 16 samples (nodes/readers.py)
+        self.truth_readers = MatchedReaders(self.pub_truth.get_subscription_count)
+        self.sync_readers = (MatchedReaders(self.pub_sync.get_subscription_count)
+                             if self.pub_sync is not None else None)
         self.pub_segment = publisher(self, "segment")
         self.pub_params = publisher(self, "run_params")
         self.pub_diag = publisher(self, "diagnostics")
@@ -320,18 +325,17 @@ class PlantNode(Node):
                 pub.publish(sensor_codec.encode(stamp, [row[i] for i in index]))
             # the ideal stream's sync only to a reader (a streams-input controller, a
             # recorder): the exact-stamp controller needs none, volatile as the truth (below)
-            if self.pub_sync is not None and self.pub_sync.get_subscription_count():
+            if self.sync_readers is not None and self.sync_readers.any():
                 self.pub_sync.publish(sync_ones(stamp))
         self.published["sensors"] += 1
         # the truth only when someone subscribes (a recorder, an ideal-sensing controller): a
         # volatile writer's message reaches only the readers matched at that moment anyway, and
-        # the encode + DDS write is the costliest publication (24 values, reliable); ~2 us check
-        if self.pub_truth.get_subscription_count():
+        # the encode + DDS write is the costliest publication (24 values, reliable)
+        if self.truth_readers.any():
             self.pub_truth.publish(self.truth_codec.encode(stamp, truth[0]))
             self.published["truth"] += 1
         if a.k >= self.k_eval:
-            for name, j in self._signal_columns:
-                self.sums[name] += np.square(truth[:, j])
+            self.sum_sq += np.square(truth[0, self._signal_index])    # one call for SIGNALS
         now = wall_ns()
         self.step_stats.tick(now)
         if a.k % self.ce == 0:

@@ -32,7 +32,10 @@ def announce(node: Any, a: Action) -> None:
                    if road is None else track_road([road], seg.dwell, node.wheelbase))
     node.seg_clipped0 = int(node.sim.clipped.sum())
     node.k_eval = node._n_samples(seg.dwell) - node._n_samples(seg.eval_window)
-    node.sums = {name: np.zeros(1) for name in SIGNALS}
+    node.sum_sq = np.zeros(len(SIGNALS))
+    node.truth_readers.refresh()          # a reader matched by now gets the whole segment
+    if node.sync_readers is not None:
+        node.sync_readers.refresh()
     node.pub_segment.publish(node.seg_codec.encode(a.stamp,
                                                    road_params.segment_vector(seg, road)))
     node.published["segment"] += 1
@@ -42,7 +45,8 @@ def announce(node: Any, a: Action) -> None:
 
 def end_segment(node: Any, a: Action) -> None:
     seg = node.program[a.segment]
-    T = transmissibilities_from_sums(node.sums)
+    T = transmissibilities_from_sums({name: node.sum_sq[i:i + 1]
+                                      for i, name in enumerate(SIGNALS)})
     res = {"index": seg.index, "frequency_hz": seg.frequency_hz, "phase": seg.phase,
            **{k: float(v[0]) for k, v in T.items()},
            "clipped": int(node.sim.clipped.sum()) - node.seg_clipped0, "seed": 0}

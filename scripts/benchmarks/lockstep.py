@@ -77,6 +77,7 @@ def bare_nodes(ctx, con, role, steps, bag, args_realtime=False):
 
     from mr_halfcar_ros.contract import SENSOR_TOPICS
     from mr_halfcar_ros.nodes import endpoints
+    from mr_halfcar_ros.nodes.readers import MatchedReaders
 
     tpl = _templates(con)
     qos = lambda key, rel=None: endpoints.qos_profile(
@@ -90,13 +91,14 @@ def bare_nodes(ctx, con, role, steps, bag, args_realtime=False):
         pub_clock = None
         pubs = [plant.create_publisher(cls(k), con[k].name, qos(k)) for k in SENSOR_TOPICS]
         pub_truth = plant.create_publisher(cls('truth'), con['truth'].name, qos('truth'))
+        truth_readers = MatchedReaders(pub_truth.get_subscription_count)
         sensor_tpl = [tpl[k] for k in SENSOR_TOPICS]
 
         def tick():
             stamp = T0_NS + state['k'] * DT_NS
             for pub, tp in zip(pubs, sensor_tpl):
                 pub.publish(_stamped(tp, stamp))
-            if pub_truth.get_subscription_count():  # as the plant node: only when subscribed
+            if truth_readers.any():  # as the plant node: only when subscribed (nodes/readers.py)
                 pub_truth.publish(_stamped(tpl['truth'], stamp))
             state['k'] += 1
             if state['k'] >= steps:
@@ -124,6 +126,7 @@ def bare_nodes(ctx, con, role, steps, bag, args_realtime=False):
             plant.create_publisher(cls(k), con[k].name, qos(k, 'reliable')) for k in SENSOR_TOPICS
         ]
         pub_truth = plant.create_publisher(cls('truth'), con['truth'].name, qos('truth'))
+        truth_readers = MatchedReaders(pub_truth.get_subscription_count)
         sensor_tpl = [tpl[k] for k in SENSOR_TOPICS]
 
         def run():
@@ -132,7 +135,7 @@ def bare_nodes(ctx, con, role, steps, bag, args_realtime=False):
                 pub_clock.publish(_stamped(tpl['clock'], stamp))
                 for pub, tp in zip(pubs, sensor_tpl):
                     pub.publish(_stamped(tp, stamp))
-                if pub_truth.get_subscription_count():  # as the plant node
+                if truth_readers.any():  # as the plant node
                     pub_truth.publish(_stamped(tpl['truth'], stamp))
                 if state['k'] % 2 == 0:
                     state['wait'] = stamp
