@@ -57,8 +57,8 @@ from mr_halfcar_ros.nodes.diagnostics import PeriodStats, Stats, diagnostic_arra
 from mr_halfcar_ros.nodes.endpoints import publisher, ros_name, subscription
 from mr_halfcar_ros.nodes.guard import InvalidInput, InvalidMessage, finite
 from mr_halfcar_ros.nodes.plant_status import plant_status
-from mr_halfcar_ros.nodes.readers import MatchedReaders
 from mr_halfcar_ros.nodes.program import Segment, make_program, realtime_backend_refusal
+from mr_halfcar_ros.nodes.readers import MatchedReaders
 from mr_halfcar_ros.nodes.scheduler import (
     Action,
     Currents,
