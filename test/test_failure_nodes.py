@@ -261,7 +261,11 @@ def test_sigkilled_controller_plant_falls_back_and_a_new_controller_takes_over(r
     ex.add_node(obs)
     ctrl = _controller_proc()
     plant = start_process([sys.executable, "-m", "mr_halfcar_ros.nodes.plant_node", "--ros-args",
-                           "-p", "mode:=realtime", "-p", "frequencies:=[2.0]", "-p", "dwell:=60.0",
+                           # a program longer than all the waits below can add up to on a
+                           # slow, busy machine (the test ends the plant itself): a 60 s one
+                           # ran out during a cold start under load, before the restart
+                           "-p", "mode:=realtime", "-p", "frequencies:=[2.0]",
+                           "-p", "dwell:=3600.0",
                            "-p", "eval_window:=1.0", "-p", "command_timeout:=0.2",
                            "-p", "fallback:=failsafe", "-p", "failsafe_current:=0.5",
                            "-p", "wait_for_controller:=30.0",
