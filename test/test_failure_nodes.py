@@ -352,8 +352,11 @@ def test_end_of_the_plants_program_is_not_a_sensor_fault(ros_context, graph):
     ex.add_node(ctrl)
     plant.begin(make_program([2.0], "in", 0.3, 0.1, 0.3))
     spin_until(ex, lambda: plant.done, 30.0, "plant did not finish")
-    spin_until(ex, lambda: ctrl.blind and ctrl.n_failsafe_cmds > 2, 5.0, "not idle")
-    assert ctrl.program_ended and ctrl.n_sensor_timeouts == 0
+    # a stall of more than sensor_timeout while the program ran (a busy machine, one process)
+    # is a sensor timeout, rightly; what the end of the program must not add is another one
+    during = ctrl.n_sensor_timeouts
+    spin_until(ex, lambda: ctrl.blind and ctrl.n_failsafe_cmds > 2, 30.0, "not idle")
+    assert ctrl.program_ended and ctrl.n_sensor_timeouts == during
     got = []
     ctrl.pub_diag.publish = lambda data: got.append(data)     # what it would report now
     ctrl.publish_diagnostics()

@@ -216,13 +216,14 @@ def test_full_tmpfs_recorder_process_exits_3_and_sets_the_bag_aside(ros_context,
                 pub.publish(tc.encode(k * 1_000_000, np.zeros(tc.n)))
                 if k % 50 == 0:
                     ex.spin_once(timeout_sec=0.001)
-            # wait for the failure the recorder logs (bounded; the exit status is checked below)
-            end = time.monotonic() + 60.0
-            while not (mnt / "bag.incomplete").exists() and time.monotonic() < end:
-                if proc.poll() is not None:
-                    break
+            # the recorder stops on the write error and exits by itself (bounded; the exit
+            # status is checked below). No SIGINT while it shuts down: one that lands after its
+            # handlers are gone ends it by the signal (seen under load), not by its status
+            end = time.monotonic() + 120.0
+            while proc.poll() is None and time.monotonic() < end:
                 ex.spin_once(timeout_sec=0.05)
-            proc.send_signal(signal.SIGINT)
+            if proc.poll() is None:
+                proc.send_signal(signal.SIGINT)
             output = proc.communicate(timeout=30)[0]
         finally:
             if proc.poll() is None:
