@@ -1,4 +1,4 @@
-"""TopicCodec.encode packs a contiguous message in one struct call (issue 15: Python work per
+"""TopicCodec.encode packs a message in one struct call (issue 15: Python work per
 message); the bytes must be those of the template with the stamp and the values patched in at
 the offsets found by the sentinel probe, for every topic the codecs serve."""
 import struct

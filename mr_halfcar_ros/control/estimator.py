@@ -16,7 +16,7 @@ from __future__ import annotations
 
 import math
 from types import ModuleType
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 import numpy as np
 
@@ -106,6 +106,16 @@ def estimates_of(e: np.ndarray, C: EstimatorConstants, out: np.ndarray) -> None:
         v_mr_f, v_mr_r)
 
 
+def compiled_entry(kernel: Any, args: tuple) -> Any:
+    """The compiled entry point of numba dispatcher `kernel` for the types of `args` (compiled
+    already: the dispatcher was just called with them), or the dispatcher itself where it has
+    none (another jit, or none)."""
+    try:
+        return kernel.get_overload(tuple(kernel.typeof_pyval(a) for a in args))
+    except (AttributeError, KeyError, TypeError):
+        return kernel
+
+
 class VelocityEstimator:
     """Updated at every plant sample (1 kHz), read at every control instant. `backend` as for
     HalfCarModel: `kernels` (accel.backend.kernels_for) runs estimator_update compiled per
@@ -123,6 +133,7 @@ class VelocityEstimator:
     def set_params(self, cp: ControllerParams) -> None:
         """Integrator corner, observer bandwidth, plausibility limits; the estimates carry on."""
         self.C = estimator_constants(self.mp, cp)
+        self._entry = None              # the compiled kernel for these types (update_checked)
 
     def reset(self, mask: np.ndarray | None = None) -> None:
         """Forget everything (mask: only those scenarios). The next sample starts from rest."""
@@ -144,6 +155,28 @@ class VelocityEstimator:
             raise ValueError(f"readings of shape {m.shape}; expected ({self.n}, 7)")
         if self._kernels is not None:
             return self._kernels.estimator_step(self.state, self.est, m, self.C)
+        return self._update_numpy(m)
+
+    def update_checked(self, m: np.ndarray) -> np.ndarray:
+        """`update` for readings already (N, 7) float64 and C-contiguous (the caller's own
+        buffer; ControllerRuntime.on_values), without the conversions.
+
+        Compiled: numba's per-call type dispatch costs more than this kernel does for one
+        scenario (about 1.1 of 1.8 us), and the argument types never change here (`state` and
+        `est` are this object's own (N, k) float64 buffers, `C` changes only in set_params): the
+        first call dispatches and keeps the compiled entry of that signature
+        (Dispatcher.get_overload), the next ones call it directly; the same machine code."""
+        if self._kernels is not None:
+            entry = self._entry
+            if entry is not None:
+                return entry(self.state, self.est, m, self.C)
+            step = self._kernels.estimator_step
+            valid = step(self.state, self.est, m, self.C)
+            self._entry = compiled_entry(step, (self.state, self.est, m, self.C))
+            return valid
+        return self._update_numpy(m)
+
+    def _update_numpy(self, m: np.ndarray) -> np.ndarray:
         C, e, r = self.C, self.state.T, m.T
         with np.errstate(invalid="ignore", over="ignore"):   # rejected samples may be inf/NaN
             valid = readings_plausible(r, C.a_max, C.w_max, C.z_max)
@@ -154,4 +187,6 @@ class VelocityEstimator:
     @property
     def estimates(self) -> Estimates:
         """The latest estimates (a copy: later samples do not change it)."""
+        if self.n == 1:             # the same (1,) fields, from one copy, without from_matrix
+            return Estimates(*self.est.T.copy())
         return Estimates.from_matrix(self.est.copy())

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import time
 import traceback
+from collections.abc import Sequence
 from types import ModuleType
 
 import numpy as np
@@ -53,6 +54,7 @@ class ControllerRuntime:
         self.slow_calls = 0
         self.call_max_ns = 0
         self.period_ns = int(round(1e9 / mp.timing.control_rate_hz))
+        self._row = np.zeros((1, 7)) if n == 1 else None     # on_values: one scenario only
 
     @property
     def weight_resets(self) -> int:
@@ -87,15 +89,31 @@ class ControllerRuntime:
             return None
         return self.command(self.estimator.estimates)
 
+    def on_values(self, k: int, values: Sequence[float]) -> np.ndarray | None:
+        """on_sample for one scenario (N = 1, sensor-based) from its 7 readings as floats
+        (SensorReadings field order): the same numbers, without building an array per sample
+        (the controller node's path)."""
+        row = self._row
+        if row is None:
+            raise ValueError(f"on_values is for one scenario, this runtime has {self.n}")
+        row[0] = values
+        self._count_valid(self.estimator.update_checked(row))
+        if k % self.control_every:
+            return None
+        return self.command(self.estimator.estimates)
+
     def update_estimates(self, readings: SensorReadings | np.ndarray) -> None:
         """The estimator's part of a sample (each one, control instant or not); rejected samples
         are counted and timed (`blind`)."""
-        valid = self.estimator.update(readings)
-        if not valid.all():
+        self._count_valid(self.estimator.update(readings))
+
+    def _count_valid(self, valid: np.ndarray) -> None:
+        if valid[0] if self.n == 1 else valid.all():
+            if self.rejected:
+                self.bad_run[:] = 0
+        else:
             self.rejected += int((~valid).sum())
             self.bad_run = np.where(valid, 0, self.bad_run + 1)
-        elif self.rejected:
-            self.bad_run[:] = 0
 
     def command(self, est: Estimates) -> np.ndarray:
         """The control law on `est`, through the output guard (safety.safe_currents)."""

@@ -26,9 +26,18 @@ def readings_plausible(m: np.ndarray, a_max: float, w_max: float, z_max: float) 
             & (abs(m[6]) <= z_max))
 
 
+_SMALL = 8          # up to this many currents the range test runs on Python floats
+
+
 def safe_currents(out: np.ndarray, i_max: float, failsafe: float) -> np.ndarray:
     """Commands that may leave the controller: finite and in [0, i_max] (see the module doc)."""
     out = np.asarray(out, dtype=float)
-    if np.all((out >= 0.0) & (out <= i_max)):       # False for NaN: the common case costs one test
+    if out.size <= _SMALL:                          # one scenario: plain floats, no ufuncs
+        for v in out.ravel().tolist():
+            if not 0.0 <= v <= i_max:               # False for NaN
+                break
+        else:
+            return out
+    elif np.all((out >= 0.0) & (out <= i_max)):     # False for NaN: the common case, one test
         return out
     return np.clip(np.where(np.isfinite(out), out, failsafe), 0.0, i_max)

@@ -16,7 +16,7 @@ from __future__ import annotations
 import struct
 from collections.abc import Sequence
 from functools import cache
-from operator import attrgetter
+from operator import attrgetter, itemgetter
 from typing import Any
 
 import numpy as np
@@ -217,19 +217,34 @@ class TopicCodec:
         self.template = _zero_padding(tmpl, serialize_message(tmpl))
         self.offsets = tuple(offsets)
         self.contiguous = all(b - a == 8 for a, b in zip(offsets, offsets[1:]))
-        self._fmt = struct.Struct("<" + "d" * self.n)
         # bytes [12, check_end) fix the layout: frame_id (and for JointState names + sizes)
         frame_len = struct.unpack_from("<I", self.template, 12)[0]
         self.check_end = offsets[0] if self.vector else 16 + frame_len
         self._check = self.template[12:self.check_end]
         self.size = len(self.template)
-        # contiguous values: the whole message is ONE struct of (header, stamp, template bytes,
-        # values, template bytes), packed in one call (half the time of patching a copy)
-        self._whole = None
-        if self.contiguous:
-            o, end = offsets[0], offsets[0] + 8 * self.n
-            self._parts = (self.template[:4], self.template[12:o], self.template[end:])
-            self._whole = struct.Struct(f"<4siI{o - 12}s{'d' * self.n}{self.size - end}s")
+        # The whole message is ONE struct of (header, stamp, template bytes, value, template
+        # bytes, value, ..., template bytes), values in offset order: encoding packs it in one
+        # call (half the time of patching a copy), decoding reads the stamp, the bytes that fix
+        # the layout and the values in one call (pad bytes for the rest of the template).
+        order = sorted(range(self.n), key=offsets.__getitem__)
+        pos, enc, dec = 12, ["<4siI"], ["<4xiI", f"{self.check_end - 12}s"]
+        self._pieces: list[bytes | None] = []
+        for j in order:
+            o = offsets[j]
+            if o < max(pos, self.check_end):
+                raise RuntimeError(f"{topic.key}: overlapping fields in the CDR template")
+            self._pieces.append(self.template[pos:o] or None)     # None: nothing between
+            enc.append(f"{o - pos}sd" if o > pos else "d")
+            dec.append(f"{o - max(pos, self.check_end)}xd")
+            pos = o + 8
+        self._head, self._tail = self.template[:4], self.template[pos:]
+        self._order = tuple(order)
+        self._pack = struct.Struct("".join(enc) + f"{self.size - pos}s").pack
+        self._unpack = struct.Struct("".join(dec)).unpack_from
+        self._in_order = order == list(range(self.n))
+        # decode's values from the unpacked tuple (fields 0-2: sec, nanosec, layout bytes)
+        self._values = (None if self._in_order else                 # n >= 2: a tuple
+                        itemgetter(*(3 + order.index(j) for j in range(self.n))))
 
     def _template_msg(self) -> Any:
         msg = self.cls()
@@ -253,21 +268,17 @@ class TopicCodec:
     def encode(self, stamp: int, values: Sequence[float] | np.ndarray) -> bytes:
         """Serialized message with header.stamp = `stamp` (ns) carrying `values`."""
         sec, nsec = divmod(stamp, 1_000_000_000)
-        if self._whole is not None:
-            if isinstance(values, np.ndarray):
-                values = values.tolist()
-            head, mid, tail = self._parts
-            return self._whole.pack(head, sec, nsec, mid, *values, tail)
-        buf = bytearray(self.template)
-        struct.pack_into("<iI", buf, 4, sec, nsec)
-        if self.contiguous:
-            if isinstance(values, np.ndarray):
-                values = values.tolist()
-            self._fmt.pack_into(buf, self.offsets[0], *values)
-        else:
-            for o, v in zip(self.offsets, values):
-                struct.pack_into("<d", buf, o, v)
-        return bytes(buf)
+        if isinstance(values, np.ndarray):
+            values = values.tolist()
+        if self.contiguous and self._in_order and self._pieces[0] is not None:
+            return self._pack(self._head, sec, nsec, self._pieces[0], *values, self._tail)
+        args = [self._head, sec, nsec]
+        for piece, j in zip(self._pieces, self._order):
+            if piece is not None:
+                args.append(piece)
+            args.append(values[j])
+        args.append(self._tail)
+        return self._pack(*args)
 
     def to_msg(self, stamp: int, values: Sequence[float]) -> Any:
         """The same as a message object (convenience, not on the hot path)."""
@@ -280,13 +291,12 @@ class TopicCodec:
                 and data[12:self.check_end] == self._check)
 
     def decode(self, data: bytes) -> tuple[int, tuple[float, ...]]:
-        """(stamp ns, values) of a serialized message."""
-        if self.fast(data):
-            sec, nsec = struct.unpack_from("<iI", data, 4)
-            if self.contiguous:
-                return sec * 1_000_000_000 + nsec, self._fmt.unpack_from(data, self.offsets[0])
-            return sec * 1_000_000_000 + nsec, tuple(struct.unpack_from("<d", data, o)[0]
-                                                     for o in self.offsets)
+        """(stamp ns, values) of a serialized message (fixed offsets when `fast`)."""
+        if len(data) == self.size and data[1] == 1:
+            r = self._unpack(data)
+            if r[2] == self._check:
+                return (r[0] * 1_000_000_000 + r[1],
+                        r[3:] if self._values is None else self._values(r))
         return self.decode_msg(deserialize_message(bytes(data), self.cls))
 
     def decode_msg(self, msg: Any) -> tuple[int, tuple[float, ...]]:

@@ -65,6 +65,7 @@ from mr_halfcar_ros.contract import SENSOR_TOPICS
 from mr_halfcar_ros.control import registry
 from mr_halfcar_ros.nodes import (
     controller_faults,
+    controller_inputs,
     controller_params,
     controller_segments,
     declarations,
@@ -74,13 +75,12 @@ from mr_halfcar_ros.nodes import (
     qos,
     segments,
 )
-from mr_halfcar_ros.nodes.codec import SensorCodec, codec, truth_from_row
+from mr_halfcar_ros.nodes.codec import SensorCodec, codec
 from mr_halfcar_ros.nodes.controller_status import controller_status
 from mr_halfcar_ros.nodes.diagnostics import PeriodStats, Stats, diagnostic_array
 from mr_halfcar_ros.nodes.endpoints import publisher, ros_name, subscription
 from mr_halfcar_ros.nodes.guard import InvalidInput
 from mr_halfcar_ros.nodes.lifecycle_node import ManagedController
-from mr_halfcar_ros.nodes.stamp_checks import stamp_gate
 from mr_halfcar_ros.nodes.stream_input import attach as attach_streams
 from mr_halfcar_ros.nodes.watchdog import SensorWatchdog
 from mr_halfcar_ros.params import (
@@ -166,6 +166,7 @@ class ControllerNode(ManagedController, LifecycleNode):
         self._last_ack_wall = 0
         # statistics
         self.wall = Clock(clock_type=ClockType.STEADY_TIME)
+        self._clock_now = self.get_clock().handle.get_now     # rcl's, for now_ns()
         self.n_samples = 0
         self.n_dropped = 0
         self.n_cmds = 0
@@ -213,10 +214,13 @@ class ControllerNode(ManagedController, LifecycleNode):
         depth = 1000 if self.use_sim else 0
         self.stream_in = None if self.ideal else attach_streams(self, self.sensor_rel, depth)
         if self.ideal:
-            self.inputs = [subscription(self, "truth", g("truth", self._on_truth),
+            self.inputs = [subscription(self, "truth",
+                                        g("truth", controller_inputs.truth_callback(self)),
                                         min_depth=depth)]
         elif self.stream_in is None:
-            self.inputs = [subscription(self, key, g(key, self._sensor_cb(key, 1 << bit)),
+            self.inputs = [subscription(self, key,
+                                        g(key, controller_inputs.sensor_callback(self, key,
+                                                                                 1 << bit)),
                                         reliability=self.sensor_rel, min_depth=depth,
                                         event_callbacks=self.qos_watch.subscription(ros_name(key)))
                            for bit, key in enumerate(SENSOR_TOPICS)]
@@ -248,50 +252,6 @@ class ControllerNode(ManagedController, LifecycleNode):
         self.pub_params.publish(parameters.run_params_msg(self))
 
     # ------------------------------------------------------------------ inputs
-    def _sensor_cb(self, key: str, bit: int):
-        codec = self.sensor_codec.codecs[key]
-        index = self.sensor_codec.index[key]
-        gate = stamp_gate(self, key)
-        pending = self.pending
-        full = self._full
-
-        def cb(data: bytes) -> None:
-            try:
-                stamp, values = codec.decode(data)
-            except Exception:                        # a foreign publisher's junk: drop, count
-                self.n_invalid_msgs += 1
-                return
-            if not gate.check(stamp):                # backwards or a jump: rejected, counted
-                return
-            entry = pending.get(stamp)
-            if entry is None:
-                if self.last_stamp is not None and stamp <= self.last_stamp:
-                    self.n_dropped += 1             # a straggler of a sample given up on
-                    return
-                entry = pending[stamp] = [np.empty(7), 0, time.monotonic_ns()]
-            row = entry[0]
-            for i, v in zip(index, values):
-                row[i] = v
-            entry[1] |= bit
-            if entry[1] == full:
-                del pending[stamp]
-                if pending:                           # older incomplete samples: lost
-                    for s in [s for s in pending if s < stamp]:
-                        del pending[s]
-                        self.n_dropped += 1
-                self._process(stamp, row, None, entry[2])
-        return cb
-
-    def _on_truth(self, data: bytes) -> None:
-        try:
-            stamp, values = self.truth_codec.decode(data)
-        except Exception:
-            self.n_invalid_msgs += 1
-            return
-        if not stamp_gate(self, "truth").check(stamp):    # backwards or a jump: counted
-            return
-        self._process(stamp, None, truth_from_row(values), time.monotonic_ns())
-
     def _on_segment(self, data: bytes) -> None:
         controller_segments.on_segment(self, data)          # nodes/controller_segments.py
 
@@ -322,23 +282,25 @@ class ControllerNode(ManagedController, LifecycleNode):
         now_wall = self._admit(stamp)
         if now_wall is None:
             return
-        controller_segments.enter_segments(self, stamp, self.runtime.reset)
+        rt = self.runtime
+        if self.seg_start is None or self.seg_starts and self.seg_starts[0][0] <= stamp:
+            controller_segments.enter_segments(self, stamp, rt.reset)
         k = (stamp - self.seg_start) // self.dt_ns
-        readings = None if row is None else row[None, :]      # (1, 7), SensorReadings order
+        # row: the 7 readings (SensorReadings order) as floats, None with ideal_sensing
         if self.trigger == "sample":
-            out = self.runtime.on_sample(k, readings, truth)
+            out = rt.on_values(k, row) if row is not None else rt.on_sample(k, None, truth)
             if out is not None:
                 self._publish_cmd(stamp, out, arrived)
                 self._watch_law()
         else:                                     # the 500 Hz timer runs the control law
             if not self.cp.ideal_sensing:
-                self.runtime.update_estimates(readings)
+                rt.update_estimates(np.array([row]))
             self.latest_stamp, self.latest_truth, self._latest_arrival = stamp, truth, arrived
-        if (self.runtime.rejected != self._rejected_reported
+        if (rt.rejected != self._rejected_reported
                 and now_wall - self._last_diag_wall > 200_000_000):
             self.publish_diagnostics()            # a new fault is reported at once (<= 5/s)
-        if self.runtime.weight_resets != self._resets_logged:
-            self._resets_logged = self.runtime.weight_resets
+        if rt.weight_resets != self._resets_logged:
+            self._resets_logged = rt.weight_resets
             self.get_logger().warning(f"FxLMS filter diverged (non-finite or a tap beyond "
                                       f"{self.cp.fxlms_weight_limit:g}): reset to zero "
                                       f"({self._resets_logged} resets so far)")
@@ -362,19 +324,26 @@ class ControllerNode(ManagedController, LifecycleNode):
         controller_faults.watch_law(self)
 
     def _publish_cmd(self, stamp: int, out: np.ndarray, arrived: int) -> None:
-        cur = self.lifecycle.gate(out[0], self.cp.failsafe_current)    # inactive: fail-safe
+        # inactive: fail-safe; as floats from here on
+        cur = self.lifecycle.gate(out[0], self.cp.failsafe_current).tolist()
         self.pub_cmd.publish(self.cmd_codec.encode(stamp, cur))
         now_wall = time.monotonic_ns()
         self.n_cmds += 1
         self.cmd_stats.tick(now_wall)
         self.lat_proc.add(now_wall - arrived)
-        self.lat_stamp.add(self.get_clock().now().nanoseconds - stamp)
-        self.n_saturated += sum(1 for c in cur.tolist() if c <= 0.0 or c >= self.i_max)
+        self.lat_stamp.add(self.now_ns() - stamp)
+        for c in cur:
+            if c <= 0.0 or c >= self.i_max:
+                self.n_saturated += 1
         if self.last_cmd_stamp is not None:
             gap = (stamp - self.last_cmd_stamp) // (self.dt_ns * self.ce) - 1
             if gap > 0 and stamp - self.last_cmd_stamp < 10 * 10**9:
                 self.n_missed_periods += int(gap)
         self.last_cmd_stamp = stamp
+
+    def now_ns(self) -> int:
+        """The node clock's time (sim time with use_sim_time), ns, without an rclpy Time."""
+        return self._clock_now().nanoseconds
 
     # ------------------------------------------------------------------ diagnostics
     def publish_diagnostics(self) -> None:

@@ -1,0 +1,129 @@
+"""The controller node's one-scenario fast paths (issue 15: Python work per sample) agree bit for
+bit with the general paths they shortcut: ControllerRuntime.on_values (7 floats, its own buffer,
+the estimator's compiled entry called directly) with on_sample on a SensorReadings record, for
+every law and both backends, through rejected and blind samples; safe_currents' float path with
+its numpy path; the one-scenario Estimates with Estimates.from_matrix; the codecs' one-struct
+decode with a field by field read of the message."""
+import math
+import struct
+
+import numpy as np
+import pytest
+from helpers import plant_readings
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from mr_halfcar_ros.accel.backend import kernels_for
+from mr_halfcar_ros.contract import SENSOR_TOPICS, load_contract
+from mr_halfcar_ros.control.estimator import VelocityEstimator, compiled_entry
+from mr_halfcar_ros.control.runtime import ControllerRuntime
+from mr_halfcar_ros.control.safety import safe_currents
+from mr_halfcar_ros.nodes import codec
+from mr_halfcar_ros.params import ALGORITHMS, load_controller_params, load_model_params
+from mr_halfcar_ros.signals import Estimates, SensorReadings
+
+MP = load_model_params()
+ROWS = plant_readings(400)
+
+
+def _glitched() -> list[list[float]]:
+    """The plant's readings with implausible samples: single ones, and a run longer than
+    sensor_timeout (blind: the fail-safe current) that ends."""
+    rows = [list(map(float, r)) for r in ROWS]
+    rows[50][0] = math.nan
+    rows[51][5] = 0.5                                  # beyond the damper travel
+    rows[120][2] = math.inf
+    for k in range(200, 200 + int(load_controller_params().sensor_timeout / MP.timing.dt) + 5):
+        rows[k][3] = -math.inf
+    return rows
+
+
+@pytest.mark.parametrize("backend", ["numba", "numpy"])
+@pytest.mark.parametrize("algorithm", ALGORITHMS)
+def test_on_values_equals_on_sample_bit_for_bit(algorithm, backend):
+    cp = load_controller_params().replace(algorithm=algorithm)
+    a = ControllerRuntime(cp, MP, 1, kernels_for(backend), contain=True)
+    b = ControllerRuntime(cp, MP, 1, kernels_for(backend), contain=True)
+    n_cmd = 0
+    for k, row in enumerate(_glitched()):
+        oa = a.on_values(k, row)
+        ob = b.on_sample(k, SensorReadings.from_matrix(np.array([row])))
+        assert (oa is None) == (ob is None)
+        if oa is not None:
+            assert oa.shape == (1, 2) and oa.tobytes() == ob.tobytes(), (k, oa, ob)
+            n_cmd += 1
+        assert a.estimator.state.tobytes() == b.estimator.state.tobytes(), k
+        assert (a.rejected, a.bad_run.tolist()) == (b.rejected, b.bad_run.tolist()), k
+    assert n_cmd == len(ROWS) // MP.timing.control_every
+    assert a.blind_commands == b.blind_commands > 0 and a.rejected == b.rejected > 3
+
+
+def test_on_values_is_one_scenario_only():
+    rt = ControllerRuntime(load_controller_params(), MP, 2, kernels_for("numpy"))
+    with pytest.raises(ValueError, match="one scenario"):
+        rt.on_values(0, ROWS[0].tolist())
+
+
+def test_the_estimators_compiled_entry_is_the_kernel_of_those_types():
+    kernels = kernels_for("numba")
+    est = VelocityEstimator(MP, load_controller_params(), 1, kernels)
+    m = np.array([ROWS[0]])
+    est.update_checked(m)
+    entry = est._entry
+    assert entry is not None and entry is not kernels.estimator_step
+    # a later parameter set (other constants) resolves its own entry again
+    est.set_params(load_controller_params().replace(estimator_f_obs=20.0))
+    assert est._entry is None
+    est.update_checked(m)
+    assert est._entry is not None
+    # a callable that is no numba dispatcher is kept as it is
+    assert compiled_entry(len, ([1],)) is len
+
+
+@settings(max_examples=200, deadline=None)
+@given(st.lists(st.sampled_from([-1.0, -0.0, 0.0, 0.3, 1.0, 2.0, 2.5, math.nan, math.inf,
+                                 -math.inf, 1e-300, 1.9999999]), min_size=1, max_size=20))
+def test_safe_currents_float_path_equals_the_numpy_path(values):
+    i_max, fs = 2.0, 0.4
+    out = np.array(values).reshape(-1, 1) if len(values) % 2 else np.array(values).reshape(-1, 2)
+    got = safe_currents(out, i_max, fs)
+    want = (out if np.all((out >= 0.0) & (out <= i_max)) else
+            np.clip(np.where(np.isfinite(out), out, fs), 0.0, i_max))
+    assert (got is out) == (want is out)
+    assert got.tobytes() == want.tobytes()
+
+
+def test_one_scenario_estimates_equal_from_matrix():
+    est = VelocityEstimator(MP, load_controller_params(), 1, kernels_for("numba"))
+    for row in ROWS[:50]:
+        est.update(np.array([row]))
+    got, want = est.estimates, Estimates.from_matrix(est.est.copy())
+    for name in Estimates.names():
+        g, w = getattr(got, name), getattr(want, name)
+        assert g.shape == w.shape == (1,) and g.tobytes() == w.tobytes()
+        assert g.flags.c_contiguous and g.base is not est.est and w.base is not est.est
+    est.update(np.array([ROWS[50]]))           # a copy: later samples do not change it
+    assert got.v_s.tobytes() == want.v_s.tobytes()
+
+
+KEYS = list(SENSOR_TOPICS) + [k for k, t in load_contract().topics.items()
+                              if t.type == "sensor_msgs/msg/JointState"]
+
+
+@pytest.mark.parametrize("key", KEYS)
+def test_one_struct_decode_reads_each_field_at_its_offset(key):
+    c = codec.codec(key)
+    rng = np.random.default_rng(3)
+    for stamp in (0, 999_999_999, 1_797_331_809_557_497_456):
+        values = rng.normal(size=c.n) * 10.0 ** rng.integers(-5, 5, size=c.n)
+        data = c.encode(stamp, values)
+        sec, nsec = struct.unpack_from("<iI", data, 4)
+        by_field = tuple(struct.unpack_from("<d", data, o)[0] for o in c.offsets)
+        assert c.decode(data) == (sec * 1_000_000_000 + nsec, by_field)
+        assert by_field == tuple(values.tolist())
+        # another frame_id of the same length: not the template's layout, decoded in full
+        other = bytearray(data)
+        other[16] ^= 0x01
+        msg = codec.deserialize_message(bytes(other), c.cls)
+        assert msg.header.frame_id != c.topic.frame_id
+        assert c.decode(bytes(other)) == (stamp, by_field)
