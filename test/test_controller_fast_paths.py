@@ -1,7 +1,8 @@
 """The controller node's one-scenario fast paths (issue 15: Python work per sample) agree bit for
 bit with the general paths they shortcut: ControllerRuntime.on_values (7 floats, its own buffer,
 the estimator's compiled entry called directly) with on_sample on a SensorReadings record, for
-every law and both backends, through rejected and blind samples; safe_currents' float path with
+every law and both backends, through rejected and blind samples; on_truth_values (the truth row
+as floats) with on_sample on a GroundTruth, in closed loop; safe_currents' float path with
 its numpy path; the one-scenario Estimates with Estimates.from_matrix; the codecs' one-struct
 decode with a field by field read of the message."""
 import math
@@ -20,7 +21,7 @@ from mr_halfcar_ros.control.runtime import ControllerRuntime
 from mr_halfcar_ros.control.safety import safe_currents
 from mr_halfcar_ros.nodes import codec
 from mr_halfcar_ros.params import ALGORITHMS, load_controller_params, load_model_params
-from mr_halfcar_ros.signals import Estimates, SensorReadings
+from mr_halfcar_ros.signals import Estimates, GroundTruth, SensorReadings
 
 MP = load_model_params()
 ROWS = plant_readings(400)
@@ -56,6 +57,28 @@ def test_on_values_equals_on_sample_bit_for_bit(algorithm, backend):
         assert (a.rejected, a.bad_run.tolist()) == (b.rejected, b.bad_run.tolist()), k
     assert n_cmd == len(ROWS) // MP.timing.control_every
     assert a.blind_commands == b.blind_commands > 0 and a.rejected == b.rejected > 3
+
+
+@pytest.mark.parametrize("algorithm", ALGORITHMS)
+def test_on_truth_values_equals_on_sample_with_the_truth(algorithm):
+    from mr_halfcar_ros.model.plant import PlantSimulator
+    from mr_halfcar_ros.model.road import BumpTrain
+    cp = load_controller_params().replace(algorithm=algorithm, ideal_sensing=True)
+    a = ControllerRuntime(cp, MP, 1, kernels_for("numba"), contain=True)
+    b = ControllerRuntime(cp, MP, 1, kernels_for("numba"), contain=True)
+    plant = PlantSimulator(MP, BumpTrain([2.0], [False], MP.road.amplitude))
+    n_cmd = 0
+    for k in range(300):
+        _, truth = plant.sample_arrays()
+        oa = a.on_truth_values(k, truth[0].tolist())
+        ob = b.on_sample(k, None, GroundTruth.from_matrix(truth.copy()))
+        assert (oa is None) == (ob is None)
+        if oa is not None:
+            assert oa.tobytes() == ob.tobytes(), k
+            plant.apply_currents(oa)
+            n_cmd += 1
+        plant.advance()
+    assert n_cmd == 300 // MP.timing.control_every
 
 
 def test_on_values_is_one_scenario_only():

@@ -16,6 +16,8 @@ from mr_halfcar_ros.control.safety import safe_currents
 from mr_halfcar_ros.params import ControllerParams, ModelParams
 from mr_halfcar_ros.signals import Estimates, GroundTruth, SensorReadings
 
+_ESTIMATES_IN_TRUTH = [GroundTruth.names().index(n) for n in Estimates.names()]
+
 
 class ControllerRuntime:
     """The embedded controller's loop: at every plant sample it updates the velocity estimator;
@@ -101,6 +103,14 @@ class ControllerRuntime:
         if k % self.control_every:
             return None
         return self.command(self.estimator.estimates)
+
+    def on_truth_values(self, k: int, values: Sequence[float]) -> np.ndarray | None:
+        """on_sample with ideal_sensing for one scenario from its ground truth row as floats
+        (GroundTruth field order): the same numbers, without a GroundTruth per sample."""
+        if k % self.control_every:
+            return None
+        est = np.array(values, dtype=float)[_ESTIMATES_IN_TRUTH, None]     # (10, 1)
+        return self.command(Estimates(*est))
 
     def update_estimates(self, readings: SensorReadings | np.ndarray) -> None:
         """The estimator's part of a sample (each one, control instant or not); rejected samples

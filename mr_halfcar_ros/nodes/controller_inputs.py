@@ -3,7 +3,8 @@ sensor topic, which decodes the message (nodes/codec.py), checks its stamp again
 clock (nodes/stamp_checks.py) and files its values into the sample of that stamp; once all five
 topics of a stamp have come the sample goes to the node's `_process`, and older incomplete
 samples are dropped and counted (a straggler of a sample given up on too). And the ground truth
-topic's callback (`ideal_sensing`).
+topic's callback (`ideal_sensing`: its row of floats to `_process`, ControllerRuntime.
+on_truth_values).
 
 Per message this is the hot path of the lockstep graph (five messages per plant step), so it
 works on plain Python values: a sample is a list of its 7 readings (SensorReadings field order)
@@ -16,7 +17,6 @@ import time
 from collections.abc import Callable
 from typing import Any
 
-from mr_halfcar_ros.nodes.codec import truth_from_row
 from mr_halfcar_ros.nodes.stamp_checks import stamp_gate
 from mr_halfcar_ros.signals import SensorReadings
 
@@ -72,6 +72,7 @@ def truth_callback(node: Any) -> Callable[[bytes], None]:
     """The raw-message callback of the ground truth topic (`ideal_sensing`)."""
     decode = node.truth_codec.decode
     check = stamp_gate(node, "truth").check
+    monotonic_ns = time.monotonic_ns
 
     def cb(data: bytes) -> None:
         try:
@@ -81,5 +82,5 @@ def truth_callback(node: Any) -> Callable[[bytes], None]:
             return
         if not check(stamp):                     # backwards or a jump: counted
             return
-        node._process(stamp, None, truth_from_row(values), time.monotonic_ns())
+        node._process(stamp, None, values, monotonic_ns())
     return cb

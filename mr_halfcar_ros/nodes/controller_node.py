@@ -75,7 +75,7 @@ from mr_halfcar_ros.nodes import (
     qos,
     segments,
 )
-from mr_halfcar_ros.nodes.codec import SensorCodec, codec
+from mr_halfcar_ros.nodes.codec import SensorCodec, codec, truth_from_row
 from mr_halfcar_ros.nodes.controller_status import controller_status
 from mr_halfcar_ros.nodes.diagnostics import PeriodStats, Stats, diagnostic_array
 from mr_halfcar_ros.nodes.endpoints import publisher, ros_name, subscription
@@ -278,7 +278,9 @@ class ControllerNode(ManagedController, LifecycleNode):
             controller_faults.recover(self, now_wall)
         return None if self.watch.blind else now_wall
 
-    def _process(self, stamp: int, row, truth: GroundTruth | None, arrived: int) -> None:
+    def _process(self, stamp: int, row: list | None, truth: tuple | None, arrived: int) -> None:
+        """Sample `stamp`: `row` its 7 readings (SensorReadings order) as floats, or with
+        ideal_sensing `truth` its ground truth row (GroundTruth order); `arrived`: wall ns."""
         now_wall = self._admit(stamp)
         if now_wall is None:
             return
@@ -288,14 +290,15 @@ class ControllerNode(ManagedController, LifecycleNode):
         k = (stamp - self.seg_start) // self.dt_ns
         # row: the 7 readings (SensorReadings order) as floats, None with ideal_sensing
         if self.trigger == "sample":
-            out = rt.on_values(k, row) if row is not None else rt.on_sample(k, None, truth)
+            out = rt.on_values(k, row) if row is not None else rt.on_truth_values(k, truth)
             if out is not None:
                 self._publish_cmd(stamp, out, arrived)
                 self._watch_law()
         else:                                     # the 500 Hz timer runs the control law
             if not self.cp.ideal_sensing:
                 rt.update_estimates(np.array([row]))
-            self.latest_stamp, self.latest_truth, self._latest_arrival = stamp, truth, arrived
+            self.latest_stamp, self._latest_arrival = stamp, arrived
+            self.latest_truth = None if truth is None else truth_from_row(truth)
         if (rt.rejected != self._rejected_reported
                 and now_wall - self._last_diag_wall > 200_000_000):
             self.publish_diagnostics()            # a new fault is reported at once (<= 5/s)
