@@ -150,3 +150,22 @@ def test_one_struct_decode_reads_each_field_at_its_offset(key):
         msg = codec.deserialize_message(bytes(other), c.cls)
         assert msg.header.frame_id != c.topic.frame_id
         assert c.decode(bytes(other)) == (stamp, by_field)
+
+
+@pytest.mark.parametrize("sim", [False, True])
+def test_node_now_ns_is_the_node_clock(ros_context, graph, sim):
+    from rclpy.parameter import Parameter
+
+    from mr_halfcar_ros.nodes.controller_node import ControllerNode
+    node = graph(ControllerNode(context=ros_context, parameter_overrides=[
+        Parameter("use_sim_time", value=sim)]))
+    clock = node.get_clock()
+    if sim:                                  # the sim clock as /clock would set it
+        from rclpy.time import Time
+        assert clock.ros_time_is_active
+        clock.set_ros_time_override(Time(nanoseconds=1_234_567_891_011))
+        assert node.now_ns() == clock.now().nanoseconds == 1_234_567_891_011
+    else:
+        a = clock.now().nanoseconds
+        b = node.now_ns()
+        assert a <= b <= clock.now().nanoseconds and b > 10**18   # wall time, ns since 1970

@@ -12,7 +12,7 @@ from typing import Any
 
 
 def sensor_watchdog(node: Any) -> None:
-    became, ended = node.watch.check(time.monotonic_ns(), node.get_clock().now().nanoseconds
+    became, ended = node.watch.check(time.monotonic_ns(), node.now_ns()
                                      if node.use_sim else None)
     if ended is not None:
         recover(node, 0)
@@ -33,7 +33,7 @@ def sensor_watchdog(node: Any) -> None:
     if not node.watch.blind:
         return
     i = float(node.cp.failsafe_current)
-    node.pub_cmd.publish(node.cmd_codec.encode(node.get_clock().now().nanoseconds, [i, i]))
+    node.pub_cmd.publish(node.cmd_codec.encode(node.now_ns(), [i, i]))
     node.n_failsafe_cmds += 1
 
 

@@ -47,8 +47,9 @@ the stamp of the sample they were computed from.
 - A managed (lifecycle) node: the endpoints below are made on `configure`; inactive answers with
   the fail-safe current, active with the law; an exception escaping a callback deactivates it.
   `autostart` (default true) configures and activates it at start (nodes/lifecycle*.py).
-This module: the endpoints, the inputs, the control path; functions of the node in nodes/:
-controller_params (parameters), controller_segments, controller_faults, controller_status.
+This module: the endpoints, the control path; functions of the node in nodes/: controller_inputs
+(the exact-stamp input callbacks), controller_params (parameters), controller_segments,
+controller_faults, controller_status.
 """
 from __future__ import annotations
 
@@ -357,7 +358,7 @@ class ControllerNode(ManagedController, LifecycleNode):
         level, msg, vals = self.lifecycle.status(*controller_status(self, self._last_diag_wall),
                                                  self.cp.failsafe_current)
         self.pub_diag.publish(diagnostic_array(
-            self.get_clock().now().nanoseconds, f"{self.get_name()}: MR damper controller",
+            self.now_ns(), f"{self.get_name()}: MR damper controller",
             "mr_halfcar_controller", level, msg, vals))
 
 

@@ -119,7 +119,7 @@ class ManagedController:
         if self.pub_cmd is None:
             return
         i = float(self.cp.failsafe_current)
-        self.pub_cmd.publish(self.cmd_codec.encode(self.get_clock().now().nanoseconds, [i, i]))
+        self.pub_cmd.publish(self.cmd_codec.encode(self.now_ns(), [i, i]))
         self.n_failsafe_cmds += 1
 
     # ------------------------------------------------------------------ faults

@@ -76,7 +76,7 @@ class StreamInput:
                 self.queues[i].append(msg)
                 self._serve()
             else:
-                self.stage.receive(msg, node.get_clock().now().nanoseconds)
+                self.stage.receive(msg, node.now_ns())
         return cb
 
     def _on_sync(self, data: bytes) -> None:
@@ -99,7 +99,7 @@ class StreamInput:
             self._tick(stamp, msgs)
 
     def _on_timer(self) -> None:
-        now = self.node.get_clock().now().nanoseconds
+        now = self.node.now_ns()
         self._tick(now, [], k=self.ticks)
         self.ticks += 1
 
