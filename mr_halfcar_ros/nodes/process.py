@@ -122,11 +122,23 @@ def run_node(prog: str, argv, make_node, finished=lambda node: False, linger: fl
         # everything built so far (modules, compiled kernels, the node) lives until exit: keep it
         # out of the cyclic collector's scans, whose full passes over it took whole plant periods
         gc.freeze()
+        from rclpy.clock import Clock, ClockType
         from rclpy.experimental import EventsExecutor
+        from rclpy.task import Future
         ex = EventsExecutor(context=ctx)
         ex.add_node(node)
+        # the C++ loop of spin_until_future_complete, not one Python spin_once per event (a
+        # lockstep step is about 7 events: ~57 us of the controller process's CPU per step).
+        # It does not return on its timeout while callbacks keep coming, so a wall-clock timer
+        # ends it when the process is to stop (as nodes/graph.py does).
+        done = Future()
+
+        def watch() -> None:
+            if (stop or finished(node)) and not done.done():
+                done.set_result(True)
+        node.create_timer(0.1, watch, clock=Clock(clock_type=ClockType.STEADY_TIME))
         while ctx.ok() and not stop and not finished(node):
-            ex.spin_once(timeout_sec=0.1)
+            ex.spin_until_future_complete(done, timeout_sec=0.1)
         end = time.monotonic() + linger
         while ctx.ok() and time.monotonic() < end and not stop:
             ex.spin_once(timeout_sec=0.05)
