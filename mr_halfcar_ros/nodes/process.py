@@ -128,7 +128,7 @@ def run_node(prog: str, argv, make_node, finished=lambda node: False, linger: fl
         ex = EventsExecutor(context=ctx)
         ex.add_node(node)
         # the C++ loop of spin_until_future_complete, not one Python spin_once per event (a
-        # lockstep step is about 7 events: ~57 us of the controller process's CPU per step).
+        # lockstep step is about 7 events, each a Python round trip through the loop).
         # It does not return on its timeout while callbacks keep coming, so a wall-clock timer
         # ends it when the process is to stop (as nodes/graph.py does).
         done = Future()
