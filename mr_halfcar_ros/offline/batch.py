@@ -9,7 +9,7 @@ from typing import Any
 
 import numpy as np
 
-from mr_halfcar_ros.accel.backend import make_plant, make_runtime
+from mr_halfcar_ros.accel.backend import kernels_for, make_plant, make_runtime
 from mr_halfcar_ros.control.runtime import ControllerRuntime
 from mr_halfcar_ros.model.plant import PlantSimulator
 from mr_halfcar_ros.model.road import BumpTrain
@@ -93,14 +93,18 @@ def run_batch(scenarios: Sequence[Scenario], mp: ModelParams, dwell: float = 8.0
               eval_window: float = 4.0, record: Sequence[str] = (), progress: bool = False,
               desc: str = "sweep", replay: np.ndarray | None = None,
               observe: Callable[[np.ndarray], None] | None = None,
-              input_stage: bool | None = None) -> BatchResult:
+              input_stage: bool | None = None, pipeline: bool | None = None) -> BatchResult:
     """Simulate every scenario from rest for `dwell` s and evaluate eq. 20-23 over the last
     `eval_window` s. Scenarios sharing a controller configuration share one controller object.
     `replay` (n_samples, N, 2), e.g. the recorded i_f, i_r of an earlier run, drives the plant
     open loop with those currents instead of the controllers. `observe(truth)` is called at
     every sample with the (N, 24) truth in the caller's order (streamed metrics).
     `input_stage`: feed the controllers through the sensor streams and the input stage
-    (offline/streamed.py); None: when the model's streams are not ideal."""
+    (offline/streamed.py); None: when the model's streams are not ideal.
+    `pipeline`: run the sample loop of offline/pipeline.py (the plant of one half of the batch
+    beside the controllers of the other, on numba's threads up to two; the same numbers bit for
+    bit); None: wherever it applies (numba kernels, noise-free sensors, no `observe`, no input
+    stage), False: the plain loop below."""
     if not scenarios:
         raise ValueError("no scenarios")
     if not 0 < eval_window <= dwell:
@@ -115,6 +119,26 @@ def run_batch(scenarios: Sequence[Scenario], mp: ModelParams, dwell: float = 8.0
     streamed = None
     if input_stage or (input_stage is None and not mp.ideal_streams):
         streamed = StreamedInputs(mp, [s.seed for s in ordered], groups)
+    kn = kernels_for("auto")
+    usable = (kn is not None and plant.model.backend == "numba" and streamed is None
+              and observe is None and _noise_free(mp))
+    if pipeline and not usable:
+        raise ValueError("the pipelined loop needs the numba kernels, noise-free sensors, no "
+                         "observe and no input stage")
+    if usable and pipeline is not False:
+        from mr_halfcar_ros.offline.pipeline import PipelinedLoop  # (loads the kernels)
+        loop = PipelinedLoop(plant, groups, n_samples, k_eval, record, SIGNALS,
+                             pipeline_threads(len(ordered)))
+        tick = None if bar is None else (
+            lambda k: bar.update(100) if (k + 1) % 100 == 0 else None)
+        loop.run(replay, order, tick)
+        if bar is not None:
+            bar.close()
+        sums = {name: loop.sums[:, i] for i, name in enumerate(SIGNALS)}
+        T = {name: val[inverse] for name, val in transmissibilities_from_sums(sums).items()}
+        return BatchResult(list(scenarios), T, loop.clipped[inverse],
+                           {name: loop.traces[i][:, inverse] for i, name in enumerate(record)},
+                           mp.timing.dt)
     for k in range(n_samples):
         readings, truth_m = plant.sample_arrays()
         truth = GroundTruth.from_matrix(truth_m)
@@ -144,6 +168,20 @@ def run_batch(scenarios: Sequence[Scenario], mp: ModelParams, dwell: float = 8.0
     T = {name: val[inverse] for name, val in transmissibilities_from_sums(sums).items()}
     return BatchResult(list(scenarios), T, plant.clipped[inverse],
                        {name: tr[:, inverse] for name, tr in traces.items()}, mp.timing.dt)
+
+
+def _noise_free(mp: ModelParams) -> bool:
+    """The sensor model reads the clean values as they are (model/sensors.py)."""
+    c = mp.sensors
+    return (c.accel_noise_std == 0 and c.gyro_noise_std == 0 and c.stroke_noise_std == 0
+            and c.accel_bias == 0 and c.gyro_bias == 0 and c.stroke_bias == 0)
+
+
+def pipeline_threads(n: int) -> int:
+    """Threads of the pipelined loop for n scenarios: two where the plant would run in chunks
+    on two of numba's threads (accel/kernels.py, NUMBA_NUM_THREADS), else one."""
+    kn = kernels_for("auto")
+    return 2 if kn is not None and kn._n_chunks(n) >= 2 else 1
 
 
 def _progress(total: int, desc: str) -> Any:

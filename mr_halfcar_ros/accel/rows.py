@@ -1,0 +1,200 @@
+"""The batch step on a range of rows, for offline/pipeline.py: one plant period (hold the
+commands, RK4, sample, record) of rows a..b with the plant kernels' own row loops
+(accel/kernels.py), and a worker that shares a period's rows with the calling thread in chunks
+taken from an atomic counter, compiled without the GIL and never in numba's thread pool.
+
+The worker thread lives in `worker_loop` for the whole run and meets the calling thread through
+an int64 control array (`CTL_*`): the caller writes a job (rows, sample, ring slot), then
+publishes its sequence number with a release store; both threads take chunks of CHUNK rows with
+an atomic fetch-add and count the rows done; the worker acknowledges the job when it finds no
+chunk left, so the caller may reset the counters for the next job. Waiting spins on acquire
+loads with the x86 `pause` hint and, after a while, sched_yield (so a loaded machine's other
+threads get the CPU): a blocking hand-over costs ~70-100 us on this project's virtual machines
+(a sleeping vCPU's wake-up), more than a quarter of a whole batch step.
+Each row's arithmetic is the plant kernels' own, so the numbers do not depend on who runs it."""
+from __future__ import annotations
+
+import ctypes
+import ctypes.util
+from typing import Any
+
+import numba
+import numpy as np
+from llvmlite import ir
+from numba.core import cgutils
+from numba.extending import intrinsic
+
+from mr_halfcar_ros.accel.kernels import _leaf, _sample_rows, _step_rows, _step_work
+
+_nogil = numba.njit(cache=True, nogil=True)
+
+# control array fields
+CTL_SEQ, CTL_NEXT, CTL_DONE, CTL_ACK, CTL_A, CTL_B, CTL_K, CTL_SLOT, CTL_QUIT = range(9)
+CTL_SIZE = 16                   # (padding: the fields stay on their own cache line)
+CHUNK = 16                      # rows per chunk (~8 us of plant work)
+_SPINS = 2000                   # pauses before a waiting thread starts yielding the CPU
+
+
+def sched_yield_address() -> int:
+    """libc's sched_yield, called by address from the compiled waits (an argument, so that the
+    compiled code stays cacheable across processes)."""
+    libc = ctypes.CDLL(ctypes.util.find_library("c") or None)
+    return int(ctypes.cast(libc.sched_yield, ctypes.c_void_p).value or 0)
+
+
+# ------------------------------------------------------------------------- atomics, waits
+def _item_pointer(context, builder, aryty, ary_val, index):
+    ary = context.make_array(aryty)(context, builder, ary_val)
+    return cgutils.get_item_pointer(context, builder, aryty, ary, [index])
+
+
+def _load_acquire_typer(typingctx, arr, i):
+    def codegen(context, builder, sig, args):
+        ptr = _item_pointer(context, builder, sig.args[0], args[0], args[1])
+        return builder.load_atomic(ptr, "acquire", 8)
+    return arr.dtype(arr, i), codegen
+
+
+def _store_release_typer(typingctx, arr, i, v):
+    def codegen(context, builder, sig, args):
+        ptr = _item_pointer(context, builder, sig.args[0], args[0], args[1])
+        builder.store_atomic(args[2], ptr, "release", 8)
+        return context.get_dummy_value()
+    return numba.types.void(arr, i, v), codegen
+
+
+def _fetch_add_typer(typingctx, arr, i, v):
+    def codegen(context, builder, sig, args):
+        ptr = _item_pointer(context, builder, sig.args[0], args[0], args[1])
+        return builder.atomic_rmw("add", ptr, args[2], "seq_cst")
+    return arr.dtype(arr, i, v), codegen
+
+
+def _relax_typer(typingctx, spins, yield_fn):
+    """The x86 `pause` hint; past _SPINS spins, also sched_yield (by address)."""
+    def codegen(context, builder, sig, args):
+        pause = cgutils.get_or_insert_function(builder.module, ir.FunctionType(ir.VoidType(), []),
+                                               "llvm.x86.sse2.pause")
+        builder.call(pause, [])
+        fnty = ir.FunctionType(ir.IntType(32), [])
+        with builder.if_then(builder.icmp_signed(">", args[0],
+                                                 ir.Constant(args[0].type, _SPINS))):
+            builder.call(builder.inttoptr(args[1], fnty.as_pointer()), [])
+        return context.get_dummy_value()
+    return numba.types.void(spins, yield_fn), codegen
+
+
+# (typed as Any: the intrinsics' Python signature starts with numba's typing context)
+_load_acquire: Any = intrinsic(_load_acquire_typer)
+_store_release: Any = intrinsic(_store_release_typer)
+_fetch_add: Any = intrinsic(_fetch_add_typer)
+_relax: Any = intrinsic(_relax_typer)
+
+
+@_nogil
+def publish(ctl, field, value):
+    """ctl[field] = value, visible to the other thread after everything written before it."""
+    _store_release(ctl, field, value)
+
+
+@_nogil
+def wait_until_done(ctl, rows, seq, yield_fn):
+    """Spin until the job's `rows` are done and the worker acknowledged job `seq`."""
+    spins = 0
+    while _load_acquire(ctl, CTL_DONE) < rows or _load_acquire(ctl, CTL_ACK) != seq:
+        spins += 1
+        _relax(spins, yield_fn)
+
+
+# ------------------------------------------------------------------------------ row work
+@_leaf
+def hold_rows(commands, a, b, currents, clipped, i_max):
+    """PlantSimulator.apply_currents for rows a..b: commands (N, 2) held in `currents` from now
+    on; a non-finite one keeps the previous current, one outside [0, i_max] is clipped; each
+    such entry counts in `clipped` (N,)."""
+    for j in range(a, b):
+        for c in range(2):
+            v = commands[j, c]
+            if not np.isfinite(v):
+                clipped[j] += 1
+            elif v < 0.0:
+                clipped[j] += 1
+                currents[j, c] = 0.0
+            elif v > i_max:
+                clipped[j] += 1
+                currents[j, c] = i_max
+            else:
+                currents[j, c] = v
+
+
+@_leaf
+def record_rows(truth, a, b, k, summed, sums, sig, traces, rec):
+    """run_batch's records of sample k for rows a..b: sums (N, n_sig) += truth[:, sig]**2 when
+    `summed` (the evaluation window), traces[i, k, j] = truth[j, rec[i]]."""
+    if summed:
+        for j in range(a, b):
+            for i in range(sig.shape[0]):
+                v = truth[j, sig[i]]
+                sums[j, i] += v * v
+    for i in range(rec.shape[0]):
+        for j in range(a, b):
+            traces[i, k, j] = truth[j, rec[i]]
+
+
+@_nogil
+def record_all(truth, k, summed, sums, sig, traces, rec):
+    record_rows(truth, 0, truth.shape[0], k, summed, sums, sig, traces, rec)
+
+
+@_nogil
+def period_rows(x, a, b, k, dt, substeps, n_samples, k_eval, road, commands, currents,
+                clipped, i_max, polys, P, g, truth, clean, sums, sig, traces, rec):
+    """Plant period k of rows a..b, in place: hold `commands` (hold_rows); unless k is the last
+    sample, RK4 from k dt to k dt + dt (as kernels.step), the truth and clean readings at
+    (k + 1) dt into rows a..b of `truth`, `clean` (as kernels.sample) and that sample's records
+    (record_rows)."""
+    hold_rows(commands, a, b, currents, clipped, i_max)
+    if k + 1 >= n_samples or b <= a:
+        return
+    times, w, kw = _step_work(k * dt, dt, substeps, x.shape[1])
+    _step_rows(x, a, b, times, dt, substeps, road, currents, polys, P, w, kw)
+    _sample_rows(x, a, b, (k + 1) * dt, road, currents, P, g, truth, clean,
+                 np.empty(x.shape[1]))
+    record_rows(truth, a, b, k + 1, k + 1 >= k_eval, sums, sig, traces, rec)
+
+
+@_nogil
+def take_chunks(ctl, x, dt, substeps, n_samples, k_eval, road, commands, currents, clipped,
+                i_max, polys, P, g, ring_truth, ring_clean, sums, sig, traces, rec):
+    """Chunks of the published job until none is left; -> rows done here."""
+    b, k, slot = ctl[CTL_B], ctl[CTL_K], ctl[CTL_SLOT]
+    done = 0
+    while True:
+        a0 = _fetch_add(ctl, CTL_NEXT, CHUNK)
+        if a0 >= b:
+            return done
+        b0 = min(a0 + CHUNK, b)
+        period_rows(x, a0, b0, k, dt, substeps, n_samples, k_eval, road, commands, currents,
+                    clipped, i_max, polys, P, g, ring_truth[slot], ring_clean[slot], sums, sig,
+                    traces, rec)
+        _fetch_add(ctl, CTL_DONE, b0 - a0)
+        done += b0 - a0
+
+
+@_nogil
+def worker_loop(ctl, yield_fn, x, dt, substeps, n_samples, k_eval, road, commands, currents,
+                clipped, i_max, polys, P, g, ring_truth, ring_clean, sums, sig, traces, rec):
+    """The worker thread's whole run: wait for a job, take chunks, acknowledge; until QUIT."""
+    seq = 0
+    while True:
+        spins = 0
+        while _load_acquire(ctl, CTL_SEQ) == seq and _load_acquire(ctl, CTL_QUIT) == 0:
+            spins += 1
+            _relax(spins, yield_fn)
+        if _load_acquire(ctl, CTL_QUIT) != 0:
+            return
+        seq = _load_acquire(ctl, CTL_SEQ)
+        take_chunks(ctl, x, dt, substeps, n_samples, k_eval, road, commands, currents, clipped,
+                    i_max, polys, P, g, ring_truth, ring_clean, sums, sig, traces, rec)
+        _store_release(ctl, CTL_ACK, seq)
+

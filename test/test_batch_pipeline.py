@@ -1,0 +1,108 @@
+"""The pipelined sample loop (offline/pipeline.py: one part's plant beside the other part's
+controllers, plant rows in chunks shared by a worker thread) against the plain serial loop of
+run_batch on one numba thread: whole runs, the same bits, on one and on two threads. Also: a
+run whose controllers fail stops the worker thread (no thread left spinning)."""
+import threading
+
+import numba
+import numpy as np
+import pytest
+
+from mr_halfcar_ros.accel import kernels
+from mr_halfcar_ros.model.roadspec import RoadSpec
+from mr_halfcar_ros.offline import pipeline
+from mr_halfcar_ros.offline.batch import (
+    Scenario,
+    pipeline_threads,
+    prepare,
+    run_batch,
+    sweep_scenarios,
+)
+from mr_halfcar_ros.params import load_controller_params, load_model_params
+
+MP = load_model_params()
+CP = load_controller_params()
+FREQS = np.linspace(1.0, 10.0, 46)
+THREE = ("passive", "skyhook", "skyhook2d_pitch")       # 276 scenarios: two threads
+RECORD = ("z_s", "i_f", "i_r", "a_rf", "v_s")
+
+
+def _run(n_threads, scenarios, dwell, **kw):
+    if numba.config.NUMBA_NUM_THREADS < n_threads:
+        pytest.skip(f"numba has {numba.config.NUMBA_NUM_THREADS} thread(s)")
+    before = numba.get_num_threads()
+    numba.set_num_threads(n_threads)
+    try:
+        assert pipeline_threads(len(scenarios)) == n_threads     # the worker runs on two
+        with np.errstate(divide="ignore", invalid="ignore"):   # a road batch's bump-train T
+            return run_batch(scenarios, MP, dwell=dwell, eval_window=dwell / 2, record=RECORD,
+                             **kw)
+    finally:
+        numba.set_num_threads(before)
+
+
+def _assert_identical(a, b):
+    assert a.T.keys() == b.T.keys() and a.traces.keys() == b.traces.keys()
+    for name in a.T:
+        assert np.array_equal(a.T[name], b.T[name], equal_nan=True), name
+    for name in a.traces:
+        assert np.array_equal(a.traces[name], b.traces[name]), name
+    assert np.array_equal(a.clipped, b.clipped)
+
+
+def _serial_and_pipelined(sc, dwell, **kw):
+    serial = _run(1, sc, dwell, pipeline=False, **kw)
+    return serial, [_run(t, sc, dwell, pipeline=True, **kw) for t in (1, 2)]
+
+
+def test_a_sweep_with_fxlms_and_ideal_sensing_gives_the_serial_loops_bits():
+    algs = ("mixed_fxlms", "skyhook", "passive")
+    sc = sweep_scenarios([CP.replace(algorithm=a) for a in algs], ["in", "anti"], FREQS)
+    sc += sweep_scenarios([CP.replace(algorithm="skyhook2d_heave", ideal_sensing=True)],
+                          ["anti"], FREQS)
+    _, _, _, groups = prepare(sc, MP)
+    assert len(groups) == 4 and 0 < pipeline.split_point(groups) < len(sc)   # two segments
+    serial, runs = _serial_and_pipelined(sc, 0.25)
+    for r in runs:
+        _assert_identical(serial, r)
+    fx = [j for j, s in enumerate(sc) if s.controller.algorithm == "mixed_fxlms"]
+    assert np.ptp(serial.traces["i_r"][:, fx]) > 0.0          # FxLMS commanded something
+    assert np.all(np.isfinite(serial.T["T_vs"]))
+
+
+def test_one_group_on_an_iso8608_road_gives_the_serial_loops_bits():
+    # one controller group: one segment, the plant's rows shared by both threads
+    specs = [RoadSpec("iso8608", c, v, seed) for c in "BD" for v in (10.0, 25.0)
+             for seed in range(70)]
+    sc = [Scenario(CP.replace(algorithm="mixed_fxlms"), "in", 1.0, road=r) for r in specs]
+    assert len(sc) >= 2 * kernels.MIN_CHUNK
+    serial, runs = _serial_and_pipelined(sc, 0.3)
+    for r in runs:
+        _assert_identical(serial, r)
+    assert np.ptp(serial.traces["a_rf"]) > 0.0                # the road moved the wheels
+
+
+def test_a_replay_with_unusable_commands_gives_the_serial_loops_bits_and_counts():
+    sc = sweep_scenarios([CP.replace(algorithm=a) for a in THREE], ["in", "anti"], FREQS)
+    dwell, n = 0.2, int(round(0.2 / MP.timing.dt))
+    rng = np.random.default_rng(7)
+    replay = rng.uniform(-0.5, MP.bouc_wen.i_max + 0.5, size=(n, len(sc), 2))
+    replay[rng.random(replay.shape) < 0.05] = np.nan           # NaN keeps the held current
+    replay[rng.random(replay.shape) < 0.02] = np.inf
+    serial, runs = _serial_and_pipelined(sc, dwell, replay=replay)
+    for r in runs:
+        _assert_identical(serial, r)
+    i_max = MP.bouc_wen.i_max
+    bad = (~np.isfinite(replay) | (replay < 0.0) | (replay > i_max)).sum(axis=(0, 2))
+    assert np.array_equal(serial.clipped, bad)                # every unusable entry counted
+    held = serial.traces["i_f"][1:]                           # what the plant held
+    assert np.all((held >= 0.0) & (held <= i_max))
+
+
+def test_a_failing_controller_stops_the_worker_thread():
+    sc = sweep_scenarios([CP.replace(algorithm=a) for a in THREE], ["in", "anti"], FREQS)
+    threads = threading.active_count()
+    bad_replay = np.zeros((3, len(sc), 2))                    # shorter than the run
+    with pytest.raises(IndexError):
+        _run(2, sc, 0.05, pipeline=True, replay=bad_replay)
+    assert threading.active_count() == threads
