@@ -6,7 +6,7 @@ taken from an atomic counter, compiled without the GIL and never in numba's thre
 The worker thread lives in `worker_loop` for the whole run and meets the calling thread through
 an int64 control array (`CTL_*`): the caller writes a job (rows, sample, ring slot), then
 publishes its sequence number with a release store; both threads take chunks of CHUNK rows with
-an atomic fetch-add and count the rows done; the worker acknowledges the job when it finds no
+an atomic fetch-add (CHUNK rows; one chunk of all rows without a worker) and count the rows done; the worker acknowledges the job when it finds no
 chunk left, so the caller may reset the counters for the next job. Waiting spins on acquire
 loads with the x86 `pause` hint and, after a while, sched_yield (so a loaded machine's other
 threads get the CPU): a blocking hand-over costs ~70-100 us on this project's virtual machines
@@ -29,9 +29,10 @@ from mr_halfcar_ros.accel.kernels import _leaf, _sample_rows, _step_rows, _step_
 _nogil = numba.njit(cache=True, nogil=True)
 
 # control array fields
-CTL_SEQ, CTL_NEXT, CTL_DONE, CTL_ACK, CTL_A, CTL_B, CTL_K, CTL_SLOT, CTL_QUIT = range(9)
+CTL_SEQ, CTL_NEXT, CTL_DONE, CTL_ACK, CTL_A, CTL_B, CTL_K, CTL_SLOT, CTL_QUIT, CTL_CHUNK = (
+    range(10))
 CTL_SIZE = 16                   # (padding: the fields stay on their own cache line)
-CHUNK = 16                      # rows per chunk (~8 us of plant work)
+CHUNK = 16                      # rows per chunk on two threads (~10 us of plant work)
 _SPINS = 2000                   # pauses before a waiting thread starts yielding the CPU
 
 
@@ -146,37 +147,40 @@ def record_all(truth, k, summed, sums, sig, traces, rec):
     record_rows(truth, 0, truth.shape[0], k, summed, sums, sig, traces, rec)
 
 
-@_nogil
+@_leaf
 def period_rows(x, a, b, k, dt, substeps, n_samples, k_eval, road, commands, currents,
-                clipped, i_max, polys, P, g, truth, clean, sums, sig, traces, rec):
+                clipped, i_max, polys, P, g, truth, clean, sums, sig, traces, rec, times, w, kw,
+                ds):
     """Plant period k of rows a..b, in place: hold `commands` (hold_rows); unless k is the last
-    sample, RK4 from k dt to k dt + dt (as kernels.step), the truth and clean readings at
-    (k + 1) dt into rows a..b of `truth`, `clean` (as kernels.sample) and that sample's records
-    (record_rows)."""
+    sample, RK4 from k dt to k dt + dt (as kernels.step; times, w, kw: its work arrays,
+    kernels._step_work), the truth and clean readings at (k + 1) dt into rows a..b of `truth`,
+    `clean` (as kernels.sample; ds: its work row) and that sample's records (record_rows)."""
     hold_rows(commands, a, b, currents, clipped, i_max)
     if k + 1 >= n_samples or b <= a:
         return
-    times, w, kw = _step_work(k * dt, dt, substeps, x.shape[1])
     _step_rows(x, a, b, times, dt, substeps, road, currents, polys, P, w, kw)
-    _sample_rows(x, a, b, (k + 1) * dt, road, currents, P, g, truth, clean,
-                 np.empty(x.shape[1]))
+    _sample_rows(x, a, b, (k + 1) * dt, road, currents, P, g, truth, clean, ds)
     record_rows(truth, a, b, k + 1, k + 1 >= k_eval, sums, sig, traces, rec)
 
 
 @_nogil
 def take_chunks(ctl, x, dt, substeps, n_samples, k_eval, road, commands, currents, clipped,
                 i_max, polys, P, g, ring_truth, ring_clean, sums, sig, traces, rec):
-    """Chunks of the published job until none is left; -> rows done here."""
-    b, k, slot = ctl[CTL_B], ctl[CTL_K], ctl[CTL_SLOT]
+    """Chunks of ctl[CTL_CHUNK] rows of the published job until none is left; -> rows done
+    here. The job's work arrays are made once per call, not per chunk."""
+    b, k, slot, chunk = ctl[CTL_B], ctl[CTL_K], ctl[CTL_SLOT], ctl[CTL_CHUNK]
+    times, w, kw = _step_work(k * dt, dt, substeps, x.shape[1])
+    ds = np.empty(x.shape[1])
+    truth, clean = ring_truth[slot], ring_clean[slot]
     done = 0
     while True:
-        a0 = _fetch_add(ctl, CTL_NEXT, CHUNK)
+        a0 = _fetch_add(ctl, CTL_NEXT, chunk)
         if a0 >= b:
             return done
-        b0 = min(a0 + CHUNK, b)
+        b0 = min(a0 + chunk, b)
         period_rows(x, a0, b0, k, dt, substeps, n_samples, k_eval, road, commands, currents,
-                    clipped, i_max, polys, P, g, ring_truth[slot], ring_clean[slot], sums, sig,
-                    traces, rec)
+                    clipped, i_max, polys, P, g, truth, clean, sums, sig, traces, rec, times, w,
+                    kw, ds)
         _fetch_add(ctl, CTL_DONE, b0 - a0)
         done += b0 - a0
 

@@ -109,6 +109,7 @@ class PipelinedLoop:
         ctl[rows.CTL_NEXT], ctl[rows.CTL_DONE] = lo, 0
         ctl[rows.CTL_A], ctl[rows.CTL_B] = lo, hi
         ctl[rows.CTL_K], ctl[rows.CTL_SLOT] = k, (k + 1) % RING
+        ctl[rows.CTL_CHUNK] = rows.CHUNK if self.worker is not None else hi - lo
         if self.worker is None:
             if control is not None:
                 control()

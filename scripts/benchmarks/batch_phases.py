@@ -1,18 +1,27 @@
 #!/usr/bin/env python3
 """Benchmark (profile): where the batch step's time goes, in CPU time of the calling thread.
 
-    NUMBA_NUM_THREADS=1 scripts/benchmarks/batch_phases.py [--dwell 1.0]
+    NUMBA_NUM_THREADS=1 scripts/benchmarks/batch_phases.py [--dwell 1.0] [--loop pipelined]
 
 The full default sweep (5 controllers x 2 phases x 91 frequencies = 910 scenarios) through
-run_batch for --dwell s, with the plant's kernels, the sensor model, apply_currents and each
-controller group's on_sample (its estimator and its law apart) wrapped in counters of
-time.thread_time_ns. On one numba thread every kernel runs on the calling thread, so the
-counters split all the work, and CPU time does not depend on how loaded the machine is (wall
-time does). The plant's kernels are what runs in parallel chunks on more threads; everything
-else is the serial part, which bounds the threads speed-up (Amdahl) printed at the end.
+run_batch for --dwell s, its parts wrapped in counters of time.thread_time_ns. On one numba
+thread every part runs on the calling thread, so the counters split all the work, and CPU time
+does not depend on how loaded the machine is (wall time does).
+--loop serial (run_batch(pipeline=False)): the plant's kernels, the sensor model,
+apply_currents and each controller group's on_sample (its estimator and its law apart); the
+plant's kernels are what runs in parallel chunks on more threads, everything else is the serial
+part, which bounds the threads speed-up (Amdahl) printed at the end.
+--loop pipelined (offline/pipeline.py, the default loop): the controllers' on_sample, the
+plant's periods (hold, step, sample, records: accel/rows.py), the rest; on two threads only the
+controllers must stay on the calling thread, so the bound is total / max(total / 2, controllers).
+Then the machine itself: two threads each running the same plant period of all rows at once
+against one, the throughput factor two threads get on this machine at this load (1.0: none;
+2.0: two free cores), the ceiling of any two-thread speed-up of this work.
 """
 import argparse
 import collections
+import os
+import threading
 import time
 
 import benchlib
@@ -25,9 +34,13 @@ PARALLEL = ('plant sample kernel', 'plant step kernel')
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument('--dwell', type=float, default=1.0, help='simulated s per scenario')
+    ap.add_argument('--loop', choices=('pipelined', 'serial'), default='pipelined')
+    ap.add_argument('--probe-calls', type=int, default=200,
+                    help='plant periods per thread in the two-thread probe (0: no probe)')
     args = ap.parse_args()
     import numpy as np
 
+    from mr_halfcar_ros.accel import rows
     from mr_halfcar_ros.offline import batch
     from mr_halfcar_ros.params import load_controller_params, load_model_params
 
@@ -50,13 +63,15 @@ def main():
         setattr(obj, name, timed)
 
     prepare = batch.prepare
+    serial = args.loop == 'serial'
 
     def instrumented(*a, **k):
         order, ordered, plant, groups = prepare(*a, **k)
-        wrap(plant.model, 'step', 'plant step kernel')
-        wrap(plant.model, 'sample', 'plant sample kernel')
-        wrap(plant.sensors, 'read', 'sensor model')
-        wrap(plant, 'apply_currents', 'apply_currents')
+        if serial:
+            wrap(plant.model, 'step', 'plant step kernel')
+            wrap(plant.model, 'sample', 'plant sample kernel')
+            wrap(plant.sensors, 'read', 'sensor model')
+            wrap(plant, 'apply_currents', 'apply_currents')
         for _, rt in groups:
             wrap(rt, 'on_sample', 'controller on_sample (5 groups)')
             wrap(rt.estimator, 'update', '  estimator update (kernel + checks)')
@@ -64,26 +79,71 @@ def main():
         return order, ordered, plant, groups
 
     batch.prepare = instrumented
-    batch.run_batch(sc[::40], mp, dwell=0.01, eval_window=0.005)     # load every group's kernels
+    if not serial:
+        wrap(rows, 'take_chunks', 'plant periods (hold, step, sample, records)')
+    batch.run_batch(sc[::40], mp, dwell=0.01, eval_window=0.005, pipeline=not serial)
     acc.clear()
     t0, c0 = time.perf_counter(), time.thread_time_ns()
-    batch.run_batch(sc, mp, dwell=args.dwell, eval_window=args.dwell / 2)
+    batch.run_batch(sc, mp, dwell=args.dwell, eval_window=args.dwell / 2, pipeline=not serial)
     wall, cpu = time.perf_counter() - t0, (time.thread_time_ns() - c0) * 1e-9
     n = int(round(args.dwell / mp.timing.dt))
     print(f'# bench_batch_phases: {benchlib.machine()}')
-    print(f'{len(sc)} scenarios x {args.dwell:g} s ({n} samples): main-thread CPU {cpu:.2f} s '
-          f'(x {8.0 / args.dwell:g} for the 8 s sweep: {cpu * 8.0 / args.dwell:.2f} s), '
-          f'wall {wall:.2f} s')
+    print(f'{args.loop} loop, {len(sc)} scenarios x {args.dwell:g} s ({n} samples): '
+          f'main-thread CPU {cpu:.2f} s (x {8.0 / args.dwell:g} for the 8 s sweep: '
+          f'{cpu * 8.0 / args.dwell:.2f} s), wall {wall:.2f} s')
     parts = dict(acc)
-    parts['rest of run_batch (truth, sums, loop)'] = (
+    parts['rest of run_batch (loop, records, hand-over)'] = (
         cpu * 1e9 - sum(v for k, v in acc.items() if not k.startswith('  ')))
     for k, v in parts.items():
-        print(f'  {k:44s} {v * 1e-9:7.2f} s {v * 1e-3 / n:8.1f} us/sample '
+        print(f'  {k:48s} {v * 1e-9:7.2f} s {v * 1e-3 / n:8.1f} us/sample '
               f'{100e-9 * v / cpu:6.1f} %')
-    par = sum(parts[k] for k in PARALLEL) * 1e-9
-    for t in (2, 4):
-        print(f'  bound on the threads speed-up at {t} threads (Amdahl)   '
-              f'{cpu / (cpu - par + par / t):.2f}x')
+    if serial:
+        par = sum(parts[k] for k in PARALLEL) * 1e-9
+        for t in (2, 4):
+            print(f'  bound on the threads speed-up at {t} threads (Amdahl)       '
+                  f'{cpu / (cpu - par + par / t):.2f}x')
+    else:
+        ctrl = parts['controller on_sample (5 groups)'] * 1e-9
+        print(f'  bound on the threads speed-up at 2 threads (controllers on the calling '
+              f'thread) {cpu / max(cpu / 2, ctrl):.2f}x')
+    if args.probe_calls:
+        f = two_thread_throughput(batch, rows, sc, mp, args.probe_calls)
+        print(f'  this machine now: two threads running plant periods at once do x{f:.2f} '
+              f'the work of one (load average {os.getloadavg()[0]:.2f})')
+
+
+def two_thread_throughput(batch, rows, sc, mp, calls):
+    """Work per wall second of two threads each running `calls` plant periods of all rows at
+    once, over one thread alone (best of 3 pairs)."""
+    import numpy as np
+
+    from mr_halfcar_ros.offline.pipeline import PipelinedLoop
+    _, _, plant, groups = batch.prepare(sc, mp)
+    loops = [PipelinedLoop(plant, groups, calls + 1, 0, (), ('v_s',), 1) for _ in range(2)]
+    for lp in loops:
+        lp.x[:] = 1e-3
+        lp.commands[:] = 0.5 * mp.bouc_wen.i_max
+
+    def periods(lp):
+        ctl = np.zeros(rows.CTL_SIZE, dtype=np.int64)
+        for k in range(calls):
+            ctl[rows.CTL_NEXT], ctl[rows.CTL_B], ctl[rows.CTL_K] = 0, lp.n, k
+            ctl[rows.CTL_CHUNK] = rows.CHUNK
+            rows.take_chunks(ctl, *lp._args())
+
+    best = 0.0
+    for _ in range(3):
+        t0 = time.perf_counter()
+        periods(loops[0])
+        one = time.perf_counter() - t0
+        th = [threading.Thread(target=periods, args=(lp,)) for lp in loops]
+        t0 = time.perf_counter()
+        for t in th:
+            t.start()
+        for t in th:
+            t.join()
+        best = max(best, 2 * one / (time.perf_counter() - t0))
+    return best
 
 
 if __name__ == '__main__':
