@@ -5,17 +5,19 @@ taken from an atomic counter, compiled without the GIL and never in numba's thre
 
 The worker thread lives in `worker_loop` for the whole run and meets the calling thread through
 an int64 control array (`CTL_*`): the caller writes a job (rows, sample, ring slot), then
-publishes its sequence number with a release store; both threads take chunks of CHUNK rows with
-an atomic fetch-add (CHUNK rows; one chunk of all rows without a worker) and count the rows done; the worker acknowledges the job when it finds no
-chunk left, so the caller may reset the counters for the next job. Waiting spins on acquire
-loads with the x86 `pause` hint and, after a while, sched_yield (so a loaded machine's other
-threads get the CPU): a blocking hand-over costs ~70-100 us on this project's virtual machines
-(a sleeping vCPU's wake-up), more than a quarter of a whole batch step.
+publishes its sequence number with a release store; both threads take chunks of ctl[CTL_CHUNK]
+rows (CHUNK; all rows in one without a worker) with an atomic fetch-add and count the rows done;
+the worker acknowledges the job when it finds no chunk left, so the caller may reset the
+counters for the next job. Waiting spins on acquire loads with the x86 `pause` hint (none on
+other machines) and, after _SPINS spins, sched_yield, so that a loaded machine's other threads
+get the CPU: a blocking hand-over (a lock) costs ~70-100 us on this project's virtual machines
+(a sleeping vCPU's wake-up), a quarter of a whole batch step.
 Each row's arithmetic is the plant kernels' own, so the numbers do not depend on who runs it."""
 from __future__ import annotations
 
 import ctypes
 import ctypes.util
+import platform
 from typing import Any
 
 import numba
@@ -33,14 +35,18 @@ CTL_SEQ, CTL_NEXT, CTL_DONE, CTL_ACK, CTL_A, CTL_B, CTL_K, CTL_SLOT, CTL_QUIT, C
     range(10))
 CTL_SIZE = 16                   # (padding: the fields stay on their own cache line)
 CHUNK = 16                      # rows per chunk on two threads (~10 us of plant work)
+_X86 = platform.machine().lower() in ("x86_64", "amd64", "i386", "i686")
 _SPINS = 2000                   # pauses before a waiting thread starts yielding the CPU
 
 
 def sched_yield_address() -> int:
     """libc's sched_yield, called by address from the compiled waits (an argument, so that the
-    compiled code stays cacheable across processes)."""
-    libc = ctypes.CDLL(ctypes.util.find_library("c") or None)
-    return int(ctypes.cast(libc.sched_yield, ctypes.c_void_p).value or 0)
+    compiled code stays cacheable across processes); 0 where there is none (no yield)."""
+    try:
+        libc = ctypes.CDLL(ctypes.util.find_library("c") or None)
+        return int(ctypes.cast(libc.sched_yield, ctypes.c_void_p).value or 0)
+    except (OSError, AttributeError):
+        return 0
 
 
 # ------------------------------------------------------------------------- atomics, waits
@@ -72,14 +78,16 @@ def _fetch_add_typer(typingctx, arr, i, v):
 
 
 def _relax_typer(typingctx, spins, yield_fn):
-    """The x86 `pause` hint; past _SPINS spins, also sched_yield (by address)."""
+    """The x86 `pause` hint; past _SPINS spins, also sched_yield (by address, unless 0)."""
     def codegen(context, builder, sig, args):
-        pause = cgutils.get_or_insert_function(builder.module, ir.FunctionType(ir.VoidType(), []),
-                                               "llvm.x86.sse2.pause")
-        builder.call(pause, [])
+        if _X86:
+            pause = cgutils.get_or_insert_function(
+                builder.module, ir.FunctionType(ir.VoidType(), []), "llvm.x86.sse2.pause")
+            builder.call(pause, [])
         fnty = ir.FunctionType(ir.IntType(32), [])
-        with builder.if_then(builder.icmp_signed(">", args[0],
-                                                 ir.Constant(args[0].type, _SPINS))):
+        late = builder.icmp_signed(">", args[0], ir.Constant(args[0].type, _SPINS))
+        known = builder.icmp_signed("!=", args[1], ir.Constant(args[1].type, 0))
+        with builder.if_then(builder.and_(late, known)):
             builder.call(builder.inttoptr(args[1], fnty.as_pointer()), [])
         return context.get_dummy_value()
     return numba.types.void(spins, yield_fn), codegen
