@@ -22,11 +22,12 @@ from typing import Any
 
 import numba
 import numpy as np
-from llvmlite import ir
 from numba.core import cgutils
 from numba.extending import intrinsic
 
 from mr_halfcar_ros.accel.kernels import _leaf, _sample_rows, _step_rows, _step_work
+
+ir = cgutils.ir           # llvmlite's IR builder types, as numba's code generator uses them
 
 _nogil = numba.njit(cache=True, nogil=True)
 
