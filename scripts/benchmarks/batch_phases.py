@@ -1,12 +1,13 @@
 #!/usr/bin/env python3
 """Benchmark (profile): where the batch step's time goes, in CPU time of the calling thread.
 
-    NUMBA_NUM_THREADS=1 scripts/benchmarks/batch_phases.py [--dwell 1.0] [--loop pipelined]
+    scripts/benchmarks/batch_phases.py [--dwell 1.0] [--loop pipelined] [--pairs N]
 
 The full default sweep (5 controllers x 2 phases x 91 frequencies = 910 scenarios) through
-run_batch for --dwell s, its parts wrapped in counters of time.thread_time_ns. On one numba
-thread every part runs on the calling thread, so the counters split all the work, and CPU time
-does not depend on how loaded the machine is (wall time does).
+run_batch for --dwell s, its parts wrapped in counters of time.thread_time_ns, on one numba
+thread (numba.set_num_threads(1)): every part runs on the calling thread, so the counters split
+all the work, and CPU time depends less on how loaded the machine is than wall time does (on
+this project's VMs a busy neighbour still slows a thread's CPU time by up to 2x).
 --loop serial (run_batch(pipeline=False)): the plant's kernels, the sensor model,
 apply_currents and each controller group's on_sample (its estimator and its law apart); the
 plant's kernels are what runs in parallel chunks on more threads, everything else is the serial
@@ -17,6 +18,8 @@ controllers must stay on the calling thread, so the bound is total / max(total /
 Then the machine itself: two threads each running the same plant period of all rows at once
 against one, the throughput factor two threads get on this machine at this load (1.0: none;
 2.0: two free cores), the ceiling of any two-thread speed-up of this work.
+--pairs N: then the uninstrumented run_batch on one and on two numba threads, alternating, N
+pairs (the wall-time speed-up, with the machine's factor measured beside each pair).
 """
 import argparse
 import collections
@@ -37,7 +40,11 @@ def main():
     ap.add_argument('--loop', choices=('pipelined', 'serial'), default='pipelined')
     ap.add_argument('--probe-calls', type=int, default=200,
                     help='plant periods per thread in the two-thread probe (0: no probe)')
+    ap.add_argument('--pairs', type=int, default=0,
+                    help='then wall time on one and two numba threads, alternating, this many '
+                         'pairs (in-process numba.set_num_threads; uninstrumented)')
     args = ap.parse_args()
+    import numba
     import numpy as np
 
     from mr_halfcar_ros.accel import rows
@@ -79,6 +86,8 @@ def main():
         return order, ordered, plant, groups
 
     batch.prepare = instrumented
+    numba.set_num_threads(1)                 # the profile: every part on the calling thread
+    take_chunks = rows.take_chunks
     if not serial:
         wrap(rows, 'take_chunks', 'plant periods (hold, step, sample, records)')
     batch.run_batch(sc[::40], mp, dwell=0.01, eval_window=0.005, pipeline=not serial)
@@ -110,11 +119,39 @@ def main():
         f = two_thread_throughput(batch, rows, sc, mp, args.probe_calls)
         print(f'  this machine now: two threads running plant periods at once do x{f:.2f} '
               f'the work of one (load average {os.getloadavg()[0]:.2f})')
+    if args.pairs:
+        batch.prepare = prepare
+        rows.take_chunks = take_chunks
+        side_by_side(batch, rows, sc, mp, args)
+
+
+def side_by_side(batch, rows, sc, mp, args):
+    """run_batch's wall time on one and two numba threads, alternating; the median ratio."""
+    import numba
+    if numba.config.NUMBA_NUM_THREADS < 2:
+        print('  (one and two threads: numba has one thread; run without NUMBA_NUM_THREADS=1)')
+        return
+    ratios = []
+    for i in range(args.pairs):
+        wall = {}
+        for t in (1, 2):
+            numba.set_num_threads(t)
+            t0 = time.perf_counter()
+            batch.run_batch(sc, mp, dwell=args.dwell, eval_window=args.dwell / 2,
+                            pipeline=args.loop != 'serial')
+            wall[t] = time.perf_counter() - t0
+        ratios.append(wall[1] / wall[2])
+        f = two_thread_throughput(batch, rows, sc, mp, 50) if args.probe_calls else float('nan')
+        print(f'  pair {i + 1}: one thread {wall[1]:.2f} s, two {wall[2]:.2f} s: '
+              f'x{ratios[-1]:.2f} (machine x{f:.2f}, load average {os.getloadavg()[0]:.2f})',
+              flush=True)
+    print(f'  {args.loop} loop, two threads over one: median x{benchlib.median(ratios):.2f} '
+          f'over {len(ratios)} pairs')
 
 
 def two_thread_throughput(batch, rows, sc, mp, calls):
     """Work per wall second of two threads each running `calls` plant periods of all rows at
-    once, over one thread alone (best of 3 pairs)."""
+    once, over one thread alone (the fastest of 3 runs each, alternating)."""
     import numpy as np
 
     from mr_halfcar_ros.offline.pipeline import PipelinedLoop
@@ -131,19 +168,19 @@ def two_thread_throughput(batch, rows, sc, mp, calls):
             ctl[rows.CTL_CHUNK] = rows.CHUNK
             rows.take_chunks(ctl, *lp._args())
 
-    best = 0.0
+    one, two = [], []
     for _ in range(3):
         t0 = time.perf_counter()
         periods(loops[0])
-        one = time.perf_counter() - t0
+        one.append(time.perf_counter() - t0)
         th = [threading.Thread(target=periods, args=(lp,)) for lp in loops]
         t0 = time.perf_counter()
         for t in th:
             t.start()
         for t in th:
             t.join()
-        best = max(best, 2 * one / (time.perf_counter() - t0))
-    return best
+        two.append(time.perf_counter() - t0)
+    return 2 * min(one) / min(two)
 
 
 if __name__ == '__main__':
