@@ -5,13 +5,14 @@ taken from an atomic counter, compiled without the GIL and never in numba's thre
 
 The worker thread lives in `worker_loop` for the whole run and meets the calling thread through
 an int64 control array (`CTL_*`): the caller writes a job (rows, sample, ring slot), then
-publishes its sequence number with a release store; both threads take chunks of ctl[CTL_CHUNK]
-rows (CHUNK; all rows in one without a worker) with an atomic fetch-add and count the rows done;
-the worker acknowledges the job when it finds no chunk left, so the caller may reset the
-counters for the next job. Waiting spins on acquire loads with the x86 `pause` hint (none on
-other machines) and, after _SPINS spins, sched_yield, so that a loaded machine's other threads
-get the CPU: a blocking hand-over (a lock) costs ~70-100 us on this project's virtual machines
-(a sleeping vCPU's wake-up), a quarter of a whole batch step.
+publishes its sequence number with a release store; both threads claim chunks of ctl[CTL_CHUNK]
+rows (CHUNK; all rows in one without a worker) by compare-and-swap of (job, next row) and count
+the rows done; the caller goes on when all rows are done, without waiting for the worker to
+have seen the job (a preempted worker costs nothing then), and a late worker claims nothing.
+Waiting spins on acquire loads with the x86 `pause` hint (none on other machines) and, after
+_SPINS spins, sched_yield, so that a loaded machine's other threads get the CPU: a blocking
+hand-over (a lock) costs ~70-100 us on this project's virtual machines (a sleeping vCPU's
+wake-up), a quarter of a whole batch step.
 Each row's arithmetic is the plant kernels' own, so the numbers do not depend on who runs it."""
 from __future__ import annotations
 
@@ -32,8 +33,7 @@ ir = cgutils.ir           # llvmlite's IR builder types, as numba's code generat
 _nogil = numba.njit(cache=True, nogil=True)
 
 # control array fields
-CTL_SEQ, CTL_NEXT, CTL_DONE, CTL_ACK, CTL_A, CTL_B, CTL_K, CTL_SLOT, CTL_QUIT, CTL_CHUNK = (
-    range(10))
+CTL_SEQ, CTL_NEXT, CTL_DONE, CTL_A, CTL_B, CTL_K, CTL_SLOT, CTL_QUIT, CTL_CHUNK = range(9)
 CTL_SIZE = 16                   # (padding: the fields stay on their own cache line)
 CHUNK = 16                      # rows per chunk on two threads (~10 us of plant work)
 _X86 = platform.machine().lower() in ("x86_64", "amd64", "i386", "i686")
@@ -78,6 +78,14 @@ def _fetch_add_typer(typingctx, arr, i, v):
     return arr.dtype(arr, i, v), codegen
 
 
+def _compare_exchange_typer(typingctx, arr, i, expected, v):
+    def codegen(context, builder, sig, args):
+        ptr = _item_pointer(context, builder, sig.args[0], args[0], args[1])
+        pair = builder.cmpxchg(ptr, args[2], args[3], "seq_cst", "seq_cst")
+        return builder.extract_value(pair, 1)
+    return numba.types.boolean(arr, i, expected, v), codegen
+
+
 def _relax_typer(typingctx, spins, yield_fn):
     """The x86 `pause` hint; past _SPINS spins, also sched_yield (by address, unless 0)."""
     def codegen(context, builder, sig, args):
@@ -98,6 +106,7 @@ def _relax_typer(typingctx, spins, yield_fn):
 _load_acquire: Any = intrinsic(_load_acquire_typer)
 _store_release: Any = intrinsic(_store_release_typer)
 _fetch_add: Any = intrinsic(_fetch_add_typer)
+_compare_exchange: Any = intrinsic(_compare_exchange_typer)
 _relax: Any = intrinsic(_relax_typer)
 
 
@@ -107,11 +116,16 @@ def publish(ctl, field, value):
     _store_release(ctl, field, value)
 
 
+def next_field(seq: int, row: int) -> int:
+    """ctl[CTL_NEXT] of job `seq` whose next free row is `row`."""
+    return (seq << 32) | row
+
+
 @_nogil
-def wait_until_done(ctl, rows, seq, yield_fn):
-    """Spin until the job's `rows` are done and the worker acknowledged job `seq`."""
+def wait_until_done(ctl, rows, yield_fn):
+    """Spin until the job's `rows` are done."""
     spins = 0
-    while _load_acquire(ctl, CTL_DONE) < rows or _load_acquire(ctl, CTL_ACK) != seq:
+    while _load_acquire(ctl, CTL_DONE) < rows:
         spins += 1
         _relax(spins, yield_fn)
 
@@ -173,20 +187,26 @@ def period_rows(x, a, b, k, dt, substeps, n_samples, k_eval, road, commands, cur
 
 
 @_nogil
-def take_chunks(ctl, x, dt, substeps, n_samples, k_eval, road, commands, currents, clipped,
-                i_max, polys, P, g, ring_truth, ring_clean, sums, sig, traces, rec):
-    """Chunks of ctl[CTL_CHUNK] rows of the published job until none is left; -> rows done
-    here. The job's work arrays are made once per call, not per chunk."""
-    b, k, slot, chunk = ctl[CTL_B], ctl[CTL_K], ctl[CTL_SLOT], ctl[CTL_CHUNK]
+def take_chunks(ctl, seq, x, dt, substeps, n_samples, k_eval, road, commands, currents,
+                clipped, i_max, polys, P, g, ring_truth, ring_clean, sums, sig, traces, rec):
+    """Chunks of ctl[CTL_CHUNK] rows of job `seq` until none is left or the job is not `seq`
+    any more; -> rows done here. A chunk is claimed by a compare-and-swap of CTL_NEXT = (job,
+    next row), so a thread that comes late to a job (the caller finished it and published the
+    next one) claims nothing. The job's work arrays are made once per call, not per chunk."""
+    b, k = _load_acquire(ctl, CTL_B), _load_acquire(ctl, CTL_K)
+    slot, chunk = _load_acquire(ctl, CTL_SLOT), _load_acquire(ctl, CTL_CHUNK)
     times, w, kw = _step_work(k * dt, dt, substeps, x.shape[1])
     ds = np.empty(x.shape[1])
     truth, clean = ring_truth[slot], ring_clean[slot]
     done = 0
     while True:
-        a0 = _fetch_add(ctl, CTL_NEXT, chunk)
-        if a0 >= b:
+        cur = _load_acquire(ctl, CTL_NEXT)
+        a0 = cur & 0xFFFFFFFF
+        if (cur >> 32) != seq or a0 >= b:
             return done
         b0 = min(a0 + chunk, b)
+        if not _compare_exchange(ctl, CTL_NEXT, cur, cur + (b0 - a0)):
+            continue
         period_rows(x, a0, b0, k, dt, substeps, n_samples, k_eval, road, commands, currents,
                     clipped, i_max, polys, P, g, truth, clean, sums, sig, traces, rec, times, w,
                     kw, ds)
@@ -197,7 +217,7 @@ def take_chunks(ctl, x, dt, substeps, n_samples, k_eval, road, commands, current
 @_nogil
 def worker_loop(ctl, yield_fn, x, dt, substeps, n_samples, k_eval, road, commands, currents,
                 clipped, i_max, polys, P, g, ring_truth, ring_clean, sums, sig, traces, rec):
-    """The worker thread's whole run: wait for a job, take chunks, acknowledge; until QUIT."""
+    """The worker thread's whole run: wait for a new job, take its chunks; until QUIT."""
     seq = 0
     while True:
         spins = 0
@@ -207,7 +227,6 @@ def worker_loop(ctl, yield_fn, x, dt, substeps, n_samples, k_eval, road, command
         if _load_acquire(ctl, CTL_QUIT) != 0:
             return
         seq = _load_acquire(ctl, CTL_SEQ)
-        take_chunks(ctl, x, dt, substeps, n_samples, k_eval, road, commands, currents, clipped,
-                    i_max, polys, P, g, ring_truth, ring_clean, sums, sig, traces, rec)
-        _store_release(ctl, CTL_ACK, seq)
+        take_chunks(ctl, seq, x, dt, substeps, n_samples, k_eval, road, commands, currents,
+                    clipped, i_max, polys, P, g, ring_truth, ring_clean, sums, sig, traces, rec)
 

@@ -106,21 +106,21 @@ class PipelinedLoop:
         `control` (the other segment's controllers)."""
         lo, hi, _ = self.segments[s]
         ctl = self.ctl
-        ctl[rows.CTL_NEXT], ctl[rows.CTL_DONE] = lo, 0
+        self.seq += 1
+        ctl[rows.CTL_NEXT], ctl[rows.CTL_DONE] = rows.next_field(self.seq, lo), 0
         ctl[rows.CTL_A], ctl[rows.CTL_B] = lo, hi
         ctl[rows.CTL_K], ctl[rows.CTL_SLOT] = k, (k + 1) % RING
         ctl[rows.CTL_CHUNK] = rows.CHUNK if self.worker is not None else hi - lo
         if self.worker is None:
             if control is not None:
                 control()
-            rows.take_chunks(ctl, *self._args())
+            rows.take_chunks(ctl, self.seq, *self._args())
             return
-        self.seq += 1
         rows.publish(ctl, rows.CTL_SEQ, self.seq)
         if control is not None:
             control()
-        self.own_rows += rows.take_chunks(ctl, *self._args())
-        rows.wait_until_done(ctl, hi - lo, self.seq, self.yield_fn)
+        self.own_rows += rows.take_chunks(ctl, self.seq, *self._args())
+        rows.wait_until_done(ctl, hi - lo, self.yield_fn)
 
     # -- the loop -------------------------------------------------------------------------
     def run(self, replay: np.ndarray | None, order: Sequence[int],
