@@ -1,19 +1,20 @@
 """The batch engine's sample loop on both cores: the plant of one part of the batch runs while the
-controllers of the other part run (offline/batch.py run_batch, ideal sensor streams).
+controllers of the other part run (offline/batch.py run_batch: ideal streams, noise-free sensors).
 
 The sorted scenarios (batch.prepare) are split at a controller-group boundary into two segments
 A and B. With C(s, k) the controllers of segment s on sample k and P(s, k) its plant period k
 (hold the commands of sample k, RK4 to (k + 1) dt, sample k + 1 and record it), each segment is
 the chain C(s, 0) -> P(s, 0) -> C(s, 1) -> ..., independent of the other one, so the loop runs
 the phases {C(A, k), P(B, k - 1)} then {C(B, k), P(A, k)}: the controllers (Python, the calling
-thread) of one segment beside the plant (accel/kernels.plant_period_rows, compiled without the
-GIL) of the other. The plant's rows of a phase are shared between a worker thread and the
-calling thread, which takes its share before the controllers; the share adapts to the measured
-times so that both threads finish together. A batch of one group runs C(k) then P(k) split over
-both threads. Each scenario's arithmetic and its order are those of the serial loop (the plant
-step of model/plant.py's kernels on the same rows, sums of squares accumulated per scenario in
-sample order), so the numbers are bit for bit the same on any split and any thread count; with
-one numba thread the same loop runs on the calling thread alone.
+thread) of one segment beside the plant (accel/rows.py, compiled without the GIL) of the other.
+The plant's rows of a phase are claimed in chunks by a worker thread and, once its controllers
+are done, by the calling thread, so both finish together whatever the controllers cost. A
+batch of one group runs C(k) then P(k) over both threads. The controllers read the truth and
+readings of sample k as views of a ring of RING samples (the serial loop gives fresh arrays):
+they stay valid for RING samples. Each scenario's arithmetic and its order are those of the
+serial loop (the plant kernels' row loops on the same rows, sums of squares accumulated per
+scenario in sample order), so the numbers are bit for bit the same on any split and any thread
+count; with one numba thread the same loop runs on the calling thread alone.
 """
 from __future__ import annotations
 
@@ -29,6 +30,7 @@ from mr_halfcar_ros.model.plant import PlantSimulator
 from mr_halfcar_ros.signals import GroundTruth
 
 RING = 8                 # samples of truth and readings kept for the controllers
+
 
 def split_point(groups: Sequence[tuple[slice, ControllerRuntime]]) -> int:
     """The group boundary nearest the middle of the batch (0: one segment)."""
