@@ -3,8 +3,8 @@
 Large batches run the kernels in chunks of scenarios on numba's threads (accel/kernels.py; the
 plain loop, pipeline=False) or share the plant's rows with a worker thread (the pipelined loop,
 offline/pipeline.py), small ones and one thread run them in one loop; a scenario's arithmetic
-must not depend on which path, chunk or thread runs it. Checked on whole runs (controller loop, FxLMS adaptation and the
-streamed sums included), on the bump train and on a sampled track."""
+must not depend on which path, chunk or thread runs it. Checked on whole runs (controller loop,
+FxLMS adaptation and the streamed sums included), on the bump train and on a sampled track."""
 import numba
 import numpy as np
 import pytest
