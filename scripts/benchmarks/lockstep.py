@@ -223,10 +223,28 @@ def bare_main(args):
     ex = EventsExecutor(context=ctx)
     for n in nodes:
         ex.add_node(n)
+
+    def spin_while(keep_going):
+        """The C++ loop of spin_until_future_complete, ended by a 10 Hz wall timer once
+        keep_going() is false: the nodes' own process loop (nodes/process.py run_node), so
+        that the floor pays the same per-event cost as the graph, no more."""
+        from rclpy.clock import Clock, ClockType
+        from rclpy.task import Future
+
+        done = Future()
+
+        def watch():
+            if not keep_going() and not done.done():
+                done.set_result(True)
+
+        timer = nodes[0].create_timer(0.1, watch, clock=Clock(clock_type=ClockType.STEADY_TIME))
+        while ctx.ok() and keep_going():
+            ex.spin_until_future_complete(done, timeout_sec=0.1)
+        nodes[0].destroy_timer(timer)
+
     if args.bare == 'controller':
         end = time.monotonic() + args.dwell * 10 + 30
-        while ctx.ok() and time.monotonic() < end and not os.path.exists(args.stop_file):
-            ex.spin_once(timeout_sec=0.1)
+        spin_while(lambda: time.monotonic() < end and not os.path.exists(args.stop_file))
     else:
         plant = nodes[0]
         # discovery: wait until the command's publisher and the sensor readers are matched
@@ -242,8 +260,7 @@ def bare_main(args):
             ex.spin_once(timeout_sec=0.02)
         state['start']()
         end = time.monotonic() + args.dwell * 10 + 30
-        while not state['done'] and time.monotonic() < end:
-            ex.spin_once(timeout_sec=0.1)
+        spin_while(lambda: not state['done'] and time.monotonic() < end)
         if 'writer' in state:
             state['writer'].close()
         wall = state['t_end'] - state['t_start'] if state['done'] else float('nan')
