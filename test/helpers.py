@@ -27,11 +27,11 @@ def env():
     return env
 
 
-def start_process(argv, **kw):
-    """Popen(argv) with `env()`, stdout and stderr together in one text pipe (read it with
-    communicate(), e.g. for an assertion message)."""
-    return subprocess.Popen(argv, env=env(), stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
-                            text=True, **kw)
+def start_process(argv, extra_env=None, **kw):
+    """Popen(argv) with `env()` (and `extra_env` over it), stdout and stderr together in one
+    text pipe (read it with communicate(), e.g. for an assertion message)."""
+    return subprocess.Popen(argv, env=env() | (extra_env or {}), stdout=subprocess.PIPE,
+                            stderr=subprocess.STDOUT, text=True, **kw)
 
 
 def spin_until(ex, cond, timeout=20.0, what="timed out", procs=()):

@@ -231,9 +231,18 @@ def test_plant_counts_and_clips_bad_commands(ros_context, graph):
     assert diag["clipped_commands"] == "4" and diag["invalid_commands"] == "1"
 
 
+# Fast DDS's shared-memory transport after a SIGKILL: a process started next can take the
+# killed participant's id and so its shared-memory port, and come up listening on the dead
+# segment while the plant writes into the one that replaced it (seen here: the new controller
+# mapped /dev/shm/fastrtps_port<N> "(deleted)", the plant the live file of that name; a fresh
+# reader on another port received everything). The plant and controllers of the kill test talk
+# over UDP, as nodes on two machines do; README "Failure behaviour" says so to users.
+UDP_ONLY = {"FASTDDS_BUILTIN_TRANSPORTS": "UDPv4"}
+
+
 def _controller_proc():
     return start_process([sys.executable, "-m", "mr_halfcar_ros.nodes.controller_node",
-                          "--ros-args", "-p", "algorithm:=skyhook"])
+                          "--ros-args", "-p", "algorithm:=skyhook"], extra_env=UDP_ONLY)
 
 
 def test_sigkilled_controller_plant_falls_back_and_a_new_controller_takes_over(ros_context, graph):
@@ -272,7 +281,8 @@ def test_sigkilled_controller_plant_falls_back_and_a_new_controller_takes_over(r
                            # this test is about the fallback: the rate and missed-period levels
                            # (honest under load, test_health.py) are out of its way
                            "-p", "diag_rate_warn:=1.0", "-p", "diag_rate_error:=1.0",
-                           "-p", "diag_missed_warn:=1000000", "-p", "diag_missed_error:=1000000"])
+                           "-p", "diag_missed_warn:=1000000", "-p", "diag_missed_error:=1000000"],
+                          extra_env=UDP_ONLY)
     ctrl2 = None
     try:
         # the controller in control (on a busy machine, e.g. the other test worker compiling a

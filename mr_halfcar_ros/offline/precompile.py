@@ -1,10 +1,12 @@
 """Compile every numba kernel the package runs into the on-disk cache, so that the first sweep
 and the first node start on a fresh machine are as fast as later ones:
 
-    python -m mr_halfcar_ros.accel.precompile        # scripts/setup_env runs it
+    python -m mr_halfcar_ros.offline.precompile      # scripts/setup_env runs it
 
-The cache is keyed by the source of the compiled formulas (accel/kernels.py), so this is needed
-once per source version; a run that finds everything cached takes well under a second.
+Here in offline/ because the batch engine's pipelined loop (offline/pipeline.py, its kernels in
+accel/rows.py) is among them. The cache is keyed by the source of the compiled formulas
+(accel/kernels.py), so this is needed once per source version; a run that finds everything
+cached takes well under a second.
 """
 from __future__ import annotations
 
@@ -43,6 +45,14 @@ def precompile() -> float:
     at_rest[:, [0, 1, 3, 4]] = mp.vehicle.g
     for k in range(mp.timing.control_every + 1):
         runtime.on_sample(k, at_rest)
+    # the batch engine's pipelined loop (two groups of 2 x MIN_CHUNK scenarios: split in two,
+    # rows shared with the worker thread where numba has two threads), a few samples, a trace
+    from mr_halfcar_ros.offline.batch import run_batch, sweep_scenarios
+    freqs = np.linspace(1.0, 10.0, kernels.MIN_CHUNK)
+    scenarios = sweep_scenarios([cp.replace(algorithm="skyhook", ideal_sensing=False),
+                                 cp.replace(algorithm="mixed_fxlms", ideal_sensing=False)],
+                                ["in"], freqs)
+    run_batch(scenarios, mp, dwell=0.006, eval_window=0.002, record=("z_s",))
     return time.perf_counter() - t0
 
 
