@@ -319,26 +319,23 @@ def test_sigkilled_controller_plant_falls_back_and_a_new_controller_takes_over(r
         # is discovered and it receives the plant's samples (discovery of the five sensor
         # topics both ways), however long a loaded machine takes; from then on it must take
         # over within 30 s
-        try:
-            spin_until(ex, lambda: cmd_publishers() - before
+        def wait_or_report(cond, timeout, what):
+            """spin_until, and on failure both processes' output with the diagnostics seen."""
+            try:
+                spin_until(ex, cond, timeout, what, [plant, ctrl2])
+            except AssertionError:
+                for p in (plant, ctrl2):
+                    p.send_signal(signal.SIGINT)
+                raise AssertionError(f"{what}: controller {ctrl_diag}\nplant {diag}\n"
+                                     f"plant: {plant.communicate(timeout=20)[0]}\n"
+                                     f"controller: {ctrl2.communicate(timeout=20)[0]}") from None
+
+        wait_or_report(lambda: cmd_publishers() - before
                        and int(ctrl_diag.get("samples", 0)) > 0, 300.0,
-                       "the new controller never received samples", [plant, ctrl2])
-        except AssertionError:
-            for p in (plant, ctrl2):
-                p.send_signal(signal.SIGINT)
-            raise AssertionError(f"the new controller never received samples: {ctrl_diag}\n"
-                                 f"plant: {diag}\n{plant.communicate(timeout=20)[0]}\n"
-                                 f"controller: {ctrl2.communicate(timeout=20)[0]}") from None
-        try:
-            spin_until(ex, lambda: diag.get("fallback_active") == "False"
+                       "the new controller never received samples")
+        wait_or_report(lambda: diag.get("fallback_active") == "False"
                        and int(diag.get("commands", 0)) > n_cmds + 200, 30.0,
-                       "the new controller did not take over", [plant, ctrl2])
-        except AssertionError:
-            for p in (plant, ctrl2):
-                p.send_signal(signal.SIGINT)
-            raise AssertionError(f"the new controller did not take over: {diag}\n"
-                                 f"plant: {plant.communicate(timeout=20)[0]}\n"
-                                 f"controller: {ctrl2.communicate(timeout=20)[0]}") from None
+                       "the new controller did not take over")
         assert diag["_level"] == 0
     finally:
         for p in (plant, ctrl, ctrl2):
