@@ -158,6 +158,7 @@ class PlantNode(Node):
         self.create_timer(max(min(timeout_ns * 1e-9 / 4.0, 0.05), 0.002), self._watchdog,
                           clock=self.wall)
         self._rt_timer = None
+        self._clock_now = self.get_clock().handle.get_now     # the node clock, read per tick
         self.add_on_set_parameters_callback(self._validate)
         self.add_post_set_parameters_callback(self._apply)
         parameters.all_or_nothing_set_parameters(self)   # a mixed request: all or none
@@ -276,7 +277,7 @@ class PlantNode(Node):
                 break
 
     def _rt_tick(self) -> None:
-        self._do(self.sched.tick(self.get_clock().now().nanoseconds))
+        self._do(self.sched.tick(self._clock_now().nanoseconds))   # rcl's time, no rclpy Time
 
     def _watchdog(self) -> None:
         self._do(self.sched.poll())
