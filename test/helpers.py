@@ -79,3 +79,12 @@ def default_sigint() -> None:
     default."""
     import signal
     signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
+def shell_status(returncode: int) -> int:
+    """A child's exit status as a shell reports it: 128 + N for a death by signal N. Ctrl-C's
+    status is 130 either way: a command that caught the KeyboardInterrupt and returned 130, or
+    one that CPython itself ended by SIGINT at exit after catching it (CPython keeps a global
+    "unhandled KeyboardInterrupt" flag that an interrupt passing through a C extension's
+    PyRun_* call sets and nothing clears; seen once, a fresh-clone suite under load)."""
+    return 128 - returncode if returncode < 0 else returncode

@@ -3,7 +3,7 @@ the batch engine's numbers for the same scenarios, within the graph's tolerance 
 test_graph_lockstep.py), with the fast decoder on the real rclpy-serialized bytes."""
 import numpy as np
 import pytest
-from helpers import default_sigint
+from helpers import default_sigint, shell_status
 
 from mr_halfcar_ros.contract import load_contract
 from mr_halfcar_ros.nodes import graph as run_graph
@@ -110,7 +110,7 @@ def test_ctrl_c_is_one_line_exit_130_and_nothing_written(graph_bag, tmp_path):
     finally:
         if proc.poll() is None:
             proc.kill()
-    assert proc.returncode == 130, (seen + err).decode()
+    assert shell_status(proc.returncode) == 130, (seen + err).decode()
     assert (seen + err).decode().rstrip().endswith("mr-halfcar-analyze: interrupted")
     assert list(tmp_path.iterdir()) == []
 

@@ -172,7 +172,7 @@ def test_sweep_ctrl_c_is_one_line_exit_130_and_nothing_written(tmp_path):
     import subprocess
     import sys
 
-    from helpers import default_sigint
+    from helpers import default_sigint, shell_status
     out = tmp_path / "res"
     proc = subprocess.Popen([sys.executable, "-m", "mr_halfcar_ros.offline.sweep", "--out",
                              str(out), "--controllers", "passive", "--dwell", "8"],
@@ -190,7 +190,7 @@ def test_sweep_ctrl_c_is_one_line_exit_130_and_nothing_written(tmp_path):
         if proc.poll() is None:
             proc.kill()
     text = (seen + err).decode()
-    assert proc.returncode == 130, text
+    assert shell_status(proc.returncode) == 130, text
     assert text.rstrip().endswith("mr-halfcar-sweep: interrupted"), text
     assert "Traceback" not in text
     assert list(tmp_path.iterdir()) == []

@@ -10,7 +10,7 @@ import sys
 
 import numpy as np
 import pytest
-from helpers import default_sigint
+from helpers import default_sigint, shell_status
 
 from mr_halfcar_ros.offline import reproduce as rp
 from mr_halfcar_ros.offline.batch import Scenario, run_batch
@@ -268,7 +268,7 @@ def test_ctrl_c_is_one_line_and_exit_130(tmp_out):
         p.send_signal(signal.SIGINT)
         _, err = p.communicate(timeout=120)
     assert first.startswith("optimisation round 1"), first
-    assert p.returncode == 130
+    assert shell_status(p.returncode) == 130
     assert err.strip().splitlines()[-1] == "mr-halfcar-reproduce: interrupted"
 
 
