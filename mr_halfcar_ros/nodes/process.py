@@ -88,6 +88,27 @@ def usage(prog: str) -> str:
             f"`ros2 param describe` on the running node, or docs/ros_graph.md.")
 
 
+def spin_while(ex, node, keep_going) -> None:
+    """Spin executor `ex` while `keep_going()` (and the context is up) in the C++ loop of
+    spin_until_future_complete, not one Python spin_once per event (a lockstep step is about 7
+    events, each a Python round trip). That call does not return on its timeout while callbacks
+    keep coming, so a 10 Hz wall-clock timer on `node` completes its future once keep_going()
+    is false (as nodes/graph.py does); the timer is removed afterwards."""
+    from rclpy.clock import Clock, ClockType
+    from rclpy.task import Future
+    done = Future()
+
+    def watch() -> None:
+        if not keep_going() and not done.done():
+            done.set_result(True)
+    timer = node.create_timer(0.1, watch, clock=Clock(clock_type=ClockType.STEADY_TIME))
+    try:
+        while node.context.ok() and keep_going():
+            ex.spin_until_future_complete(done, timeout_sec=0.1)
+    finally:
+        node.destroy_timer(timer)
+
+
 def run_node(prog: str, argv, make_node, finished=lambda node: False, linger: float = 0.0,
              user_errors: tuple = (), destroy=None) -> int:
     """The body of a node executable's main(): init (flag-based SIGINT/SIGTERM), build the node,
@@ -122,23 +143,10 @@ def run_node(prog: str, argv, make_node, finished=lambda node: False, linger: fl
         # everything built so far (modules, compiled kernels, the node) lives until exit: keep it
         # out of the cyclic collector's scans, whose full passes over it took whole plant periods
         gc.freeze()
-        from rclpy.clock import Clock, ClockType
         from rclpy.experimental import EventsExecutor
-        from rclpy.task import Future
         ex = EventsExecutor(context=ctx)
         ex.add_node(node)
-        # the C++ loop of spin_until_future_complete, not one Python spin_once per event (a
-        # lockstep step is about 7 events, each a Python round trip through the loop).
-        # It does not return on its timeout while callbacks keep coming, so a wall-clock timer
-        # ends it when the process is to stop (as nodes/graph.py does).
-        done = Future()
-
-        def watch() -> None:
-            if (stop or finished(node)) and not done.done():
-                done.set_result(True)
-        node.create_timer(0.1, watch, clock=Clock(clock_type=ClockType.STEADY_TIME))
-        while ctx.ok() and not stop and not finished(node):
-            ex.spin_until_future_complete(done, timeout_sec=0.1)
+        spin_while(ex, node, lambda: not stop and not finished(node))
         end = time.monotonic() + linger
         while ctx.ok() and time.monotonic() < end and not stop:
             ex.spin_once(timeout_sec=0.05)

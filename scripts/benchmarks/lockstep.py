@@ -214,6 +214,7 @@ def bare_main(args):
     from rclpy.experimental import EventsExecutor
 
     from mr_halfcar_ros.contract import load_contract
+    from mr_halfcar_ros.nodes import process
 
     con = load_contract()
     ctx = rclpy.Context()
@@ -224,23 +225,8 @@ def bare_main(args):
     for n in nodes:
         ex.add_node(n)
 
-    def spin_while(keep_going):
-        """The C++ loop of spin_until_future_complete, ended by a 10 Hz wall timer once
-        keep_going() is false: the nodes' own process loop (nodes/process.py run_node), so
-        that the floor pays the same per-event cost as the graph, no more."""
-        from rclpy.clock import Clock, ClockType
-        from rclpy.task import Future
-
-        done = Future()
-
-        def watch():
-            if not keep_going() and not done.done():
-                done.set_result(True)
-
-        timer = nodes[0].create_timer(0.1, watch, clock=Clock(clock_type=ClockType.STEADY_TIME))
-        while ctx.ok() and keep_going():
-            ex.spin_until_future_complete(done, timeout_sec=0.1)
-        nodes[0].destroy_timer(timer)
+    def spin_while(keep_going):        # as the nodes' own processes spin (nodes/process.py)
+        process.spin_while(ex, nodes[0], keep_going)
 
     if args.bare == 'controller':
         end = time.monotonic() + args.dwell * 10 + 30
