@@ -63,10 +63,10 @@ class PlantSimulator:
         currents = np.asarray(currents, dtype=float)
         if self.n == 1 and currents.shape == (1, 2):    # the nodes' scenario: plain floats
             i_f, i_r = float(currents[0, 0]), float(currents[0, 1])
-            if 0.0 <= i_f <= self.i_max and 0.0 <= i_r <= self.i_max:     # False for NaN
-                self.currents = currents.copy()
-                return 0
-        elif np.all((currents >= 0.0) & (currents <= self.i_max)):     # False for NaN
+            usable = 0.0 <= i_f <= self.i_max and 0.0 <= i_r <= self.i_max
+        else:
+            usable = bool(np.all((currents >= 0.0) & (currents <= self.i_max)))
+        if usable:                                      # (False for NaN either way)
             self.currents = currents.copy()
             return 0
         bad_nan = ~np.isfinite(currents)
