@@ -88,3 +88,24 @@ def shell_status(returncode: int) -> int:
     "unhandled KeyboardInterrupt" flag that an interrupt passing through a C extension's
     PyRun_* call sets and nothing clears; seen once, a fresh-clone suite under load)."""
     return 128 - returncode if returncode < 0 else returncode
+
+
+def interrupt_once_it_says(argv, marker: bytes, timeout: float = 120.0):
+    """Start `argv` (SIGINT at its default, `default_sigint`), read its stderr until it says
+    `marker` (the command is under way: an event, not a wait), send SIGINT; -> (exit status as
+    a shell reports it, all it wrote to stderr)."""
+    import signal
+    proc = subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            preexec_fn=default_sigint)
+    seen = b""
+    try:
+        while marker not in seen:
+            chunk = os.read(proc.stderr.fileno(), 256)
+            assert chunk, (b"exited before saying " + marker + b": " + seen).decode()
+            seen += chunk
+        proc.send_signal(signal.SIGINT)
+        _, err = proc.communicate(timeout=timeout)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    return shell_status(proc.returncode), (seen + err).decode()

@@ -3,7 +3,7 @@ the batch engine's numbers for the same scenarios, within the graph's tolerance 
 test_graph_lockstep.py), with the fast decoder on the real rclpy-serialized bytes."""
 import numpy as np
 import pytest
-from helpers import default_sigint, shell_status
+from helpers import interrupt_once_it_says
 
 from mr_halfcar_ros.contract import load_contract
 from mr_halfcar_ros.nodes import graph as run_graph
@@ -89,29 +89,14 @@ def test_fast_and_slow_decoding_agree_on_rclpy_bytes(graph_bag):
 def test_ctrl_c_is_one_line_exit_130_and_nothing_written(graph_bag, tmp_path):
     """SIGINT while the bag is being read (the progress bar is up): exit 130, one line, no
     output directory and no temporary one left beside it."""
-    import os
-    import signal
-    import subprocess
     import sys
     bag, _ = graph_bag
     out = tmp_path / "res"
-    proc = subprocess.Popen([sys.executable, "-m", "mr_halfcar_ros.offline.analyze", str(bag),
-                             "--out", str(out), "--slow"],
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                            preexec_fn=default_sigint)
-    seen = b""
-    try:
-        while b"reading" not in seen:
-            chunk = os.read(proc.stderr.fileno(), 256)
-            assert chunk, (b"exited before reading: " + seen).decode()
-            seen += chunk
-        proc.send_signal(signal.SIGINT)
-        _, err = proc.communicate(timeout=60)
-    finally:
-        if proc.poll() is None:
-            proc.kill()
-    assert shell_status(proc.returncode) == 130, (seen + err).decode()
-    assert (seen + err).decode().rstrip().endswith("mr-halfcar-analyze: interrupted")
+    status, text = interrupt_once_it_says(
+        [sys.executable, "-m", "mr_halfcar_ros.offline.analyze", str(bag), "--out", str(out),
+         "--slow"], b"reading", timeout=60)
+    assert status == 130, text
+    assert text.rstrip().endswith("mr-halfcar-analyze: interrupted")
     assert list(tmp_path.iterdir()) == []
 
 

@@ -168,29 +168,14 @@ def test_result_files_honour_the_umask_and_stale_results_go(tmp_path, capsys, ma
 
 
 def test_sweep_ctrl_c_is_one_line_exit_130_and_nothing_written(tmp_path):
-    import signal
-    import subprocess
     import sys
 
-    from helpers import default_sigint, shell_status
+    from helpers import interrupt_once_it_says
     out = tmp_path / "res"
-    proc = subprocess.Popen([sys.executable, "-m", "mr_halfcar_ros.offline.sweep", "--out",
-                             str(out), "--controllers", "passive", "--dwell", "8"],
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                            preexec_fn=default_sigint)
-    seen = b""
-    try:
-        while b"scenarios" not in seen:           # the announcement: the sweep has started
-            chunk = os.read(proc.stderr.fileno(), 256)
-            assert chunk, (b"exited before sweeping: " + seen).decode()
-            seen += chunk
-        proc.send_signal(signal.SIGINT)
-        _, err = proc.communicate(timeout=120)
-    finally:
-        if proc.poll() is None:
-            proc.kill()
-    text = (seen + err).decode()
-    assert shell_status(proc.returncode) == 130, text
+    status, text = interrupt_once_it_says(          # the announcement: the sweep has started
+        [sys.executable, "-m", "mr_halfcar_ros.offline.sweep", "--out", str(out),
+         "--controllers", "passive", "--dwell", "8"], b"scenarios")
+    assert status == 130, text
     assert text.rstrip().endswith("mr-halfcar-sweep: interrupted"), text
     assert "Traceback" not in text
     assert list(tmp_path.iterdir()) == []
