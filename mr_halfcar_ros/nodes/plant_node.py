@@ -133,9 +133,14 @@ class PlantNode(Node):
         # 1 ms wall timer serves, running kicks for at most KICK_BUDGET_NS per call so that the
         # executor serves the other callbacks (commands, acknowledgements, the watchdog) in
         # between. A 1 ns timer re-armed per step (before) starved the watchdog: an
-        # acknowledgement wait of 0.5 s lasted 25 s after a degraded segment (issue 16, item 2)
+        # acknowledgement wait of 0.5 s lasted 25 s after a degraded segment (issue 16, item 2).
+        # The timer runs only while kicks are wanted (cancelled when none is, reset by the
+        # next): a lockstep run driven by its commands, and the real-time scheduler, which never
+        # kicks, then have no 1 kHz wake-up beside their own events
         self._kick_wanted = False
-        self.create_timer(0.001, self._on_kick, clock=self.wall)
+        self._kick_timer = self.create_timer(0.001, self._on_kick, clock=self.wall)
+        self._kick_timer.cancel()
+        self._kick_idle = True
         self.program: list[Segment] = []
         self.done_future = None               # an rclpy Future to complete when done (optional)
         self.on_segment_start = None          # hook(Segment) called before a segment is announced
@@ -267,6 +272,9 @@ class PlantNode(Node):
 
     def _kick(self) -> None:
         self._kick_wanted = True
+        if self._kick_idle:
+            self._kick_idle = False
+            self._kick_timer.reset()
 
     def _on_kick(self) -> None:
         end = wall_ns() + KICK_BUDGET_NS
@@ -275,6 +283,9 @@ class PlantNode(Node):
             self._do(self.sched.kick())
             if wall_ns() >= end:
                 break
+        if not self._kick_wanted:
+            self._kick_timer.cancel()
+            self._kick_idle = True
 
     def _rt_tick(self) -> None:
         self._do(self.sched.tick(self._clock_now().nanoseconds))   # rcl's time, no rclpy Time
