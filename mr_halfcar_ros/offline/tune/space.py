@@ -1,7 +1,7 @@
 """The search space: which controller parameters a study tunes, over which ranges.
 
 A parameter is named as in msg_configs/controller.yaml and resolved by `tunable` alone: a
-ControllerParams field, from the ranges it keeps in its field metadata (params._spec), or a
+ControllerParams field, from the ranges it keeps in its field metadata (params/schema.py spec), or
 law's own parameter by its dotted name (`hybrid.alpha`, `mylaw.band`), from the range the law
 declares (`LawParam`, control/interface.py) for any law the registry finds: built-in, entry
 point or `module:Class`."""
