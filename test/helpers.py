@@ -27,6 +27,15 @@ def env():
     return env
 
 
+# A process that a test SIGKILLs talks over UDP only (README "Failure behaviour" says the same to
+# users). A kill is the one event in the suite that leaves a participant's Fast DDS shared-memory
+# state (its port segments, their locks) behind for the processes that go on in that domain: a
+# restarted controller came up listening on the dead segment of its predecessor's port while the
+# plant wrote into the one that replaced it (it mapped /dev/shm/fastrtps_port<N> "(deleted)", the
+# plant the live file of that name; a fresh reader on another port received everything).
+UDP_ONLY = {"FASTDDS_BUILTIN_TRANSPORTS": "UDPv4"}
+
+
 def start_process(argv, extra_env=None, **kw):
     """Popen(argv) with `env()` (and `extra_env` over it), stdout and stderr together in one
     text pipe (read it with communicate(), e.g. for an assertion message)."""

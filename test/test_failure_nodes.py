@@ -8,7 +8,7 @@ import sys
 
 import numpy as np
 import pytest
-from helpers import plant_readings, spin_for, spin_until, start_process
+from helpers import UDP_ONLY, plant_readings, spin_for, spin_until, start_process
 from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
@@ -231,13 +231,8 @@ def test_plant_counts_and_clips_bad_commands(ros_context, graph):
     assert diag["clipped_commands"] == "4" and diag["invalid_commands"] == "1"
 
 
-# Fast DDS's shared-memory transport after a SIGKILL: a process started next can take the
-# killed participant's id and so its shared-memory port, and come up listening on the dead
-# segment while the plant writes into the one that replaced it (seen here: the new controller
-# mapped /dev/shm/fastrtps_port<N> "(deleted)", the plant the live file of that name; a fresh
-# reader on another port received everything). The plant and controllers of the kill test talk
-# over UDP, as nodes on two machines do; README "Failure behaviour" says so to users.
-UDP_ONLY = {"FASTDDS_BUILTIN_TRANSPORTS": "UDPv4"}
+# The plant and controllers of the kill test talk over UDP, as nodes on two machines do
+# (helpers.UDP_ONLY: what a SIGKILL leaves of Fast DDS's shared-memory transport)
 
 
 def _controller_proc():

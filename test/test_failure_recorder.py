@@ -12,7 +12,7 @@ import time
 
 import numpy as np
 import pytest
-from helpers import spin_until, start_process
+from helpers import UDP_ONLY, spin_until, start_process
 from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
@@ -44,9 +44,11 @@ def graph(ros_context):
             pass
 
 
-def _recorder(bag, *extra):
+def _recorder(bag, *extra, kill=False):
+    """The recorder process; `kill`: it will be SIGKILLed, so it talks over UDP only
+    (helpers.UDP_ONLY)."""
     return start_process([sys.executable, "-m", "mr_halfcar_ros.nodes.recorder_node", "--ros-args",
-                          "-p", f"bag:={bag}", *extra])
+                          "-p", f"bag:={bag}", *extra], extra_env=UDP_ONLY if kill else None)
 
 
 def _evaluable_on_disk(bag, index):
@@ -61,7 +63,7 @@ def _evaluable_on_disk(bag, index):
 
 def test_sigkilled_recorder_leaves_a_bag_the_analysis_recovers(ros_context, graph, tmp_path):
     bag = tmp_path / "killed"
-    proc = _recorder(bag, "-p", "sensor_qos:=reliable")
+    proc = _recorder(bag, "-p", "sensor_qos:=reliable", kill=True)
     try:
         plant = graph(PlantNode(context=ros_context, parameter_overrides=[
             Parameter("mode", value="lockstep"), Parameter("command_timeout", value=5.0)]))
