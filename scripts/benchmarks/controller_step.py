@@ -11,8 +11,12 @@ synchronisation, estimator, law at every control instant, command publish (a rea
 no reader), diagnostics counters. Figures: microseconds per plant sample (1 sample = 5 sensor
 messages; a command every control_every-th), best of --repeat, with the pieces timed alone
 (decodes, ControllerRuntime.on_sample, command publish, a sim-time clock read) to show where
-the rest goes. `commands sha1`: the hash of every command message published in a separate run
-(the command publisher's publish wrapped), to check that a change moved no number: compare it
+the rest goes. `--paced N`: then N samples fed one per wall millisecond, as in real time, and
+the same N back to back, each sample's CPU time (time.thread_time_ns) taken alone in both: what
+the same Python costs when caches and branch predictors have gone cold between samples (the
+real-time node's case) against the hot loop of an in-process micro-benchmark.
+`commands sha1`: the hash of every command message published in a separate run (the command
+publisher's publish wrapped), to check that a change moved no number: compare it
 between two trees (PYTHONPATH=<tree> scripts/benchmarks/controller_step.py).
 
 The readings are synthetic but plausible (2 Hz body motion, 12 Hz wheel hop, strokes of a few
@@ -123,6 +127,30 @@ def run_once(ctx, args, record=None):
         node.destroy_node()
 
 
+def paced(ctx, args):
+    """(us CPU per sample fed one per wall ms, us CPU per sample back to back): mean over
+    args.paced samples each, one fresh node per way, the same timer around each sample."""
+    out = []
+    for pace in (True, False):
+        node = make_node(ctx, args)
+        try:
+            msgs = messages(node, args)[:args.paced]
+            cpu = 0
+            next_t = time.monotonic() + 1e-3
+            for sample in msgs:
+                if pace:
+                    time.sleep(max(0.0, next_t - time.monotonic()))
+                    next_t += 1e-3
+                t = time.thread_time_ns()
+                for cb, data in sample:
+                    cb(data)
+                cpu += time.thread_time_ns() - t
+            out.append(cpu / 1e3 / len(msgs))
+        finally:
+            node.destroy_node()
+    return out[0], out[1]
+
+
 def _per_call(fn, items) -> float:
     """us per item of fn(item) over every item, best of two passes (the first warms up)."""
     best = math.inf
@@ -184,9 +212,12 @@ def main() -> int:
     ap.add_argument("--law", default="skyhook")
     ap.add_argument("--no-sim-time", action="store_true")
     ap.add_argument("--ideal", action="store_true", help="ideal_sensing: the truth topic")
+    ap.add_argument("--paced", type=int, default=0, metavar="N",
+                    help="then N samples at one per wall ms against N back to back (CPU each)")
     args = ap.parse_args()
-    if args.samples < 10 or args.repeat < 1:
-        print("controller_step: --samples >= 10 and --repeat >= 1", file=sys.stderr)
+    if args.samples < 10 or args.repeat < 1 or not 0 <= args.paced <= args.samples:
+        print("controller_step: --samples >= 10, --repeat >= 1, 0 <= --paced <= --samples",
+              file=sys.stderr)
         return 2
     benchlib.set_ros_env(benchlib.private_domain())
     os.environ.setdefault("ROS_LOG_DIR", tempfile.mkdtemp(prefix="controller_step_log_"))
@@ -207,6 +238,10 @@ def main() -> int:
               f"{benchlib.median(times):.2f})")
         for name, us in pieces(ctx, args).items():
             print(f"  {name:40s} {us:7.2f} us")
+        if args.paced:
+            cold, hot = paced(ctx, args)
+            print(f"CPU per sample, one per wall ms: {cold:7.2f} us; back to back: {hot:7.2f} "
+                  f"us ({cold / hot:.2f}x; {args.paced} samples each, one thread_time per sample)")
     finally:
         rclpy.shutdown(context=ctx)
     return 0
