@@ -154,3 +154,17 @@ def test_max_stamp_jump_is_checked_at_run_time_and_retunes_the_gates(ros_context
         assert not bad.successful                          # read-only: fixed at start
     finally:
         ctrl.destroy_node()
+
+
+@pytest.mark.parametrize("input_sync", ["exact", "streams"])
+def test_trigger_timer_makes_a_control_timer_only_for_the_exact_input(ros_context, graph,
+                                                                      input_sync):
+    """The streams input runs the law at the control instants of its own tick, so `trigger:
+    timer` adds no 500 Hz timer there (it would never find an estimate of its own to act on);
+    the exact-stamp input gets one."""
+    ctrl = graph(ControllerNode(context=ros_context, parameter_overrides=[
+        Parameter("trigger", value="timer"), Parameter("input_sync", value=input_sync)]))
+    control_ns = round(1e9 / ctrl.mp.timing.control_rate_hz)
+    periods = [e.timer_period_ns for e in ctrl._endpoints if hasattr(e, "timer_period_ns")]
+    assert (ctrl.stream_in is not None) == (input_sync == "streams")
+    assert periods.count(control_ns) == (1 if input_sync == "exact" else 0), periods

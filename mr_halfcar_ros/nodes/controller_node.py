@@ -233,7 +233,12 @@ class ControllerNode(ManagedController, LifecycleNode):
             made.append(self.create_timer(min(0.02, self.cp.sensor_timeout / 2.0),
                                           g("sensor watchdog", self._sensor_watchdog),
                                           clock=self.wall))
-        if self.trigger == "timer":
+        if self.trigger == "timer" and self.stream_in is not None:
+            # the streams input runs the law at the control instants of its own tick (a 1 kHz
+            # timer in real time, the plant's sensor_sync in lockstep): no second timer
+            self.get_logger().warning("trigger 'timer' does not apply to the streams input "
+                                      "(input_sync): the input stage's own tick runs the law")
+        elif self.trigger == "timer":
             made.append(self.create_timer(1.0 / self.mp.timing.control_rate_hz,
                                           g("control timer", self._on_timer)))
         return made

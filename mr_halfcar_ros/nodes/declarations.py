@@ -76,7 +76,8 @@ CONTROLLER_EXTRA = (
     Param("reset_on_segment", True, "reset estimator and adaptive state at each announced "
           "excitation segment (emulation; false on a real vehicle)"),
     Param("trigger", "sample", "'sample': control at every control instant of the sensor stream "
-          "(deterministic); 'timer': 500 Hz timer on the latest estimate",
+          "(deterministic); 'timer': 500 Hz timer on the latest estimate (the exact input; the "
+          "streams input's own tick runs the law)",
           choices=("sample", "timer")),
     Param("sensor_qos", "auto", "sensor subscriptions: 'auto' (reliable with use_sim_time, else "
           "best effort), 'best_effort' or 'reliable'", choices=("auto", "best_effort", "reliable"),
