@@ -17,8 +17,6 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-import yaml
-
 from mr_halfcar_ros.config import config_path
 from mr_halfcar_ros.control import registry
 from mr_halfcar_ros.offline.cli import CliParser, UsageError, parse_freqs
@@ -29,7 +27,7 @@ from mr_halfcar_ros.params import (
     ParameterError,
     load_controller_params,
     load_model_params,
-    load_yaml,
+    read_yaml_file,
 )
 
 if TYPE_CHECKING:
@@ -65,12 +63,9 @@ def is_ros_params_file(doc) -> bool:
 
 def _read_yaml(path: Path) -> dict:
     try:
-        doc = load_yaml(path.read_bytes())
-    except OSError as exc:
-        raise UsageError(f"{path}: {exc.strerror or exc}") from None
-    except yaml.YAMLError as exc:
-        raise UsageError(f"{path}: not valid YAML (text, UTF-8): "
-                         f"{' '.join(str(exc).split())}") from None
+        doc = read_yaml_file(path)
+    except ParameterError as exc:
+        raise UsageError(str(exc)) from None
     return doc or {}
 
 

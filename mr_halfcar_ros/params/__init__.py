@@ -22,11 +22,18 @@ from mr_halfcar_ros.params.model import (
     TimingParams,
     VehicleParams,
 )
-from mr_halfcar_ros.params.schema import NumberLoader, ParameterError, build, describe, load_yaml
+from mr_halfcar_ros.params.schema import (
+    NumberLoader,
+    ParameterError,
+    build,
+    describe,
+    load_yaml,
+    read_yaml_file,
+)
 from mr_halfcar_ros.params.streams import STREAM_NAMES, StreamParams
 
 __all__ = ["ALGORITHMS", "STREAM_NAMES", "BoucWenParams", "ControllerParams", "LawParams",
            "LawValue", "ModelParams", "NumberLoader", "ParameterError", "RoadParams",
            "SensorParams", "StreamParams", "TanhParams", "TimingParams", "VehicleParams",
            "build", "describe", "load_controller_params", "load_model_params", "load_yaml",
-           "split_law_params"]
+           "read_yaml_file", "split_law_params"]

@@ -6,24 +6,14 @@ from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
-import yaml
-
 from mr_halfcar_ros.config import config_path
 from mr_halfcar_ros.params.controller import ControllerParams, law_param_pairs, split_law_params
 from mr_halfcar_ros.params.model import SECTIONS, ModelParams
-from mr_halfcar_ros.params.schema import ParameterError, build, load_yaml
+from mr_halfcar_ros.params.schema import ParameterError, build, read_yaml_file
 
 
 def _read_yaml(path: Path) -> dict:
-    try:
-        data = load_yaml(path.read_bytes())
-    except FileNotFoundError:
-        raise ParameterError(f"parameter file not found: {path}") from None
-    except OSError as exc:
-        raise ParameterError(f"{path}: cannot read: {exc.strerror or exc}") from None
-    except yaml.YAMLError as exc:
-        first = " ".join(str(exc).split())
-        raise ParameterError(f"{path}: not valid YAML (text, UTF-8): {first}") from None
+    data = read_yaml_file(path)
     if data is None:
         return {}
     if not isinstance(data, dict):

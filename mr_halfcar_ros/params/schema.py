@@ -8,6 +8,7 @@ import math
 import re
 from collections.abc import Mapping
 from dataclasses import field, fields
+from pathlib import Path
 from typing import TYPE_CHECKING, Any, TypeVar
 
 import yaml
@@ -37,6 +38,21 @@ def load_yaml(text: str | bytes) -> Any:
 
 class ParameterError(ValueError):
     """A parameter value is missing, unknown, of the wrong type or out of range."""
+
+
+def read_yaml_file(path: str | Path, kind: str = "parameter file") -> Any:
+    """The YAML document in file `path` (:func:`load_yaml`), or a one-line ParameterError that
+    names the file: `kind` not found, cannot read, not valid YAML."""
+    path = Path(path)
+    try:
+        return load_yaml(path.read_bytes())
+    except FileNotFoundError:
+        raise ParameterError(f"{kind} not found: {path}") from None
+    except OSError as exc:
+        raise ParameterError(f"{path}: cannot read: {exc.strerror or exc}") from None
+    except yaml.YAMLError as exc:
+        first = " ".join(str(exc).split())
+        raise ParameterError(f"{path}: not valid YAML (text, UTF-8): {first}") from None
 
 
 def spec(lo: float | None = None, hi: float | None = None, *, lo_open: bool = False,

@@ -17,11 +17,9 @@ from dataclasses import dataclass, fields
 from pathlib import Path
 from typing import Any
 
-import yaml
-
 from mr_halfcar_ros.offline.cli import UsageError, parse_freqs
 from mr_halfcar_ros.offline.evaluation import PHASES
-from mr_halfcar_ros.params import ALGORITHMS, ModelParams, ParameterError, load_yaml
+from mr_halfcar_ros.params import ALGORITHMS, ModelParams, ParameterError, read_yaml_file
 
 DISTRIBUTIONS = ("uniform", "normal", "truncnorm")
 METHODS = ("sobol", "lhs")
@@ -217,13 +215,4 @@ def parse_experiment(data: Any, mp: ModelParams) -> Experiment:
 
 def load_experiment(path: str | Path, mp: ModelParams) -> Experiment:
     """Read and validate an uncertainty YAML."""
-    path = Path(path)
-    try:
-        data = load_yaml(path.read_bytes())
-    except FileNotFoundError:
-        raise ParameterError(f"uncertainty file not found: {path}") from None
-    except OSError as exc:
-        raise ParameterError(f"{path}: cannot read: {exc.strerror or exc}") from None
-    except yaml.YAMLError as exc:
-        raise ParameterError(f"{path}: not valid YAML: {exc}".splitlines()[0]) from None
-    return parse_experiment(data, mp)
+    return parse_experiment(read_yaml_file(path, "uncertainty file"), mp)

@@ -23,8 +23,6 @@ from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 from typing import Any
 
-import yaml
-
 from mr_halfcar_ros.offline.cli import UsageError, parse_freqs
 from mr_halfcar_ros.offline.evaluation import PHASES
 from mr_halfcar_ros.offline.tune.metrics import metric_names
@@ -35,7 +33,7 @@ from mr_halfcar_ros.params import (
     ParameterError,
     load_controller_params,
     load_model_params,
-    load_yaml,
+    read_yaml_file,
 )
 
 SAMPLERS = ("tpe", "cmaes", "random")
@@ -189,11 +187,9 @@ def spec_from_mapping(data: Any) -> TuneSpec:
 def load_spec(path: str | Path) -> TuneSpec:
     path = Path(path)
     try:
-        data = load_yaml(path.read_bytes())
-    except OSError as exc:
-        raise UsageError(f"{path}: {exc.strerror or exc}") from None
-    except yaml.YAMLError as exc:
-        raise UsageError(f"{path}: not valid YAML: {' '.join(str(exc).split())}") from None
+        data = read_yaml_file(path, "tuning file")
+    except ParameterError as exc:
+        raise UsageError(str(exc)) from None
     try:
         return spec_from_mapping(data)
     except (ParameterError, UsageError) as exc:
