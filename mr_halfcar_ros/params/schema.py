@@ -56,11 +56,14 @@ def read_yaml_file(path: str | Path, kind: str = "parameter file") -> Any:
 
 
 def spec(lo: float | None = None, hi: float | None = None, *, lo_open: bool = False,
-          doc: str = "", choices: tuple[str, ...] | None = None) -> Any:
+         doc: str = "", choices: tuple[str, ...] | None = None) -> Any:
+    """A required field: its range [lo, hi] (lo excluded with `lo_open`), choices and
+    description, which `check` enforces and `describe` reports."""
     return field(metadata={"lo": lo, "hi": hi, "lo_open": lo_open, "doc": doc, "choices": choices})
 
 
 def check(section: str, f: dataclasses.Field[Any], value: Any) -> Any:
+    """`value` for field `f` of `section`, converted to the field's type, or ParameterError."""
     name = f"{section}.{f.name}" if section else f.name
     meta = f.metadata
     if f.type in ("float", float):
@@ -123,7 +126,8 @@ def describe(cls: type[DataclassInstance]) -> dict[str, dict[str, Any]]:
 
 
 def opt(default: float, lo: float | None = None, hi: float | None = None, *,
-         doc: str = "") -> Any:
+        doc: str = "") -> Any:
+    """An optional field with its `default`, range and description (see `spec`)."""
     return field(default=default, metadata={"lo": lo, "hi": hi, "lo_open": False, "doc": doc,
                                             "choices": None})
 
