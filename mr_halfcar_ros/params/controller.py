@@ -56,8 +56,8 @@ ALGORITHMS = ("passive", "skyhook", "skyhook2d_heave", "skyhook2d_pitch", "mixed
 class ControllerParams:
     """Controller selection, gains and constants (Section 3); each is a ROS parameter."""
     algorithm: str = spec(doc="control law: a registered name (control/registry.py: the "
-                           "built-ins, entry points of group mr_halfcar_ros.controllers, "
-                           "passive_<current>A) or module:Class")
+                          "built-ins, entry points of group mr_halfcar_ros.controllers, "
+                          "passive_<current>A) or module:Class")
     passive_current: float = spec(0.0, 1.33, doc="current of the passive controller, A")
     ideal_sensing: bool = spec(doc="read true states instead of estimating them from sensors")
     g_f: float = spec(0.0, 1e5, doc="front Skyhook gain g_vs,f (eq. 8), N s/m")
@@ -75,20 +75,20 @@ class ControllerParams:
     estimator_f_obs: float = spec(0.1, 200.0, doc="stroke observer bandwidth, Hz")
     # safety (control/safety.py; defaults and reasons in msg_configs/controller.yaml)
     max_acceleration: float = spec(1.0, 1e4, doc="plausibility limit |a| of each accelerometer "
-                                    "reading, m/s^2 (a larger reading is rejected)")
+                                   "reading, m/s^2 (a larger reading is rejected)")
     max_pitch_rate: float = spec(1e-2, 1e3, doc="plausibility limit |w| of the gyro reading, "
-                                  "rad/s")
+                                 "rad/s")
     damper_travel: float = spec(1e-3, 1.0, doc="damper travel from its static position, m "
-                                 "(|stroke| beyond it is rejected as implausible)")
+                                "(|stroke| beyond it is rejected as implausible)")
     sensor_timeout: float = spec(1e-3, 60.0, doc="no sensor sample for this long (wall, s): the "
-                                  "controller commands failsafe_current and reports ERROR")
+                                 "controller commands failsafe_current and reports ERROR")
     max_stamp_jump: float = spec(1e-3, 3600.0, lo_open=False, doc="a sensor sample stamped "
-                                  "more than this after its topic's last one (s) is a jump: "
-                                  "rejected and counted (control/stamps.py)")
+                                 "more than this after its topic's last one (s) is a jump: "
+                                 "rejected and counted (control/stamps.py)")
     failsafe_current: float = spec(0.0, 1.33, doc="current commanded when the controller is "
-                                    "blind (sensor timeout) or its output is not finite, A")
+                                   "blind (sensor timeout) or its output is not finite, A")
     fxlms_weight_limit: float = spec(1.0, 1e9, doc="FxLMS filter taps beyond "
-                                      "|h| > this (or non-finite) are reset to zero, N s/m")
+                                     "|h| > this (or non-finite) are reset to zero, N s/m")
 
     law_params: LawParams = field(default=(), metadata={
         "internal": True, "doc": "the laws' own parameters, '<law>.<name>' -> value"})

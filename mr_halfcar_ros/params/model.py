@@ -140,10 +140,6 @@ class ModelParams:
         return all(s.ideal for s in self.streams)
 
 
-_SECTIONS = {"vehicle": VehicleParams, "bouc_wen": BoucWenParams, "tanh": TanhParams,
-             "timing": TimingParams, "road": RoadParams, "sensors": SensorParams,
-             **{f"stream_{n}": StreamParams for n in STREAM_NAMES}}
-
 SECTIONS = {"vehicle": VehicleParams, "bouc_wen": BoucWenParams, "tanh": TanhParams,
             "timing": TimingParams, "road": RoadParams, "sensors": SensorParams,
             **{f"stream_{n}": StreamParams for n in STREAM_NAMES}}

@@ -24,35 +24,35 @@ class StreamParams:
     them. Value options (lsb, drift, range) act on each channel of the topic in its own unit
     (m/s^2, m); the gyro of imu_body_front has its own (gyro_*, rad/s)."""
     rate_hz: float = opt(0.0, 0.0, 1e6, doc="output rate, Hz (0 = the plant rate); a rate "
-                          "that does not divide the plant rate takes the nearest plant sample, "
-                          "stamped with that sample's time; at most the plant rate")
+                         "that does not divide the plant rate takes the nearest plant sample, "
+                         "stamped with that sample's time; at most the plant rate")
     jitter: float = opt(0.0, 0.0, 0.01, doc="stamp jitter, s (standard deviation of white "
-                         "Gaussian noise on each header stamp)")
+                        "Gaussian noise on each header stamp)")
     clock_offset: float = opt(0.0, -10.0, 10.0, doc="constant offset of the sensor's clock, s "
-                               "(added to every stamp)")
+                              "(added to every stamp)")
     delay: float = opt(0.0, 0.0, 1.0, doc="transport delay, s (rounded to whole plant periods)")
     dropout: float = opt(0.0, 0.0, 1.0, doc="probability that a message is lost, "
-                          "independently, [0, 1)")
+                         "independently, [0, 1)")
     burst_rate: float = opt(0.0, 0.0, 100.0, doc="expected starts of a dropout burst per "
-                             "second, 1/s")
+                            "second, 1/s")
     burst_length: float = opt(0.0, 0.0, 60.0, doc="length of each dropout burst, s (every "
-                               "message inside it lost)")
+                              "message inside it lost)")
     lsb: float = opt(0.0, 0.0, 1e3, doc="quantisation step of the readings (0 = none), the "
-                      "channel's unit")
+                     "channel's unit")
     drift: float = opt(0.0, 0.0, 1e3, doc="bias random walk, the channel's unit per sqrt(s)")
     range: float = opt(0.0, 0.0, 1e6, doc="saturation at +-range (0 = none), the channel's "
-                        "unit")
+                       "unit")
     gyro_lsb: float = opt(0.0, 0.0, 1e3, doc="imu_body_front: the gyro's quantisation, rad/s")
     gyro_drift: float = opt(0.0, 0.0, 1e3, doc="imu_body_front: the gyro's bias random walk, "
-                             "rad/s per sqrt(s)")
+                            "rad/s per sqrt(s)")
     gyro_range: float = opt(0.0, 0.0, 1e6, doc="imu_body_front: the gyro's saturation, rad/s")
     fail_from: float = opt(0.0, 0.0, 1e6, doc="fault injection: the sensor fails at this "
-                            "segment time, s (0 = never)")
+                           "segment time, s (0 = never)")
     fail_until: float = opt(0.0, 0.0, 1e6, doc="... and returns at this segment time, s "
-                             "(0 = never returns)")
+                            "(0 = never returns)")
     fail_channel: int = opt(0, 0, 2, doc="0: the whole topic falls silent; 1 or 2: only that "
-                             "channel of the topic (in its field order) reads NaN, the topic "
-                             "still comes (a broken wire)")
+                            "channel of the topic (in its field order) reads NaN, the topic "
+                            "still comes (a broken wire)")
 
     @property
     def ideal(self) -> bool:

@@ -138,13 +138,16 @@ def paced(ctx, args):
             cpu = 0
             next_t = time.monotonic() + 1e-3
             for sample in msgs:
-                if pace:
+                if pace:          # the next sample a wall ms on (no back-to-back catching up)
                     time.sleep(max(0.0, next_t - time.monotonic()))
-                    next_t += 1e-3
+                    next_t = max(next_t + 1e-3, time.monotonic())
                 t = time.thread_time_ns()
                 for cb, data in sample:
                     cb(data)
                 cpu += time.thread_time_ns() - t
+            if node.n_samples != len(msgs):
+                raise SystemExit(f"controller_step: paced, {node.n_samples} of {len(msgs)} "
+                                 f"samples processed")
             out.append(cpu / 1e3 / len(msgs))
         finally:
             node.destroy_node()
