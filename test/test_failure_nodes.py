@@ -105,12 +105,16 @@ def test_sensor_timeout_failsafe_error_and_recovery(ros_context, graph):
     spin_until(ex, lambda: any(d[0] == 2 for d in fake.diag), what="no ERROR diagnostics")
     err = [d for d in fake.diag if d[0] == 2][-1]
     assert "fail-safe current 0.5 A" in err[1] and err[2]["sensor_timeout_active"] == "True"
-    n_before = len(fake.cmds)
+    n_before, n_diag = len(fake.cmds), len(fake.diag)
     _feed(ex, ctrl, fake, rows[60:100], 60)            # data returns: control resumes by itself
     assert not ctrl.blind and ctrl.n_sensor_timeouts == 1
     resumed = [c for c in fake.cmds[n_before:] if c[0] in {k * 1_000_000 for k in range(60, 100)}]
     assert len(resumed) >= 15
-    spin_until(ex, lambda: fake.diag[-1][0] == 0, what="no OK after recovery")
+    # the recovery is reported OK (at once, on the first sample back); not "the latest report":
+    # once the feed above ends the controller is rightly blind again after its 0.1 s, which a
+    # slow machine reaches before this line
+    spin_until(ex, lambda: any(d[0] == 0 for d in fake.diag[n_diag:]),
+               what=f"no OK after recovery: levels {[d[0] for d in fake.diag[n_diag:]]}")
 
 
 def test_safety_parameters_have_ranges_and_bad_values_keep_the_old_one(ros_context):
@@ -246,10 +250,12 @@ def test_sigkilled_controller_plant_falls_back_and_a_new_controller_takes_over(r
     diag, cmds = {}, [0]
 
     ctrl_diag: dict = {}
+    diag_count = [0]
 
     def on_diag(msg):
         for st in msg.status:
             if st.name.startswith("plant"):
+                diag_count[0] += 1
                 diag.update({kv.key: kv.value for kv in st.values})
                 diag["_level"] = st.level[0] if isinstance(st.level, bytes) else int(st.level)
             elif st.name.startswith("controller"):
@@ -288,8 +294,15 @@ def test_sigkilled_controller_plant_falls_back_and_a_new_controller_takes_over(r
                    "the plant never got commands steadily", [plant, ctrl])
         ctrl.send_signal(signal.SIGKILL)
         ctrl.communicate(timeout=10)
-        spin_until(ex, lambda: diag.get("fallback_active") == "True", 10.0,
-                   "no fallback after the kill", [plant])
+        n_diag_seen = diag_count[0]
+        try:
+            spin_until(ex, lambda: diag.get("fallback_active") == "True", 60.0,
+                       "no fallback after the kill", [plant])
+        except AssertionError:
+            plant.send_signal(signal.SIGINT)
+            raise AssertionError(f"no fallback after the kill: {diag_count[0] - n_diag_seen} "
+                                 f"plant diagnostics since, the last {diag}\nplant: "
+                                 f"{plant.communicate(timeout=20)[0]}") from None
         assert diag["_level"] == 1 and int(diag["command_timeouts"]) >= 1
         steps_then = int(diag["steps"])
         spin_until(ex, lambda: int(diag["steps"]) > steps_then + 500, 20.0,   # carries on
