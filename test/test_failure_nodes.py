@@ -316,9 +316,13 @@ def test_sigkilled_controller_plant_falls_back_and_a_new_controller_takes_over(r
         # the restart comes once DDS has dropped the killed participant (its lease ran out and
         # its command publisher left the graph), as a supervisor's restart after a crash would;
         # a process started while the dead one is still listed can take its participant id,
-        # hence its ports, and a writer may then go on delivering to the dead reader's proxy
-        spin_until(ex, lambda: not cmd_publishers(), 120.0,
-                   "the killed controller's publisher never left the graph", [plant])
+        # hence its ports, and a writer may then go on delivering to the dead reader's proxy.
+        # Dropped by the plant itself, not only by this observer: the two participants' leases
+        # run out apart, and a restart the observer allowed while the plant still held the dead
+        # one matched the plant and received nothing for 300 s (CI on a fresh clone, UDP)
+        diag.pop("command_publishers", None)          # from a report made after the kill
+        spin_until(ex, lambda: not cmd_publishers() and diag.get("command_publishers") == "0",
+                   120.0, "the killed controller's publisher never left the graph", [plant])
         before = cmd_publishers()
         ctrl_diag.clear()                    # from here on: the new controller's
         ctrl2 = _controller_proc()
