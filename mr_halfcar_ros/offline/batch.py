@@ -134,11 +134,9 @@ def run_batch(scenarios: Sequence[Scenario], mp: ModelParams, dwell: float = 8.0
         loop.run(replay, order, tick)
         if bar is not None:
             bar.close()
-        sums = {name: loop.sums[:, i] for i, name in enumerate(SIGNALS)}
-        T = {name: val[inverse] for name, val in transmissibilities_from_sums(sums).items()}
-        return BatchResult(list(scenarios), T, loop.clipped[inverse],
-                           {name: loop.traces[i][:, inverse] for i, name in enumerate(record)},
-                           mp.timing.dt)
+        return _result(scenarios, inverse, mp,
+                       {name: loop.sums[:, i] for i, name in enumerate(SIGNALS)}, loop.clipped,
+                       {name: loop.traces[i] for i, name in enumerate(record)})
     for k in range(n_samples):
         readings, truth_m = plant.sample_arrays()
         truth = GroundTruth.from_matrix(truth_m)
@@ -165,8 +163,16 @@ def run_batch(scenarios: Sequence[Scenario], mp: ModelParams, dwell: float = 8.0
             bar.update(100)
     if bar is not None:
         bar.close()
+    return _result(scenarios, inverse, mp, sums, plant.clipped, traces)
+
+
+def _result(scenarios: Sequence[Scenario], inverse: np.ndarray, mp: ModelParams,
+            sums: dict[str, np.ndarray], clipped: np.ndarray,
+            traces: dict[str, np.ndarray]) -> BatchResult:
+    """The BatchResult of either loop, its per-scenario records (sorted order) put back in the
+    caller's order."""
     T = {name: val[inverse] for name, val in transmissibilities_from_sums(sums).items()}
-    return BatchResult(list(scenarios), T, plant.clipped[inverse],
+    return BatchResult(list(scenarios), T, clipped[inverse],
                        {name: tr[:, inverse] for name, tr in traces.items()}, mp.timing.dt)
 
 
