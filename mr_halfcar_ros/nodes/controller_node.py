@@ -291,8 +291,7 @@ class ControllerNode(ManagedController, LifecycleNode):
         if now_wall is None:
             return
         rt = self.runtime
-        if self.seg_start is None or self.seg_starts and self.seg_starts[0][0] <= stamp:
-            controller_segments.enter_segments(self, stamp, rt.reset)
+        controller_segments.enter_segments(self, stamp, rt.reset)
         k = (stamp - self.seg_start) // self.dt_ns
         # row: the 7 readings (SensorReadings order) as floats, None with ideal_sensing
         if self.trigger == "sample":
