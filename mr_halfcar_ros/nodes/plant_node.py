@@ -140,7 +140,6 @@ class PlantNode(Node):
         self._kick_wanted = False
         self._kick_timer = self.create_timer(0.001, self._on_kick, clock=self.wall)
         self._kick_timer.cancel()
-        self._kick_idle = True
         self.program: list[Segment] = []
         self.done_future = None               # an rclpy Future to complete when done (optional)
         self.on_segment_start = None          # hook(Segment) called before a segment is announced
@@ -272,8 +271,7 @@ class PlantNode(Node):
 
     def _kick(self) -> None:
         self._kick_wanted = True
-        if self._kick_idle:
-            self._kick_idle = False
+        if self._kick_timer.is_canceled():
             self._kick_timer.reset()
 
     def _on_kick(self) -> None:
@@ -285,7 +283,6 @@ class PlantNode(Node):
                 break
         if not self._kick_wanted:
             self._kick_timer.cancel()
-            self._kick_idle = True
 
     def _rt_tick(self) -> None:
         self._do(self.sched.tick(self._clock_now().nanoseconds))   # rcl's time, no rclpy Time
