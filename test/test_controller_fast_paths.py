@@ -16,9 +16,10 @@ from hypothesis import strategies as st
 
 from mr_halfcar_ros.accel.backend import kernels_for
 from mr_halfcar_ros.contract import SENSOR_TOPICS, load_contract
-from mr_halfcar_ros.control.estimator import VelocityEstimator, compiled_entry
+from mr_halfcar_ros.control.estimator import VelocityEstimator
 from mr_halfcar_ros.control.runtime import ControllerRuntime
 from mr_halfcar_ros.control.safety import safe_currents
+from mr_halfcar_ros.entry import compiled_entry
 from mr_halfcar_ros.nodes import codec
 from mr_halfcar_ros.params import ALGORITHMS, load_controller_params, load_model_params
 from mr_halfcar_ros.signals import Estimates, GroundTruth, SensorReadings
@@ -169,3 +170,4 @@ def test_node_now_ns_is_the_node_clock(ros_context, graph, sim):
         a = clock.now().nanoseconds
         b = node.now_ns()
         assert a <= b <= clock.now().nanoseconds and b > 10**18   # wall time, ns since 1970
+

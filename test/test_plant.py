@@ -189,3 +189,38 @@ def test_chunked_parallel_kernels_give_the_serial_numbers_bit_for_bit():
         t_s, r_s = kernels._sample_loop(x, 0.25, road.kernel_args, cur, P, 9.81)
         assert np.array_equal(t_c, t_s) and np.array_equal(r_c, r_s)
     assert not np.array_equal(serial, x)                 # it did integrate
+
+
+def test_pinned_entries_give_the_dispatchers_numbers_and_follow_the_road_and_n():
+    # one scenario (the nodes') runs step and sample through their compiled entry points
+    # (mr_halfcar_ros/entry.py), looked up again for a new road or N; arrays the entries were
+    # not compiled for (not 2-D C-contiguous) go through the dispatcher. Same numbers always.
+    from mr_halfcar_ros.accel import kernels
+    from mr_halfcar_ros.model.track import TrackRoad
+    rng = np.random.default_rng(3)
+    model = HalfCarModel(MP, kernels_for("numba"))
+    polys = np.array([MP.bouc_wen.alpha_poly, MP.bouc_wen.c_poly], dtype=float)
+    P = plant_constants(MP)
+    n_pts = 200
+    tz = np.cumsum(rng.normal(size=(2, n_pts)), axis=1) * 1e-3
+    roads = [BumpTrain([3.0], [False], 0.3),
+             TrackRoad(tz, np.gradient(tz, axis=1) / 0.05, 0.05, [1], [1.0], [20.0], 2.5),
+             BumpTrain([2.0, 7.0, 4.0], [False, True, False], 0.3)]
+    for road in roads:
+        x = rng.normal(size=(road.n, N_STATE)) * 1e-2
+        cur = rng.uniform(0, 1.33, (road.n, 2))
+        t = 0.25
+        a = model.step(x, t, 1e-3, 4, road, cur)
+        assert model._pinned[0] is road.kernel_args and model._pinned[1] == road.n
+        assert model._pinned[2] is not None and model._pinned[2][0] is not kernels._step_loop
+        assert np.array_equal(a, kernels._step_loop(x, t, 1e-3, 4, road.kernel_args, cur,
+                                                    polys, P))
+        truth, clean = model.sample(a, t + 1e-3, road, cur)
+        t_s, r_s = kernels._sample_loop(a, t + 1e-3, road.kernel_args, cur, P, MP.vehicle.g)
+        assert np.array_equal(truth, t_s) and np.array_equal(clean, r_s)
+        assert not np.array_equal(a, x)                        # it did integrate
+        # a Fortran-ordered state and a strided command: the dispatcher, the same numbers
+        x_f, cur_s = np.asfortranarray(x), np.repeat(cur, 2, axis=1)[:, ::2]
+        assert not x_f.flags.c_contiguous or road.n == 1
+        assert np.array_equal(model.step(x_f, t, 1e-3, 4, road, cur_s), a)
+        assert np.array_equal(model.sample(a, t + 1e-3, road, cur_s)[0], truth)

@@ -32,6 +32,7 @@ import numba  # noqa: E402
 import numpy as np  # noqa: E402
 
 from mr_halfcar_ros.control import estimator, fxlms, safety
+from mr_halfcar_ros.entry import compiled_entry
 from mr_halfcar_ros.model import damper, halfcar, road, roads, track
 
 # The formulas compiled here, by module: the compiled cache is keyed by their source (and this
@@ -228,6 +229,18 @@ def sample(x, t, road, currents, P, g):
     if n_chunks > 1:
         return _sample_chunks(x, float(t), road, currents, P, g, n_chunks)
     return _sample_loop(x, float(t), road, currents, P, g)
+
+
+def pinned_plant(x, t, dt, substeps, road, currents, polys, P, g):
+    """`step` and `sample` as the compiled entry points (entry.py) of their one-chunk loops
+    for the types of these arguments, called as `step(x, t, dt, substeps, road, currents,
+    polys, P)` and `sample(x, t, road, currents, P, g)` with `t` a float: the same machine code
+    without numba's type dispatch. None for a batch that runs in chunks on numba's threads."""
+    if _n_chunks(x.shape[0]) > 1:
+        return None
+    t = float(t)
+    return (compiled_entry(_step_loop, (x, t, dt, substeps, road, currents, polys, P)),
+            compiled_entry(_sample_loop, (x, t, road, currents, P, g)))
 
 
 # ------------------------------------------------------------------------------ controller

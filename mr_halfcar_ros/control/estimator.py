@@ -16,12 +16,13 @@ from __future__ import annotations
 
 import math
 from types import ModuleType
-from typing import Any, NamedTuple
+from typing import NamedTuple
 
 import numpy as np
 
 from mr_halfcar_ros.control.safety import readings_plausible
 from mr_halfcar_ros.elementwise import Elem, select
+from mr_halfcar_ros.entry import compiled_entry
 from mr_halfcar_ros.params import ControllerParams, ModelParams
 from mr_halfcar_ros.signals import Estimates, SensorReadings
 
@@ -104,16 +105,6 @@ def estimates_of(e: np.ndarray, C: EstimatorConstants, out: np.ndarray) -> None:
     (out[0], out[1], out[2], out[3], out[4], out[5], out[6], out[7], out[8], out[9]) = (
         v_s, w_s, v_sf, v_sr, v_sf - v_mr_f / C.sin_f, v_sr - v_mr_r / C.sin_r, e[9], e[10],
         v_mr_f, v_mr_r)
-
-
-def compiled_entry(kernel: Any, args: tuple) -> Any:
-    """The compiled entry point of numba dispatcher `kernel` for the types of `args` (compiled
-    already: the dispatcher was just called with them), or the dispatcher itself where it has
-    none (another jit, or none)."""
-    try:
-        return kernel.get_overload(tuple(kernel.typeof_pyval(a) for a in args))
-    except (AttributeError, KeyError, TypeError):
-        return kernel
 
 
 class VelocityEstimator:

@@ -8,6 +8,7 @@ from typing import NamedTuple
 import numpy as np
 
 from mr_halfcar_ros.elementwise import Elem
+from mr_halfcar_ros.entry import c_contiguous_2d
 from mr_halfcar_ros.model.damper import (
     bouc_wen_coefficients,
     bouc_wen_force,
@@ -182,14 +183,34 @@ class HalfCarModel:
         self.bw = params.bouc_wen
         self._polys = np.array([self.bw.alpha_poly, self.bw.c_poly], dtype=float)   # (2, 4)
         self._kernels = (kernels.step, kernels.sample) if kernels is not None else None
+        self._pin = kernels.pinned_plant if kernels is not None else None
+        self._pinned: tuple = (None, 0, None)      # (road tuple, N, (step, sample) entries)
         self.backend = "numba" if kernels is not None else "numpy"
+
+    def _entries(self, x: np.ndarray, road_args: tuple, currents: np.ndarray) -> tuple | None:
+        """The compiled entries of step and sample (kernels.pinned_plant) for this road and N,
+        or None (numpy, a chunked batch, or arrays that are not 2-D C-contiguous, which the
+        dispatcher handles). Looked up again when the road or N changes: P, g and the polynomials
+        are this model's own; step checks that dt and substeps are a float and an int."""
+        pinned = self._pinned
+        if pinned[0] is not road_args or pinned[1] != x.shape[0]:
+            if self._pin is None:
+                return None
+            pinned = self._pinned = (road_args, x.shape[0],
+                                     self._pin(x, 0.0, 1e-3, 1, road_args, currents, self._polys,
+                                               self.P, self.g))
+        return pinned[2] if c_contiguous_2d(x, currents) else None
 
     def step(self, x: np.ndarray, t: float, dt: float, substeps: int, road: PlantRoad,
              currents: np.ndarray) -> np.ndarray:
         """Advance x (N, 12) from t to t + dt with fixed RK4 substeps, currents (N, 2) held."""
         if self._kernels is not None:
-            return self._kernels[0](x, t, dt, substeps, road.kernel_args, currents,
-                                    self._polys, self.P)
+            road_args = road.kernel_args
+            entries = self._entries(x, road_args, currents)
+            if entries is not None and type(dt) is float and type(substeps) is int:
+                return entries[0](x, float(t), dt, substeps, road_args, currents, self._polys,
+                                  self.P)
+            return self._kernels[0](x, t, dt, substeps, road_args, currents, self._polys, self.P)
         alpha_bw, c_bw = bouc_wen_coefficients(currents, self.bw)
         s = x.T.copy()
         work = [np.empty_like(s) for _ in range(5)]
@@ -206,7 +227,11 @@ class HalfCarModel:
         """Truth (N, 24) and noise-free sensor readings (N, 7) at state x, time t
         (sample_signals)."""
         if self._kernels is not None:
-            return self._kernels[1](x, t, road.kernel_args, currents, self.P, self.g)
+            road_args = road.kernel_args
+            entries = self._entries(x, road_args, currents)
+            if entries is not None:
+                return entries[1](x, float(t), road_args, currents, self.P, self.g)
+            return self._kernels[1](x, t, road_args, currents, self.P, self.g)
         n = x.shape[0]
         truth, clean = np.empty((N_TRUTH, n)), np.empty((N_READINGS, n))
         r = road.kernel_args
