@@ -171,3 +171,54 @@ def test_node_now_ns_is_the_node_clock(ros_context, graph, sim):
         b = node.now_ns()
         assert a <= b <= clock.now().nanoseconds and b > 10**18   # wall time, ns since 1970
 
+
+COMPILED_LAWS = ("skyhook", "skyhook2d_heave", "skyhook2d_pitch")
+
+
+@settings(max_examples=150, deadline=None)
+@given(st.sampled_from(COMPILED_LAWS),
+       st.lists(st.floats(-5.0, 5.0, allow_subnormal=False), min_size=10, max_size=10),
+       st.floats(0.0, 5000.0), st.floats(0.0, 5000.0))
+def test_compiled_law_gives_the_laws_own_step_bit_for_bit(algorithm, est_row, g_f, g_r):
+    # the one-scenario compiled command (kernels.law_currents_one, what on_values runs for these
+    # laws) against the law object's own step on an Estimates of one entry
+    from mr_halfcar_ros.control.registry import make_controller
+    kernels = kernels_for("numba")
+    cp = load_controller_params().replace(algorithm=algorithm, g_f=g_f, g_r=g_r)
+    law = make_controller(cp, MP, 1, kernels=kernels)
+    formula = law.compiled_law()
+    assert formula is not None
+    est = np.array([est_row])
+    th = MP.tanh
+    out = kernels.law_currents_one(est, *formula, (th.alpha0, th.alpha1, th.beta, th.gamma,
+                                                   th.c, th.k), MP.bouc_wen.i_max)
+    ref = law.step(Estimates.from_matrix(est))
+    assert out.shape == (1, 2) and out.tobytes() == np.asarray(ref, dtype=float).tobytes()
+
+
+def test_only_a_law_with_the_compiled_formula_takes_the_compiled_command():
+    from mr_halfcar_ros.control.laws import Skyhook
+    from mr_halfcar_ros.control.registry import make_controller
+    numba_k, numpy_k = kernels_for("numba"), kernels_for("numpy")
+    cp = load_controller_params()
+    for algorithm in ALGORITHMS:
+        rt = ControllerRuntime(cp.replace(algorithm=algorithm), MP, 1, numba_k)
+        assert (rt._law_one is not None) == (algorithm in COMPILED_LAWS), algorithm
+    assert ControllerRuntime(cp.replace(algorithm="skyhook"), MP, 1, numpy_k)._law_one is None
+    assert ControllerRuntime(cp.replace(algorithm="skyhook"), MP, 2, numba_k)._law_one is None
+    # a parameter change to a law without one drops it, and back
+    rt = ControllerRuntime(cp.replace(algorithm="skyhook"), MP, 1, numba_k)
+    rt.set_params(cp.replace(algorithm="mixed_fxlms"))
+    assert rt._law_one is None
+    rt.set_params(cp.replace(algorithm="skyhook2d_heave"))
+    assert rt._law_one is not None
+
+    class Doubled(Skyhook):            # a formula of its own: the runtime must call it
+        def desired_forces(self, est):
+            F_f, F_r = super().desired_forces(est)
+            return 2.0 * F_f, 2.0 * F_r
+
+    law = Doubled(cp, MP, 1, numba_k)
+    assert law.compiled_law() is None
+    plain = make_controller(cp.replace(algorithm="skyhook"), MP, 1, kernels=numba_k)
+    assert plain.compiled_law() is not None

@@ -31,9 +31,10 @@ os.environ.setdefault("OMP_WAIT_POLICY", "passive")
 import numba  # noqa: E402
 import numpy as np  # noqa: E402
 
-from mr_halfcar_ros.control import estimator, fxlms, safety
+from mr_halfcar_ros.control import estimator, fxlms, laws, safety
 from mr_halfcar_ros.entry import compiled_entry
 from mr_halfcar_ros.model import damper, halfcar, road, roads, track
+from mr_halfcar_ros.signals import Estimates
 
 # The formulas compiled here, by module: the compiled cache is keyed by their source (and this
 # file's), so an edit elsewhere in those modules (a class, a docstring) keeps the cache.
@@ -46,7 +47,13 @@ _FORMULAS = (
     (safety, ("readings_plausible",)),
     (estimator, ("EstimatorConstants", "estimator_update", "estimates_of")),
     (fxlms, ("state_space_step", "fir_output", "fxlms_update")),
+    (laws, ("skyhook_forces", "skyhook2d_forces")),
 )
+
+# the Estimates fields law_currents_one reads, by their place in the estimator's `est` rows
+_EST = tuple(Estimates.names().index(n) for n in ("v_s", "w_s", "v_sf", "v_sr", "z_mr_f",
+                                                   "z_mr_r", "v_mr_f", "v_mr_r"))
+_V_S, _W_S, _V_SF, _V_SR, _Z_F, _Z_R, _V_F, _V_R = _EST
 
 
 def _cache_dir() -> str:
@@ -58,7 +65,8 @@ def _cache_dir() -> str:
         for name in names:
             digest.update(inspect.getsource(getattr(module, name)).encode())
     digest.update(repr((halfcar.N_STATE, halfcar.N_TRUTH, halfcar.N_READINGS,
-                        halfcar.TRUTH_INDEX, roads.KIND_BUMPS)).encode())
+                        halfcar.TRUTH_INDEX, roads.KIND_BUMPS, _EST, laws.LAW_SKYHOOK,
+                        laws.LAW_SKYHOOK2D)).encode())
     base = os.environ.get("MR_HALFCAR_NUMBA_CACHE") or os.path.join(
         os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache"),
         "mr_halfcar_ros", "numba")
@@ -290,6 +298,27 @@ def fxlms_updates(h, r_buf, e, mu, leakage, zeta, limit):
     for j in range(h.shape[0]):
         ok[j] = fxlms_update(h[j], r_buf[j], e[j], mu, leakage, zeta, limit)
     return ok
+
+
+skyhook_forces = _leaf(laws.skyhook_forces)
+skyhook2d_forces = _leaf(laws.skyhook2d_forces)
+
+
+@_jit
+def law_currents_one(est, law, gains, th, i_max):
+    """Controller.step of a compiled linear law (Controller.compiled_law: formula `law`, four
+    `gains`) for scenario 0 of the estimator's rows `est` (Estimates order): its forces, then
+    eq. 7 as inverse_tanh_currents; (1, 2) currents, the numbers of the law's own step."""
+    e = est[0]
+    if law == laws.LAW_SKYHOOK:
+        F_f, F_r = skyhook_forces(gains[0], gains[1], e[_V_SF], e[_V_SR])
+    else:
+        F_f, F_r = skyhook2d_forces(gains[0], gains[1], gains[2], gains[3], e[_V_S], e[_W_S])
+    a0, a1, beta, gamma, c, k = th
+    out = np.empty((1, 2))
+    out[0, 0] = inverse_tanh(F_f, e[_Z_F], e[_V_F], a0, a1, beta, gamma, c, k, i_max)
+    out[0, 1] = inverse_tanh(F_r, e[_Z_R], e[_V_R], a0, a1, beta, gamma, c, k, i_max)
+    return out
 
 
 @_jit

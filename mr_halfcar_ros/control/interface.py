@@ -127,6 +127,20 @@ class Controller:
                          inverse_tanh_current(F_r, est.z_mr_r, est.v_mr_r, th, self.i_max)],
                         axis=-1)
 
+    def compiled_law(self) -> tuple[int, tuple[float, ...]] | None:
+        """(formula, gains) where this law's currents are one of the compiled formulas of
+        accel/kernels.py law_currents_one (laws.LAW_*, four gains) followed by eq. 7, so that
+        the runtime may compute one scenario's command in one compiled call; None (the default,
+        and every law with state or a formula of its own): the runtime calls `step`."""
+        return None
+
+    def _is_own_formula(self, cls: type[Controller]) -> bool:
+        """Whether this object computes its currents as `cls` does: a subclass that overrides
+        desired_forces, step or forces_to_currents has a formula of its own."""
+        me = type(self)
+        return (me.desired_forces is cls.desired_forces and me.step is Controller.step
+                and me.forces_to_currents is Controller.forces_to_currents)
+
     def reset(self, mask: np.ndarray | None = None) -> None:
         """Segment start for the scenarios in `mask` (None: all): forget learnt state."""
 

@@ -16,6 +16,7 @@ import numpy as np
 from mr_halfcar_ros.control.fxlms import FxLMS, StateSpaceFilter, rear_secondary_path
 from mr_halfcar_ros.control.interface import Controller
 from mr_halfcar_ros.control.lq import skyhook2d_gains
+from mr_halfcar_ros.elementwise import Elem
 from mr_halfcar_ros.model.damper import average_damping_coefficient
 from mr_halfcar_ros.params import ControllerParams, LawValue, ModelParams
 from mr_halfcar_ros.signals import Estimates
@@ -34,13 +35,34 @@ class Passive(Controller):
         return np.full((self.n, 2), self.cp.passive_current)
 
 
+# The linear laws' formulas, on rows of N scenarios here and compiled for one scenario in
+# accel/kernels.py (law_currents_one; Controller.compiled_law names the formula and its gains).
+LAW_SKYHOOK, LAW_SKYHOOK2D = 0, 1
+
+
+def skyhook_forces(g_f: float, g_r: float, v_sf: Elem, v_sr: Elem) -> tuple[Elem, Elem]:
+    """Eq. 8 at the front and rear body points: F_alg = -g v_s{f,r}."""
+    return -g_f * v_sf, -g_r * v_sr
+
+
+def skyhook2d_forces(g_vs_f: float, g_ws_f: float, g_vs_r: float, g_ws_r: float, v_s: Elem,
+                     w_s: Elem) -> tuple[Elem, Elem]:
+    """Eq. 18 for each damper: F_alg = -g_vs v_s - g_ws w_s."""
+    return -g_vs_f * v_s - g_ws_f * w_s, -g_vs_r * v_s - g_ws_r * w_s
+
+
 class Skyhook(Controller):
     """Quarter-car Skyhook, eq. 8: F_alg = -g_vs v_s at each body point."""
     name = "skyhook"
 
     def desired_forces(self, est: Estimates) -> tuple[np.ndarray, np.ndarray]:
         """Eq. 8 at the front and rear body points."""
-        return -self.cp.g_f * est.v_sf, -self.cp.g_r * est.v_sr
+        return skyhook_forces(self.cp.g_f, self.cp.g_r, est.v_sf, est.v_sr)
+
+    def compiled_law(self) -> tuple[int, tuple[float, ...]] | None:
+        if not self._is_own_formula(Skyhook):
+            return None
+        return LAW_SKYHOOK, (self.cp.g_f, self.cp.g_r, 0.0, 0.0)
 
 
 class Skyhook2D(Controller):
@@ -57,7 +79,13 @@ class Skyhook2D(Controller):
     def desired_forces(self, est: Estimates) -> tuple[np.ndarray, np.ndarray]:
         """Eq. 18 for each damper."""
         (g_vs_f, g_ws_f), (g_vs_r, g_ws_r) = self.gains
-        return (-g_vs_f * est.v_s - g_ws_f * est.w_s, -g_vs_r * est.v_s - g_ws_r * est.w_s)
+        return skyhook2d_forces(g_vs_f, g_ws_f, g_vs_r, g_ws_r, est.v_s, est.w_s)
+
+    def compiled_law(self) -> tuple[int, tuple[float, ...]] | None:
+        if not self._is_own_formula(Skyhook2D):
+            return None
+        (g_vs_f, g_ws_f), (g_vs_r, g_ws_r) = self.gains
+        return LAW_SKYHOOK2D, (float(g_vs_f), float(g_ws_f), float(g_vs_r), float(g_ws_r))
 
 
 class Skyhook2DHeave(Skyhook2D):

@@ -13,6 +13,7 @@ import numpy as np
 from mr_halfcar_ros.control.estimator import VelocityEstimator
 from mr_halfcar_ros.control.registry import make_controller
 from mr_halfcar_ros.control.safety import safe_currents
+from mr_halfcar_ros.entry import compiled_entry
 from mr_halfcar_ros.params import ControllerParams, ModelParams
 from mr_halfcar_ros.signals import Estimates, GroundTruth, SensorReadings
 
@@ -57,6 +58,9 @@ class ControllerRuntime:
         self.call_max_ns = 0
         self.period_ns = int(round(1e9 / mp.timing.control_rate_hz))
         self._row = np.zeros((1, 7)) if n == 1 else None     # on_values: one scenario only
+        th = mp.tanh
+        self._tanh = (th.alpha0, th.alpha1, th.beta, th.gamma, th.c, th.k)
+        self._law_one = self._compiled_law()
 
     @property
     def weight_resets(self) -> int:
@@ -68,6 +72,19 @@ class ControllerRuntime:
         self.controller = make_controller(cp, self.mp, self.n, previous=self.controller,
                                           kernels=self.kernels)
         self.cp = cp
+        self._law_one = self._compiled_law()
+
+    def _compiled_law(self) -> tuple | None:
+        """For one scenario on the compiled kernels, a law with a compiled formula
+        (Controller.compiled_law): (entry of kernels.law_currents_one for its argument types,
+        its arguments after the estimates). on_values then computes a command in one compiled
+        call instead of the law's Python on arrays of one entry: the same numbers
+        (test_controller_fast_paths.py)."""
+        law = self.controller.compiled_law() if self.n == 1 else None
+        if law is None or self.kernels is None:
+            return None
+        args = (*law, self._tanh, self.i_max)
+        return compiled_entry(self.kernels.law_currents_one, (self.estimator.est, *args)), args
 
     def reset(self) -> None:
         """A new segment: estimator and adaptive state from rest."""
@@ -102,7 +119,17 @@ class ControllerRuntime:
         self._count_valid(self.estimator.update_checked(row))
         if k % self.control_every:
             return None
-        return self.command(self.estimator.estimates)
+        law_one = self._law_one
+        if law_one is None:
+            return self.command(self.estimator.estimates)
+        if self.contain:
+            t0 = time.perf_counter_ns()
+            out = law_one[0](self.estimator.est, *law_one[1])
+            self._timed(t0)
+            self.law_error = None
+        else:
+            out = law_one[0](self.estimator.est, *law_one[1])
+        return self._guarded(out)
 
     def on_truth_values(self, k: int, values: Sequence[float]) -> np.ndarray | None:
         """on_sample with ideal_sensing for one scenario from its ground truth row as floats
@@ -127,7 +154,13 @@ class ControllerRuntime:
 
     def command(self, est: Estimates) -> np.ndarray:
         """The control law on `est`, through the output guard (safety.safe_currents)."""
-        out = self._contained(est) if self.contain else self.controller.step(est)
+        return self._guarded(self._contained(est) if self.contain else self.controller.step(est))
+
+    def _guarded(self, out: np.ndarray) -> np.ndarray:
+        """The law's currents through the output guard and the blind check."""
+        # as safe_currents sees it: an array numba made has a dtype equal to numpy's float64
+        # but not the same object, and np.asarray gives a view of it, not itself
+        out = np.asarray(out, dtype=float)
         safe = safe_currents(out, self.i_max, self.cp.failsafe_current)
         if safe is not out:
             self.unsafe_outputs += int(np.sum(~((out >= 0.0) & (out <= self.i_max))))
@@ -150,11 +183,16 @@ class ControllerRuntime:
             self.law_failures += 1
             self.law_error = traceback.format_exc()
             out = np.full((self.n, 2), self.cp.failsafe_current)
+        self._timed(t0)
+        return out
+
+    def _timed(self, t0: int) -> None:
+        """A law call that began at perf_counter_ns() t0 has ended: its time in the counters."""
         dt = time.perf_counter_ns() - t0
-        self.call_max_ns = max(self.call_max_ns, dt)
+        if dt > self.call_max_ns:
+            self.call_max_ns = dt
         if dt > self.period_ns:
             self.slow_calls += 1
-        return out
 
     @property
     def blind(self) -> np.ndarray:
