@@ -11,7 +11,7 @@ from rclpy.parameter import Parameter, parameter_value_to_python
 from rclpy.parameter_client import AsyncParameterClient
 
 from mr_halfcar_ros.contract import load_contract
-from mr_halfcar_ros.nodes import codec, endpoints
+from mr_halfcar_ros.nodes import codec, endpoints, road_params
 from mr_halfcar_ros.nodes.controller_node import ControllerNode
 from mr_halfcar_ros.nodes.plant_node import PlantNode, make_program
 
@@ -209,3 +209,38 @@ def test_timer_trigger_drives_a_realtime_plant_at_the_control_rate(ros_context, 
     held = set(truth.values())
     assert held <= commanded, sorted(held - commanded)[:5]
     assert sum(tuple(c) in held for _, c in ctl) >= 0.5 * len(ctl)
+
+
+
+def test_ack_timer_runs_only_while_an_announcement_is_pending(ros_context, graph):
+    # the controller's 10 ms acknowledgement timer is cancelled once nothing is left to
+    # acknowledge, and an announcement starts it again: every segment of a lockstep program is
+    # acknowledged (the plant waits for each), and a segment armed after the program has its
+    # acknowledgement repeated (every 0.1 s, by that timer) until its first sample comes
+    plant, controller, client, cmds, ex = _graph(ros_context, graph, algorithm="skyhook")
+    seen: list[tuple[int, bool]] = []      # per command: its segment, the ack timer cancelled
+    acks: list[tuple[int, tuple]] = []
+    contract = load_contract()
+    observer = graph(Node("ack_timer_observer", context=ros_context))
+    for key, cb in (("current_cmd", lambda d: seen.append((controller.seg_index,
+                                                           controller._ack_timer.is_canceled()))),
+                    ("segment_ack", lambda d: acks.append(codec.codec("segment_ack").decode(d)))):
+        t = contract[key]
+        observer.create_subscription(endpoints.msg_class(t.type), t.name, cb,
+                                     endpoints.qos_profile(t.qos, min_depth=10000), raw=True)
+    ex.add_node(observer)
+    plant.begin(make_program([2.0, 3.0, 4.0], "in", 1.0, 0.2, 0.3))
+    spin_until(ex, lambda: plant.done, timeout=60.0)
+    assert plant.n_timeouts == 0 and controller.seg_index == 2
+    # 500 commands a segment take far longer than the timer's 10 ms: it cancelled itself in each
+    assert {seg for seg, cancelled in seen if cancelled} == {0, 1, 2}
+    spin_until(ex, controller._ack_timer.is_canceled)
+    # a segment announced after the program: acknowledged at once, then again by the timer
+    start = controller.last_stamp + 10**9
+    n_before = len(acks)
+    seg = make_program([2.0], "in", 1.0, 0.5, 0.3, first_index=7)[0]
+    controller._on_segment(codec.codec("segment").encode(start,
+                                                         road_params.segment_vector(seg, None)))
+    assert not controller._ack_timer.is_canceled()
+    spin_until(ex, lambda: sum(1 for s, v in acks[n_before:] if s == start and v == (7.0,)) >= 3)
+    assert not controller._ack_timer.is_canceled()     # armed: its first sample has not come

@@ -212,6 +212,9 @@ class ControllerNode(ManagedController, LifecycleNode):
         self.pub_cmd = publisher(self, "current_cmd",
                                  event_callbacks=self.qos_watch.publisher(ros_name("current_cmd")))
         self.pub_ack = publisher(self, "segment_ack")
+        # runs while announcements are to be acknowledged (controller_segments.ack_pending
+        # cancels it, an announcement resets it): no 100 Hz wake-up during a segment
+        self._ack_timer = self.create_timer(0.01, g("ack", self._ack_pending), clock=self.wall)
         depth = 1000 if self.use_sim else 0
         self.stream_in = None if self.ideal else attach_streams(self, self.sensor_rel, depth)
         if self.ideal:
@@ -228,7 +231,7 @@ class ControllerNode(ManagedController, LifecycleNode):
         made = [self.pub_cmd, self.pub_ack, *self.inputs,
                 *(self.stream_in.endpoints if self.stream_in is not None else ()),
                 subscription(self, "segment", g("segment", self._on_segment)),
-                self.create_timer(0.01, g("ack", self._ack_pending), clock=self.wall)]
+                self._ack_timer]
         if not self.ideal:
             made.append(self.create_timer(min(0.02, self.cp.sensor_timeout / 2.0),
                                           g("sensor watchdog", self._sensor_watchdog),

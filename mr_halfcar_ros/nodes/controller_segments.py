@@ -1,7 +1,8 @@
 """The controller node's segment handling (nodes/controller_node.py): announcements on the
 segment topic (classified by nodes/segments.py: arm, join, late, new program), their
 acknowledgements on /halfcar/segment_ack once the inputs are matched (the lockstep plant waits
-for them; repeated every ACK_REPEAT_NS until the segment's first sample comes), and the start
+for them; repeated every ACK_REPEAT_NS until the segment's first sample comes; the node's 10 ms
+ack timer runs only while one of these is pending: an announcement starts it), and the start
 of a new program when the plant restarted (taken once the present program's samples have
 stopped). Functions of the node, as nodes/controller_status.py, so that controller_node.py stays
 about control."""
@@ -28,6 +29,8 @@ def on_segment(node: Any, data: bytes) -> None:
                                 seg_index=node.seg_index,
                                 armed=(stamp, index) in node.seg_starts)
     M = segments.Meaning
+    if node._ack_timer.is_canceled():
+        node._ack_timer.reset()
     if meaning is M.NEW_PROGRAM:
         # the plant restarted, or a foreign publisher's stray announcement: taken as a new
         # program only once the samples of the present one have stopped (ack_pending)
@@ -98,6 +101,8 @@ def ack_pending(node: Any) -> None:
         stamp, index = node.seg_starts[0]
         node.pub_ack.publish(node.ack_codec.encode(stamp, [float(index)]))
         node._last_ack_wall = time.monotonic_ns()
+    if not (node.unacked or node.seg_starts or node._new_program is not None):
+        node._ack_timer.cancel()                # nothing to acknowledge until the next one
 
 
 def enter_segments(node: Any, stamp: int, reset) -> bool:
