@@ -172,31 +172,50 @@ def test_node_now_ns_is_the_node_clock(ros_context, graph, sim):
         assert a <= b <= clock.now().nanoseconds and b > 10**18   # wall time, ns since 1970
 
 
-COMPILED_LAWS = ("skyhook", "skyhook2d_heave", "skyhook2d_pitch")
+
+COMPILED_LAWS = ("skyhook", "skyhook2d_heave", "skyhook2d_pitch", "mixed_fxlms")
 
 
 @settings(max_examples=150, deadline=None)
-@given(st.sampled_from(COMPILED_LAWS),
+@given(st.sampled_from(COMPILED_LAWS[:3]),
        st.lists(st.floats(-5.0, 5.0, allow_subnormal=False), min_size=10, max_size=10),
        st.floats(0.0, 5000.0), st.floats(0.0, 5000.0))
-def test_compiled_law_gives_the_laws_own_step_bit_for_bit(algorithm, est_row, g_f, g_r):
+def test_compiled_linear_law_gives_the_laws_own_step_bit_for_bit(algorithm, est_row, g_f, g_r):
     # the one-scenario compiled command (kernels.law_currents_one, what on_values runs for these
     # laws) against the law object's own step on an Estimates of one entry
     from mr_halfcar_ros.control.registry import make_controller
-    kernels = kernels_for("numba")
     cp = load_controller_params().replace(algorithm=algorithm, g_f=g_f, g_r=g_r)
-    law = make_controller(cp, MP, 1, kernels=kernels)
-    formula = law.compiled_law()
-    assert formula is not None
+    law = make_controller(cp, MP, 1, kernels=kernels_for("numba"))
+    step = law.compiled_step()
     est = np.array([est_row])
-    th = MP.tanh
-    out = kernels.law_currents_one(est, *formula, (th.alpha0, th.alpha1, th.beta, th.gamma,
-                                                   th.c, th.k), MP.bouc_wen.i_max)
-    ref = law.step(Estimates.from_matrix(est))
+    out, ref = step(est), law.step(Estimates.from_matrix(est))
     assert out.shape == (1, 2) and out.tobytes() == np.asarray(ref, dtype=float).tobytes()
 
 
-def test_only_a_law_with_the_compiled_formula_takes_the_compiled_command():
+def test_compiled_fxlms_step_follows_the_laws_own_step_through_resets():
+    # mixed_fxlms carries its filter from sample to sample: two laws fed the same estimates,
+    # one through its compiled step, one through step, keep the same currents, filter state
+    # and divergence resets (a low weight limit makes the filter diverge now and then)
+    from mr_halfcar_ros.control.registry import make_controller
+    rng = np.random.default_rng(5)
+    cp = load_controller_params().replace(algorithm="mixed_fxlms", fxlms_weight_limit=40.0)
+    a = make_controller(cp, MP, 1, kernels=kernels_for("numba"))
+    b = make_controller(cp, MP, 1, kernels=kernels_for("numba"))
+    step = a.compiled_step()
+    for k in range(3000):
+        est = rng.normal(scale=[0.3, 0.2, 0.3, 0.3, 1.0, 1.0, 0.01, 0.01, 0.5, 0.5], size=(1, 10))
+        out, ref = step(est), b.step(Estimates.from_matrix(est))
+        assert out.tobytes() == np.asarray(ref, dtype=float).tobytes(), k
+        if k == 1500:                    # a segment start: both forget their filters
+            a.reset()
+            b.reset()
+    for name in ("h", "u", "r"):
+        assert getattr(a.fxlms, name).tobytes() == getattr(b.fxlms, name).tobytes()
+    assert a.fxlms.path.x.tobytes() == b.fxlms.path.x.tobytes()
+    assert a.weight_resets == b.weight_resets > 0
+
+
+def test_only_a_law_with_a_compiled_step_takes_the_compiled_command():
     from mr_halfcar_ros.control.laws import Skyhook
     from mr_halfcar_ros.control.registry import make_controller
     numba_k, numpy_k = kernels_for("numba"), kernels_for("numpy")
@@ -208,7 +227,7 @@ def test_only_a_law_with_the_compiled_formula_takes_the_compiled_command():
     assert ControllerRuntime(cp.replace(algorithm="skyhook"), MP, 2, numba_k)._law_one is None
     # a parameter change to a law without one drops it, and back
     rt = ControllerRuntime(cp.replace(algorithm="skyhook"), MP, 1, numba_k)
-    rt.set_params(cp.replace(algorithm="mixed_fxlms"))
+    rt.set_params(cp.replace(algorithm="passive"))
     assert rt._law_one is None
     rt.set_params(cp.replace(algorithm="skyhook2d_heave"))
     assert rt._law_one is not None
@@ -218,7 +237,6 @@ def test_only_a_law_with_the_compiled_formula_takes_the_compiled_command():
             F_f, F_r = super().desired_forces(est)
             return 2.0 * F_f, 2.0 * F_r
 
-    law = Doubled(cp, MP, 1, numba_k)
-    assert law.compiled_law() is None
+    assert Doubled(cp, MP, 1, numba_k).compiled_step() is None
     plain = make_controller(cp.replace(algorithm="skyhook"), MP, 1, kernels=numba_k)
-    assert plain.compiled_law() is not None
+    assert plain.compiled_step() is not None

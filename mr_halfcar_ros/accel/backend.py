@@ -69,8 +69,8 @@ def warm_up(mp: ModelParams, cp: ControllerParams, backend: str = "auto") -> Non
     """Load (or, on a fresh machine, compile) the kernels of a one-scenario controller before
     its first real sample, which otherwise pays for them: ~0.1 s from numba's disk cache, ~2 s
     without, longer than a plant's command timeout may allow. mixed_fxlms uses them all but
-    the compiled linear laws' one-scenario command, which a Skyhook runtime resolves as it is
-    made (ControllerRuntime._compiled_law)."""
+    the linear laws' one-scenario command, which a Skyhook runtime compiles as it is made
+    (Controller.compiled_step)."""
     make_runtime(cp.replace(algorithm="skyhook", ideal_sensing=False), mp, 1, backend)
     rt = make_runtime(cp.replace(algorithm="mixed_fxlms", ideal_sensing=False), mp, 1, backend)
     at_rest = np.zeros((1, 7))

@@ -51,9 +51,9 @@ _FORMULAS = (
 )
 
 # the Estimates fields law_currents_one reads, by their place in the estimator's `est` rows
-_EST = tuple(Estimates.names().index(n) for n in ("v_s", "w_s", "v_sf", "v_sr", "z_mr_f",
-                                                   "z_mr_r", "v_mr_f", "v_mr_r"))
-_V_S, _W_S, _V_SF, _V_SR, _Z_F, _Z_R, _V_F, _V_R = _EST
+_EST = tuple(Estimates.names().index(n) for n in ("v_s", "w_s", "v_sf", "v_sr", "v_uf",
+                                                   "z_mr_f", "z_mr_r", "v_mr_f", "v_mr_r"))
+_V_S, _W_S, _V_SF, _V_SR, _V_UF, _Z_F, _Z_R, _V_F, _V_R = _EST
 
 
 def _cache_dir() -> str:
@@ -306,9 +306,9 @@ skyhook2d_forces = _leaf(laws.skyhook2d_forces)
 
 @_jit
 def law_currents_one(est, law, gains, th, i_max):
-    """Controller.step of a compiled linear law (Controller.compiled_law: formula `law`, four
-    `gains`) for scenario 0 of the estimator's rows `est` (Estimates order): its forces, then
-    eq. 7 as inverse_tanh_currents; (1, 2) currents, the numbers of the law's own step."""
+    """Controller.step of a linear law (laws.py compiled_step: formula `law`, four `gains`) for
+    scenario 0 of the estimator's rows `est` (Estimates order): its forces, then eq. 7 as
+    inverse_tanh_currents; (1, 2) currents, the numbers of the law's own step."""
     e = est[0]
     if law == laws.LAW_SKYHOOK:
         F_f, F_r = skyhook_forces(gains[0], gains[1], e[_V_SF], e[_V_SR])
@@ -319,6 +319,25 @@ def law_currents_one(est, law, gains, th, i_max):
     out[0, 0] = inverse_tanh(F_f, e[_Z_F], e[_V_F], a0, a1, beta, gamma, c, k, i_max)
     out[0, 1] = inverse_tanh(F_r, e[_Z_R], e[_V_R], a0, a1, beta, gamma, c, k, i_max)
     return out
+
+
+@_jit
+def fxlms_currents_one(est, g_f, c_avg, h, u_buf, r_buf, x, A, B, C, D, mu, leakage, zeta, limit,
+                       th, i_max):
+    """MixedFxLMS.step for scenario 0 (laws.py compiled_step): the front Skyhook force, the rear
+    FIR output on v_uf (its reference through the secondary path) plus F_avg, one FxLMS update
+    on w_s (eq. 19), then eq. 7; the same calls in the same order as the law's desired_forces
+    and FxLMS on the kernels above. Returns the (1, 2) currents and whether the filter is sane."""
+    e = est[0]
+    F_f = -g_f * e[_V_SF]
+    r = state_space_step(x[0], A, B, C, D, e[_V_UF], np.empty(x.shape[1]))
+    F_r = fir_output(h[0], u_buf[0], r_buf[0], e[_V_UF], r) - c_avg * e[_V_R]
+    ok = fxlms_update(h[0], r_buf[0], e[_W_S], mu, leakage, zeta, limit)
+    a0, a1, beta, gamma, c, k = th
+    out = np.empty((1, 2))
+    out[0, 0] = inverse_tanh(F_f, e[_Z_F], e[_V_F], a0, a1, beta, gamma, c, k, i_max)
+    out[0, 1] = inverse_tanh(F_r, e[_Z_R], e[_V_R], a0, a1, beta, gamma, c, k, i_max)
+    return out, ok
 
 
 @_jit

@@ -27,7 +27,7 @@ the same class so the law may carry learnt state over (default: nothing is carri
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from types import MappingProxyType, ModuleType
 from typing import Any, ClassVar
@@ -127,11 +127,12 @@ class Controller:
                          inverse_tanh_current(F_r, est.z_mr_r, est.v_mr_r, th, self.i_max)],
                         axis=-1)
 
-    def compiled_law(self) -> tuple[int, tuple[float, ...]] | None:
-        """(formula, gains) where this law's currents are one of the compiled formulas of
-        accel/kernels.py law_currents_one (laws.LAW_*, four gains) followed by eq. 7, so that
-        the runtime may compute one scenario's command in one compiled call; None (the default,
-        and every law with state or a formula of its own): the runtime calls `step`."""
+    def compiled_step(self) -> Callable[[np.ndarray], np.ndarray] | None:
+        """For one scenario on the compiled kernels: a function of the estimator's row of
+        estimates ((1, 10), Estimates order) that returns what `step` would, (1, 2) currents, in
+        one compiled call (accel/kernels.py), so that the runtime need not build an Estimates
+        and run the law's Python on arrays of one entry. None (the default, and for every
+        subclass that computes its currents in a way of its own): the runtime calls `step`."""
         return None
 
     def _is_own_formula(self, cls: type[Controller]) -> bool:

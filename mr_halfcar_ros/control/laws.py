@@ -8,7 +8,7 @@ per-sample arithmetic.
 """
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from types import ModuleType
 
 import numpy as np
@@ -17,6 +17,7 @@ from mr_halfcar_ros.control.fxlms import FxLMS, StateSpaceFilter, rear_secondary
 from mr_halfcar_ros.control.interface import Controller
 from mr_halfcar_ros.control.lq import skyhook2d_gains
 from mr_halfcar_ros.elementwise import Elem
+from mr_halfcar_ros.entry import compiled_entry
 from mr_halfcar_ros.model.damper import average_damping_coefficient
 from mr_halfcar_ros.params import ControllerParams, LawValue, ModelParams
 from mr_halfcar_ros.signals import Estimates
@@ -36,8 +37,10 @@ class Passive(Controller):
 
 
 # The linear laws' formulas, on rows of N scenarios here and compiled for one scenario in
-# accel/kernels.py (law_currents_one; Controller.compiled_law names the formula and its gains).
+# accel/kernels.py (law_currents_one, which the laws' compiled_step calls with their formula
+# number and four gains).
 LAW_SKYHOOK, LAW_SKYHOOK2D = 0, 1
+_EST_ROW = np.zeros((1, len(Estimates.names())))   # the type of the estimator's rows
 
 
 def skyhook_forces(g_f: float, g_r: float, v_sf: Elem, v_sr: Elem) -> tuple[Elem, Elem]:
@@ -51,6 +54,18 @@ def skyhook2d_forces(g_vs_f: float, g_ws_f: float, g_vs_r: float, g_ws_r: float,
     return -g_vs_f * v_s - g_ws_f * w_s, -g_vs_r * v_s - g_ws_r * w_s
 
 
+def _linear_step(law: Controller, formula: int,
+                 gains: tuple[float, ...]) -> Callable[[np.ndarray], np.ndarray] | None:
+    """compiled_step of a linear law: kernels.law_currents_one's compiled entry (entry.py) with
+    the law's formula and gains bound."""
+    kernels = law.kernels
+    if kernels is None or law.n != 1:
+        return None
+    args = (formula, gains, law._tanh, law.i_max)
+    entry = compiled_entry(kernels.law_currents_one, (_EST_ROW, *args))
+    return lambda est: entry(est, *args)
+
+
 class Skyhook(Controller):
     """Quarter-car Skyhook, eq. 8: F_alg = -g_vs v_s at each body point."""
     name = "skyhook"
@@ -59,10 +74,10 @@ class Skyhook(Controller):
         """Eq. 8 at the front and rear body points."""
         return skyhook_forces(self.cp.g_f, self.cp.g_r, est.v_sf, est.v_sr)
 
-    def compiled_law(self) -> tuple[int, tuple[float, ...]] | None:
+    def compiled_step(self) -> Callable[[np.ndarray], np.ndarray] | None:
         if not self._is_own_formula(Skyhook):
             return None
-        return LAW_SKYHOOK, (self.cp.g_f, self.cp.g_r, 0.0, 0.0)
+        return _linear_step(self, LAW_SKYHOOK, (self.cp.g_f, self.cp.g_r, 0.0, 0.0))
 
 
 class Skyhook2D(Controller):
@@ -81,11 +96,12 @@ class Skyhook2D(Controller):
         (g_vs_f, g_ws_f), (g_vs_r, g_ws_r) = self.gains
         return skyhook2d_forces(g_vs_f, g_ws_f, g_vs_r, g_ws_r, est.v_s, est.w_s)
 
-    def compiled_law(self) -> tuple[int, tuple[float, ...]] | None:
+    def compiled_step(self) -> Callable[[np.ndarray], np.ndarray] | None:
         if not self._is_own_formula(Skyhook2D):
             return None
         (g_vs_f, g_ws_f), (g_vs_r, g_ws_r) = self.gains
-        return LAW_SKYHOOK2D, (float(g_vs_f), float(g_ws_f), float(g_vs_r), float(g_ws_r))
+        return _linear_step(self, LAW_SKYHOOK2D,
+                            (float(g_vs_f), float(g_ws_f), float(g_vs_r), float(g_ws_r)))
 
 
 class Skyhook2DHeave(Skyhook2D):
@@ -133,6 +149,27 @@ class MixedFxLMS(Controller):
             self.fxlms.reset(~ok)
             self.weight_resets += int((~ok).sum())
         return F_f, F_r
+
+    def compiled_step(self) -> Callable[[np.ndarray], np.ndarray] | None:
+        """desired_forces and eq. 7 in one call of kernels.fxlms_currents_one on this law's
+        filter state (its arrays are looked up at each call: reset and adopt replace them)."""
+        if not self._is_own_formula(MixedFxLMS) or self.kernels is None or self.n != 1:
+            return None
+        f, path = self.fxlms, self.fxlms.path
+        entry = compiled_entry(self.kernels.fxlms_currents_one, (
+            _EST_ROW, self.cp.g_f, self.c_avg, f.h, f.u, f.r, path.x, path.A, path.B, path.C,
+            path.D, f.mu, f.leakage, f.zeta, f.weight_limit, self._tanh, self.i_max))
+        one = np.ones(1, dtype=bool)
+
+        def step(est: np.ndarray) -> np.ndarray:
+            out, ok = entry(est, self.cp.g_f, self.c_avg, f.h, f.u, f.r, path.x, path.A,
+                            path.B, path.C, path.D, f.mu, f.leakage, f.zeta, f.weight_limit,
+                            self._tanh, self.i_max)
+            if not ok:                    # diverged: as desired_forces, start it afresh
+                f.reset(one)
+                self.weight_resets += 1
+            return out
+        return step
 
     def reset(self, mask: np.ndarray | None = None) -> None:
         self.fxlms.reset(mask)

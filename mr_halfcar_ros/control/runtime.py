@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import time
 import traceback
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from types import ModuleType
 
 import numpy as np
@@ -13,7 +13,6 @@ import numpy as np
 from mr_halfcar_ros.control.estimator import VelocityEstimator
 from mr_halfcar_ros.control.registry import make_controller
 from mr_halfcar_ros.control.safety import safe_currents
-from mr_halfcar_ros.entry import compiled_entry
 from mr_halfcar_ros.params import ControllerParams, ModelParams
 from mr_halfcar_ros.signals import Estimates, GroundTruth, SensorReadings
 
@@ -58,8 +57,6 @@ class ControllerRuntime:
         self.call_max_ns = 0
         self.period_ns = int(round(1e9 / mp.timing.control_rate_hz))
         self._row = np.zeros((1, 7)) if n == 1 else None     # on_values: one scenario only
-        th = mp.tanh
-        self._tanh = (th.alpha0, th.alpha1, th.beta, th.gamma, th.c, th.k)
         self._law_one = self._compiled_law()
 
     @property
@@ -74,17 +71,11 @@ class ControllerRuntime:
         self.cp = cp
         self._law_one = self._compiled_law()
 
-    def _compiled_law(self) -> tuple | None:
-        """For one scenario on the compiled kernels, a law with a compiled formula
-        (Controller.compiled_law): (entry of kernels.law_currents_one for its argument types,
-        its arguments after the estimates). on_values then computes a command in one compiled
-        call instead of the law's Python on arrays of one entry: the same numbers
+    def _compiled_law(self) -> Callable[[np.ndarray], np.ndarray] | None:
+        """The law's compiled one-scenario step (Controller.compiled_step) where there is one:
+        on_values then computes a command in one compiled call, the same numbers as `step`
         (test_controller_fast_paths.py)."""
-        law = self.controller.compiled_law() if self.n == 1 else None
-        if law is None or self.kernels is None:
-            return None
-        args = (*law, self._tanh, self.i_max)
-        return compiled_entry(self.kernels.law_currents_one, (self.estimator.est, *args)), args
+        return self.controller.compiled_step() if self.n == 1 else None
 
     def reset(self) -> None:
         """A new segment: estimator and adaptive state from rest."""
@@ -124,11 +115,11 @@ class ControllerRuntime:
             return self.command(self.estimator.estimates)
         if self.contain:
             t0 = time.perf_counter_ns()
-            out = law_one[0](self.estimator.est, *law_one[1])
+            out = law_one(self.estimator.est)
             self._timed(t0)
             self.law_error = None
         else:
-            out = law_one[0](self.estimator.est, *law_one[1])
+            out = law_one(self.estimator.est)
         return self._guarded(out)
 
     def on_truth_values(self, k: int, values: Sequence[float]) -> np.ndarray | None:
