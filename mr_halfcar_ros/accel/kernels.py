@@ -265,11 +265,18 @@ inverse_tanh = _leaf(_rebind(damper.inverse_tanh, select=select))
 def estimator_step(state, est, m, C):
     """VelocityEstimator.update for all scenarios: plausibility, update, estimates; -> valid."""
     valid = np.empty(state.shape[0], dtype=np.bool_)
+    estimator_step_into(state, est, m, C, valid)
+    return valid
+
+
+@_jit
+def estimator_step_into(state, est, m, C, valid):
+    """estimator_step into the caller's (N,) bool buffer `valid`: no array to make and hand back
+    to Python (VelocityEstimator.update_checked)."""
     for j in range(state.shape[0]):
         valid[j] = readings_plausible(m[j], C.a_max, C.w_max, C.z_max)
         estimator_update(state[j], m[j], valid[j], C)
         estimates_of(state[j], C, est[j])
-    return valid
 
 
 @_jit

@@ -131,6 +131,7 @@ class VelocityEstimator:
         if mask is None:
             self.state = np.zeros((self.n, N_EST_STATE))
             self.est = np.zeros((self.n, N_ESTIMATES))
+            self._valid = np.zeros(self.n, dtype=bool)
         else:
             self.state[mask] = 0.0
             self.est[mask] = 0.0
@@ -150,21 +151,22 @@ class VelocityEstimator:
 
     def update_checked(self, m: np.ndarray) -> np.ndarray:
         """`update` for readings already (N, 7) float64 and C-contiguous (the caller's own
-        buffer; ControllerRuntime.on_values), without the conversions.
+        buffer; ControllerRuntime.on_values), without the conversions. The result is this
+        object's own buffer, valid until the next call.
 
         Compiled: numba's per-call type dispatch costs more than this kernel does for one
-        scenario (about 1.1 of 1.8 us), and the argument types never change here (`state` and
-        `est` are this object's own (N, k) float64 buffers, `C` changes only in set_params): the
-        first call dispatches and keeps the compiled entry of that signature
-        (Dispatcher.get_overload), the next ones call it directly; the same machine code."""
+        scenario (about 1.1 of 1.8 us), and the argument types never change here (`state`,
+        `est` and `valid` are this object's own buffers, `C` changes only in set_params): the
+        first call looks up the compiled entry of kernels.estimator_step_into for them
+        (entry.py), the next ones call it directly; the same machine code."""
         if self._kernels is not None:
             entry = self._entry
-            if entry is not None:
-                return entry(self.state, self.est, m, self.C)
-            step = self._kernels.estimator_step
-            valid = step(self.state, self.est, m, self.C)
-            self._entry = compiled_entry(step, (self.state, self.est, m, self.C))
-            return valid
+            if entry is None:
+                entry = self._entry = compiled_entry(
+                    self._kernels.estimator_step_into, (self.state, self.est, m, self.C,
+                                                        self._valid))
+            entry(self.state, self.est, m, self.C, self._valid)
+            return self._valid
         return self._update_numpy(m)
 
     def _update_numpy(self, m: np.ndarray) -> np.ndarray:
