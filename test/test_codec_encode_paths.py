@@ -35,3 +35,24 @@ def test_encode_equals_the_patched_template(key):
             assert c.decode(data) == (stamp, tuple(values.tolist()))
     msg = deserialize_message(c.encode(5, np.arange(c.n, dtype=float)), c.cls)
     assert codec.stamp_ns(msg) == 5
+
+
+def test_row_encoders_give_each_sensor_topics_encode_of_its_part_of_the_row():
+    # the plant's path: one readings row (SensorReadings order), the stamp split once, each
+    # topic's message packed from its entries of the row (imu_body_front's two fields lie apart
+    # in the Imu layout: the general path; the others one pack); and a truth vector picked in
+    # reverse from a longer row
+    sc = codec.SensorCodec()
+    rng = np.random.default_rng(11)
+    for stamp in (0, 999_999_999, 1_797_331_809_557_497_456):
+        row = rng.normal(size=7).tolist()
+        sec, nsec = divmod(stamp, 1_000_000_000)
+        for key in SENSOR_TOPICS:
+            c, index = sc.codecs[key], sc.index[key]
+            want = c.encode(stamp, [row[i] for i in index])
+            assert c.row_encoder(index)(sec, nsec, row) == want == sc.encode(stamp, row)[key]
+        truth = codec.codec("truth")
+        wide = rng.normal(size=truth.n + 3).tolist()
+        index = list(range(truth.n + 2, 2, -1))[:truth.n]
+        assert (truth.row_encoder(index)(sec, nsec, wide)
+                == truth.encode(stamp, [wide[i] for i in index]))

@@ -14,7 +14,7 @@ header). Stamps: builtin_interfaces/Time <-> integer nanoseconds.
 from __future__ import annotations
 
 import struct
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from functools import cache
 from operator import attrgetter, itemgetter
 from typing import Any
@@ -279,6 +279,17 @@ class TopicCodec:
             args.append(values[j])
         args.append(self._tail)
         return self._pack(*args)
+
+    def row_encoder(self, index: Sequence[int]) -> Callable[[int, int, Sequence[float]], bytes]:
+        """`encode` of the message whose values are row[index[0]], row[index[1]], ... of a
+        longer row, called as f(sec, nanosec, row) with the stamp split once: the plant's five
+        sensor messages of one readings row share one divmod, and a message of the usual
+        layout is one pack of an itemgetter's values, without a list per message."""
+        pick = itemgetter(*index) if len(index) > 1 else (lambda row: (row[index[0]],))
+        if self.contiguous and self._in_order and self._pieces[0] is not None:
+            pack, head, piece, tail = self._pack, self._head, self._pieces[0], self._tail
+            return lambda sec, nsec, row: pack(head, sec, nsec, piece, *pick(row), tail)
+        return lambda sec, nsec, row: self.encode(sec * 1_000_000_000 + nsec, list(pick(row)))
 
     def to_msg(self, stamp: int, values: Sequence[float]) -> Any:
         """The same as a message object (convenience, not on the hot path)."""

@@ -175,7 +175,8 @@ class PlantNode(Node):
         self.pub_sensors = [(k, publisher(self, k, reliability=sensor_rel, min_depth=depth,
                                           event_callbacks=self.qos_watch.publisher(ros_name(k))))
                             for k in SENSOR_TOPICS]
-        self._sensor_out = [(pub, sc.codecs[k], sc.index[k]) for k, pub in self.pub_sensors]
+        self._sensor_out = [(pub, sc.codecs[k].row_encoder(sc.index[k]))
+                            for k, pub in self.pub_sensors]
         # lockstep: a sensor_sync after each sample's sensor messages (docs/streams.md)
         self.pub_sync = publisher(self, "sensor_sync", min_depth=depth) if self.lockstep else None
         self.stream_out = None if self.mp.ideal_streams else StreamOutput(
@@ -330,8 +331,9 @@ class PlantNode(Node):
             self.stream_out.publish(a.k, stamp, readings)
         else:
             row = readings[0].tolist()
-            for pub, sensor_codec, index in self._sensor_out:
-                pub.publish(sensor_codec.encode(stamp, [row[i] for i in index]))
+            sec, nsec = divmod(stamp, 1_000_000_000)
+            for pub, encode in self._sensor_out:
+                pub.publish(encode(sec, nsec, row))
             # the ideal stream's sync only to a reader (a streams-input controller, a
             # recorder): the exact-stamp controller needs none, volatile as the truth (below)
             if self.sync_readers is not None and self.sync_readers.any():
