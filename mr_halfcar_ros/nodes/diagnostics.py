@@ -12,22 +12,23 @@ from mr_halfcar_ros.nodes.codec import ns_to_time
 
 
 class Stats:
-    """Samples of one quantity (e.g. a period or a latency, ns) over a diagnostics window."""
+    """Samples of one quantity (e.g. a period or a latency, ns) over a diagnostics window: the
+    first `capacity`, then each new one over the oldest. A Python list, not an array: `add`
+    runs for every message (~40 ns a store against ~100 ns into an ndarray), `values` once a
+    report."""
 
     def __init__(self, capacity: int = 8192) -> None:
-        self.buf = np.empty(capacity)
+        self.buf: list[float] = [0.0] * capacity
+        self.capacity = capacity
         self.n = 0
 
     def add(self, value: float) -> None:
-        if self.n < self.buf.size:
-            self.buf[self.n] = value
-            self.n += 1
-        else:                                   # keep a uniform-ish sample once full
-            self.buf[self.n % self.buf.size] = value
-            self.n += 1
+        n = self.n
+        self.buf[n % self.capacity] = value
+        self.n = n + 1
 
     def values(self) -> np.ndarray:
-        return self.buf[:min(self.n, self.buf.size)]
+        return np.array(self.buf[:min(self.n, self.capacity)], dtype=float)
 
     def pct(self, q: float) -> float:
         v = self.values()
