@@ -187,11 +187,13 @@ class HalfCarModel:
         self._pinned: tuple = (None, 0, None)      # (road tuple, N, (step, sample) entries)
         self.backend = "numba" if kernels is not None else "numpy"
 
-    def _entries(self, x: np.ndarray, road_args: tuple, currents: np.ndarray) -> tuple | None:
-        """The compiled entries of step and sample (kernels.pinned_plant) for this road and N,
-        or None (numpy, a chunked batch, or arrays that are not 2-D C-contiguous, which the
-        dispatcher handles). Looked up again when the road or N changes: P, g and the polynomials
-        are this model's own; step checks that dt and substeps are a float and an int."""
+    def entries(self, road_args: tuple, x: np.ndarray, currents: np.ndarray) -> tuple | None:
+        """The compiled entries of the kernels' step and sample (kernels.pinned_plant) for
+        this road tuple and N, called as step(x, t, dt, substeps, road_args, currents, polys, P)
+        and sample(x, t, road_args, currents, P, g) with t and dt floats, substeps an int, x and
+        currents 2-D C-contiguous float64 arrays of N rows (the entry point does not check
+        these), P, g, polys this model's; None on numpy or for a chunked batch. Looked up again
+        when the road or N changes."""
         pinned = self._pinned
         if pinned[0] is not road_args or pinned[1] != x.shape[0]:
             if self._pin is None:
@@ -199,7 +201,12 @@ class HalfCarModel:
             pinned = self._pinned = (road_args, x.shape[0],
                                      self._pin(x, 0.0, 1e-3, 1, road_args, currents, self._polys,
                                                self.P, self.g))
-        return pinned[2] if c_contiguous_2d(x, currents) else None
+        return pinned[2]
+
+    def _entries(self, x: np.ndarray, road_args: tuple, currents: np.ndarray) -> tuple | None:
+        """`entries` where x and currents are 2-D C-contiguous (other arrays go through the
+        dispatcher, which handles them)."""
+        return self.entries(road_args, x, currents) if c_contiguous_2d(x, currents) else None
 
     def step(self, x: np.ndarray, t: float, dt: float, substeps: int, road: PlantRoad,
              currents: np.ndarray) -> np.ndarray:

@@ -27,8 +27,8 @@ class PlantSimulator:
         self.model = HalfCarModel(params, kernels)
         self.n = road.n
         self.sensors = SensorModel(params, self.n, scenario_ids)
-        self.dt = params.timing.dt
-        self.substeps = params.timing.substeps
+        self.dt = float(params.timing.dt)              # the types the compiled entries take
+        self.substeps = int(params.timing.substeps)
         self.i_max = params.bouc_wen.i_max
         self.clipped = np.zeros(self.n, dtype=np.int64)     # commands outside [0, i_max] or NaN
         self.reset(road)
@@ -54,14 +54,28 @@ class PlantSimulator:
 
     def sample_arrays(self) -> tuple[np.ndarray, np.ndarray]:
         """sample() as matrices: readings (N, 7) and truth (N, 24) in the records' field order."""
-        truth, clean = self.model.sample(self.x, self.t, self.road, self.currents)
+        entries = self._entries()
+        if entries is not None:
+            truth, clean = entries[1](self.x, self.k * self.dt, self.road.kernel_args,
+                                      self.currents, self.model.P, self.model.g)
+        else:
+            truth, clean = self.model.sample(self.x, self.t, self.road, self.currents)
         return self.sensors.read(clean), truth
+
+    def _entries(self) -> tuple | None:
+        """The model's compiled step and sample entries for this road (HalfCarModel.entries):
+        the state and the held currents are this simulator's own (N, 12) and (N, 2) C-contiguous
+        float64 arrays (reset, advance and apply_currents make no others), so they need no
+        check per call."""
+        return self.model.entries(self.road.kernel_args, self.x, self.currents)
 
     def apply_currents(self, currents: np.ndarray) -> int:
         """Hold `currents` (N, 2), A, from now on; NaN keeps the previous command, values
         outside [0, i_max] are clipped. Returns how many entries were not usable as given."""
         currents = np.asarray(currents, dtype=float)
-        if self.n == 1 and currents.shape == (1, 2):    # the nodes' scenario: plain floats
+        if currents.shape != (self.n, 2):
+            raise ValueError(f"currents of shape {currents.shape}; expected ({self.n}, 2)")
+        if self.n == 1:                                 # the nodes' scenario: plain floats
             i_f, i_r = float(currents[0, 0]), float(currents[0, 1])
             usable = 0.0 <= i_f <= self.i_max and 0.0 <= i_r <= self.i_max
         else:
@@ -79,5 +93,12 @@ class PlantSimulator:
         return n_bad
 
     def advance(self) -> None:
-        self.x = self.model.step(self.x, self.t, self.dt, self.substeps, self.road, self.currents)
+        entries = self._entries()
+        if entries is not None:
+            m = self.model
+            self.x = entries[0](self.x, self.k * self.dt, self.dt, self.substeps,
+                                self.road.kernel_args, self.currents, m._polys, m.P)
+        else:
+            self.x = self.model.step(self.x, self.t, self.dt, self.substeps, self.road,
+                                     self.currents)
         self.k += 1

@@ -357,9 +357,7 @@ class PlantNode(Node):
     def _advance(self, a: Action) -> None:
         if a.currents is Currents.COMMAND:
             self.sim.apply_currents(self.currents)
-        elif a.currents is Currents.HOLD:
-            self.sim.apply_currents(self.sim.currents)
-        else:
+        elif a.currents is not Currents.HOLD:     # HOLD: the plant keeps the currents it has
             self.sim.apply_currents(self._fallback_currents())
         self.sim.advance()
 
