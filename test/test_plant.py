@@ -224,3 +224,13 @@ def test_pinned_entries_give_the_dispatchers_numbers_and_follow_the_road_and_n()
         assert not x_f.flags.c_contiguous or road.n == 1
         assert np.array_equal(model.step(x_f, t, 1e-3, 4, road, cur_s), a)
         assert np.array_equal(model.sample(a, t + 1e-3, road, cur_s)[0], truth)
+
+
+def test_currents_of_another_shape_are_refused_with_a_clear_error():
+    # the compiled kernels read currents as (N, 2): anything else is an error at the door
+    sim = PlantSimulator(MP, BumpTrain([2.0], [False], 0.3), kernels=kernels_for("numba"))
+    for bad in (np.zeros(2), np.zeros((2, 2)), np.zeros((1, 3))):
+        with pytest.raises(ValueError, match=r"expected \(1, 2\)"):
+            sim.apply_currents(bad)
+    assert sim.apply_currents([[0.5, 3.0]]) == 1          # a list is fine; 3 A is clipped
+    assert sim.currents.tolist() == [[0.5, MP.bouc_wen.i_max]]
