@@ -14,6 +14,7 @@ Functions of the node, as nodes/controller_segments.py."""
 from __future__ import annotations
 
 import time
+import traceback
 from collections.abc import Callable
 from typing import Any
 
@@ -25,7 +26,9 @@ N_READINGS = len(SensorReadings.names())
 
 def sensor_callback(node: Any, key: str, bit: int) -> Callable[[bytes], None]:
     """The raw-message callback of sensor topic `key`, whose arrival sets `bit` of its sample's
-    mask (node._full: every topic in)."""
+    mask (node._full: every topic in). It does the lifecycle guard's part itself (an exception
+    that escapes is the node's unhandled fault, ManagedController._unhandled, as through
+    ManagedController.guard), without a wrapper's call per message."""
     decode = node.sensor_codec.codecs[key].decode
     index = node.sensor_codec.index[key]
     first = index[0]
@@ -38,33 +41,36 @@ def sensor_callback(node: Any, key: str, bit: int) -> Callable[[bytes], None]:
 
     def cb(data: bytes) -> None:
         try:
-            stamp, values = decode(data)
-        except Exception:                        # a foreign publisher's junk: drop, count
-            node.n_invalid_msgs += 1
-            return
-        if not check(stamp):                     # backwards or a jump: rejected, counted
-            return
-        entry = pending.get(stamp)
-        if entry is None:
-            last = node.last_stamp
-            if last is not None and stamp <= last:
-                node.n_dropped += 1             # a straggler of a sample given up on
+            try:
+                stamp, values = decode(data)
+            except Exception:                    # a foreign publisher's junk: drop, count
+                node.n_invalid_msgs += 1
                 return
-            entry = pending[stamp] = [[0.0] * N_READINGS, 0, monotonic_ns()]
-        row = entry[0]
-        if span is not None:
-            row[span] = values
-        else:
-            for i, v in zip(index, values):
-                row[i] = v
-        entry[1] |= bit
-        if entry[1] == full:
-            del pending[stamp]
-            if pending:                           # older incomplete samples: lost
-                for s in [s for s in pending if s < stamp]:
-                    del pending[s]
-                    node.n_dropped += 1
-            node._process(stamp, row, None, entry[2])
+            if not check(stamp):                 # backwards or a jump: rejected, counted
+                return
+            entry = pending.get(stamp)
+            if entry is None:
+                last = node.last_stamp
+                if last is not None and stamp <= last:
+                    node.n_dropped += 1         # a straggler of a sample given up on
+                    return
+                entry = pending[stamp] = [[0.0] * N_READINGS, 0, monotonic_ns()]
+            row = entry[0]
+            if span is not None:
+                row[span] = values
+            else:
+                for i, v in zip(index, values):
+                    row[i] = v
+            entry[1] |= bit
+            if entry[1] == full:
+                del pending[stamp]
+                if pending:                       # older incomplete samples: lost
+                    for s in [s for s in pending if s < stamp]:
+                        del pending[s]
+                        node.n_dropped += 1
+                node._process(stamp, row, None, entry[2])
+        except Exception:                        # the lifecycle guard's part (module doc)
+            node._unhandled(key, traceback.format_exc())
     return cb
 
 

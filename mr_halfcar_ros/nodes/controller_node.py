@@ -222,9 +222,8 @@ class ControllerNode(ManagedController, LifecycleNode):
                                         g("truth", controller_inputs.truth_callback(self)),
                                         min_depth=depth)]
         elif self.stream_in is None:
-            self.inputs = [subscription(self, key,
-                                        g(key, controller_inputs.sensor_callback(self, key,
-                                                                                 1 << bit)),
+            self.inputs = [subscription(self, key,     # (guarded by the callbacks themselves)
+                                        controller_inputs.sensor_callback(self, key, 1 << bit),
                                         reliability=self.sensor_rel, min_depth=depth,
                                         event_callbacks=self.qos_watch.subscription(ros_name(key)))
                            for bit, key in enumerate(SENSOR_TOPICS)]
