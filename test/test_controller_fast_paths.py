@@ -240,3 +240,23 @@ def test_only_a_law_with_a_compiled_step_takes_the_compiled_command():
     assert Doubled(cp, MP, 1, numba_k).compiled_step() is None
     plain = make_controller(cp.replace(algorithm="skyhook"), MP, 1, kernels=numba_k)
     assert plain.compiled_step() is not None
+
+
+def test_a_compiled_step_that_raises_is_contained_like_a_law_that_raises():
+    # the node's runtime (contain) treats its compiled command like step: a failure gives the
+    # fail-safe current, counted, with the traceback; the next good call clears it
+    cp = load_controller_params().replace(algorithm="skyhook")
+    rt = ControllerRuntime(cp, MP, 1, kernels_for("numba"), contain=True)
+    good = rt._law_one
+    calls = {"n": 0}
+
+    def flaky(est):
+        calls["n"] += 1
+        if calls["n"] == 1:
+            raise RuntimeError("flaky compiled step")
+        return good(est)
+    rt._law_one = flaky
+    out = rt.on_values(0, ROWS[0].tolist())
+    assert out.tolist() == [[cp.failsafe_current] * 2] and rt.law_failures == 1
+    assert "flaky compiled step" in rt.law_error
+    assert rt.on_values(2, ROWS[1].tolist()) is not None and rt.law_error is None

@@ -113,11 +113,14 @@ class ControllerRuntime:
         law_one = self._law_one
         if law_one is None:
             return self.command(self.estimator.estimates)
-        if self.contain:
+        if self.contain:                  # as _contained: timed, a failure is the fail-safe
             t0 = time.perf_counter_ns()
-            out = law_one(self.estimator.est)
+            try:
+                out = law_one(self.estimator.est)
+                self.law_error = None
+            except Exception:
+                out = self._law_failed()
             self._timed(t0)
-            self.law_error = None
         else:
             out = law_one(self.estimator.est)
         return self._guarded(out)
@@ -171,11 +174,15 @@ class ControllerRuntime:
                                  f"expected ({self.n}, 2)")
             self.law_error = None
         except Exception:
-            self.law_failures += 1
-            self.law_error = traceback.format_exc()
-            out = np.full((self.n, 2), self.cp.failsafe_current)
+            out = self._law_failed()
         self._timed(t0)
         return out
+
+    def _law_failed(self) -> np.ndarray:
+        """The law call now ending raised: counted, its traceback kept, the fail-safe current."""
+        self.law_failures += 1
+        self.law_error = traceback.format_exc()
+        return np.full((self.n, 2), self.cp.failsafe_current)
 
     def _timed(self, t0: int) -> None:
         """A law call that began at perf_counter_ns() t0 has ended: its time in the counters."""
