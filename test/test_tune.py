@@ -221,7 +221,9 @@ def test_a_killed_study_fails_its_stale_trials_and_carries_on_when_rerun(tmp_pat
     """Kill -9 a real tuning process while its study holds complete trials and a RUNNING batch
     (polling the SQLite study, never timing the child). The same command then carries on: the
     batch the killed process left RUNNING goes stale (no heartbeat for `grace` s), is failed
-    and its parameters are retried, and the study ends with the requested complete trials."""
+    and its parameters are retried, and the study ends with the requested complete trials. A
+    trial of that batch may not have beaten yet when the kill comes (seen once with a CPU-bound
+    process beside the suite): it is one of the killed ones too."""
     spec = _write(tmp_path / "spec.yaml", {**SPEC, "constraints": {},
                                            "study": {"trials": 16, "batch": 2, "seed": 3,
                                                      "heartbeat": 1, "grace": 2}})
@@ -239,7 +241,10 @@ def test_a_killed_study_fails_its_stale_trials_and_carries_on_when_rerun(tmp_pat
         child.wait()
     complete, running = _held(out)
     assert running and 1 <= len(complete) < 16
-    killed = {t.number: t.params for t in _study(out).trials if t.number in running}
+    # every trial the kill left RUNNING, with a heartbeat or (asked in the same batch, killed
+    # before its first beat) without one: the rerun beats each once, so all of them go stale
+    killed = {t.number: t.params for t in _study(out).trials if t.state == TrialState.RUNNING}
+    assert set(running) <= set(killed)
     assert main([str(spec), "--out", str(out), "--quiet"]) == 0
     study = _study(out)
     complete = _complete(study)
