@@ -187,13 +187,15 @@ class HalfCarModel:
         self._pinned: tuple = (None, 0, None)      # (road tuple, N, (step, sample) entries)
         self.backend = "numba" if kernels is not None else "numpy"
 
-    def entries(self, road_args: tuple, x: np.ndarray, currents: np.ndarray) -> tuple | None:
+    def _entries(self, x: np.ndarray, road_args: tuple, currents: np.ndarray,
+                 own: bool) -> tuple | None:
         """The compiled entries of the kernels' step and sample (kernels.pinned_plant) for
-        this road tuple and N, called as step(x, t, dt, substeps, road_args, currents, polys, P)
-        and sample(x, t, road_args, currents, P, g) with t and dt floats, substeps an int, x and
-        currents 2-D C-contiguous float64 arrays of N rows (the entry point does not check
-        these), P, g, polys this model's; None on numpy or for a chunked batch. Looked up again
-        when the road or N changes."""
+        this road tuple and N, looked up again when the road or N changes; None on numpy, for a
+        chunked batch, or for arrays that are not 2-D C-contiguous (which an entry point would
+        misread; the dispatcher handles them). `own`: the caller vouches for x and currents
+        (PlantSimulator's own arrays), so they are not checked."""
+        if not (own or c_contiguous_2d(x, currents)):
+            return None
         pinned = self._pinned
         if pinned[0] is not road_args or pinned[1] != x.shape[0]:
             if self._pin is None:
@@ -203,17 +205,14 @@ class HalfCarModel:
                                                self.P, self.g))
         return pinned[2]
 
-    def _entries(self, x: np.ndarray, road_args: tuple, currents: np.ndarray) -> tuple | None:
-        """`entries` where x and currents are 2-D C-contiguous (other arrays go through the
-        dispatcher, which handles them)."""
-        return self.entries(road_args, x, currents) if c_contiguous_2d(x, currents) else None
-
     def step(self, x: np.ndarray, t: float, dt: float, substeps: int, road: PlantRoad,
-             currents: np.ndarray) -> np.ndarray:
-        """Advance x (N, 12) from t to t + dt with fixed RK4 substeps, currents (N, 2) held."""
+             currents: np.ndarray, own: bool = False) -> np.ndarray:
+        """Advance x (N, 12) from t to t + dt with fixed RK4 substeps, currents (N, 2) held.
+        `own`: x and currents are the caller's own 2-D C-contiguous float64 arrays (no check;
+        see _entries)."""
         if self._kernels is not None:
             road_args = road.kernel_args
-            entries = self._entries(x, road_args, currents)
+            entries = self._entries(x, road_args, currents, own)
             if entries is not None and type(dt) is float and type(substeps) is int:
                 return entries[0](x, float(t), dt, substeps, road_args, currents, self._polys,
                                   self.P)
@@ -229,13 +228,13 @@ class HalfCarModel:
                  self.P, *work)
         return np.ascontiguousarray(s.T)
 
-    def sample(self, x: np.ndarray, t: float, road: PlantRoad,
-               currents: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    def sample(self, x: np.ndarray, t: float, road: PlantRoad, currents: np.ndarray,
+               own: bool = False) -> tuple[np.ndarray, np.ndarray]:
         """Truth (N, 24) and noise-free sensor readings (N, 7) at state x, time t
-        (sample_signals)."""
+        (sample_signals); `own` as for step."""
         if self._kernels is not None:
             road_args = road.kernel_args
-            entries = self._entries(x, road_args, currents)
+            entries = self._entries(x, road_args, currents, own)
             if entries is not None:
                 return entries[1](x, float(t), road_args, currents, self.P, self.g)
             return self._kernels[1](x, t, road_args, currents, self.P, self.g)

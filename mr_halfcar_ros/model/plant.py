@@ -54,20 +54,10 @@ class PlantSimulator:
 
     def sample_arrays(self) -> tuple[np.ndarray, np.ndarray]:
         """sample() as matrices: readings (N, 7) and truth (N, 24) in the records' field order."""
-        entries = self._entries()
-        if entries is not None:
-            truth, clean = entries[1](self.x, self.k * self.dt, self.road.kernel_args,
-                                      self.currents, self.model.P, self.model.g)
-        else:
-            truth, clean = self.model.sample(self.x, self.t, self.road, self.currents)
+        # the state and the held currents are this simulator's own (N, 12) and (N, 2)
+        # C-contiguous float64 arrays (reset, advance and apply_currents make no others)
+        truth, clean = self.model.sample(self.x, self.t, self.road, self.currents, own=True)
         return self.sensors.read(clean), truth
-
-    def _entries(self) -> tuple | None:
-        """The model's compiled step and sample entries for this road (HalfCarModel.entries):
-        the state and the held currents are this simulator's own (N, 12) and (N, 2) C-contiguous
-        float64 arrays (reset, advance and apply_currents make no others), so they need no
-        check per call."""
-        return self.model.entries(self.road.kernel_args, self.x, self.currents)
 
     def apply_currents(self, currents: np.ndarray) -> int:
         """Hold `currents` (N, 2), A, from now on; NaN keeps the previous command, values
@@ -93,12 +83,6 @@ class PlantSimulator:
         return n_bad
 
     def advance(self) -> None:
-        entries = self._entries()
-        if entries is not None:
-            m = self.model
-            self.x = entries[0](self.x, self.k * self.dt, self.dt, self.substeps,
-                                self.road.kernel_args, self.currents, m._polys, m.P)
-        else:
-            self.x = self.model.step(self.x, self.t, self.dt, self.substeps, self.road,
-                                     self.currents)
+        self.x = self.model.step(self.x, self.t, self.dt, self.substeps, self.road,
+                                 self.currents, own=True)
         self.k += 1
