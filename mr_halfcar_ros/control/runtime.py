@@ -7,6 +7,7 @@ import time
 import traceback
 from collections.abc import Callable, Sequence
 from types import ModuleType
+from typing import Any
 
 import numpy as np
 
@@ -113,17 +114,8 @@ class ControllerRuntime:
         law_one = self._law_one
         if law_one is None:
             return self.command(self.estimator.estimates)
-        if self.contain:                  # as _contained: timed, a failure is the fail-safe
-            t0 = time.perf_counter_ns()
-            try:
-                out = law_one(self.estimator.est)
-                self.law_error = None
-            except Exception:
-                out = self._law_failed()
-            self._timed(t0)
-        else:
-            out = law_one(self.estimator.est)
-        return self._guarded(out)
+        est = self.estimator.est
+        return self._guarded(self._contained(law_one, est) if self.contain else law_one(est))
 
     def on_truth_values(self, k: int, values: Sequence[float]) -> np.ndarray | None:
         """on_sample with ideal_sensing for one scenario from its ground truth row as floats
@@ -148,7 +140,8 @@ class ControllerRuntime:
 
     def command(self, est: Estimates) -> np.ndarray:
         """The control law on `est`, through the output guard (safety.safe_currents)."""
-        return self._guarded(self._contained(est) if self.contain else self.controller.step(est))
+        step = self.controller.step
+        return self._guarded(self._contained(step, est) if self.contain else step(est))
 
     def _guarded(self, out: np.ndarray) -> np.ndarray:
         """The law's currents through the output guard and the blind check."""
@@ -165,32 +158,26 @@ class ControllerRuntime:
                 self.blind_commands += int(blind.sum())
         return safe
 
-    def _contained(self, est: Estimates) -> np.ndarray:
+    def _contained(self, law: Callable[[Any], np.ndarray], arg: Any) -> np.ndarray:
+        """law(arg) (the law's step on an Estimates, or its compiled step on the estimator's
+        row), timed; one that raises or returns another shape than (N, 2) gives the fail-safe
+        current, counted, with its traceback in law_error."""
         t0 = time.perf_counter_ns()
         try:
-            out = np.asarray(self.controller.step(est), dtype=float)
+            out = np.asarray(law(arg), dtype=float)
             if out.shape != (self.n, 2):
                 raise ValueError(f"{type(self.controller).__name__} returned shape {out.shape}, "
                                  f"expected ({self.n}, 2)")
             self.law_error = None
         except Exception:
-            out = self._law_failed()
-        self._timed(t0)
-        return out
-
-    def _law_failed(self) -> np.ndarray:
-        """The law call now ending raised: counted, its traceback kept, the fail-safe current."""
-        self.law_failures += 1
-        self.law_error = traceback.format_exc()
-        return np.full((self.n, 2), self.cp.failsafe_current)
-
-    def _timed(self, t0: int) -> None:
-        """A law call that began at perf_counter_ns() t0 has ended: its time in the counters."""
+            self.law_failures += 1
+            self.law_error = traceback.format_exc()
+            out = np.full((self.n, 2), self.cp.failsafe_current)
         dt = time.perf_counter_ns() - t0
-        if dt > self.call_max_ns:
-            self.call_max_ns = dt
+        self.call_max_ns = max(self.call_max_ns, dt)
         if dt > self.period_ns:
             self.slow_calls += 1
+        return out
 
     @property
     def blind(self) -> np.ndarray:
