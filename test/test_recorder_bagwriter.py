@@ -111,3 +111,63 @@ def test_bag_files_get_the_umask_mode(tmp_path):
         os.umask(old)
     mcap = next((tmp_path / "b").glob("*.mcap"))
     assert mcap.stat().st_mode & 0o777 == 0o640
+
+
+def _two_topic_bag(path, storage, fast):
+    """Ground truth and commands, stamps out of order now and then, written through
+    BagWriter.write or through the writers of BagWriter.message_writer."""
+    con, ts = load_contract(), get_typestore(Stores.ROS2_JAZZY)
+    w = BagWriter(path, version=9, storage_plugin=storage)
+    w.open()
+    conns = [w.add_connection(con[k].name, con[k].type, typestore=ts)
+             for k in ("truth", "current_cmd")]
+    writers = [w.message_writer(c) if fast else
+               (lambda t, d, c=c: w.write(c, t, d)) for c in conns]
+    codecs = [codec.codec("truth"), codec.codec("current_cmd")]
+    rng = np.random.default_rng(7)
+    for k in range(4000):
+        stamp = 5_000_000_000 + k * 1_000_000 - (3_000_000 if k % 97 == 0 else 0)
+        for j in (0, 1) if k % 2 == 0 else (0,):
+            writers[j](stamp, codecs[j].encode(stamp, rng.standard_normal(codecs[j].n)))
+    w.close()
+    return w
+
+
+def test_the_message_writers_write_the_bag_write_writes(tmp_path):
+    slow = _two_topic_bag(tmp_path / "slow" / "bag", StoragePlugin.MCAP, fast=False)
+    fast = _two_topic_bag(tmp_path / "fast" / "bag", StoragePlugin.MCAP, fast=True)
+    for name in ("bag.mcap", "metadata.yaml"):
+        assert (tmp_path / "fast" / "bag" / name).read_bytes() == \
+            (tmp_path / "slow" / "bag" / name).read_bytes()
+    assert fast.counts == slow.counts == {1: 4000, 2: 2000}
+    assert fast.min_timestamp == slow.min_timestamp == 4_997_000_000   # the first, 3 ms early
+    assert fast.max_timestamp == slow.max_timestamp == 5_000_000_000 + 3999 * 1_000_000
+    bag = Bag(tmp_path / "fast" / "bag")
+    assert bag.topics[load_contract()["current_cmd"].name].count == 2000
+
+
+def test_the_message_writer_of_a_sqlite3_bag_is_its_write(tmp_path):
+    w = _two_topic_bag(tmp_path / "s", StoragePlugin.SQLITE3, fast=True)
+    assert w.counts == {1: 4000, 2: 2000}
+
+
+def test_a_message_writer_refuses_a_connection_of_another_bag(tmp_path):
+    from rosbags.rosbag2 import WriterError
+    con, ts = load_contract(), get_typestore(Stores.ROS2_JAZZY)
+    a = BagWriter(tmp_path / "a", version=9, storage_plugin=StoragePlugin.MCAP)
+    b = BagWriter(tmp_path / "b", version=9, storage_plugin=StoragePlugin.MCAP)
+    a.open(), b.open()
+    conn = b.add_connection(con["truth"].name, con["truth"].type, typestore=ts)
+    with pytest.raises(WriterError, match="unknown connection"):
+        a.message_writer(conn)
+    a.close(), b.close()
+
+
+def test_abort_closes_the_file_and_writes_no_metadata(tmp_path):
+    w = BagWriter(tmp_path / "b", version=9, storage_plugin=StoragePlugin.MCAP)
+    w.open()
+    fd = w.storage.bio.fd
+    w.abort()
+    with pytest.raises(OSError):
+        os.fstat(fd)                        # closed (no other file took the number meanwhile)
+    assert not (tmp_path / "b" / "metadata.yaml").exists()

@@ -18,14 +18,17 @@ reader and offline/bagio read it.
 """
 from __future__ import annotations
 
+import functools
 import os
+from collections.abc import Callable
 from pathlib import Path
 
 from mcap.records import Channel, Schema
 from mcap.writer import CompressionType
 from mcap.writer import Writer as _McapWriter
-from rosbags.rosbag2 import StoragePlugin
+from rosbags.rosbag2 import StoragePlugin, WriterError
 from rosbags.rosbag2 import Writer as _Rosbag2Writer
+from rosbags.rosbag2.enums import CompressionMode
 
 CHUNK_SIZE = 1 << 20          # bytes of records per chunk (rosbags' own writer: 1 MiB too)
 
@@ -135,3 +138,52 @@ class BagWriter(_Rosbag2Writer):
     """rosbags' rosbag2 writer with :class:`McapStorage` for MCAP (sqlite3 unchanged)."""
 
     STORAGE_PLUGINS = {**_Rosbag2Writer.STORAGE_PLUGINS, StoragePlugin.MCAP: McapStorage}
+
+    def __init__(self, *args, **kwargs) -> None:
+        super().__init__(*args, **kwargs)
+        self._books: dict[int, list[int]] = {}    # connection id -> [count, first, last stamp]
+
+    def message_writer(self, connection) -> Callable[[int, bytes], None]:
+        """``write(timestamp, data)`` for one of this bag's connections: ``self.write(connection,
+        timestamp, data)`` with what it looks up per message looked up once. rosbags' ``write``
+        checks the connection against its list, counts through a dict and takes min() and
+        max() of the stamps; on MCAP this one hands the bytes to the connection's mcap channel
+        and keeps the connection's count and stamp range in a list that :meth:`close` adds to
+        rosbags' books for metadata.yaml. A recorder writes 7-8 messages per 1 ms step."""
+        if connection not in self.connections:
+            raise WriterError(f"Tried to write to unknown connection {connection!r}.")
+        storage = self.storage
+        if not isinstance(storage, McapStorage) or self.compression_mode != CompressionMode.NONE:
+            return functools.partial(self.write, connection)
+        add = storage.writer.add_message
+        channel = storage.channels[connection.id]
+        books = self._books.setdefault(connection.id, [0, 2**63 - 1, 0])
+
+        def write(timestamp: int, data: bytes) -> None:
+            add(channel, timestamp, data, timestamp)
+            books[0] += 1
+            if timestamp < books[1]:
+                books[1] = timestamp
+            if timestamp > books[2]:
+                books[2] = timestamp
+        return write
+
+    def _settle_books(self) -> None:
+        for cid, (n, first, last) in self._books.items():
+            if n:
+                self.counts[cid] += n
+                self.min_timestamp = min(self.min_timestamp, first)
+                self.max_timestamp = max(self.max_timestamp, last)
+        self._books.clear()
+
+    def close(self) -> None:
+        """rosbags' close (the open chunk, summary, footer, metadata.yaml) with the counts of
+        the :meth:`message_writer` writers in metadata.yaml."""
+        self._settle_books()
+        super().close()
+
+    def abort(self) -> None:
+        """After a write error: close the MCAP file without writing anything more and without
+        metadata.yaml (:meth:`McapStorage.abort`); a sqlite3 bag keeps what it committed."""
+        if isinstance(self.storage, McapStorage):
+            self.storage.abort()

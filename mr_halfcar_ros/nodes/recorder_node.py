@@ -154,13 +154,16 @@ class RecorderNode(Node):
                                               offered_qos_profiles=[_rosbags_qos(t.qos)])
             self.counts[key] = 0
             latched = t.qos.durability == "transient_local"
-            subscription(self, key, self.invalid_input.wrap(
-                key, self._callback(key, conn, has_leading_stamp(t.type), latched)),
-                reliability=rel, min_depth=1000)
+            subscription(self, key, self._callback(key, conn, has_leading_stamp(t.type),
+                                                   latched),
+                         reliability=rel, min_depth=1000)
         self.get_logger().info(f"recording {len(keys)} topics to {self.path} ({storage})")
 
     def _callback(self, key: str, conn, leading_stamp: bool, latched: bool):
-        write = self.writer.write
+        """The raw-message callback of topic `key`: the message written to `conn` on its
+        stamp. It guards itself as `InvalidInput.wrap` would (a message it raises on is dropped
+        and counted), without a wrapper's call per message."""
+        write = self.writer.message_writer(conn)
         counts = self.counts
         header = self.header_stamps
         is_params = key == "run_params"
@@ -170,32 +173,36 @@ class RecorderNode(Node):
         def cb(data: bytes) -> None:
             if self.closed:
                 return
-            if latched:
-                # a transient-local sample can arrive twice (historical + live delivery when a
-                # match completes while it is being published, seen here under load): keep one
-                if data in seen:
-                    self.duplicates += 1
-                    return
-                seen.add(data)
-            if header:
-                if leading_stamp:
-                    t = stamp_from_cdr(data)
-                    if t > self.last_stamp:
-                        self.last_stamp = t
-                else:
-                    t = self.last_stamp
-            else:
-                t = self.get_clock().now().nanoseconds
             try:
-                write(conn, t, data)
-            except OSError as exc:
-                self._write_failed(exc)
-                return
-            counts[key] += 1
-            if is_params:
-                self._remember_params(data)
-            elif is_diag:
-                self._count_reported(data)
+                if latched:
+                    # a transient-local sample can arrive twice (historical + live delivery
+                    # when a match completes while it is being published, seen here under
+                    # load): keep one
+                    if data in seen:
+                        self.duplicates += 1
+                        return
+                    seen.add(data)
+                if header:
+                    if leading_stamp:
+                        t = stamp_from_cdr(data)
+                        if t > self.last_stamp:
+                            self.last_stamp = t
+                    else:
+                        t = self.last_stamp
+                else:
+                    t = self.get_clock().now().nanoseconds
+                try:
+                    write(t, data)
+                except OSError as exc:
+                    self._write_failed(exc)
+                    return
+                counts[key] += 1
+                if is_params:
+                    self._remember_params(data)
+                elif is_diag:
+                    self._count_reported(data)
+            except Exception as exc:             # anything a foreign publisher can provoke
+                self.invalid_input.count(key, exc)
         return cb
 
     def _count_reported(self, data: bytes) -> None:
