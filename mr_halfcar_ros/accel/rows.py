@@ -36,6 +36,7 @@ _nogil = numba.njit(cache=True, nogil=True)
 CTL_SEQ, CTL_NEXT, CTL_DONE, CTL_A, CTL_B, CTL_K, CTL_SLOT, CTL_QUIT, CTL_CHUNK = range(9)
 CTL_SIZE = 16                   # (padding: the fields stay on their own cache line)
 CHUNK = 16                      # rows per chunk on two threads (~10 us of plant work)
+MIN_CHUNK = 4                   # the smallest, near a period's end (module docstring)
 _X86 = platform.machine().lower() in ("x86_64", "amd64", "i386", "i686")
 _SPINS = 2000                   # pauses before a waiting thread starts yielding the CPU
 
@@ -122,6 +123,20 @@ def next_field(seq: int, row: int) -> int:
 
 
 @_nogil
+def start_job(ctl, seq, a, b, k, slot, chunk):
+    """Write job `seq`, plant period k of rows a..b into ring slot `slot` in chunks of up to
+    `chunk` rows, and publish it (CTL_SEQ, last, with a release store)."""
+    ctl[CTL_NEXT] = (seq << 32) | a
+    ctl[CTL_DONE] = 0
+    ctl[CTL_A] = a
+    ctl[CTL_B] = b
+    ctl[CTL_K] = k
+    ctl[CTL_SLOT] = slot
+    ctl[CTL_CHUNK] = chunk
+    _store_release(ctl, CTL_SEQ, seq)
+
+
+@_nogil
 def wait_until_done(ctl, rows, yield_fn):
     """Spin until the job's `rows` are done."""
     spins = 0
@@ -189,10 +204,12 @@ def period_rows(x, a, b, k, dt, substeps, n_samples, k_eval, road, commands, cur
 @_nogil
 def take_chunks(ctl, seq, x, dt, substeps, n_samples, k_eval, road, commands, currents,
                 clipped, i_max, polys, P, g, ring_truth, ring_clean, sums, sig, traces, rec):
-    """Chunks of ctl[CTL_CHUNK] rows of job `seq` until none is left or the job is not `seq`
-    any more; -> rows done here. A chunk is claimed by a compare-and-swap of CTL_NEXT = (job,
-    next row), so a thread that comes late to a job (the caller finished it and published the
-    next one) claims nothing. The job's work arrays are made once per call, not per chunk."""
+    """Chunks of up to ctl[CTL_CHUNK] rows of job `seq` until none is left or the job is not
+    `seq` any more; -> rows done here. A chunk is claimed by a compare-and-swap of CTL_NEXT =
+    (job, next row), so a thread that comes late to a job (the caller finished it and published
+    the next one) claims nothing. Below 4 chunks' worth of rows left, a chunk is a quarter of
+    what is left (at least MIN_CHUNK rows): the thread that ends first waits for at most a small
+    chunk of the other's. The job's work arrays are made once per call, not per chunk."""
     b, k = _load_acquire(ctl, CTL_B), _load_acquire(ctl, CTL_K)
     slot, chunk = _load_acquire(ctl, CTL_SLOT), _load_acquire(ctl, CTL_CHUNK)
     times, w, kw = _step_work(k * dt, dt, substeps, x.shape[1])
@@ -204,7 +221,11 @@ def take_chunks(ctl, seq, x, dt, substeps, n_samples, k_eval, road, commands, cu
         a0 = cur & 0xFFFFFFFF
         if (cur >> 32) != seq or a0 >= b:
             return done
-        b0 = min(a0 + chunk, b)
+        left = b - a0
+        step = chunk
+        if left < 4 * chunk and chunk < b - _load_acquire(ctl, CTL_A):
+            step = max(MIN_CHUNK, left >> 2)
+        b0 = min(a0 + step, b)
         if not _compare_exchange(ctl, CTL_NEXT, cur, cur + (b0 - a0)):
             continue
         period_rows(x, a0, b0, k, dt, substeps, n_samples, k_eval, road, commands, currents,
@@ -212,6 +233,19 @@ def take_chunks(ctl, seq, x, dt, substeps, n_samples, k_eval, road, commands, cu
                     kw, ds)
         _fetch_add(ctl, CTL_DONE, b0 - a0)
         done += b0 - a0
+
+
+@_nogil
+def finish_job(ctl, seq, yield_fn, x, dt, substeps, n_samples, k_eval, road, commands,
+               currents, clipped, i_max, polys, P, g, ring_truth, ring_clean, sums, sig, traces,
+               rec):
+    """The calling thread's part of job `seq`: the chunks it can take (take_chunks), then wait
+    until all the job's rows are done; -> rows done here."""
+    done = take_chunks(ctl, seq, x, dt, substeps, n_samples, k_eval, road, commands, currents,
+                       clipped, i_max, polys, P, g, ring_truth, ring_clean, sums, sig, traces,
+                       rec)
+    wait_until_done(ctl, _load_acquire(ctl, CTL_B) - _load_acquire(ctl, CTL_A), yield_fn)
+    return done
 
 
 @_nogil

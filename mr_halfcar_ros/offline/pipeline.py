@@ -25,6 +25,7 @@ import numpy as np
 
 from mr_halfcar_ros.accel import rows
 from mr_halfcar_ros.control.runtime import ControllerRuntime
+from mr_halfcar_ros.entry import compiled_entry
 from mr_halfcar_ros.model.halfcar import N_READINGS, N_TRUTH
 from mr_halfcar_ros.model.plant import PlantSimulator
 from mr_halfcar_ros.signals import GroundTruth
@@ -74,10 +75,17 @@ class PipelinedLoop:
         self.own_rows = 0            # plant rows this thread took (the worker the rest)
         self.worker: threading.Thread | None = None
         self.yield_fn = rows.sched_yield_address()
+        # the caller's two calls a phase through their compiled entries (entry.py): numba's
+        # dispatcher would work out the types of 22 arguments, two of them long tuples, every
+        # call; the arrays are this loop's own for its whole life
+        self._row_args = self._args()
+        self._start = compiled_entry(rows.start_job, (self.ctl, 1, 0, 1, 0, 0, 1))
+        self._finish = compiled_entry(rows.finish_job,
+                                      (self.ctl, 1, self.yield_fn, *self._row_args))
 
     # -- the two kinds of work ------------------------------------------------------------
     def _args(self) -> tuple:
-        """The arguments the row kernels share, after (ctl[, yield_fn])."""
+        """The arguments the row kernels share, after (ctl, seq[, yield_fn])."""
         p = self.plant
         return (self.x, p.dt, p.substeps, self.n_samples, self.k_eval, p.road.kernel_args,
                 self.commands, self.held, self.clipped, p.i_max, self.polys, p.model.P,
@@ -107,22 +115,12 @@ class PipelinedLoop:
         """P(segment s, k) in chunks on the worker and this thread, this thread's share after
         `control` (the other segment's controllers)."""
         lo, hi, _ = self.segments[s]
-        ctl = self.ctl
-        self.seq += 1
-        ctl[rows.CTL_NEXT], ctl[rows.CTL_DONE] = rows.next_field(self.seq, lo), 0
-        ctl[rows.CTL_A], ctl[rows.CTL_B] = lo, hi
-        ctl[rows.CTL_K], ctl[rows.CTL_SLOT] = k, (k + 1) % RING
-        ctl[rows.CTL_CHUNK] = rows.CHUNK if self.worker is not None else hi - lo
-        if self.worker is None:
-            if control is not None:
-                control()
-            rows.take_chunks(ctl, self.seq, *self._args())
-            return
-        rows.publish(ctl, rows.CTL_SEQ, self.seq)
+        self.seq = seq = self.seq + 1
+        self._start(self.ctl, seq, lo, hi, k, (k + 1) % RING,
+                    rows.CHUNK if self.worker is not None else hi - lo)
         if control is not None:
             control()
-        self.own_rows += rows.take_chunks(ctl, self.seq, *self._args())
-        rows.wait_until_done(ctl, hi - lo, self.yield_fn)
+        self.own_rows += self._finish(self.ctl, seq, self.yield_fn, *self._row_args)
 
     # -- the loop -------------------------------------------------------------------------
     def run(self, replay: np.ndarray | None, order: Sequence[int],

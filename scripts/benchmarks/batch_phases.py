@@ -87,9 +87,9 @@ def main():
 
     batch.prepare = instrumented
     numba.set_num_threads(1)                 # the profile: every part on the calling thread
-    take_chunks = rows.take_chunks
-    if not serial:
-        wrap(rows, 'take_chunks', 'plant periods (hold, step, sample, records)')
+    finish_job = rows.finish_job
+    if not serial:      # (the loop looks the kernel up when it is made: it gets the wrapper)
+        wrap(rows, 'finish_job', 'plant periods (hold, step, sample, records)')
     batch.run_batch(sc[::40], mp, dwell=0.01, eval_window=0.005, pipeline=not serial)
     acc.clear()
     t0, c0 = time.perf_counter(), time.thread_time_ns()
@@ -121,7 +121,7 @@ def main():
               f'the work of one (load average {os.getloadavg()[0]:.2f})')
     if args.pairs:
         batch.prepare = prepare
-        rows.take_chunks = take_chunks
+        rows.finish_job = finish_job
         side_by_side(batch, rows, sc, mp, args)
 
 
