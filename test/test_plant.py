@@ -234,3 +234,31 @@ def test_currents_of_another_shape_are_refused_with_a_clear_error():
             sim.apply_currents(bad)
     assert sim.apply_currents([[0.5, 3.0]]) == 1          # a list is fine; 3 A is clipped
     assert sim.currents.tolist() == [[0.5, MP.bouc_wen.i_max]]
+
+
+def test_advance_samples_in_the_same_call_and_gives_the_two_calls_numbers():
+    # one scenario (the nodes'): advance() steps and samples in one compiled call; the sample
+    # is what step() then sample() give, bit for bit, and a command set after advance() is
+    # sampled with (the cached sample is not used then)
+    road = BumpTrain([3.0], [False], 0.3)
+    sim = PlantSimulator(MP, road, kernels=kernels_for("numba"))
+    model = HalfCarModel(MP, kernels_for("numba"))
+    rng = np.random.default_rng(5)
+    x, cur = np.zeros((1, N_STATE)), np.zeros((1, 2))
+    fused = 0
+    for k in range(600):
+        readings, truth = sim.sample_arrays()
+        t_ref, r_ref = model.sample(x, k * 1e-3, road, cur)
+        assert np.array_equal(truth, t_ref) and np.array_equal(readings, r_ref), k
+        fused += sim._next[2] == k and sim._next[0] is sim.x
+        if k % 2 == 0:
+            cur = rng.uniform(0.0, MP.bouc_wen.i_max, (1, 2))
+            sim.apply_currents(cur)
+        sim.advance()
+        x = model.step(x, k * 1e-3, 1e-3, MP.timing.substeps, road, cur)
+        assert np.array_equal(sim.x, x), k
+        if k % 7 == 3:                      # a command between advance and the next sample
+            cur = rng.uniform(0.0, MP.bouc_wen.i_max, (1, 2))
+            sim.apply_currents(cur)
+    assert fused >= 500                     # the sample came from advance's call
+    assert np.abs(x).max() > 1e-4           # the bumps moved the car

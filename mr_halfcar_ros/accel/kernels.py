@@ -239,16 +239,30 @@ def sample(x, t, road, currents, P, g):
     return _sample_loop(x, float(t), road, currents, P, g)
 
 
+@_jit
+def _step_sample_loop(x, t, dt, substeps, road, currents, polys, P, g, t_next):
+    """_step_loop from t, then _sample_loop of the new state at t_next (t + dt as the caller
+    computes it), the same currents held: -> (x, truth, clean). A plant period and the sample
+    that follows it in one call."""
+    out = _step_loop(x, t, dt, substeps, road, currents, polys, P)
+    truth, clean = _sample_loop(out, t_next, road, currents, P, g)
+    return out, truth, clean
+
+
 def pinned_plant(x, t, dt, substeps, road, currents, polys, P, g):
-    """`step` and `sample` as the compiled entry points (entry.py) of their one-chunk loops
-    for the types of these arguments, called as `step(x, t, dt, substeps, road, currents,
-    polys, P)` and `sample(x, t, road, currents, P, g)` with `t` a float: the same machine code
-    without numba's type dispatch. None for a batch that runs in chunks on numba's threads."""
+    """`step`, `sample` and a step followed by its sample as the compiled entry points
+    (entry.py) of their one-chunk loops for the types of these arguments, called as `step(x, t,
+    dt, substeps, road, currents, polys, P)`, `sample(x, t, road, currents, P, g)` and
+    `step_sample(x, t, dt, substeps, road, currents, polys, P, g, t_next)` with the times
+    floats: the same machine code without numba's type dispatch. None for a batch that runs in
+    chunks on numba's threads."""
     if _n_chunks(x.shape[0]) > 1:
         return None
     t = float(t)
     return (compiled_entry(_step_loop, (x, t, dt, substeps, road, currents, polys, P)),
-            compiled_entry(_sample_loop, (x, t, road, currents, P, g)))
+            compiled_entry(_sample_loop, (x, t, road, currents, P, g)),
+            compiled_entry(_step_sample_loop,
+                           (x, t, dt, substeps, road, currents, polys, P, g, t + dt)))
 
 
 # ------------------------------------------------------------------------------ controller

@@ -228,6 +228,22 @@ class HalfCarModel:
                  self.P, *work)
         return np.ascontiguousarray(s.T)
 
+    def step_sample(self, x: np.ndarray, t: float, dt: float, substeps: int, road: PlantRoad,
+                    currents: np.ndarray, t_next: float,
+                    own: bool = False) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
+        """step from t, then sample the new state at t_next with the same currents, as one
+        compiled call: (x, truth, clean), the very numbers of step() and sample() called one
+        after the other. None where there is no such call (numpy, a batch in chunks, arrays
+        that are not the entries' kind): then call the two."""
+        if self._kernels is None or type(dt) is not float or type(substeps) is not int:
+            return None
+        road_args = road.kernel_args
+        entries = self._entries(x, road_args, currents, own)
+        if entries is None:
+            return None
+        return entries[2](x, float(t), dt, substeps, road_args, currents, self._polys, self.P,
+                          self.g, float(t_next))
+
     def sample(self, x: np.ndarray, t: float, road: PlantRoad, currents: np.ndarray,
                own: bool = False) -> tuple[np.ndarray, np.ndarray]:
         """Truth (N, 24) and noise-free sensor readings (N, 7) at state x, time t

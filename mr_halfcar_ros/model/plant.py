@@ -43,6 +43,7 @@ class PlantSimulator:
         self.x = np.zeros((self.n, N_STATE))
         self.currents = np.zeros((self.n, 2))
         self.sensors.reset()
+        self._next: tuple = (None, None, -1, None, None)   # advance's sample (x, currents, k)
 
     @property
     def t(self) -> float:
@@ -54,9 +55,14 @@ class PlantSimulator:
 
     def sample_arrays(self) -> tuple[np.ndarray, np.ndarray]:
         """sample() as matrices: readings (N, 7) and truth (N, 24) in the records' field order."""
-        # the state and the held currents are this simulator's own (N, 12) and (N, 2)
-        # C-contiguous float64 arrays (reset, advance and apply_currents make no others)
-        truth, clean = self.model.sample(self.x, self.t, self.road, self.currents, own=True)
+        nx = self._next
+        if nx[0] is self.x and nx[1] is self.currents and nx[2] == self.k:
+            truth, clean = nx[3], nx[4]            # computed by advance() with these currents
+        else:
+            # the state and the held currents are this simulator's own (N, 12) and (N, 2)
+            # C-contiguous float64 arrays (reset, advance and apply_currents make no others)
+            truth, clean = self.model.sample(self.x, self.t, self.road, self.currents,
+                                             own=True)
         return self.sensors.read(clean), truth
 
     def apply_currents(self, currents: np.ndarray) -> int:
@@ -83,6 +89,16 @@ class PlantSimulator:
         return n_bad
 
     def advance(self) -> None:
-        self.x = self.model.step(self.x, self.t, self.dt, self.substeps, self.road,
-                                 self.currents, own=True)
-        self.k += 1
+        """Integrate to t + dt. Where the kernels allow (one scenario or one chunk), the sample
+        at t + dt comes out of the same compiled call; sample_arrays() uses it unless the
+        currents have been set since (apply_currents makes a new array)."""
+        k = self.k + 1
+        fused = self.model.step_sample(self.x, self.t, self.dt, self.substeps, self.road,
+                                       self.currents, k * self.dt, own=True)
+        if fused is None:
+            self.x = self.model.step(self.x, self.t, self.dt, self.substeps, self.road,
+                                     self.currents, own=True)
+        else:
+            self.x = fused[0]
+            self._next = (self.x, self.currents, k, fused[1], fused[2])
+        self.k = k
