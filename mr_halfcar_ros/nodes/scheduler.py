@@ -42,6 +42,10 @@ class State(Enum):
 
 
 class Do(Enum):
+    # the node dispatches every action through a dict keyed by its Do: Enum's own __hash__ is
+    # Python code (hash of the name), a member is its own singleton, so identity hashes alike
+    __hash__ = object.__hash__
+
     PUBLISH = "publish"            # publish sample `k` of the segment, stamped `stamp`
     ADVANCE = "advance"            # hold `currents` and advance the plant one period
     ANNOUNCE = "announce"          # start program segment `segment` from rest, announce at `stamp`
