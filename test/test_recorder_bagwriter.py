@@ -164,6 +164,7 @@ def test_a_message_writer_refuses_a_connection_of_another_bag(tmp_path):
 
 
 def test_abort_closes_the_file_and_writes_no_metadata(tmp_path):
+    # what the recorder does after a write error (rosbags' Writer.abort -> McapStorage.abort)
     w = BagWriter(tmp_path / "b", version=9, storage_plugin=StoragePlugin.MCAP)
     w.open()
     fd = w.storage.bio.fd

@@ -181,9 +181,3 @@ class BagWriter(_Rosbag2Writer):
         the :meth:`message_writer` writers in metadata.yaml."""
         self._settle_books()
         super().close()
-
-    def abort(self) -> None:
-        """After a write error: close the MCAP file without writing anything more and without
-        metadata.yaml (:meth:`McapStorage.abort`); a sqlite3 bag keeps what it committed."""
-        if isinstance(self.storage, McapStorage):
-            self.storage.abort()
