@@ -245,12 +245,13 @@ def test_advance_samples_in_the_same_call_and_gives_the_two_calls_numbers():
     model = HalfCarModel(MP, kernels_for("numba"))
     rng = np.random.default_rng(5)
     x, cur = np.zeros((1, N_STATE)), np.zeros((1, 2))
-    fused = 0
+    misses = []                             # the samples not taken from advance()'s call
+    sample = sim.model.sample
+    sim.model.sample = lambda *a, **kw: misses.append(sim.k) or sample(*a, **kw)
     for k in range(600):
         readings, truth = sim.sample_arrays()
         t_ref, r_ref = model.sample(x, k * 1e-3, road, cur)
         assert np.array_equal(truth, t_ref) and np.array_equal(readings, r_ref), k
-        fused += sim._next[2] == k and sim._next[0] is sim.x
         if k % 2 == 0:
             cur = rng.uniform(0.0, MP.bouc_wen.i_max, (1, 2))
             sim.apply_currents(cur)
@@ -260,5 +261,6 @@ def test_advance_samples_in_the_same_call_and_gives_the_two_calls_numbers():
         if k % 7 == 3:                      # a command between advance and the next sample
             cur = rng.uniform(0.0, MP.bouc_wen.i_max, (1, 2))
             sim.apply_currents(cur)
-    assert fused >= 500                     # the sample came from advance's call
+    # the first sample, and each one after a command set between advance and sample
+    assert misses == [0] + [k + 1 for k in range(600) if k % 7 == 3 and k + 1 < 600]
     assert np.abs(x).max() > 1e-4           # the bumps moved the car

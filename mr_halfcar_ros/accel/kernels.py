@@ -241,9 +241,10 @@ def sample(x, t, road, currents, P, g):
 
 @_jit
 def _step_sample_loop(x, t, dt, substeps, road, currents, polys, P, g, t_next):
-    """_step_loop from t, then _sample_loop of the new state at t_next (t + dt as the caller
-    computes it), the same currents held: -> (x, truth, clean). A plant period and the sample
-    that follows it in one call."""
+    """_step_loop from t, then _sample_loop of the new state at t_next, the same currents
+    held: -> (x, truth, clean). A plant period and the sample that follows it in one call;
+    t_next is the next sample's time exactly as its caller would pass it to `sample` ((k + 1)
+    dt for PlantSimulator, which need not be the float t + dt)."""
     out = _step_loop(x, t, dt, substeps, road, currents, polys, P)
     truth, clean = _sample_loop(out, t_next, road, currents, P, g)
     return out, truth, clean

@@ -4,11 +4,14 @@ commands, RK4, sample, record) of rows a..b with the plant kernels' own row loop
 taken from an atomic counter, compiled without the GIL and never in numba's thread pool.
 
 The worker thread lives in `worker_loop` for the whole run and meets the calling thread through
-an int64 control array (`CTL_*`): the caller writes a job (rows, sample, ring slot), then
-publishes its sequence number with a release store; both threads claim chunks of ctl[CTL_CHUNK]
-rows (CHUNK; all rows in one without a worker) by compare-and-swap of (job, next row) and count
-the rows done; the caller goes on when all rows are done, without waiting for the worker to
-have seen the job (a preempted worker costs nothing then), and a late worker claims nothing.
+an int64 control array (`CTL_*`): the caller writes a job (rows, sample, ring slot; each field
+a release store, the job's (number, next row) first), then publishes its sequence number;
+both threads claim chunks of up to ctl[CTL_CHUNK] rows (CHUNK; all rows in one without a
+worker; near the end of a period a quarter of what is left, at least MIN_CHUNK, so that the
+thread that ends first waits for a small chunk of the other's) by compare-and-swap of (job,
+next row) and count the rows done; the caller goes on when all rows are done, without waiting
+for the worker to have seen the job (a preempted worker costs nothing then), and a late worker
+claims nothing: one that reads a field of the next job also reads that job's number.
 Waiting spins on acquire loads with the x86 `pause` hint (none on other machines) and, after
 _SPINS spins, sched_yield, so that a loaded machine's other threads get the CPU: a blocking
 hand-over (a lock) costs ~70-100 us on this project's virtual machines (a sleeping vCPU's
@@ -36,7 +39,7 @@ _nogil = numba.njit(cache=True, nogil=True)
 CTL_SEQ, CTL_NEXT, CTL_DONE, CTL_A, CTL_B, CTL_K, CTL_SLOT, CTL_QUIT, CTL_CHUNK = range(9)
 CTL_SIZE = 16                   # (padding: the fields stay on their own cache line)
 CHUNK = 16                      # rows per chunk on two threads (~10 us of plant work)
-MIN_CHUNK = 4                   # the smallest, near a period's end (module docstring)
+MIN_CHUNK = 4                   # the smallest chunk, near a period's end (module docstring)
 _X86 = platform.machine().lower() in ("x86_64", "amd64", "i386", "i686")
 _SPINS = 2000                   # pauses before a waiting thread starts yielding the CPU
 
@@ -117,22 +120,19 @@ def publish(ctl, field, value):
     _store_release(ctl, field, value)
 
 
-def next_field(seq: int, row: int) -> int:
-    """ctl[CTL_NEXT] of job `seq` whose next free row is `row`."""
-    return (seq << 32) | row
-
-
 @_nogil
 def start_job(ctl, seq, a, b, k, slot, chunk):
     """Write job `seq`, plant period k of rows a..b into ring slot `slot` in chunks of up to
-    `chunk` rows, and publish it (CTL_SEQ, last, with a release store)."""
-    ctl[CTL_NEXT] = (seq << 32) | a
-    ctl[CTL_DONE] = 0
-    ctl[CTL_A] = a
-    ctl[CTL_B] = b
-    ctl[CTL_K] = k
-    ctl[CTL_SLOT] = slot
-    ctl[CTL_CHUNK] = chunk
+    `chunk` rows, and publish it (CTL_SEQ, last). Release stores in this order (plain moves on
+    x86, which the compiler may neither reorder nor merge): a worker still in the previous job
+    that sees any new field sees the new (job, next row) too, and claims nothing of it."""
+    _store_release(ctl, CTL_NEXT, (seq << 32) | a)
+    _store_release(ctl, CTL_DONE, 0)
+    _store_release(ctl, CTL_A, a)
+    _store_release(ctl, CTL_B, b)
+    _store_release(ctl, CTL_K, k)
+    _store_release(ctl, CTL_SLOT, slot)
+    _store_release(ctl, CTL_CHUNK, chunk)
     _store_release(ctl, CTL_SEQ, seq)
 
 

@@ -184,16 +184,17 @@ class HalfCarModel:
         self._polys = np.array([self.bw.alpha_poly, self.bw.c_poly], dtype=float)   # (2, 4)
         self._kernels = (kernels.step, kernels.sample) if kernels is not None else None
         self._pin = kernels.pinned_plant if kernels is not None else None
-        self._pinned: tuple = (None, 0, None)      # (road tuple, N, (step, sample) entries)
+        self._pinned: tuple = (None, 0, None)      # (road tuple, N, kernels.pinned_plant's)
         self.backend = "numba" if kernels is not None else "numpy"
 
     def _entries(self, x: np.ndarray, road_args: tuple, currents: np.ndarray,
                  own: bool) -> tuple | None:
-        """The compiled entries of the kernels' step and sample (kernels.pinned_plant) for
-        this road tuple and N, looked up again when the road or N changes; None on numpy, for a
-        chunked batch, or for arrays that are not 2-D C-contiguous (which an entry point would
-        misread; the dispatcher handles them). `own`: the caller vouches for x and currents
-        (PlantSimulator's own arrays), so they are not checked."""
+        """The compiled entries of the kernels' step, sample and step_sample
+        (kernels.pinned_plant) for this road tuple and N, looked up again when the road or N
+        changes; None on numpy, for a chunked batch, or for arrays that are not 2-D
+        C-contiguous (which an entry point would misread; the dispatcher handles them).
+        `own`: the caller vouches for x and currents (PlantSimulator's own arrays), so they are
+        not checked."""
         if not (own or c_contiguous_2d(x, currents)):
             return None
         pinned = self._pinned

@@ -54,7 +54,9 @@ class PlantSimulator:
         return SensorReadings.from_matrix(readings), GroundTruth.from_matrix(truth)
 
     def sample_arrays(self) -> tuple[np.ndarray, np.ndarray]:
-        """sample() as matrices: readings (N, 7) and truth (N, 24) in the records' field order."""
+        """sample() as matrices: readings (N, 7) and truth (N, 24) in the records' field order.
+        Called again at the same k they can be the same arrays (advance()'s sample; noise-free
+        readings are the clean values' array itself): read them, do not write into them."""
         nx = self._next
         if nx[0] is self.x and nx[1] is self.currents and nx[2] == self.k:
             truth, clean = nx[3], nx[4]            # computed by advance() with these currents

@@ -1,8 +1,9 @@
 """Hostile input at a node's subscriptions (issue 16, item 1): a callback that meets bytes it
 cannot use drops the message and counts it per topic; nothing a publisher sends can raise out
 of a callback (which would end the node's spin loop, and for a latched topic every restarted
-node too). Plain Python, no rclpy: the nodes wrap their subscription callbacks with `wrap` and
-report `values()` on /diagnostics."""
+node too). Plain Python, no rclpy: the nodes wrap their subscription callbacks with `wrap`
+(the hot ones, the controller's sensors and the recorder's topics, do the same inside
+themselves, without a wrapper's call per message) and report `values()` on /diagnostics."""
 from __future__ import annotations
 
 import math

@@ -164,9 +164,8 @@ def two_thread_throughput(batch, rows, sc, mp, calls):
     def periods(lp):
         ctl = np.zeros(rows.CTL_SIZE, dtype=np.int64)
         for k in range(calls):
-            ctl[rows.CTL_NEXT], ctl[rows.CTL_B], ctl[rows.CTL_K] = rows.next_field(1, 0), lp.n, k
-            ctl[rows.CTL_CHUNK] = rows.CHUNK
-            rows.take_chunks(ctl, 1, *lp._args())
+            rows.start_job(ctl, k + 1, 0, lp.n, k, (k + 1) % len(lp.ring_truth), rows.CHUNK)
+            rows.take_chunks(ctl, k + 1, *lp._args())
 
     one, two = [], []
     for _ in range(3):
