@@ -210,8 +210,9 @@ def take_chunks(ctl, seq, x, dt, substeps, n_samples, k_eval, road, commands, cu
     the next one) claims nothing. Below 4 chunks' worth of rows left, a chunk is a quarter of
     what is left (at least MIN_CHUNK rows): the thread that ends first waits for at most a small
     chunk of the other's. The job's work arrays are made once per call, not per chunk."""
-    b, k = _load_acquire(ctl, CTL_B), _load_acquire(ctl, CTL_K)
+    a, b, k = _load_acquire(ctl, CTL_A), _load_acquire(ctl, CTL_B), _load_acquire(ctl, CTL_K)
     slot, chunk = _load_acquire(ctl, CTL_SLOT), _load_acquire(ctl, CTL_CHUNK)
+    guided = chunk < b - a         # False when one chunk holds all the rows (no worker)
     times, w, kw = _step_work(k * dt, dt, substeps, x.shape[1])
     ds = np.empty(x.shape[1])
     truth, clean = ring_truth[slot], ring_clean[slot]
@@ -223,7 +224,7 @@ def take_chunks(ctl, seq, x, dt, substeps, n_samples, k_eval, road, commands, cu
             return done
         left = b - a0
         step = chunk
-        if left < 4 * chunk and chunk < b - _load_acquire(ctl, CTL_A):
+        if guided and left < 4 * chunk:
             step = max(MIN_CHUNK, left >> 2)
         b0 = min(a0 + step, b)
         if not _compare_exchange(ctl, CTL_NEXT, cur, cur + (b0 - a0)):

@@ -134,7 +134,7 @@ class PipelinedLoop:
                         self.rec)
         if self.threads > 1:
             self.worker = threading.Thread(
-                target=rows.worker_loop, args=(self.ctl, self.yield_fn, *self._args()),
+                target=rows.worker_loop, args=(self.ctl, self.yield_fn, *self._row_args),
                 name="mr-halfcar-plant", daemon=True)
             self.worker.start()
         try:
