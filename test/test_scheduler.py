@@ -38,11 +38,12 @@ def _kinds(actions):
 
 
 def _published(actions):
-    return [(a.k, a.stamp) for a in actions if a.do is Do.PUBLISH]
+    """(k, stamp) of every sample published: PUBLISH, and STEP (publish, then advance)."""
+    return [(a.k, a.stamp) for a in actions if a.do is Do.PUBLISH or a.do is Do.STEP]
 
 
 def _advanced(actions):
-    return [a.currents for a in actions if a.do is Do.ADVANCE]
+    return [a.currents for a in actions if a.do is Do.ADVANCE or a.do is Do.STEP]
 
 
 def test_lockstep_waits_for_the_ack_then_for_each_command_stamped_for_its_sample():
@@ -60,12 +61,15 @@ def test_lockstep_waits_for_the_ack_then_for_each_command_stamped_for_its_sample
     assert s.command(DT) == [] and s.state is State.WAIT_CMD and s.n_late == 1
     assert s.k == 0 and s.poll() == []                         # no timeout yet
     out = s.command(0)
+    # past the control instant with its command; sample 1 and its period as one STEP (no wait
+    # between them); sample 2 alone, a control instant that waits for its command
+    assert _kinds(out) == [Do.ADVANCE, Do.STEP, Do.PUBLISH]
     assert _advanced(out) == [Currents.COMMAND, Currents.HOLD]
     assert _published(out) == [(1, DT), (2, 2 * DT)]
     assert s.state is State.WAIT_CMD and s.wait_stamp == 2 * DT
     out = s.command(2 * DT)
     assert _published(out) == [(3, 3 * DT)]
-    assert _kinds(out)[-3:] == [Do.ADVANCE, Do.END_SEGMENT, Do.FINISH]
+    assert _kinds(out) == [Do.ADVANCE, Do.STEP, Do.END_SEGMENT, Do.FINISH]
     assert s.done and s.k_global == 4 and s.n_timeouts == 0
 
 
@@ -167,8 +171,11 @@ def test_realtime_catches_up_late_ticks_then_slips_whole_control_periods():
     assert [(a.do, a.stamp) for a in out] == [(Do.ANNOUNCE, t0)] and s.state is State.RUN
     assert _published(s.tick(t0)) == [(0, t0)]
     assert _published(s.tick(t0 + DT)) == [(1, t0 + DT)]
-    # two periods late: both due samples at once (within max_catchup = 3)
-    assert _published(s.tick(t0 + 3 * DT)) == [(2, t0 + 2 * DT), (3, t0 + 3 * DT)]
+    # two periods late: both due samples at once (within max_catchup = 3), each one STEP
+    # (its sample published, then its period with the latest command)
+    out = s.tick(t0 + 3 * DT)
+    assert _kinds(out) == [Do.STEP, Do.STEP] and _advanced(out) == [Currents.COMMAND] * 2
+    assert _published(out) == [(2, t0 + 2 * DT), (3, t0 + 3 * DT)]
     assert s.n_missed == 0
     # eight periods late: three catch up, the other five due ones slip, rounded up to whole
     # control periods (6), so that the next control instant stays on the control grid
@@ -203,7 +210,7 @@ def test_realtime_program_runs_segment_after_segment_and_finishes():
     s.tick(0)
     out = s.tick(3 * DT)
     assert _published(out) == [(0, 0), (1, DT), (0, 2 * DT), (1, 3 * DT)]
-    assert [(a.do, a.segment) for a in out if a.do is not Do.PUBLISH
-            and a.do is not Do.ADVANCE] == [(Do.END_SEGMENT, 0), (Do.ANNOUNCE, 1),
-                                            (Do.END_SEGMENT, 1), (Do.FINISH, -1)]
+    assert [(a.do, a.segment) for a in out
+            if a.do not in (Do.PUBLISH, Do.ADVANCE, Do.STEP)] == [
+        (Do.END_SEGMENT, 0), (Do.ANNOUNCE, 1), (Do.END_SEGMENT, 1), (Do.FINISH, -1)]
     assert s.done and s.tick(10 * DT) == []

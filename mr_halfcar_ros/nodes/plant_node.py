@@ -122,7 +122,8 @@ class PlantNode(Node):
         self.sched = (LockstepScheduler(self.dt_ns, self.ce, **kw) if self.lockstep else
                       RealtimeScheduler(self.dt_ns, self.ce, max_catchup=p["max_catchup"],
                                         lead_periods=10, **kw))
-        self._handlers = {Do.PUBLISH: self._publish_sample, Do.ADVANCE: self._advance,
+        self._handlers = {Do.STEP: self._step, Do.PUBLISH: self._publish_sample,
+                          Do.ADVANCE: self._advance,
                           Do.ANNOUNCE: lambda a: plant_segments.announce(self, a),
                           Do.END_SEGMENT: lambda a: plant_segments.end_segment(self, a),
                           Do.FALLBACK: self._on_fallback, Do.KICK: lambda a: self._kick(),
@@ -353,6 +354,10 @@ class PlantNode(Node):
             self.control_pub_wall[stamp] = now
             if len(self.control_pub_wall) > 64:
                 self.control_pub_wall.pop(next(iter(self.control_pub_wall)))
+
+    def _step(self, a: Action) -> None:
+        self._publish_sample(a)
+        self._advance(a)
 
     def _advance(self, a: Action) -> None:
         if a.currents is Currents.COMMAND:

@@ -5,8 +5,9 @@ of every sample: segment start + k*dt on one global ROS time line) and the plant
 states (`State`). It takes events - `begin`, `kick` (run on), `ack` (a segment acknowledgement),
 `command` (a current command with its stamp), `tick` (the real-time timer), `poll` (the watchdog)
 and `stop` - and returns the `Action`s the node carries out in order: publish sample k, advance
-the plant one period with some currents, announce / evaluate a segment, log, finish. No rclpy here
-(docs/ros_platform.md describes the modes; test/test_scheduler.py drives them without DDS).
+the plant one period with some currents (the two as one `STEP` where nothing waits between
+them), announce / evaluate a segment, log, finish. No rclpy here (docs/ros_platform.md
+describes the modes; test/test_scheduler.py drives them without DDS).
 
 - `LockstepScheduler` (the plant is the clock): after announcing a segment it waits for the
   controller's acknowledgement (WAIT_ACK); at a control instant (k % control_every == 0) it
@@ -48,6 +49,7 @@ class Do(Enum):
 
     PUBLISH = "publish"            # publish sample `k` of the segment, stamped `stamp`
     ADVANCE = "advance"            # hold `currents` and advance the plant one period
+    STEP = "step"                  # PUBLISH then ADVANCE: sample `k`, `stamp`, then `currents`
     ANNOUNCE = "announce"          # start program segment `segment` from rest, announce at `stamp`
     END_SEGMENT = "end_segment"    # segment `segment` is complete: evaluate it
     FALLBACK = "fallback"          # real time: the fallback replaces the held command
@@ -175,6 +177,14 @@ class _Scheduler:
         self.k += 1
         self.k_global += 1
 
+    def _step(self, out: list[Action], currents: Currents) -> None:
+        """_sample then _advance as one action: a period with no wait between the two (every
+        real-time period; the lockstep periods between control instants)."""
+        k = self.k
+        out.append(Action(Do.STEP, k, self.seg_start_ns + k * self.dt_ns, currents))
+        self.k = k + 1
+        self.k_global += 1
+
     def _end_segment(self, out: list[Action]) -> None:
         out.append(Action(Do.END_SEGMENT, segment=self.seg_pos))
         self._start_segment(out)
@@ -264,16 +274,15 @@ class LockstepScheduler(_Scheduler):
             if self.k >= self.n_samples:
                 self._end_segment(out)
                 return
-            stamp = self._sample(out)
             if self.k % self.ce == 0:
                 if not self.degraded:
+                    self.wait_stamp = self._sample(out)
                     self.state = State.WAIT_CMD
-                    self.wait_stamp = stamp
                     self.wait_since = self.wall()
                     return
-                self._advance(out, Currents.FALLBACK)
+                self._step(out, Currents.FALLBACK)
             else:
-                self._advance(out, Currents.HOLD)
+                self._step(out, Currents.HOLD)
             if self.degraded:                    # one step per executor turn: others keep up
                 out.append(Action(Do.KICK))
                 return
@@ -345,8 +354,7 @@ class RealtimeScheduler(_Scheduler):
         due = (now_ns - self.t0_ns) // self.dt_ns        # the latest sample that is due
         steps = 0
         while self.k_global <= due and steps < self.max_catchup and self.state is State.RUN:
-            self._sample(out)
-            self._advance(out, Currents.FALLBACK if self.fallback_active else Currents.COMMAND)
+            self._step(out, Currents.FALLBACK if self.fallback_active else Currents.COMMAND)
             steps += 1
             if self.k >= self.n_samples:
                 self._end_segment(out)
