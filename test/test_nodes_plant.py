@@ -81,3 +81,53 @@ def test_unknown_backend_is_one_line_and_exit_2(capsys):
     assert rc == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert err == ["mr-halfcar-plant: backend = 'fortran': must be one of auto, numba, numpy"]
+
+
+class _Clock:
+    """The node clock of a real-time plant driven by hand: `nanoseconds`, as rcl's time point."""
+    nanoseconds = 0
+
+
+def test_realtime_plant_applies_each_command_once_and_the_held_one_again_after_a_reset(
+        ros_context, graph):
+    # the timer's and the command's callbacks called as the executor would, on a clock set by
+    # hand: each real-time period applies the latest command only if it is a new one, so an
+    # out-of-range command is counted once however many periods hold it, and a segment's reset
+    # plant (at rest, no current) gets the held command at its first period
+    plant = graph(PlantNode(context=ros_context, parameter_overrides=[
+        Parameter("mode", value="realtime"), Parameter("wait_for_controller", value=0.0),
+        Parameter("command_timeout", value=600.0)]))
+    clock = _Clock()
+    plant._clock_now = lambda: clock
+    cmd, ack = codec.codec("current_cmd"), codec.codec("segment_ack")
+    s = plant.sched
+    i_max = plant.i_max
+
+    def start_segment():            # announce, acknowledge, run the segment's first period
+        clock.nanoseconds += 1_000_000
+        plant._rt_tick()
+        plant._on_ack(ack.encode(s.announced_ns, [float(s.index)]))
+        clock.nanoseconds = s.seg_start_ns
+        plant._rt_tick()
+
+    plant.begin(make_program([2.0, 3.0], "in", 0.01, 0.005, 0.3))      # 2 x 10 samples
+    clock.nanoseconds = 10**9
+    start_segment()
+    assert s.index == 0 and s.k == 1 and plant.sim.currents.tolist() == [[0.0, 0.0]]
+    plant._on_cmd(cmd.encode(s.seg_start_ns, [2.0, 0.4]))     # 2.0 A > i_max: clipped
+    for _ in range(4):
+        clock.nanoseconds += 1_000_000
+        plant._rt_tick()
+    assert s.k == 5
+    assert plant.sim.currents.tolist() == [[i_max, 0.4]]
+    assert int(plant.sim.clipped.sum()) == 1                  # once, not once per period
+    plant._on_cmd(cmd.encode(s.seg_start_ns + 4_000_000, [0.1, 2.5]))
+    while s.index == 0:
+        clock.nanoseconds += 1_000_000
+        plant._rt_tick()
+    assert plant.sim.k == 0 and plant.sim.currents.tolist() == [[0.0, 0.0]]   # reset to rest
+    assert plant.results[0]["clipped"] == 2
+    start_segment()
+    assert s.index == 1 and s.k == 1
+    assert plant.sim.currents.tolist() == [[0.1, i_max]]      # the held command, re-applied
+    assert int(plant.sim.clipped.sum()) == 3
