@@ -229,21 +229,20 @@ class HalfCarModel:
                  self.P, *work)
         return np.ascontiguousarray(s.T)
 
-    def step_sample(self, x: np.ndarray, t: float, dt: float, substeps: int, road: PlantRoad,
-                    currents: np.ndarray, t_next: float,
-                    own: bool = False) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
-        """step from t, then sample the new state at t_next with the same currents, as one
-        compiled call: (x, truth, clean), the very numbers of step() and sample() called one
-        after the other. None where there is no such call (numpy, a batch in chunks, arrays
-        that are not the entries' kind): then call the two."""
-        if self._kernels is None or type(dt) is not float or type(substeps) is not int:
+    def step_sample_entry(self, road: PlantRoad, x: np.ndarray,
+                          currents: np.ndarray) -> tuple | None:
+        """step followed by sample as one compiled call, for a caller that makes every call
+        with its own arrays of the kind of x and currents (PlantSimulator): `(f, road_args,
+        polys, P, g)`, called as `f(x, t, dt, substeps, road_args, currents, polys, P, g,
+        t_next)` with t, dt and t_next floats and substeps an int, gives (x at t + dt, truth,
+        clean at t_next), the very numbers of step() then sample(). Looked up once per road,
+        so that a plant period pays no checks; None where there is no such call (numpy, a
+        batch in chunks, arrays that are not the entries' kind): then call the two."""
+        if self._kernels is None:
             return None
         road_args = road.kernel_args
-        entries = self._entries(x, road_args, currents, own)
-        if entries is None:
-            return None
-        return entries[2](x, float(t), dt, substeps, road_args, currents, self._polys, self.P,
-                          self.g, float(t_next))
+        entries = self._entries(x, road_args, currents, own=False)
+        return None if entries is None else (entries[2], road_args, self._polys, self.P, self.g)
 
     def sample(self, x: np.ndarray, t: float, road: PlantRoad, currents: np.ndarray,
                own: bool = False) -> tuple[np.ndarray, np.ndarray]:

@@ -44,6 +44,7 @@ class PlantSimulator:
         self.currents = np.zeros((self.n, 2))
         self.sensors.reset()
         self._next: tuple = (None, None, -1, None, None)   # advance's sample (x, currents, k)
+        self._fused: tuple | None | bool = None    # HalfCarModel.step_sample_entry; False: none
 
     @property
     def t(self) -> float:
@@ -95,12 +96,18 @@ class PlantSimulator:
         at t + dt comes out of the same compiled call; sample_arrays() uses it unless the
         currents have been set since (apply_currents makes a new array)."""
         k = self.k + 1
-        fused = self.model.step_sample(self.x, self.t, self.dt, self.substeps, self.road,
-                                       self.currents, k * self.dt, own=True)
-        if fused is None:
+        f = self._fused
+        if f is None:                # the first period of this road: look the entry up once
+            f = self._fused = self.model.step_sample_entry(self.road, self.x,
+                                                           self.currents) or False
+        if f:
+            # x and the currents are this simulator's own (N, 12) and (N, 2) C-contiguous
+            # float64 arrays: reset, the entry's own output and apply_currents make no others
+            x, truth, clean = f[0](self.x, self.k * self.dt, self.dt, self.substeps, f[1],
+                                   self.currents, f[2], f[3], f[4], k * self.dt)
+            self.x = x
+            self._next = (x, self.currents, k, truth, clean)
+        else:
             self.x = self.model.step(self.x, self.t, self.dt, self.substeps, self.road,
                                      self.currents, own=True)
-        else:
-            self.x = fused[0]
-            self._next = (self.x, self.currents, k, fused[1], fused[2])
         self.k = k
