@@ -33,6 +33,7 @@ from __future__ import annotations
 
 import sys
 import time
+from operator import itemgetter
 
 import numpy as np
 from rcl_interfaces.msg import SetParametersResult
@@ -150,8 +151,8 @@ class PlantNode(Node):
         # period re-applies the latest command only when a new one has come (every 2nd period)
         self.applied = None
         self.control_pub_wall: dict[int, int] = {}   # stamp -> wall ns of publication
-        self._signal_index = np.array([GroundTruth.names().index(name) for name in SIGNALS])
-        self.sum_sq = np.zeros(len(SIGNALS))     # the segment's sums of squares, SIGNALS order
+        self._signals = itemgetter(*[GroundTruth.names().index(name) for name in SIGNALS])
+        self.sum_sq = [0.0] * len(SIGNALS)       # the segment's sums of squares, SIGNALS order
         self.seg_road = None
         self.k_eval = 0
         self.seg_clipped0 = 0
@@ -349,8 +350,11 @@ class PlantNode(Node):
         if self.truth_readers.any():
             self.pub_truth.publish(self.truth_codec.encode(stamp, truth[0]))
             self.published["truth"] += 1
-        if a.k >= self.k_eval:
-            self.sum_sq += np.square(truth[0, self._signal_index])    # one call for SIGNALS
+        if a.k >= self.k_eval:         # the evaluation window: sums of squares, SIGNALS order
+            # Python floats: v * v then + is numpy's square then add, the same IEEE operations
+            # (no fused multiply-add either way), at a third of three ufunc calls' cost
+            values = self._signals(truth[0].tolist())
+            self.sum_sq = [s + v * v for s, v in zip(self.sum_sq, values)]
         now = wall_ns()
         self.step_stats.tick(now)
         if a.k % self.ce == 0:

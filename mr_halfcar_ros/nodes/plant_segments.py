@@ -33,7 +33,7 @@ def announce(node: Any, a: Action) -> None:
     node.applied = None                   # the reset plant holds no command
     node.seg_clipped0 = int(node.sim.clipped.sum())
     node.k_eval = node._n_samples(seg.dwell) - node._n_samples(seg.eval_window)
-    node.sum_sq = np.zeros(len(SIGNALS))
+    node.sum_sq = [0.0] * len(SIGNALS)
     node.truth_readers.refresh()          # a reader matched by now gets the whole segment
     if node.sync_readers is not None:
         node.sync_readers.refresh()
@@ -46,7 +46,7 @@ def announce(node: Any, a: Action) -> None:
 
 def end_segment(node: Any, a: Action) -> None:
     seg = node.program[a.segment]
-    T = transmissibilities_from_sums({name: node.sum_sq[i:i + 1]
+    T = transmissibilities_from_sums({name: np.array([node.sum_sq[i]])
                                       for i, name in enumerate(SIGNALS)})
     res = {"index": seg.index, "frequency_hz": seg.frequency_hz, "phase": seg.phase,
            **{k: float(v[0]) for k, v in T.items()},
