@@ -83,14 +83,24 @@ def bare_nodes(ctx, con, role, steps, bag, args_realtime=False):
     qos = lambda key, rel=None: endpoints.qos_profile(
         con[key].qos, reliability=rel, min_depth=1000
     )
+    # real time, as the nodes there: the contract's depths (no reserve for a lagging recorder)
+    rt_qos = lambda key, rel=None: endpoints.qos_profile(con[key].qos, reliability=rel)
     cls = lambda key: endpoints.msg_class(con[key].type)
     state = {'done': False, 'k': 0, 't_start': None, 't_end': None}
     nodes = []
     if role == 'rtplant':  # real-time: a 1 kHz wall timer publishes, commands are counted
+        from mr_halfcar_ros.nodes.qos import plant_sensor_reliability
+
+        # the QoS the real-time plant node offers and asks for (nodes/plant_node.py): its
+        # sensor writers reliable by default (sensor_qos 'auto', so that a reliable reader
+        # such as a recorder matches), the contract's depths
+        offered = plant_sensor_reliability('auto')
         plant = Node('plant', context=ctx)
         pub_clock = None
-        pubs = [plant.create_publisher(cls(k), con[k].name, qos(k)) for k in SENSOR_TOPICS]
-        pub_truth = plant.create_publisher(cls('truth'), con['truth'].name, qos('truth'))
+        pubs = [
+            plant.create_publisher(cls(k), con[k].name, rt_qos(k, offered)) for k in SENSOR_TOPICS
+        ]
+        pub_truth = plant.create_publisher(cls('truth'), con['truth'].name, rt_qos('truth'))
         truth_readers = MatchedReaders(pub_truth.get_subscription_count)
         sensor_tpl = [tpl[k] for k in SENSOR_TOPICS]
 
@@ -109,7 +119,7 @@ def bare_nodes(ctx, con, role, steps, bag, args_realtime=False):
             cls('current_cmd'),
             con['current_cmd'].name,
             lambda d: None,
-            qos('current_cmd'),
+            rt_qos('current_cmd'),
             raw=True,
         )
         state['start'] = lambda: (
@@ -160,8 +170,9 @@ def bare_nodes(ctx, con, role, steps, bag, args_realtime=False):
             context=ctx,
             parameter_overrides=[Parameter('use_sim_time', value=not args_realtime)],
         )
+        ctrl_qos = rt_qos if args_realtime else qos    # as the controller node's depths
         pub_cmd = ctrl.create_publisher(
-            cls('current_cmd'), con['current_cmd'].name, qos('current_cmd')
+            cls('current_cmd'), con['current_cmd'].name, ctrl_qos('current_cmd')
         )
         pending = {}
 
@@ -180,7 +191,7 @@ def bare_nodes(ctx, con, role, steps, bag, args_realtime=False):
                 cls(k),
                 con[k].name,
                 on_sensor,
-                qos(k, None if args_realtime else 'reliable'),
+                ctrl_qos(k, None if args_realtime else 'reliable'),
                 raw=True,
             )
         nodes.append(ctrl)
