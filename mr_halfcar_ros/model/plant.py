@@ -44,7 +44,7 @@ class PlantSimulator:
         self.currents = np.zeros((self.n, 2))
         self.sensors.reset()
         self._next: tuple = (None, None, -1, None, None)   # advance's sample (x, currents, k)
-        self._fused: tuple | None | bool = None    # HalfCarModel.step_sample_entry; False: none
+        self._fused: tuple | None = None    # HalfCarModel.step_sample_entry; (): there is none
 
     @property
     def t(self) -> float:
@@ -99,7 +99,7 @@ class PlantSimulator:
         f = self._fused
         if f is None:                # the first period of this road: look the entry up once
             f = self._fused = self.model.step_sample_entry(self.road, self.x,
-                                                           self.currents) or False
+                                                           self.currents) or ()
         if f:
             # x and the currents are this simulator's own (N, 12) and (N, 2) C-contiguous
             # float64 arrays: reset, the entry's own output and apply_currents make no others
