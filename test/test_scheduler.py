@@ -172,9 +172,9 @@ def test_realtime_catches_up_late_ticks_then_slips_whole_control_periods():
     assert _published(s.tick(t0)) == [(0, t0)]
     assert _published(s.tick(t0 + DT)) == [(1, t0 + DT)]
     # two periods late: both due samples at once (within max_catchup = 3), each one STEP
-    # (its sample published, then its period with the latest command)
+    # (its sample published, then its period; no command has come: the plant holds its own)
     out = s.tick(t0 + 3 * DT)
-    assert _kinds(out) == [Do.STEP, Do.STEP] and _advanced(out) == [Currents.COMMAND] * 2
+    assert _kinds(out) == [Do.STEP, Do.STEP] and _advanced(out) == [Currents.HOLD] * 2
     assert _published(out) == [(2, t0 + 2 * DT), (3, t0 + 3 * DT)]
     assert s.n_missed == 0
     # eight periods late: three catch up, the other five due ones slip, rounded up to whole
@@ -202,6 +202,23 @@ def test_realtime_fallback_after_command_timeout_until_commands_resume():
     assert _advanced(s.tick(2 * DT)) == [Currents.COMMAND]
     wall.now += TIMEOUT
     assert s.poll() == []                               # the command just now counts
+
+
+def test_realtime_applies_the_latest_command_once_after_it_comes_and_at_each_segment_start():
+    s = _realtime(Wall(), max_catchup=10)
+    s.begin([(0, 4), (1, 4)], wait_s=0.0)
+    s.tick(0)                                       # announced
+    assert _advanced(s.tick(0)) == [Currents.COMMAND]   # the first period: the held command
+    assert _advanced(s.tick(DT)) == [Currents.HOLD]     # nothing new
+    assert s.command() == []
+    # a command between periods: the next period applies it, the ones after hold it; sample 3
+    # ends segment 0, and segment 1 (no lead here) starts at once
+    out = s.tick(3 * DT)
+    assert [(a.do, a.currents) for a in out] == [
+        (Do.STEP, Currents.COMMAND), (Do.STEP, Currents.HOLD), (Do.END_SEGMENT, None),
+        (Do.ANNOUNCE, None)]
+    # segment 1's reset plant gets the held command at its first period, with no new one
+    assert _advanced(s.tick(5 * DT)) == [Currents.COMMAND, Currents.HOLD]
 
 
 def test_realtime_program_runs_segment_after_segment_and_finishes():

@@ -147,9 +147,6 @@ class PlantNode(Node):
         self.on_segment_start = None          # hook(Segment) called before a segment is announced
         self.results: list[dict] = []
         self.currents = np.zeros((1, 2))      # the last command received
-        # the command array the plant holds since its last reset (None: none yet): a real-time
-        # period re-applies the latest command only when a new one has come (every 2nd period)
-        self.applied = None
         self.control_pub_wall: dict[int, int] = {}   # stamp -> wall ns of publication
         self._signals = itemgetter(*[GroundTruth.names().index(name) for name in SIGNALS])
         self.sum_sq = [0.0] * len(SIGNALS)       # the segment's sums of squares, SIGNALS order
@@ -368,12 +365,9 @@ class PlantNode(Node):
 
     def _advance(self, a: Action) -> None:
         if a.currents is Currents.COMMAND:
-            if self.currents is not self.applied:     # each command is a new array
-                self.sim.apply_currents(self.currents)
-                self.applied = self.currents
+            self.sim.apply_currents(self.currents)
         elif a.currents is not Currents.HOLD:     # HOLD: the plant keeps the currents it has
             self.sim.apply_currents(self._fallback_currents())
-            self.applied = None
         self.sim.advance()
 
     def _fallback_currents(self) -> np.ndarray:

@@ -30,7 +30,6 @@ def announce(node: Any, a: Action) -> None:
     node.seg_road = road
     node.sim.reset(BumpTrain([seg.frequency_hz], [seg.antiphase], seg.amplitude)
                    if road is None else track_road([road], seg.dwell, node.wheelbase))
-    node.applied = None                   # the reset plant holds no command
     node.seg_clipped0 = int(node.sim.clipped.sum())
     node.k_eval = node._n_samples(seg.dwell) - node._n_samples(seg.eval_window)
     node.sum_sq = [0.0] * len(SIGNALS)

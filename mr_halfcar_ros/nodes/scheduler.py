@@ -16,8 +16,10 @@ describes the modes; test/test_scheduler.py drives them without DDS).
   fallback and runs on without waiting, one step per `kick`, until commands arrive again.
 - `RealtimeScheduler` (the wall clock): each `tick` publishes and advances every sample that is
   due, at most `max_catchup` per tick; what is still behind then is slipped in whole control
-  periods (counted as missed periods), so that stamps stay on the control grid. No command for
-  `command_timeout_ns` -> warning and fallback until commands resume. With `lead_periods` (the
+  periods (counted as missed periods), so that stamps stay on the control grid. A period
+  applies the latest command (COMMAND) only when a new one has come, or at a segment's first
+  period; the others HOLD what the plant has. No command for `command_timeout_ns` -> warning
+  and fallback until commands resume. With `lead_periods` (the
   plant node: 10) each segment is announced that many control periods before its first sample,
   which waits for the controller's acknowledgement (WAIT_ACK), so the controller always has the
   announcement, and resets, before the segment's first sample (issue 14): an acknowledgement
@@ -60,8 +62,11 @@ class Do(Enum):
 
 
 class Currents(Enum):
-    COMMAND = "command"            # the command just received (lockstep) / the latest (real time)
-    HOLD = "hold"                  # the plant's present currents (between control instants)
+    COMMAND = "command"            # the command just received (lockstep) / the latest (real
+    #                                time: the first period after a new one, and a segment's
+    #                                first period, whose reset plant holds none)
+    HOLD = "hold"                  # the plant's present currents (between control instants;
+    #                                real time: no new command since the last period)
     FALLBACK = "fallback"          # the fallback: hold the last command or the fail-safe current
 
 
@@ -302,11 +307,13 @@ class RealtimeScheduler(_Scheduler):
         self.fallback_active = False
         self.last_cmd_wall: int | None = None
         self.n_missed = 0                        # slipped plant periods
+        self.new_command = True                  # the next period applies the latest command
 
     def _lead_ns(self) -> int:
         return self.lead_periods * self.ce * self.dt_ns
 
     def _segment_started(self) -> None:
+        self.new_command = True                  # the reset plant gets the held command
         if self.lead_periods <= 0:
             self.state = State.RUN
             return
@@ -354,7 +361,14 @@ class RealtimeScheduler(_Scheduler):
         due = (now_ns - self.t0_ns) // self.dt_ns        # the latest sample that is due
         steps = 0
         while self.k_global <= due and steps < self.max_catchup and self.state is State.RUN:
-            self._step(out, Currents.FALLBACK if self.fallback_active else Currents.COMMAND)
+            if self.fallback_active:
+                currents = Currents.FALLBACK
+            elif self.new_command:               # commands come every control period: the
+                currents = Currents.COMMAND      # periods between them hold what the plant has
+                self.new_command = False
+            else:
+                currents = Currents.HOLD
+            self._step(out, currents)
             steps += 1
             if self.k >= self.n_samples:
                 self._end_segment(out)
@@ -369,6 +383,7 @@ class RealtimeScheduler(_Scheduler):
     def command(self) -> list[Action]:
         """A (valid) current command arrived; it is applied from the next sample on."""
         self.last_cmd_wall = self.wall()
+        self.new_command = True
         if self.fallback_active:
             self.fallback_active = False
             return [_info("commands resumed")]
