@@ -12,8 +12,9 @@ so machine load hits them alike); the figure is simulated steps per wall second 
                use_sim_time:=true` as two processes (rate from the plant's "program done" line);
 - bare*:       this script's --bare mode: the same nodes, topics, types, QoS, rates and
                executor with no model: the plant publishes /clock, the five sensor topics and
-               the truth per step from pre-serialized templates (stamp patched; the truth only
-               while it has a subscriber, as the plant node does), waits for the
+               the truth per step from pre-serialized templates (stamp patched; the truth and
+               the lockstep sensor_sync only while they have a subscriber, as the plant node
+               does: with the recorder both are published and recorded), waits for the
                command every 2nd step; the controller waits for all five sensor messages of a
                stamp and answers every 2nd; the recorder writes the same topics to an MCAP bag
                with rosbags' Writer (as the real recorder does).
@@ -47,7 +48,7 @@ def _templates(con):
     from mr_halfcar_ros.contract import SENSOR_TOPICS
 
     out = {}
-    for key in SENSOR_TOPICS + ('truth', 'current_cmd'):
+    for key in SENSOR_TOPICS + ('truth', 'current_cmd', 'sensor_sync'):
         t = con[key]
         if t.type.endswith('Imu'):
             m = Imu()
@@ -137,6 +138,12 @@ def bare_nodes(ctx, con, role, steps, bag, args_realtime=False):
         ]
         pub_truth = plant.create_publisher(cls('truth'), con['truth'].name, qos('truth'))
         truth_readers = MatchedReaders(pub_truth.get_subscription_count)
+        # the lockstep plant's sensor_sync after each sample's sensor messages, only while it has
+        # a reader (the recorder records it), as the plant node publishes it
+        pub_sync = plant.create_publisher(
+            cls('sensor_sync'), con['sensor_sync'].name, qos('sensor_sync')
+        )
+        sync_readers = MatchedReaders(pub_sync.get_subscription_count)
         sensor_tpl = [tpl[k] for k in SENSOR_TOPICS]
 
         def run():
@@ -145,6 +152,8 @@ def bare_nodes(ctx, con, role, steps, bag, args_realtime=False):
                 pub_clock.publish(_stamped(tpl['clock'], stamp))
                 for pub, tp in zip(pubs, sensor_tpl):
                     pub.publish(_stamped(tp, stamp))
+                if sync_readers.any():  # as the plant node
+                    pub_sync.publish(_stamped(tpl['sensor_sync'], stamp))
                 if truth_readers.any():  # as the plant node
                     pub_truth.publish(_stamped(tpl['truth'], stamp))
                 if state['k'] % 2 == 0:

@@ -155,8 +155,11 @@ def main():
     print(f'  process wall, start to exit [s]         {med("process_wall_s"):8.2f}')
     peak_rss = max(r["peak_rss_mb"] for r in runs)
     print(f'  peak RSS [MB]                           {peak_rss:8.0f}   target <= 1500')
+    # each pair ran back to back under the same load: its own ratio is the side-by-side figure
+    pair_x = [s['batch_wall_s'] / r['batch_wall_s'] for r, s in zip(runs, singles)]
     print(f'  run_batch, one numba thread [s]         {single["batch_wall_s"]:8.2f}   '
-          f'(threads speed-up {single["batch_wall_s"] / med("batch_wall_s"):.2f}x)')
+          f'(threads speed-up {benchlib.median(pair_x):.2f}x, median of the pairs '
+          f'{", ".join(f"{x:.2f}" for x in pair_x)})')
     print(f"paper's way: solve_ivp RK45 rtol {args.rtol:g}, passive 0 A, "
           f"one scenario at a time ({k})")
     print(f'  batch wall per scenario [ms]            {per_scn_batch * 1e3:8.1f}   '
