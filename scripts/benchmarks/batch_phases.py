@@ -24,7 +24,6 @@ pairs (the wall-time speed-up, with the machine's factor measured beside each pa
 import argparse
 import collections
 import os
-import threading
 import time
 
 import benchlib
@@ -45,17 +44,11 @@ def main():
                          'pairs (in-process numba.set_num_threads; uninstrumented)')
     args = ap.parse_args()
     import numba
-    import numpy as np
 
     from mr_halfcar_ros.accel import rows
     from mr_halfcar_ros.offline import batch
-    from mr_halfcar_ros.params import load_controller_params, load_model_params
 
-    mp, base = load_model_params(), load_controller_params()
-    sc = []
-    for a in ('passive', 'skyhook', 'skyhook2d_heave', 'skyhook2d_pitch', 'mixed_fxlms'):
-        sc += batch.sweep_scenarios([base.replace(algorithm=a)], ['in', 'anti'],
-                                    np.arange(1.0, 10.05, 0.1))
+    mp, sc = benchlib.full_sweep()
     acc = collections.Counter()
 
     def wrap(obj, name, label):
@@ -116,7 +109,7 @@ def main():
         print(f'  bound on the threads speed-up at 2 threads (controllers on the calling '
               f'thread) {cpu / max(cpu / 2, ctrl):.2f}x')
     if args.probe_calls:
-        f = two_thread_throughput(batch, rows, sc, mp, args.probe_calls)
+        f = benchlib.two_thread_throughput(sc, mp, args.probe_calls)
         print(f'  this machine now: two threads running plant periods at once do x{f:.2f} '
               f'the work of one (load average {os.getloadavg()[0]:.2f})')
     if args.pairs:
@@ -141,45 +134,12 @@ def side_by_side(batch, rows, sc, mp, args):
                             pipeline=args.loop != 'serial')
             wall[t] = time.perf_counter() - t0
         ratios.append(wall[1] / wall[2])
-        f = two_thread_throughput(batch, rows, sc, mp, 50) if args.probe_calls else float('nan')
+        f = benchlib.two_thread_throughput(sc, mp, 50) if args.probe_calls else float('nan')
         print(f'  pair {i + 1}: one thread {wall[1]:.2f} s, two {wall[2]:.2f} s: '
               f'x{ratios[-1]:.2f} (machine x{f:.2f}, load average {os.getloadavg()[0]:.2f})',
               flush=True)
     print(f'  {args.loop} loop, two threads over one: median x{benchlib.median(ratios):.2f} '
           f'over {len(ratios)} pairs')
-
-
-def two_thread_throughput(batch, rows, sc, mp, calls):
-    """Work per wall second of two threads each running `calls` plant periods of all rows at
-    once, over one thread alone (the fastest of 3 runs each, alternating)."""
-    import numpy as np
-
-    from mr_halfcar_ros.offline.pipeline import PipelinedLoop
-    _, _, plant, groups = batch.prepare(sc, mp)
-    loops = [PipelinedLoop(plant, groups, calls + 1, 0, (), ('v_s',), 1) for _ in range(2)]
-    for lp in loops:
-        lp.x[:] = 1e-3
-        lp.commands[:] = 0.5 * mp.bouc_wen.i_max
-
-    def periods(lp):
-        ctl = np.zeros(rows.CTL_SIZE, dtype=np.int64)
-        for k in range(calls):
-            rows.start_job(ctl, k + 1, 0, lp.n, k, (k + 1) % len(lp.ring_truth), rows.CHUNK)
-            rows.take_chunks(ctl, k + 1, *lp._args())
-
-    one, two = [], []
-    for _ in range(3):
-        t0 = time.perf_counter()
-        periods(loops[0])
-        one.append(time.perf_counter() - t0)
-        th = [threading.Thread(target=periods, args=(lp,)) for lp in loops]
-        t0 = time.perf_counter()
-        for t in th:
-            t.start()
-        for t in th:
-            t.join()
-        two.append(time.perf_counter() - t0)
-    return 2 * min(one) / min(two)
 
 
 if __name__ == '__main__':

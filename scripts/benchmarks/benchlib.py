@@ -4,6 +4,8 @@
 - machine(): the figures' context line (cores, CPU model, load average).
 - ProcWatch: CPU time and RSS of a child process from /proc.
 - stamp_ns(): header stamp of a serialized (raw=True) stamped message, without deserializing.
+- full_sweep(), two_thread_throughput(): the paper's 910-scenario sweep in process, and what two
+  threads of its plant periods get from this machine now (the ceiling of a threads speed-up).
 """
 import os
 import re
@@ -11,6 +13,7 @@ import statistics
 import struct
 import subprocess
 import sys
+import threading
 import time
 
 ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
@@ -125,3 +128,55 @@ def run_sweep_cli(extra, out, **env_overrides):
         sys.exit(f'cannot parse the sweep output:\n{text}')
     return dict(process_wall_s=wall, batch_wall_s=float(m.group(1)), n=int(m.group(2)),
                 rate=float(m.group(5)), peak_rss_mb=ru.ru_maxrss * 1024 / 1e6)
+
+
+def full_sweep():
+    """(model params, scenarios) of the default sweep: 5 controllers x 2 phases x 91 frequencies,
+    as mr-halfcar-sweep builds it."""
+    import numpy as np
+
+    from mr_halfcar_ros.offline import batch
+    from mr_halfcar_ros.params import load_controller_params, load_model_params
+
+    mp, base = load_model_params(), load_controller_params()
+    sc = []
+    for a in ('passive', 'skyhook', 'skyhook2d_heave', 'skyhook2d_pitch', 'mixed_fxlms'):
+        sc += batch.sweep_scenarios([base.replace(algorithm=a)], ['in', 'anti'],
+                                    np.arange(1.0, 10.05, 0.1))
+    return mp, sc
+
+
+def two_thread_throughput(sc, mp, calls):
+    """Work per wall second of two threads each running `calls` plant periods of all rows of
+    scenarios `sc` at once, over one thread alone (the fastest of 3 runs each, alternating):
+    2.0 = two free cores, 1.0 = the second core is busy with something else."""
+    import numpy as np
+
+    from mr_halfcar_ros.accel import rows
+    from mr_halfcar_ros.offline import batch
+    from mr_halfcar_ros.offline.pipeline import PipelinedLoop
+    _, _, plant, groups = batch.prepare(sc, mp)
+    loops = [PipelinedLoop(plant, groups, calls + 1, 0, (), ('v_s',), 1) for _ in range(2)]
+    for lp in loops:
+        lp.x[:] = 1e-3
+        lp.commands[:] = 0.5 * mp.bouc_wen.i_max
+
+    def periods(lp):
+        ctl = np.zeros(rows.CTL_SIZE, dtype=np.int64)
+        for k in range(calls):
+            rows.start_job(ctl, k + 1, 0, lp.n, k, (k + 1) % len(lp.ring_truth), rows.CHUNK)
+            rows.take_chunks(ctl, k + 1, *lp._args())
+
+    one, two = [], []
+    for _ in range(3):
+        t0 = time.perf_counter()
+        periods(loops[0])
+        one.append(time.perf_counter() - t0)
+        th = [threading.Thread(target=periods, args=(lp,)) for lp in loops]
+        t0 = time.perf_counter()
+        for t in th:
+            t.start()
+        for t in th:
+            t.join()
+        two.append(time.perf_counter() - t0)
+    return 2 * min(one) / min(two)

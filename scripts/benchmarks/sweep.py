@@ -16,7 +16,10 @@ side.
    run_batch; the largest relative T difference; the speed ratio per scenario against the
    full sweep's run_batch time per scenario measured above.
 Each full sweep is followed by the same sweep on one numba thread (NUMBA_NUM_THREADS=1), so that
-the threads speed-up (median over the pairs) is measured side by side under the same load.
+the threads speed-up (median over the pairs) is measured side by side under the same load; after
+each pair, this machine's own two-thread factor at that moment (two threads running the sweep's
+plant periods at once against one, benchlib.two_thread_throughput; --probe-calls 0: none): the
+ceiling of any speed-up of this work, which on a shared VM moves from minute to minute.
 """
 import argparse
 import os
@@ -88,10 +91,17 @@ def main():
     ap.add_argument('--ivp-scenarios', type=int, default=6,
                     help='passive scenarios with solve_ivp')
     ap.add_argument('--rtol', type=float, default=1e-6)
+    ap.add_argument('--probe-calls', type=int, default=50,
+                    help="plant periods per thread in the machine's two-thread probe (0: none)")
     args = ap.parse_args()
     print(f'# bench_sweep: {benchlib.machine()}', flush=True)
+    probe = None
+    if args.probe_calls:
+        probe_mp, probe_sc = benchlib.full_sweep()
+        probe = lambda: benchlib.two_thread_throughput(probe_sc, probe_mp, args.probe_calls)
+        probe()                                     # numba cache load, not reported
 
-    runs, singles = [], []
+    runs, singles, machine_x = [], [], []
     with tempfile.TemporaryDirectory() as tmp:
         # untimed: compiles the kernels once if this checkout's numba cache is cold (364
         # scenarios: the chunked parallel plant kernels too)
@@ -109,8 +119,11 @@ def main():
             # side by side, alternating: the kernels on one thread (NUMBA_NUM_THREADS=1)
             singles.append(benchlib.run_sweep_cli([], os.path.join(tmp, f'single{i}'),
                                                   NUMBA_NUM_THREADS='1'))
+            machine_x.append(probe() if probe else float('nan'))
             print(f'sweep run {i + 1}, one numba thread: run_batch '
-                  f'{singles[-1]["batch_wall_s"]:.2f} s (load average '
+                  f'{singles[-1]["batch_wall_s"]:.2f} s: pair x'
+                  f'{singles[-1]["batch_wall_s"] / r["batch_wall_s"]:.2f}, machine '
+                  f'x{machine_x[-1]:.2f} (load average '
                   f'{" ".join(f"{x:.2f}" for x in os.getloadavg())})', flush=True)
     single = {'batch_wall_s': benchlib.median([r['batch_wall_s'] for r in singles])}
     med = lambda k: benchlib.median([r[k] for r in runs])
@@ -160,6 +173,9 @@ def main():
     print(f'  run_batch, one numba thread [s]         {single["batch_wall_s"]:8.2f}   '
           f'(threads speed-up {benchlib.median(pair_x):.2f}x, median of the pairs '
           f'{", ".join(f"{x:.2f}" for x in pair_x)})')
+    if probe:
+        print(f"  this machine's two-thread factor beside each pair  "
+              f'{", ".join(f"x{x:.2f}" for x in machine_x)}')
     print(f"paper's way: solve_ivp RK45 rtol {args.rtol:g}, passive 0 A, "
           f"one scenario at a time ({k})")
     print(f'  batch wall per scenario [ms]            {per_scn_batch * 1e3:8.1f}   '
