@@ -54,6 +54,41 @@ def spin_until(ex, cond, timeout=20.0, what="timed out", procs=()):
         ex.spin_once(timeout_sec=0.01)
 
 
+class RecorderProgress:
+    """What a recorder process reports on /diagnostics (once a second): the truth messages it
+    wrote (`truth_received`), on its own node and executor, spun apart from the graph's: an event
+    to wait for, where a sleep would guess how long a busy machine's recorder needs.
+    `graph(thing)` registers what the test's fixture destroys at the end."""
+
+    def __init__(self, ros_context, graph):
+        from diagnostic_msgs.msg import DiagnosticArray
+        from rclpy.executors import SingleThreadedExecutor
+        from rclpy.node import Node
+        self.truth = 0
+        self.node = graph(Node("progress_watch", context=ros_context))
+        self.node.create_subscription(DiagnosticArray, "/diagnostics", self._on_diag, 50)
+        self.ex = graph(SingleThreadedExecutor(context=ros_context))
+        self.ex.add_node(self.node)
+
+    def _on_diag(self, msg):
+        for st in msg.status:
+            if st.name.endswith(": bag recorder"):
+                for kv in st.values:
+                    if kv.key == "truth_received":
+                        self.truth = max(self.truth, int(kv.value))
+
+    def wait_for(self, n, timeout=60.0, procs=()):
+        """Spin until the recorder reports at least `n` truth messages written; fail after
+        `timeout` s (wall), or at once with its output if one of `procs` has exited."""
+        end = time.monotonic() + timeout
+        while self.truth < n:
+            for p in procs:
+                assert p.poll() is None, p.communicate()[0]
+            assert time.monotonic() < end, (f"the recorder reports {self.truth} of {n} truth "
+                                            f"messages written")
+            self.ex.spin_once(timeout_sec=0.05)
+
+
 def spin_for(ex, seconds):
     """Spin the executor for `seconds` (wall)."""
     end = time.monotonic() + seconds

@@ -210,7 +210,7 @@ def test_plant_counts_and_clips_bad_commands(ros_context, graph):
     spin_until(ex, lambda: plant.sub_cmd.get_publisher_count() > 0, what="no match")
     plant.begin(make_program([2.0], "in", 0.04, 0.02, 0.3))
     spin_until(ex, lambda: plant.done, what="plant hung")
-    spin_for(ex, 0.2)
+    spin_until(ex, lambda: len(truth) >= plant.published["truth"], what="truth samples missing")
     got = {s // 1_000_000: (a, b) for s, a, b in truth}
     # the command for sample k acts from sample k+1 on (zero-order hold)
     assert got[1] == (0.2, 0.3)
@@ -228,8 +228,9 @@ def test_plant_counts_and_clips_bad_commands(ros_context, graph):
                                                   for kv in st.values}),
                            endpoints.qos_profile(CON["diagnostics"].qos))
     ex.add_node(dn)
-    spin_until(ex, lambda: dn.count_publishers(CON["diagnostics"].name) > 0, what="no diag")
-    spin_for(ex, 0.1)
+    # both ends matched (a volatile sample reaches only the readers its writer has matched)
+    spin_until(ex, lambda: dn.count_publishers(CON["diagnostics"].name) > 0
+               and plant.pub_diag.get_subscription_count() > 0, what="no diag")
     plant.publish_diagnostics()
     spin_until(ex, lambda: "clipped_commands" in diag, what="no plant diagnostics")
     assert diag["clipped_commands"] == "4" and diag["invalid_commands"] == "1"

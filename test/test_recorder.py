@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 import yaml
-from helpers import console, start_process
+from helpers import RecorderProgress, console, start_process
 from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
@@ -112,6 +112,7 @@ def test_recorder_process_leaves_a_complete_bag_on_signal(tmp_path, ros_context,
         pub = endpoints.publisher(node, "truth", min_depth=1000)
         ex = graph(EventsExecutor(context=ros_context))
         ex.add_node(node)
+        progress = RecorderProgress(ros_context, graph)
         end = time.monotonic() + 30.0
         while pub.get_subscription_count() == 0:
             assert proc.poll() is None, proc.communicate()[0]
@@ -122,7 +123,7 @@ def test_recorder_process_leaves_a_complete_bag_on_signal(tmp_path, ros_context,
             pub.publish(tc.encode(k * 1_000_000, np.full(tc.n, float(k))))
             if k % 50 == 0:
                 ex.spin_once(timeout_sec=0.001)
-        time.sleep(1.0)                          # let the recorder take them all
+        progress.wait_for(300, procs=[proc])     # the recorder has written them all
         proc.send_signal(sig)
         output = proc.communicate(timeout=20)[0]
     finally:

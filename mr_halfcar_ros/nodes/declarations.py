@@ -172,7 +172,8 @@ RECORDER_TABLE = (
     Param("stamp", "header", "bag timestamps: 'header' (sample stamp) or 'receive'",
           choices=("header", "receive"), read_only=True),
     Param("sensor_qos", "best_effort", "sensor subscriptions: 'best_effort' (matches any plant) "
-          "or 'reliable' (lossless with a lockstep plant)", choices=("best_effort", "reliable"),
+          "or 'reliable' (lossless with a lockstep plant while within its writers' 1000-sample "
+          "history; beyond it losses are counted)", choices=("best_effort", "reliable"),
           read_only=True),
     Param("record_clock", False, "also record /clock", read_only=True),
     Param("topics", [""], "contract topic keys to record ([''] = all but clock)", read_only=True),

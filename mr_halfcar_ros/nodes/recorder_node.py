@@ -15,7 +15,9 @@ Schema/Channel records precede the first chunk.
   reception (rosbag2's convention).
 - QoS: each subscription uses the contract's reliability/durability with a deep queue (1000);
   `sensor_qos: best_effort` (default) matches both a realtime (best-effort) and a lockstep
-  (reliable) plant; 'reliable' makes the recording lossless against a lockstep plant.
+  (reliable) plant; 'reliable' makes the recording lossless against a lockstep plant as long
+  as the recorder stays within the plant writers' 1000-sample history (a recorder process
+  starved of CPU for longer loses the oldest, counted below; docs/ros_graph.md, QoS).
 - Refuses to write into an existing path. Closes the bag (metadata.yaml, MCAP summary) on
   Ctrl-C / SIGTERM and at normal shutdown.
 - Crash safety: each MCAP chunk (1 MiB) is handed to the OS as soon as it is complete (no
