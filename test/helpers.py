@@ -44,13 +44,14 @@ def start_process(argv, extra_env=None, **kw):
 
 
 def spin_until(ex, cond, timeout=20.0, what="timed out", procs=()):
-    """Spin the executor until cond() is true; fail after `timeout` s (wall) with `what`, or at
-    once with its output if one of the processes `procs` has exited."""
+    """Spin the executor until cond() is true; fail after `timeout` s (wall) with `what` (a
+    string, or a callable giving it then), or at once with its output if one of the processes
+    `procs` has exited."""
     end = time.monotonic() + timeout
     while not cond():
         for p in procs:
             assert p.poll() is None, p.communicate()[0]
-        assert time.monotonic() < end, what
+        assert time.monotonic() < end, what() if callable(what) else what
         ex.spin_once(timeout_sec=0.01)
 
 
@@ -80,13 +81,9 @@ class RecorderProgress:
     def wait_for(self, n, timeout=60.0, procs=()):
         """Spin until the recorder reports at least `n` truth messages written; fail after
         `timeout` s (wall), or at once with its output if one of `procs` has exited."""
-        end = time.monotonic() + timeout
-        while self.truth < n:
-            for p in procs:
-                assert p.poll() is None, p.communicate()[0]
-            assert time.monotonic() < end, (f"the recorder reports {self.truth} of {n} truth "
-                                            f"messages written")
-            self.ex.spin_once(timeout_sec=0.05)
+        spin_until(self.ex, lambda: self.truth >= n, timeout,
+                   lambda: f"the recorder reports {self.truth} of {n} truth messages written",
+                   procs)
 
 
 def spin_for(ex, seconds):

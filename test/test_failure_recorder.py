@@ -75,7 +75,9 @@ def spin_paced(ex, done, published, proc, progress, what, timeout=120.0):
                                         f"reports {progress.truth} written")
         if published() - progress.truth < LAG:
             ex.spin_once(timeout_sec=0.01)
-        progress.ex.spin_once(timeout_sec=0 if published() - progress.truth < LAG else 0.05)
+            progress.ex.spin_once(timeout_sec=0)
+        else:                                   # wait for the recorder's next report
+            progress.ex.spin_once(timeout_sec=0.05)
 
 
 def _what_is_on_disk(bag):
