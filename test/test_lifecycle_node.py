@@ -259,5 +259,12 @@ def test_cleanup_destroys_the_endpoints_and_configure_makes_them_again(ros_conte
         assert set(pubs) - set(bare[0]) == {CMD_TOPIC, "/halfcar/segment_ack"}
         assert "/halfcar/excitation_segment" in subs and "/halfcar/sensors/imu_body_front" in subs
         assert len(subs) == 6 and timers == bare[2] + 2        # ack, sensor watchdog
+        stale = [t.callback for t in ctrl._endpoints if type(t).__name__ == "Timer"]
         assert ctrl.trigger_cleanup() == TransitionCallbackReturn.SUCCESS
         assert ctrl.lifecycle.state == "unconfigured" and endpoints() == bare
+        # a timer event the executor took before the cleanup, served after it (a stress run
+        # saw the ack timer's own cancel() raise InvalidHandle at shutdown): nothing happens
+        failsafe = ctrl.n_failsafe_cmds
+        for callback in stale:
+            callback()
+        assert ctrl.lifecycle.n_faults == 0 and ctrl.n_failsafe_cmds == failsafe

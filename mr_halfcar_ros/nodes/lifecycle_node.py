@@ -35,6 +35,7 @@ class ManagedController:
         """Call at the end of __init__: the checked change_state service, then `autostart`."""
         self.lifecycle = ControllerLifecycle()
         self._endpoints = []
+        self._endpoint_set = 0                 # counts the sets made and destroyed (guard)
         srv = self._service_change_state
         srv.callback = self._checked_change_state(srv.callback)
         if self.get_parameter("autostart").value:
@@ -107,6 +108,7 @@ class ManagedController:
         self.publish_diagnostics()
 
     def _drop_endpoints(self: Any) -> None:
+        self._endpoint_set += 1                # their callbacks still queued do nothing
         for e in self._endpoints:
             kind = type(e).__name__
             {"Subscription": self.destroy_subscription, "Timer": self.destroy_timer,
@@ -124,8 +126,16 @@ class ManagedController:
 
     # ------------------------------------------------------------------ faults
     def guard(self: Any, where: str, callback):
-        """`callback` with any exception it lets out taken as an unhandled fault (below)."""
+        """`callback` of an endpoint made on `configure`, with any exception it lets out taken
+        as an unhandled fault (below). Once the endpoints are destroyed (cleanup, shutdown,
+        error) it does nothing: the executor can still hand out an event it took before the
+        destruction (a timer's: its `cancel` then raises InvalidHandle, seen at shutdown on a
+        busy machine), and the callback would act on endpoints that are gone."""
+        made = self._endpoint_set
+
         def guarded(*args) -> None:
+            if made != self._endpoint_set:
+                return
             try:
                 callback(*args)
             except Exception:
