@@ -118,10 +118,20 @@ def test_watchdog_state_machine():
     assert w.check(5500, 10) == (None, None)
     assert w.check(6000, 10) == (None, None)
     assert w.check(6400, 10) == (None, None)
+    w.sample(5, 6600)                                    # samples come, the clock stands still
     assert w.check(6900, 10) == (NO_CLOCK, None)         # still for > 1000 wall
     assert w.check(7000, 20) == (None, NO_CLOCK)          # it moves again
     assert w.check(7100, 100) == (NO_DATA, None)          # 100 sim past the last sample
     assert w.sample(100, 7200) and not w.blind
+    # neither the clock nor a sample moves: a paused simulation (a lockstep plant waiting for
+    # a recorder), not blind, until both move again
+    w3 = SensorWatchdog(50, 1000, use_sim_time=True)
+    w3.sample(0, 0)
+    for wall in range(100, 1600, 100):
+        assert w3.check(wall, 10) == (None, None)
+    assert w3.paused(1500) and not w3.blind and not w3.paused(1000)
+    w3.sample(20, 1600)
+    assert w3.check(1600, 20) == (None, None) and not w3.paused(1600)
     # a check that came late (the process stalled) is not the clock standing still
     w2 = SensorWatchdog(50, 1000, use_sim_time=True)
     w2.sample(0, 0)

@@ -36,6 +36,7 @@ def controller_status(node, now: int) -> tuple[int, str, dict[str, Any]]:
             "sensor_timeouts": n.n_sensor_timeouts,
             "sensor_timeout_active": blind and not n.program_ended,
             "program_ended": blind and n.program_ended,
+            "simulation_paused": n.watch.paused(now),
             "blind_failsafe_commands": n.runtime.blind_commands,
             "all_samples_rejected": bool(n.runtime.blind.any()),
             "failsafe_commands": n.n_failsafe_cmds,
@@ -80,4 +81,12 @@ def controller_status(node, now: int) -> tuple[int, str, dict[str, Any]]:
                          f"current {n.cp.failsafe_current:g} A")
     elif n.n_samples == 0:
         level, msg = 1, "no sensor data yet"
+    elif n.watch.paused(now):
+        if n.seg_end is not None and n.last_stamp + n.dt_ns >= n.seg_end:
+            level, msg = 0, "program ended: the simulation stands still"
+        else:
+            level, msg = max(level, 1), (
+                f"simulation paused: no /clock and no sample for more than "
+                f"{n.watch.clock_timeout_ns * 1e-9:g} s (wall; the lockstep plant waits, e.g. "
+                f"for a recorder, or has stopped)")
     return level, msg, vals

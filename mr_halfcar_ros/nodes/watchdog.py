@@ -5,9 +5,12 @@ blind, and when does it see again.
   controller reports WARN "no sensor data yet" on /diagnostics and commands nothing).
 - Real time (wall clock): blind when no sample came for `sensor_timeout` s.
 - Simulated time (`use_sim_time`): blind when the sim clock has run `sensor_timeout` s past the
-  last sample, or when the sim clock has not moved for `clock_timeout` s of wall time (no /clock:
-  e.g. a real-time plant, which publishes none, with a controller on sim time). A check that
-  itself came late (the process stalled) does not count as the clock standing still.
+  last sample, or when the sim clock has not moved for `clock_timeout` s of wall time while
+  samples keep coming (one within the last half of it): no /clock, e.g. a real-time plant,
+  which publishes none, with a controller on sim time. A check that itself came late (the
+  process stalled) does not count as the clock standing still. Neither clock nor samples
+  moving is a paused simulation, not a fault (`paused`): a lockstep plant waiting, e.g. for a
+  recorder in another process, or one that has stopped; its time does not pass.
 - Blind for lack of samples ends with the next sample; blind for lack of /clock when the clock
   moves again.
 """
@@ -33,6 +36,13 @@ class SensorWatchdog:
     @property
     def blind(self) -> bool:
         return self.reason is not None
+
+    def paused(self, wall: int) -> bool:
+        """Sim time, seeing: neither the clock (as of the last check) nor a sample has moved
+        for `clock_timeout` of wall time up to `wall`."""
+        return (self.sim and self.armed and self.reason is None
+                and wall - self._clock_moved > self.clock_timeout_ns
+                and wall - self.last_wall > self.clock_timeout_ns)
 
     def sample(self, stamp: int, wall: int) -> bool:
         """A complete sample; True if it ends a blind spell (no data)."""
@@ -60,7 +70,8 @@ class SensorWatchdog:
         if not self.sim:
             if wall - self.last_wall > self.sensor_timeout_ns:
                 reason = NO_DATA
-        elif wall - self._clock_moved > self.clock_timeout_ns:
+        elif (wall - self._clock_moved > self.clock_timeout_ns
+              and wall - self.last_wall <= self.clock_timeout_ns // 2):
             reason = NO_CLOCK
         elif sim_now is not None and sim_now - self.last_stamp > self.sensor_timeout_ns:
             reason = NO_DATA
