@@ -223,7 +223,8 @@ def test_a_killed_study_fails_its_stale_trials_and_carries_on_when_rerun(tmp_pat
     batch the killed process left RUNNING goes stale (no heartbeat for `grace` s), is failed
     and its parameters are retried, and the study ends with the requested complete trials. A
     trial of that batch may not have beaten yet when the kill comes (seen once with a CPU-bound
-    process beside the suite): it is one of the killed ones too."""
+    process beside the suite): it is one of the killed ones too; one killed before its first
+    parameter was suggested has none to repeat, and its retry draws its own."""
     spec = _write(tmp_path / "spec.yaml", {**SPEC, "constraints": {},
                                            "study": {"trials": 16, "batch": 2, "seed": 3,
                                                      "heartbeat": 1, "grace": 2}})
@@ -256,7 +257,12 @@ def test_a_killed_study_fails_its_stale_trials_and_carries_on_when_rerun(tmp_pat
         assert study.trials[number].state == TrialState.FAIL, number
         retries = [t for t in study.trials
                    if RetryHeartbeatStaleTrialCallback.retried_trial_number(t) == number]
-        assert [(t.state, t.params) for t in retries] == [(TrialState.COMPLETE, params)]
+        if params:
+            assert [(t.state, t.params) for t in retries] == [(TrialState.COMPLETE, params)]
+        else:       # killed between ask and its first suggestion (seen in a full suite run):
+            # nothing to repeat, so its retry draws its own point and completes it
+            assert [(t.state, sorted(t.params)) for t in retries] == [
+                (TrialState.COMPLETE, ["g_f", "g_r"])]
     assert len(study.trials) == 16 + len(killed)      # the stale ones are the only extra
 
 
