@@ -127,6 +127,19 @@ topics:
       position: "the controller has seen the announcement of segment `index` that starts at
         header.stamp and will reset before that segment's first sample (lockstep handshake: the
         plant publishes no sample of a segment before this arrives or command_timeout passes)"
+  recorder_progress:
+    name: /halfcar/recorder_progress
+    type: sensor_msgs/msg/JointState
+    qos: reliable
+    rate_hz: 0.0            # every 100 per-sample messages taken (~20 per second of plant time)
+    publisher: recorder
+    vector: true
+    names: [messages]
+    fields:
+      position: "the recorder has taken every message of the plant's per-sample topics that it
+        records (sensor_sync, ground truth) up to the sample at header.stamp, and written
+        `messages` messages in all; a lockstep plant paces itself on it (recorder_lead); not
+        recorded"
   run_params:
     name: /halfcar/run_params
     type: std_msgs/msg/String

@@ -12,7 +12,7 @@ import time
 
 import numpy as np
 import pytest
-from helpers import UDP_ONLY, RecorderProgress, spin_until, start_process
+from helpers import UDP_ONLY, spin_until, start_process
 from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
@@ -61,25 +61,6 @@ def _evaluable_on_disk(bag, index):
     return any(s.index == index for s in result.segments)
 
 
-LAG = 500           # samples the plant may run ahead of the recorder (its writers keep 1000)
-
-
-def spin_paced(ex, done, published, proc, progress, what, timeout=120.0):
-    """Spin `ex` until done(), but only while published() is less than LAG ahead of what the
-    recorder process reports written; otherwise wait for its next report. Fails after
-    `timeout` s (wall) with `what`, or at once if the recorder process has exited."""
-    end = time.monotonic() + timeout
-    while not done():
-        assert proc.poll() is None, proc.communicate()[0]
-        assert time.monotonic() < end, (f"{what}: {published()} samples published, the recorder "
-                                        f"reports {progress.truth} written")
-        if published() - progress.truth < LAG:
-            ex.spin_once(timeout_sec=0.01)
-            progress.ex.spin_once(timeout_sec=0)
-        else:                                   # wait for the recorder's next report
-            progress.ex.spin_once(timeout_sec=0.05)
-
-
 def _what_is_on_disk(bag):
     try:
         result = analyze.analyze_bag(bag, recover=True)
@@ -103,16 +84,16 @@ def test_sigkilled_recorder_leaves_a_bag_the_analysis_recovers(ros_context, grap
     bag = tmp_path / "killed"
     proc = _recorder(bag, "-p", "sensor_qos:=reliable", kill=True)
     try:
-        # the controller is in this executor: a command can only be late by a pause of the
-        # pacing below, which waits for the recorder, not for the controller
+        # the controller is in this executor: a command can only be late by the plant's own
+        # pacing on the recorder (recorder_lead), and that wait has the recorder's timeout
         plant = graph(PlantNode(context=ros_context, parameter_overrides=[
-            Parameter("mode", value="lockstep"), Parameter("command_timeout", value=60.0)]))
+            Parameter("mode", value="lockstep"), Parameter("command_timeout", value=60.0),
+            Parameter("recorder_timeout", value=60.0)]))
         ctrl = graph(ControllerNode(context=ros_context, parameter_overrides=[
             Parameter("use_sim_time", value=True), Parameter("algorithm", value="passive")]))
         ex = graph(EventsExecutor(context=ros_context))
         ex.add_node(plant)
         ex.add_node(ctrl)
-        diag = RecorderProgress(ros_context, graph)
         # the recorder has matched every publisher it needs before the first sample: the
         # latched segment announcements (depth 1: matched late, segment 0's is lost once
         # segment 1 is announced) and run_params (matched late, stamped late)
@@ -126,13 +107,13 @@ def test_sigkilled_recorder_leaves_a_bag_the_analysis_recovers(ros_context, grap
         # ~2.3 kB per sample: 1.6 s of samples are ~3.5 MiB, three complete 1 MiB MCAP chunks,
         # which hold segment 0; segment 1's end stays in the open chunk that the kill cuts off
         plant.begin(make_program([2.0, 3.0], "in", 0.8, 0.4, 0.3))
-        # The lockstep plant does not wait for a recorder in another process: one that falls
-        # more than the writers' 1000-sample history behind loses samples (counted, but gone),
-        # which a busy 2-core machine made happen here (a stress run: ~400 of 1600 lost). The
-        # program is paced on the recorder's own count of the truth it wrote (its /diagnostics,
-        # once a second): the plant runs only while it is less than LAG samples ahead.
-        spin_paced(ex, lambda: plant.done, lambda: plant.published["truth"], proc, diag,
-                   "the plant did not finish")
+        # A recorder in another process that fell more than the writers' 1000-sample history
+        # behind lost samples for good, which a busy 2-core machine made happen here (a stress
+        # run: ~400 of 1600 lost). The plant now paces itself on the recorder's reports
+        # (recorder_lead, 500 samples): the recorder has all of segment 0 whatever its CPU.
+        spin_until(ex, lambda: plant.done, 120.0, lambda: f"the plant did not finish: sample "
+                   f"{plant.k_global}, {plant.state.value}", [proc])
+        assert plant.sched.n_recorder_timeouts == 0
         # kill only once segment 0 is on disk (the recorder hands complete chunks to the OS at
         # least once a second); polled between executor turns, bounded
         end = time.monotonic() + 60.0

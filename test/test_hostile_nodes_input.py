@@ -52,6 +52,8 @@ def _semantic_junk(key):
         out.append(c.encode(0, [0.5]))
     if key == "current_cmd":
         out.append(c.encode(0, [math.inf, -math.inf]))       # held by the plant, counted
+    if key == "recorder_progress":                           # a report of samples to come
+        out.append(c.encode(10**18, [1.0]))
     return out
 
 
@@ -66,7 +68,7 @@ def test_junk_on_every_topic_kills_no_node_and_the_graph_stays_controlled(ros_co
         Parameter("bag", value=str(tmp_path / "bag")), Parameter("record_clock", value=True)]))
     junk = graph(Node("junk", context=ctx))
     keys = [*SENSOR_TOPICS, "truth", "current_cmd", "segment", "segment_ack", "run_params",
-            "diagnostics", "clock"]
+            "diagnostics", "clock", "recorder_progress"]
     pubs = {k: endpoints.publisher(junk, k, min_depth=100) for k in keys}
     ex = graph(EventsExecutor(context=ctx))
     for n in (plant, ctrl, rec, junk):
@@ -104,6 +106,9 @@ def test_junk_on_every_topic_kills_no_node_and_the_graph_stays_controlled(ros_co
     # every node counted what it dropped, per topic (the recorder writes nothing it cannot stamp)
     assert plant.invalid_input.counts.get("current_cmd", 0) >= 1
     assert plant.invalid_input.counts.get("segment_ack", 0) >= 1
+    # paced on the recorder's own reports throughout, the junk ones dropped
+    assert plant.invalid_input.counts.get("recorder_progress", 0) >= 1
+    assert plant.sched.n_recorder_timeouts == 0
     assert ctrl.invalid_input.counts.get("segment", 0) >= 1
     assert ctrl.n_invalid_msgs >= ctrl.invalid_input.total
     assert rec.invalid_input.counts, "the recorder dropped nothing"

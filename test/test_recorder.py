@@ -43,7 +43,9 @@ def test_bag_holds_every_contract_topic_with_expected_counts(tmp_path, storage):
     n = int(len(freqs) * dwell * 1000)
     con = load_contract()
     msgs, _ = _read(bag)
-    expected = {k: t.name for k, t in con.topics.items() if k != "clock"}   # /clock: not recorded
+    # not recorded: /clock, and the recorder's own progress report
+    expected = {k: t.name for k, t in con.topics.items()
+                if k != "clock" and t.publisher != "recorder"}
     assert set(msgs) == set(expected.values())
     counts = {k: len(msgs[name]) for k, name in expected.items()}
     for k in SENSOR_TOPICS + ("truth",):

@@ -1,17 +1,13 @@
-"""The plant's schedulers without DDS (nodes/scheduler.py): events in, actions out, a fake wall
-clock. Lockstep: a segment starts after its acknowledgement, the plant advances past a control
-instant only with the command stamped for it, falls back after command_timeout and waits again
-once commands return. Real time: late ticks catch up to max_catchup, then slip whole control
-periods; segments follow one another on one time line."""
+"""The plant's schedulers without DDS (nodes/scheduler.py, nodes/realtime_scheduler.py): events
+in, actions out, a fake wall clock. Lockstep: a segment starts after its acknowledgement, the
+plant advances past a control instant only with the command stamped for it, falls back after
+command_timeout and waits again once commands return; paced on a recorder, it stays within
+recorder_lead of its reports. Real time: late ticks catch up to max_catchup, then slip whole
+control periods; segments follow one another on one time line."""
 import pytest
 
-from mr_halfcar_ros.nodes.scheduler import (
-    Currents,
-    Do,
-    LockstepScheduler,
-    RealtimeScheduler,
-    State,
-)
+from mr_halfcar_ros.nodes.realtime_scheduler import RealtimeScheduler
+from mr_halfcar_ros.nodes.scheduler import Currents, Do, LockstepScheduler, State
 
 DT = 1_000_000          # 1 kHz
 CE = 2                  # control every second sample
@@ -143,6 +139,99 @@ def test_segments_start_from_rest_on_one_time_line():
     assert s.index == 1 and s.k == 0 and s.state is State.WAIT_ACK
     out = s.ack(2 * DT, 1)
     assert _published(out) == [(0, 2 * DT)]                    # segment-local k, global stamp
+
+
+REC_LEAD = 4 * DT                 # pace on a recorder: at most 4 samples past its report
+REC_TIMEOUT = 4 * TIMEOUT
+
+
+def _paced(wall, recorder_present, lead=REC_LEAD):
+    return LockstepScheduler(DT, CE, command_timeout_ns=TIMEOUT, wall=wall,
+                             recorder_lead_ns=lead, recorder_timeout_ns=REC_TIMEOUT,
+                             recorder_present=lambda: recorder_present)
+
+
+def _serve(s, out, until_k=None):
+    """Answer every acknowledgement and command the plant waits for, as a controller does,
+    until it waits for something else (or reaches global sample `until_k`); returns the
+    (k, stamp) of every sample published, from `out` on."""
+    published = _published(out)
+    while until_k is None or s.k_global < until_k:
+        if s.state is State.WAIT_ACK:
+            out = s.ack(s.seg_start_ns, s.index)
+        elif s.state is State.WAIT_CMD:
+            out = s.command(s.wait_stamp)
+        else:
+            break
+        published += _published(out)
+    return published
+
+
+def test_lockstep_paces_on_a_recorder_within_its_lead_across_segments():
+    wall = Wall()
+    s = _paced(wall, recorder_present=True)
+    s.begin([(0, 6), (1, 6)], wait_s=0.0)
+    # a recorder present at the start has taken nothing: the program may run 4 samples ahead
+    # of it (stamps 0..3), and the control instant at 4 waits for its report
+    published = _serve(s, s.kick())
+    assert published == [(k, k * DT) for k in range(4)]
+    assert s.state is State.WAIT_REC and s.k == 4 and s.n_recorder_waits == 1
+    # waiting for the recorder is not waiting for the controller: no fallback, and only the
+    # recorder's own timeout ends the wait
+    wall.now += 2 * TIMEOUT
+    assert s.poll() == [] and not s.degraded and s.state is State.WAIT_REC
+    # the recorder has samples 0 and 1: 4 samples past 1, the control instant at 6 waits; it
+    # is the first sample of segment 1 (segment-local k 0, stamp 6 dt on the global line)
+    published = _serve(s, s.recorded(DT))
+    assert published == [(4, 4 * DT), (5, 5 * DT)]
+    assert s.state is State.WAIT_REC and s.index == 1 and s.n_recorder_waits == 2
+    assert s.recorded(0) == [] and s.recorded_ns == DT           # an older report moves nothing
+    # a report that keeps the next instant beyond the lead leaves the plant waiting
+    assert s.recorded(DT + DT // 2) == [] and s.state is State.WAIT_REC
+    published = _serve(s, s.recorded(3 * DT))
+    assert published == [(0, 6 * DT), (1, 7 * DT)] and s.k_global == 8
+    assert s.n_timeouts == 0 and s.n_recorder_timeouts == 0
+
+
+def test_lockstep_runs_on_after_the_recorder_timeout_until_it_reports_again():
+    wall = Wall()
+    s = _paced(wall, recorder_present=True)
+    s.begin([(0, 20)], wait_s=0.0)
+    _serve(s, s.kick())
+    assert s.state is State.WAIT_REC and s.k == 4
+    wall.now += REC_TIMEOUT
+    assert s.poll() == []                                      # not more than the timeout yet
+    wall.now += 1
+    out = s.poll()
+    assert out[0].do is Do.WARN and "no report from the recorder within 0.2 s" in out[0].text
+    assert s.n_recorder_timeouts == 1 and s.recorded_ns is None
+    # unpaced: the controller's commands alone move the plant, to global sample 10
+    published = _serve(s, out, until_k=10)
+    assert published[0] == (4, 4 * DT) and s.k_global == 10 and s.state is State.WAIT_CMD
+    # it reports again (it has sample 6): an INFO, and the pacing resumes from that report
+    out = s.recorded(6 * DT)
+    assert [a.do for a in out] == [Do.INFO] and "reports again" in out[0].text
+    published = _serve(s, s.command(s.wait_stamp))
+    assert published == [(11, 11 * DT)]          # 10 is the instant just answered; 12 > 6 + 4
+    assert s.state is State.WAIT_REC and s.k == 12
+
+
+def test_lockstep_without_a_recorder_runs_free_and_paces_from_a_late_ones_first_report():
+    wall = Wall()
+    s = _paced(wall, recorder_present=False)
+    s.begin([(0, 40)], wait_s=0.0)
+    published = _serve(s, s.kick(), until_k=10)
+    assert published == [(k, k * DT) for k in range(11)] and s.recorded_ns is None
+    assert s.n_recorder_waits == 0
+    published = _serve(s, s.recorded(8 * DT))      # a recorder that joined reports sample 8
+    assert published == [(11, 11 * DT), (12, 12 * DT), (13, 13 * DT)]
+    assert s.state is State.WAIT_REC and s.k == 14
+    # recorder_lead 0: reports are ignored, the plant never waits for a recorder
+    off = _paced(wall, recorder_present=True, lead=0)
+    off.begin([(0, 40)], wait_s=0.0)
+    assert off.recorded(0) == [] and off.recorded_ns is None
+    published = _serve(off, off.kick())
+    assert len(published) == 40 and off.done and off.n_recorder_waits == 0
 
 
 def test_stop_finishes_once():

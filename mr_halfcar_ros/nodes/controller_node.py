@@ -209,13 +209,15 @@ class ControllerNode(ManagedController, LifecycleNode):
         """The command publishers, input subscriptions and timers (made on `configure`; message
         callbacks through the lifecycle's fault guard)."""
         g = self.guard
-        self.pub_cmd = publisher(self, "current_cmd",
+        # lockstep (sim time): deep queues; the command writer keeps 1000 (2000 samples) for a
+        # recorder in another process, which the plant keeps within its recorder_lead
+        depth = 1000 if self.use_sim else 0
+        self.pub_cmd = publisher(self, "current_cmd", min_depth=depth,
                                  event_callbacks=self.qos_watch.publisher(ros_name("current_cmd")))
         self.pub_ack = publisher(self, "segment_ack")
         # runs while announcements are to be acknowledged (controller_segments.ack_pending
         # cancels it, an announcement resets it): no 100 Hz wake-up during a segment
         self._ack_timer = self.create_timer(0.01, g("ack", self._ack_pending), clock=self.wall)
-        depth = 1000 if self.use_sim else 0
         self.stream_in = None if self.ideal else attach_streams(self, self.sensor_rel, depth)
         if self.ideal:
             self.inputs = [subscription(self, "truth",

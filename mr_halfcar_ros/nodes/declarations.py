@@ -12,6 +12,7 @@ from mr_halfcar_ros.control import registry
 from mr_halfcar_ros.control.interface import LawParam
 from mr_halfcar_ros.nodes import health
 from mr_halfcar_ros.nodes.parameters import Param, names, positive_floats
+from mr_halfcar_ros.nodes.recorder_progress import REPORT_EVERY
 from mr_halfcar_ros.nodes.road_params import ROAD_TABLE
 from mr_halfcar_ros.params import (
     ControllerParams,
@@ -26,6 +27,15 @@ PAPER_SWEEP = [round(1.0 + 0.1 * j, 10) for j in range(91)]
 BACKENDS = ("auto", "numba", "numpy")
 MODEL_FILE = Param("model_file", "", "YAML overriding msg_configs/model.yaml ('' = the paper's "
                    "model)", read_only=True)
+
+
+def _recorder_lead_problem(value: int) -> str | None:
+    # below two reports' worth of samples the plant could wait for a report that its own
+    # wait holds back (a report comes every REPORT_EVERY per-sample messages, two a sample)
+    if 0 < value < REPORT_EVERY:
+        return (f"recorder_lead = {value}: 0 (off) or at least {REPORT_EVERY} samples (a "
+                f"recorder reports every {REPORT_EVERY} messages)")
+    return None
 
 
 @cache
@@ -63,6 +73,13 @@ def plant_table() -> tuple[Param, ...]:
         Param("sensor_qos", "auto", "sensor topic reliability offered: 'auto' (reliable: matches "
               "every subscriber), 'contract' (best effort), 'reliable' or 'best_effort'",
               choices=("auto", "contract", "reliable", "best_effort"), read_only=True),
+        Param("recorder_lead", 500, "lockstep: publish no control instant more than this many "
+              "samples past what a recorder reports taken on /halfcar/recorder_progress (its "
+              "writers keep 1000 for a lagging reader); 0: do not wait for a recorder",
+              lo=0, hi=900, check=_recorder_lead_problem, read_only=True),
+        Param("recorder_timeout", 10.0, "lockstep: wall-clock time without a recorder's report "
+              "while waiting for it before the plant runs on without pacing, s", lo=0.001,
+              hi=600.0),
         Param("max_catchup", 10, "realtime: most plant steps per timer tick when late (a tick "
               "up to this many periods late catches up; later, the plant slips whole control "
               "periods)", lo=1, hi=100),
@@ -176,7 +193,8 @@ RECORDER_TABLE = (
           "history; beyond it losses are counted)", choices=("best_effort", "reliable"),
           read_only=True),
     Param("record_clock", False, "also record /clock", read_only=True),
-    Param("topics", [""], "contract topic keys to record ([''] = all but clock)", read_only=True),
+    Param("topics", [""], "contract topic keys to record ([''] = all but clock and the "
+          "recorder's own progress report)", read_only=True),
 )
 
 

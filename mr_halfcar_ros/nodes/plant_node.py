@@ -16,7 +16,12 @@ Modes (`mode`, read-only; the scheduling itself is `nodes.scheduler`, this node 
   (`sensor_qos: auto`, nodes/qos.py): a reliable writer matches every reader. No answer
   within `command_timeout` (wall clock): a warning and the `fallback` (hold the
   last command or apply `failsafe_current`), then the plant runs on without waiting (one step per
-  executor turn) until a command arrives again: never a hang.
+  executor turn) until a command arrives again: never a hang. A recorder (another process)
+  that falls behind holds the plant back: no control instant more than `recorder_lead`
+  samples past what the recorder reports taken on /halfcar/recorder_progress, so the
+  writers' 1000-sample history always holds what it has not taken; no report within
+  `recorder_timeout` (wall clock): a warning, and the plant runs on without pacing until
+  the recorder reports again.
 - `realtime`: a 1 kHz wall-clock timer; the latest command is applied at the next tick (ZOH).
   Late ticks catch up (at most `max_catchup` steps per tick), otherwise the plant slips whole
   control periods (missed periods). Segments are announced one plant period before their first
@@ -60,14 +65,8 @@ from mr_halfcar_ros.nodes.guard import InvalidInput, InvalidMessage, finite
 from mr_halfcar_ros.nodes.plant_status import plant_status
 from mr_halfcar_ros.nodes.program import Segment, make_program, realtime_backend_refusal
 from mr_halfcar_ros.nodes.readers import MatchedReaders
-from mr_halfcar_ros.nodes.scheduler import (
-    Action,
-    Currents,
-    Do,
-    LockstepScheduler,
-    RealtimeScheduler,
-    State,
-)
+from mr_halfcar_ros.nodes.realtime_scheduler import RealtimeScheduler
+from mr_halfcar_ros.nodes.scheduler import Action, Currents, Do, LockstepScheduler, State
 from mr_halfcar_ros.nodes.stream_output import StreamOutput, sync_ones
 from mr_halfcar_ros.offline.evaluation import SIGNALS
 from mr_halfcar_ros.params import load_model_params
@@ -120,7 +119,11 @@ class PlantNode(Node):
         timeout_ns = int(float(p["command_timeout"]) * 1e9)
         kw = dict(command_timeout_ns=timeout_ns, fallback=p["fallback"], wall=wall_ns,
                   controller_present=lambda: self.sub_cmd.get_publisher_count() > 0)
-        self.sched = (LockstepScheduler(self.dt_ns, self.ce, **kw) if self.lockstep else
+        self.sched = (LockstepScheduler(
+            self.dt_ns, self.ce, recorder_lead_ns=int(p["recorder_lead"]) * self.dt_ns,
+            recorder_timeout_ns=int(float(p["recorder_timeout"]) * 1e9),
+            recorder_present=lambda: self.sub_progress.get_publisher_count() > 0, **kw)
+                      if self.lockstep else
                       RealtimeScheduler(self.dt_ns, self.ce, max_catchup=p["max_catchup"],
                                         lead_periods=10, **kw))
         self._handlers = {Do.STEP: self._step, Do.PUBLISH: self._publish_sample,
@@ -198,6 +201,9 @@ class PlantNode(Node):
         self.sub_cmd = subscription(self, "current_cmd", self.invalid_input.wrap("current_cmd",
                                                                                   self._on_cmd))
         subscription(self, "segment_ack", self.invalid_input.wrap("segment_ack", self._on_ack))
+        self.progress_codec = codec("recorder_progress")
+        self.sub_progress = (subscription(self, "recorder_progress", self._on_progress)
+                             if self.lockstep else None)
 
     # ------------------------------------------------------------------ state, for callers
     @property
@@ -303,6 +309,21 @@ class PlantNode(Node):
             self.invalid_input.count("segment_ack", exc)
             return
         self._do(self.sched.ack(stamp, int(values[0])))
+
+    def _on_progress(self, data: bytes) -> None:
+        try:
+            stamp, values = self.progress_codec.decode(data)
+            finite(values, "recorder_progress")
+            if len(values) != 1:
+                raise InvalidMessage(f"recorder_progress: {len(values)} values, expected 1")
+            sched = self.sched
+            if stamp > sched.seg_start_ns + sched.k * self.dt_ns:    # not published yet
+                raise InvalidMessage(f"recorder_progress: stamp {stamp} ns is past the "
+                                     f"samples published")
+        except Exception as exc:          # a foreign publisher's junk: ignored, counted
+            self.invalid_input.count("recorder_progress", exc)
+            return
+        self._do(self.sched.recorded(stamp))
 
     def _on_cmd(self, data: bytes) -> None:
         try:

@@ -1,9 +1,9 @@
 """The plant node's parameters (nodes/plant_node.py): the check of a set-parameters request
 (rclpy's on-set callback: ranges from the declaration table, 0 < eval_window <= dwell, the road
 parameters against the wheelbase and the dwell; invalid -> rejected with the reason), its
-application (post-set callback: the scheduler's command_timeout, fallback and max_catchup), and
-the excitation program the parameters describe. Functions of the node, as
-nodes/controller_params.py does for the controller."""
+application (post-set callback: the scheduler's command_timeout, recorder_timeout, fallback
+and max_catchup), and the excitation program the parameters describe. Functions of the node,
+as nodes/controller_params.py does for the controller."""
 from __future__ import annotations
 
 from typing import Any
@@ -32,6 +32,8 @@ def apply(node: Any, params) -> None:
     for p in params:
         if p.name == "command_timeout":
             node.sched.command_timeout_ns = int(float(p.value) * 1e9)
+        elif p.name == "recorder_timeout" and node.lockstep:
+            node.sched.recorder_timeout_ns = int(float(p.value) * 1e9)
         elif p.name == "fallback":
             node.sched.fallback = p.value
         elif p.name == "max_catchup" and not node.lockstep:

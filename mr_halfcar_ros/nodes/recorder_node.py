@@ -5,10 +5,10 @@ writer): every chunk carries the CRC of its records, which the analysis checks, 
 Schema/Channel records precede the first chunk.
 
 - Topics: every contract topic except /clock (`record_clock: true` adds it; the header stamps
-  already carry the sample time). /halfcar/run_params (latched std_msgs/String, both nodes' full
-  parameter sets in --params-file YAML, republished on every change) is recorded like the others,
-  and the latest set per node goes into the bag's metadata as custom data
-  `mr_halfcar.run_params` when the bag is closed.
+  already carry the sample time) and the recorder's own progress report. /halfcar/run_params
+  (latched std_msgs/String, both nodes' full parameter sets in --params-file YAML, republished
+  on every change) is recorded like the others, and the latest set per node goes into the
+  bag's metadata as custom data `mr_halfcar.run_params` when the bag is closed.
 - Bag timestamps (`stamp`): 'header' (default): a message's header stamp (Clock: its time), i.e.
   the sample time, so a lockstep bag is on sim time and deterministic; headerless messages
   (run_params) get the latest header stamp written so far. 'receive': the recorder's clock at
@@ -17,7 +17,10 @@ Schema/Channel records precede the first chunk.
   `sensor_qos: best_effort` (default) matches both a realtime (best-effort) and a lockstep
   (reliable) plant; 'reliable' makes the recording lossless against a lockstep plant as long
   as the recorder stays within the plant writers' 1000-sample history (a recorder process
-  starved of CPU for longer loses the oldest, counted below; docs/ros_graph.md, QoS).
+  starved of CPU for longer loses the oldest, counted below; docs/ros_graph.md, QoS). A
+  lockstep plant keeps it within that history: it paces itself on the recorder's report on
+  /halfcar/recorder_progress (nodes/recorder_progress.py: the first per-sample message taken,
+  then every 100), `recorder_lead` samples at most ahead of it.
 - Refuses to write into an existing path. Closes the bag (metadata.yaml, MCAP summary) on
   Ctrl-C / SIGTERM and at normal shutdown.
 - Crash safety: each MCAP chunk (1 MiB) is handed to the OS as soon as it is complete (no
@@ -48,11 +51,12 @@ from rclpy.serialization import deserialize_message
 from mr_halfcar_ros.contract import SENSOR_TOPICS, QosSpec, load_contract
 from mr_halfcar_ros.nodes import declarations, parameters, process
 from mr_halfcar_ros.nodes.bagmeta import name_distribution
-from mr_halfcar_ros.nodes.codec import has_leading_stamp, stamp_from_cdr
+from mr_halfcar_ros.nodes.codec import codec, has_leading_stamp, stamp_from_cdr
 from mr_halfcar_ros.nodes.diagnostics import diagnostic_array
 from mr_halfcar_ros.nodes.endpoints import msg_class, publisher, subscription
 from mr_halfcar_ros.nodes.guard import InvalidInput
 from mr_halfcar_ros.nodes.loss import LossAccount
+from mr_halfcar_ros.nodes.recorder_progress import ProgressReport
 
 NODE_NAME = "recorder"
 
@@ -107,7 +111,8 @@ class RecorderNode(Node):
         storage, stamp, sensor_qos = g("storage"), g("stamp"), g("sensor_qos")
         keys = [k for k in g("topics") if k]
         if not keys:
-            keys = [k for k in contract.topics if k != "clock" or g("record_clock")]
+            keys = [k for k, t in contract.topics.items() if t.publisher != "recorder"
+                    and (k != "clock" or g("record_clock"))]
         elif g("record_clock") and "clock" not in keys:
             keys.append("clock")
         unknown = [k for k in keys if k not in contract.topics]
@@ -149,6 +154,10 @@ class RecorderNode(Node):
         self.create_timer(1.0, self.publish_diagnostics)
         # a message without a readable stamp (short, not CDR) is dropped and counted per topic
         self.invalid_input = InvalidInput(self.get_logger().warning)
+        self.progress = ProgressReport(keys, self._report_progress,
+                                       lambda: sum(self.counts.values()))
+        self.pub_progress = publisher(self, "recorder_progress") if self.progress.keys else None
+        self.progress_codec = codec("recorder_progress")
         for key in keys:
             t = contract[key]
             rel = "reliable" if (key in SENSOR_TOPICS and sensor_qos == "reliable") else None
@@ -170,6 +179,7 @@ class RecorderNode(Node):
         header = self.header_stamps
         is_params = key == "run_params"
         is_diag = key == "diagnostics"
+        progress = self.progress.taken if key in self.progress.keys else None
         seen: set[bytes] = set()
 
         def cb(data: bytes) -> None:
@@ -199,13 +209,18 @@ class RecorderNode(Node):
                     self._write_failed(exc)
                     return
                 counts[key] += 1
-                if is_params:
+                if progress is not None:
+                    progress(key, t if header else stamp_from_cdr(data))
+                elif is_params:
                     self._remember_params(data)
                 elif is_diag:
                     self._count_reported(data)
             except Exception as exc:             # anything a foreign publisher can provoke
                 self.invalid_input.count(key, exc)
         return cb
+
+    def _report_progress(self, stamp: int, written: int) -> None:
+        self.pub_progress.publish(self.progress_codec.encode(stamp, [float(written)]))
 
     def _count_reported(self, data: bytes) -> None:
         try:

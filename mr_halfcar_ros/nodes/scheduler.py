@@ -14,18 +14,14 @@ describes the modes; test/test_scheduler.py drives them without DDS).
   publishes sample k and waits for the command stamped with sample k (WAIT_CMD) before advancing
   past it. Without an answer within `command_timeout_ns` (wall clock) it warns, applies the
   fallback and runs on without waiting, one step per `kick`, until commands arrive again.
-- `RealtimeScheduler` (the wall clock): each `tick` publishes and advances every sample that is
-  due, at most `max_catchup` per tick; what is still behind then is slipped in whole control
-  periods (counted as missed periods), so that stamps stay on the control grid. A period
-  applies the latest command (COMMAND) only when a new one has come, or at a segment's first
-  period; the others HOLD what the plant has. No command for `command_timeout_ns` -> warning
-  and fallback until commands resume. With `lead_periods` (the
-  plant node: 10) each segment is announced that many control periods before its first sample,
-  which waits for the controller's acknowledgement (WAIT_ACK), so the controller always has the
-  announcement, and resets, before the segment's first sample (issue 14): an acknowledgement
-  later than the lead holds the start back by whole control periods (`n_late_starts`; the
-  segment then starts after its announced stamp), none within `command_timeout_ns` starts it
-  anyway with a warning.
+  With `recorder_lead_ns` > 0 it also paces itself on a recorder (another process may lag
+  behind the plant's writers' history and lose samples): once a recorder is present at the
+  program's start or has reported (`recorded`: every message of the samples up to a stamp is
+  taken), a control instant more than `recorder_lead_ns` past the last report waits
+  (WAIT_REC) for the next one; none within `recorder_timeout_ns` -> a warning, and it runs on
+  without pacing until a recorder reports again.
+- `RealtimeScheduler` (the wall clock, nodes/realtime_scheduler.py): each `tick` publishes and
+  advances every sample that is due.
 """
 from __future__ import annotations
 
@@ -40,6 +36,7 @@ class State(Enum):
     DISCOVERY = "discovery"        # waiting (bounded) for a controller to match
     WAIT_ACK = "wait_ack"          # lockstep: the segment is announced, its acknowledgement due
     WAIT_CMD = "wait_cmd"          # lockstep: a control instant's sample is out, its command due
+    WAIT_REC = "wait_recorder"     # lockstep: a recorder is too far behind, its report is due
     RUN = "run"
     DONE = "done"
 
@@ -79,15 +76,15 @@ class Action(NamedTuple):
     text: str = ""
 
 
-def _info(text: str) -> Action:
+def info(text: str) -> Action:
     return Action(Do.INFO, text=text)
 
 
-def _warn(text: str) -> Action:
+def warn(text: str) -> Action:
     return Action(Do.WARN, text=text)
 
 
-class _Scheduler:
+class BaseScheduler:
     """The program's time line and discovery, shared by both modes."""
 
     def __init__(self, dt_ns: int, control_every: int, *, command_timeout_ns: int,
@@ -131,14 +128,14 @@ class _Scheduler:
         self._deadline = self.wall() + int(self._wait_s * 1e9)
         self.state = State.DISCOVERY
         if self._wait_s > 0 and not self.controller_present():
-            return [_info(f"waiting up to {self._wait_s:.1f} s for a controller")]
+            return [info(f"waiting up to {self._wait_s:.1f} s for a controller")]
         return []
 
     def stop(self) -> list[Action]:
         """End the program now (e.g. on Ctrl-C): no further samples."""
         if self.state is State.DONE:
             return []
-        out = [_info(f"stopped after {self.k_global} steps")]
+        out = [info(f"stopped after {self.k_global} steps")]
         self._finish(out)
         return out
 
@@ -147,7 +144,7 @@ class _Scheduler:
             return True
         if self.wall() >= self._deadline:
             if self._wait_s > 0:
-                out.append(_warn("no controller found; starting anyway"))
+                out.append(warn("no controller found; starting anyway"))
             return True
         return False
 
@@ -199,24 +196,57 @@ class _Scheduler:
         out.append(Action(Do.FINISH))
 
 
-class LockstepScheduler(_Scheduler):
-    """The plant as the clock: every control instant waits for its command."""
+class LockstepScheduler(BaseScheduler):
+    """The plant as the clock: every control instant waits for its command (and, paced on a
+    recorder, for the recorder to be within `recorder_lead_ns` of it)."""
 
-    def __init__(self, *args, **kw) -> None:
+    def __init__(self, *args, recorder_lead_ns: int = 0, recorder_timeout_ns: int = 10**10,
+                 recorder_present: Callable[[], bool] = lambda: False, **kw) -> None:
         super().__init__(*args, **kw)
         self.degraded = False            # the controller timed out: not waiting for it
         self.wait_stamp = -1             # the stamp whose command is awaited
         self.wait_since = 0              # wall time the wait began
         self.n_late = 0                  # commands that came for no awaited stamp
+        self.recorder_lead_ns = int(recorder_lead_ns)      # 0: never wait for a recorder
+        self.recorder_timeout_ns = int(recorder_timeout_ns)
+        self.recorder_present = recorder_present
+        self.recorded_ns: int | None = None    # the recorder has every sample up to this stamp
+        self.n_recorder_waits = 0        # control instants that waited for a recorder
+        self.n_recorder_timeouts = 0
+        self._recorder_lost = False      # it timed out: the next report says it is back
 
     def begin(self, segments: Sequence[tuple[int, int]], *, wait_s: float,
               t0_ns: int = 0) -> list[Action]:
         self.degraded = False
+        self.recorded_ns, self._recorder_lost = None, False
         return super().begin(segments, wait_s=wait_s, t0_ns=t0_ns) + [Action(Do.KICK)]
 
     def _segment_started(self) -> None:
         self.state = State.WAIT_ACK
         self.wait_since = self.wall()
+        if self.seg_pos == 0 and self.recorder_lead_ns > 0 and self.recorder_present():
+            # a recorder that has taken nothing yet: the program may run `recorder_lead_ns`
+            # ahead of its start before the first report is due
+            self.recorded_ns = self.seg_start_ns - self.dt_ns
+
+    def recorded(self, stamp: int) -> list[Action]:
+        """A recorder reports that it has taken every message of the samples up to `stamp`."""
+        out: list[Action] = []
+        if self.recorder_lead_ns <= 0:
+            return out
+        rec = int(stamp) if self.recorded_ns is None else max(self.recorded_ns, int(stamp))
+        self.recorded_ns = rec
+        if self._recorder_lost:
+            self._recorder_lost = False
+            out.append(info("the recorder reports again; pacing the program on it"))
+        if self.state is State.WAIT_REC and not self._recorder_behind(rec):
+            self.state = State.RUN
+            self._run(out)
+        return out
+
+    def _recorder_behind(self, recorded: int) -> bool:
+        """Sample k is more than the lead past `recorded`, what the recorder has taken."""
+        return self.seg_start_ns + self.k * self.dt_ns - recorded > self.recorder_lead_ns
 
     def kick(self) -> list[Action]:
         out: list[Action] = []
@@ -242,25 +272,34 @@ class LockstepScheduler(_Scheduler):
             self.n_late += 1
             if self.degraded:
                 self.degraded = False
-                out.append(_info("commands are arriving again; waiting for each one"))
+                out.append(info("commands are arriving again; waiting for each one"))
         return out
 
     def poll(self) -> list[Action]:
-        """The watchdog: discovery, and the timeouts of the acknowledgement and command waits."""
+        """The watchdog: discovery, and the timeouts of the acknowledgement, recorder and
+        command waits."""
         out: list[Action] = []
         waited = self.wall() - self.wait_since
         timeout_s = self.command_timeout_ns * 1e-9
         if self.state is State.DISCOVERY:
             self._run(out)
         elif self.state is State.WAIT_ACK and waited > self.command_timeout_ns:
-            out.append(_warn(f"no segment acknowledgement from the controller within "
+            out.append(warn(f"no segment acknowledgement from the controller within "
                              f"{timeout_s:g} s; starting segment {self.index} anyway (the "
                              f"controller may not have reset)"))
             self.state = State.RUN
             self._run(out)
+        elif self.state is State.WAIT_REC and waited > self.recorder_timeout_ns:
+            self.n_recorder_timeouts += 1
+            out.append(warn(f"no report from the recorder within "
+                             f"{self.recorder_timeout_ns * 1e-9:g} s; running on without "
+                             f"waiting for it (it may lose samples) until it reports again"))
+            self.recorded_ns, self._recorder_lost = None, True
+            self.state = State.RUN
+            self._run(out)
         elif self.state is State.WAIT_CMD and waited > self.command_timeout_ns:
             self.n_timeouts += 1
-            out.append(_warn(f"no command for t = {self.wait_stamp * 1e-9:.3f} s within "
+            out.append(warn(f"no command for t = {self.wait_stamp * 1e-9:.3f} s within "
                              f"{timeout_s:g} s: fallback '{self.fallback}', running on without "
                              f"waiting until commands arrive again"))
             self.degraded = True
@@ -270,7 +309,7 @@ class LockstepScheduler(_Scheduler):
         return out
 
     def _run(self, out: list[Action]) -> None:
-        """Publish and advance until the next wait (command or acknowledgement)."""
+        """Publish and advance until the next wait (command, acknowledgement or recorder)."""
         if self.state is State.DISCOVERY:
             if self._discovery_over(out):        # else the watchdog polls again
                 self._start_segment(out)
@@ -280,6 +319,12 @@ class LockstepScheduler(_Scheduler):
                 self._end_segment(out)
                 return
             if self.k % self.ce == 0:
+                rec = self.recorded_ns
+                if rec is not None and self._recorder_behind(rec):
+                    self.state = State.WAIT_REC
+                    self.wait_since = self.wall()
+                    self.n_recorder_waits += 1
+                    return
                 if not self.degraded:
                     self.wait_stamp = self._sample(out)
                     self.state = State.WAIT_CMD
@@ -291,112 +336,3 @@ class LockstepScheduler(_Scheduler):
             if self.degraded:                    # one step per executor turn: others keep up
                 out.append(Action(Do.KICK))
                 return
-
-
-class RealtimeScheduler(_Scheduler):
-    """The wall clock: a timer ticks once a plant period; late ticks catch up or slip."""
-
-    def __init__(self, *args, max_catchup: int = 10, lead_periods: int = 0, **kw) -> None:
-        super().__init__(*args, **kw)
-        self.max_catchup = int(max_catchup)
-        self.lead_periods = int(lead_periods)
-        self.announced_ns = 0
-        self.acked = False
-        self.wait_since = 0
-        self.n_late_starts = 0                   # segments whose acknowledgement came late
-        self.fallback_active = False
-        self.last_cmd_wall: int | None = None
-        self.n_missed = 0                        # slipped plant periods
-        self.new_command = True                  # the next period applies the latest command
-
-    def _lead_ns(self) -> int:
-        return self.lead_periods * self.ce * self.dt_ns
-
-    def _segment_started(self) -> None:
-        self.new_command = True                  # the reset plant gets the held command
-        if self.lead_periods <= 0:
-            self.state = State.RUN
-            return
-        self.state = State.WAIT_ACK
-        self.announced_ns = self.seg_start_ns
-        self.acked = False
-        self.wait_since = self.wall()
-
-    def ack(self, stamp: int, index: int) -> list[Action]:
-        """The controller acknowledged the announcement of segment `index` starting at `stamp`."""
-        if self.state is State.WAIT_ACK and stamp == self.announced_ns and index == self.index:
-            self.acked = True
-        return []
-
-    def _wait_ack(self, now_ns: int, out: list[Action]) -> bool:
-        """WAIT_ACK at a tick: True when the segment may start."""
-        if not self.acked and self.wall() - self.wait_since > self.command_timeout_ns:
-            out.append(_warn(f"no segment acknowledgement from the controller within "
-                             f"{self.command_timeout_ns * 1e-9:g} s; starting segment "
-                             f"{self.index} anyway (the controller may not have reset)"))
-            self.acked = True
-        if not self.acked:
-            if now_ns >= self.seg_start_ns:     # due, not acknowledged: one control period later
-                if self.seg_start_ns == self.announced_ns:
-                    self.n_late_starts += 1
-                shift = -(-(now_ns - self.seg_start_ns + 1) // (self.ce * self.dt_ns))
-                self.t0_ns += shift * self.ce * self.dt_ns
-                self.seg_start_ns += shift * self.ce * self.dt_ns
-            return False
-        self.state = State.RUN
-        return True
-
-    def tick(self, now_ns: int) -> list[Action]:
-        """The timer fired at `now_ns` (the node clock of the stamps)."""
-        out: list[Action] = []
-        if self.state is State.DISCOVERY:
-            if self._discovery_over(out):
-                self.t0_ns = int(now_ns)         # announced one period before its first sample
-                self._start_segment(out)
-            return out
-        if self.state is State.WAIT_ACK and not self._wait_ack(now_ns, out):
-            return out
-        if self.state is not State.RUN:
-            return out
-        due = (now_ns - self.t0_ns) // self.dt_ns        # the latest sample that is due
-        steps = 0
-        while self.k_global <= due and steps < self.max_catchup and self.state is State.RUN:
-            if self.fallback_active:
-                currents = Currents.FALLBACK
-            elif self.new_command:               # commands come every control period: the
-                currents = Currents.COMMAND      # periods between them hold what the plant has
-                self.new_command = False
-            else:
-                currents = Currents.HOLD
-            self._step(out, currents)
-            steps += 1
-            if self.k >= self.n_samples:
-                self._end_segment(out)
-        behind = due - self.k_global + 1
-        if behind > 0 and self.state is State.RUN:
-            slip = -(-behind // self.ce) * self.ce       # whole control periods
-            self.t0_ns += slip * self.dt_ns
-            self.seg_start_ns += slip * self.dt_ns
-            self.n_missed += slip
-        return out
-
-    def command(self) -> list[Action]:
-        """A (valid) current command arrived; it is applied from the next sample on."""
-        self.last_cmd_wall = self.wall()
-        self.new_command = True
-        if self.fallback_active:
-            self.fallback_active = False
-            return [_info("commands resumed")]
-        return []
-
-    def poll(self) -> list[Action]:
-        """The watchdog: no command for `command_timeout_ns` -> the fallback."""
-        if self.state is not State.RUN or self.fallback_active:
-            return []
-        last = self.last_cmd_wall if self.last_cmd_wall is not None else self.running_wall
-        if last is None or self.wall() - last <= self.command_timeout_ns:
-            return []
-        self.fallback_active = True
-        self.n_timeouts += 1
-        return [_warn(f"no command for {self.command_timeout_ns * 1e-9:g} s: fallback "
-                      f"'{self.fallback}'"), Action(Do.FALLBACK)]

@@ -1,0 +1,42 @@
+"""The recorder's progress report on /halfcar/recorder_progress, on which a lockstep plant paces
+itself (its `recorder_lead`; nodes/scheduler.py, WAIT_REC).
+
+A recorder in its own process can fall behind a lockstep plant, which runs as fast as its
+controller answers; a reliable writer keeps only the last 1000 samples of each topic for a
+reader that has not acknowledged them, so a recorder starved of CPU for longer loses the
+oldest. The report says "every message of the per-sample topics up to the sample at this stamp
+is taken": the plant then publishes no control instant more than `recorder_lead` samples past
+it. The per-sample topics are the two the plant publishes once a sample in lockstep, whatever
+the sensor streams' rates and losses: `sensor_sync` (after the sample's sensor messages) and
+the ground truth. Taken in order (each topic's messages arrive in order, and the
+EventsExecutor serves events first come, first served), the older of their latest stamps is
+the sample the recorder has all of, sensor messages included.
+"""
+from __future__ import annotations
+
+from collections.abc import Callable, Iterable
+
+PACED = ("sensor_sync", "truth")     # the per-sample topics a report is about, when recorded
+REPORT_EVERY = 100                   # per-sample messages taken between two reports
+
+
+class ProgressReport:
+    """Counts the per-sample messages taken and calls `publish(stamp, written)` for the first
+    one and then every REPORT_EVERY: `stamp` the older of the latest stamps taken on the paced
+    topics that have had a message, `written()` the bag's messages so far."""
+
+    def __init__(self, keys: Iterable[str], publish: Callable[[int, int], None],
+                 written: Callable[[], int]) -> None:
+        self.latest: dict[str, int] = {}
+        self.keys = tuple(k for k in PACED if k in set(keys))
+        self.publish, self.written = publish, written
+        self.since = REPORT_EVERY              # the first message is reported at once
+        self.reports = 0
+
+    def taken(self, key: str, stamp: int) -> None:
+        self.latest[key] = stamp
+        self.since += 1
+        if self.since >= REPORT_EVERY:
+            self.since = 0
+            self.reports += 1
+            self.publish(min(self.latest.values()), self.written())
