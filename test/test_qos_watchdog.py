@@ -132,6 +132,20 @@ def test_watchdog_state_machine():
     assert w3.paused(1500) and not w3.blind and not w3.paused(1000)
     w3.sample(20, 1600)
     assert w3.check(1600, 20) == (None, None) and not w3.paused(1600)
+    # the same stillness with the plant's publishers gone: the no /clock fault; and once in
+    # it, samples that stop do not end it, only the clock moving again does
+    for wall in range(1700, 2800, 100):
+        w3.check(wall, 20, sources=wall < 2000)
+    assert w3.reason == NO_CLOCK and not w3.paused(2800)
+    w4 = SensorWatchdog(50, 1000, use_sim_time=True)
+    w4.sample(0, 0)
+    for wall in range(100, 1300, 100):
+        w4.sample(0, wall)                               # samples on a still clock
+        w4.check(wall, 10)
+    assert w4.reason == NO_CLOCK
+    for wall in range(1300, 3000, 100):                  # then the samples stop too
+        assert w4.check(wall, 10) == (None, None) and w4.reason == NO_CLOCK
+    assert w4.check(3000, 20) == (None, NO_CLOCK)        # the clock moves: it sees again
     # a check that came late (the process stalled) is not the clock standing still
     w2 = SensorWatchdog(50, 1000, use_sim_time=True)
     w2.sample(0, 0)

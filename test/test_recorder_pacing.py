@@ -46,6 +46,9 @@ def test_progress_report_is_the_older_paced_stamp_first_at_once_then_every_100()
     for k in range(250):
         r1.taken("truth", k * DT)
     assert one == [0, 100 * DT, 200 * DT]
+    r1.flush()                          # the 49 messages after the last report, at once
+    r1.flush()                          # and nothing more: nothing new was taken
+    assert one == [0, 100 * DT, 200 * DT, 249 * DT] and r1.reports == 4
     assert ProgressReport(["current_cmd", "segment"], print, lambda: 0).keys == ()
 
 

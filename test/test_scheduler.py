@@ -146,9 +146,10 @@ REC_TIMEOUT = 4 * TIMEOUT
 
 
 def _paced(wall, recorder_present, lead=REC_LEAD):
+    """`recorder_present`: a bool, or a list (a recorder while it is not empty)."""
     return LockstepScheduler(DT, CE, command_timeout_ns=TIMEOUT, wall=wall,
                              recorder_lead_ns=lead, recorder_timeout_ns=REC_TIMEOUT,
-                             recorder_present=lambda: recorder_present)
+                             recorder_present=lambda: bool(recorder_present))
 
 
 def _serve(s, out, until_k=None):
@@ -214,6 +215,34 @@ def test_lockstep_runs_on_after_the_recorder_timeout_until_it_reports_again():
     published = _serve(s, s.command(s.wait_stamp))
     assert published == [(11, 11 * DT)]          # 10 is the instant just answered; 12 > 6 + 4
     assert s.state is State.WAIT_REC and s.k == 12
+
+
+def test_lockstep_program_ends_once_the_recorder_has_its_last_sample_or_has_gone():
+    wall = Wall()
+    present = [True]
+    s = _paced(wall, present)
+    s.begin([(0, 6)], wait_s=0.0)
+    _serve(s, s.kick())
+    assert _serve(s, s.recorded(3 * DT)) == [(4, 4 * DT), (5, 5 * DT)]
+    # all six samples are out; the end waits for the report of the last one (stamp 5 dt)
+    assert s.state is State.WAIT_REC and not s.done and s.n_recorder_waits == 2
+    # the timeout counts from the last report that moved: a slow recorder keeps it waiting
+    wall.now += REC_TIMEOUT - 1
+    assert s.recorded(4 * DT) == [] and s.state is State.WAIT_REC
+    wall.now += REC_TIMEOUT - 1
+    assert s.poll() == [] and s.state is State.WAIT_REC
+    assert _kinds(s.recorded(5 * DT)) == [Do.FINISH] and s.done
+    assert s.n_recorder_timeouts == 0
+    # a recorder that goes away while the end waits for it: the program ends at the next poll
+    s2 = _paced(wall, present)
+    s2.begin([(0, 2)], wait_s=0.0)
+    _serve(s2, s2.kick())
+    assert s2.state is State.WAIT_REC and s2.k_global == 2
+    assert s2.poll() == []
+    present.clear()
+    out = s2.poll()
+    assert _kinds(out) == [Do.WARN, Do.FINISH] and "the recorder has gone" in out[0].text
+    assert s2.done and s2.n_recorder_timeouts == 1
 
 
 def test_lockstep_without_a_recorder_runs_free_and_paces_from_a_late_ones_first_report():

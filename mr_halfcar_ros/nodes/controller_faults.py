@@ -12,8 +12,11 @@ from typing import Any
 
 
 def sensor_watchdog(node: Any) -> None:
-    became, ended = node.watch.check(time.monotonic_ns(), node.now_ns()
-                                     if node.use_sim else None)
+    if node.use_sim:
+        became, ended = node.watch.check(time.monotonic_ns(), node.now_ns(),
+                                         sources=_sources_present(node))
+    else:
+        became, ended = node.watch.check(time.monotonic_ns())
     if ended is not None:
         recover(node, 0)
     if became is not None:
@@ -35,6 +38,13 @@ def sensor_watchdog(node: Any) -> None:
     i = float(node.cp.failsafe_current)
     node.pub_cmd.publish(node.cmd_codec.encode(node.now_ns(), [i, i]))
     node.n_failsafe_cmds += 1
+
+
+def _sources_present(node: Any) -> bool:
+    """A publisher of the controller's inputs is still matched: the plant is there (a paused
+    simulation, not a gone one)."""
+    subs = [*node.inputs, *(node.stream_in.endpoints if node.stream_in is not None else ())]
+    return any(s.get_publisher_count() > 0 for s in subs if hasattr(s, "get_publisher_count"))
 
 
 def timeout_text(node: Any) -> str:

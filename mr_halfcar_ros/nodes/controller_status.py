@@ -82,7 +82,9 @@ def controller_status(node, now: int) -> tuple[int, str, dict[str, Any]]:
     elif n.n_samples == 0:
         level, msg = 1, "no sensor data yet"
     elif n.watch.paused(now):
-        if n.seg_end is not None and n.last_stamp + n.dt_ns >= n.seg_end:
+        # the last announced segment is over and no next one is armed
+        if (n.seg_end is not None and n.last_stamp + n.dt_ns >= n.seg_end
+                and not n.seg_starts):
             level, msg = 0, "program ended: the simulation stands still"
         else:
             level, msg = max(level, 1), (

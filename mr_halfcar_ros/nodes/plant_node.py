@@ -19,9 +19,10 @@ Modes (`mode`, read-only; the scheduling itself is `nodes.scheduler`, this node 
   executor turn) until a command arrives again: never a hang. A recorder (another process)
   that falls behind holds the plant back: no control instant more than `recorder_lead`
   samples past what the recorder reports taken on /halfcar/recorder_progress, so the
-  writers' 1000-sample history always holds what it has not taken; no report within
-  `recorder_timeout` (wall clock): a warning, and the plant runs on without pacing until
-  the recorder reports again.
+  writers' 1000-sample history always holds what it has not taken, and the program ends once
+  the recorder has its last sample; no report that moves within `recorder_timeout` (wall
+  clock), or the recorder gone: a warning, and the plant runs on (or ends) without pacing
+  until a recorder reports again.
 - `realtime`: a 1 kHz wall-clock timer; the latest command is applied at the next tick (ZOH).
   Late ticks catch up (at most `max_catchup` steps per tick), otherwise the plant slips whole
   control periods (missed periods). Segments are announced one plant period before their first
@@ -66,6 +67,7 @@ from mr_halfcar_ros.nodes.plant_status import plant_status
 from mr_halfcar_ros.nodes.program import Segment, make_program, realtime_backend_refusal
 from mr_halfcar_ros.nodes.readers import MatchedReaders
 from mr_halfcar_ros.nodes.realtime_scheduler import RealtimeScheduler
+from mr_halfcar_ros.nodes.recorder_progress import decode_report
 from mr_halfcar_ros.nodes.scheduler import Action, Currents, Do, LockstepScheduler, State
 from mr_halfcar_ros.nodes.stream_output import StreamOutput, sync_ones
 from mr_halfcar_ros.offline.evaluation import SIGNALS
@@ -122,7 +124,7 @@ class PlantNode(Node):
         self.sched = (LockstepScheduler(
             self.dt_ns, self.ce, recorder_lead_ns=int(p["recorder_lead"]) * self.dt_ns,
             recorder_timeout_ns=int(float(p["recorder_timeout"]) * 1e9),
-            recorder_present=lambda: self.sub_progress.get_publisher_count() > 0, **kw)
+            recorder_present=self._recorder_present, **kw)
                       if self.lockstep else
                       RealtimeScheduler(self.dt_ns, self.ce, max_catchup=p["max_catchup"],
                                         lead_periods=10, **kw))
@@ -201,9 +203,14 @@ class PlantNode(Node):
         self.sub_cmd = subscription(self, "current_cmd", self.invalid_input.wrap("current_cmd",
                                                                                   self._on_cmd))
         subscription(self, "segment_ack", self.invalid_input.wrap("segment_ack", self._on_ack))
-        self.progress_codec = codec("recorder_progress")
         self.sub_progress = (subscription(self, "recorder_progress", self._on_progress)
                              if self.lockstep else None)
+
+    def _recorder_present(self) -> bool:
+        """A recorder's progress report is matched, and a reader of what it reports on."""
+        return self.sub_progress.get_publisher_count() > 0 and (
+            self.pub_truth.get_subscription_count() > 0
+            or (self.pub_sync is not None and self.pub_sync.get_subscription_count() > 0))
 
     # ------------------------------------------------------------------ state, for callers
     @property
@@ -311,15 +318,9 @@ class PlantNode(Node):
         self._do(self.sched.ack(stamp, int(values[0])))
 
     def _on_progress(self, data: bytes) -> None:
+        sched = self.sched
         try:
-            stamp, values = self.progress_codec.decode(data)
-            finite(values, "recorder_progress")
-            if len(values) != 1:
-                raise InvalidMessage(f"recorder_progress: {len(values)} values, expected 1")
-            sched = self.sched
-            if stamp > sched.seg_start_ns + sched.k * self.dt_ns:    # not published yet
-                raise InvalidMessage(f"recorder_progress: stamp {stamp} ns is past the "
-                                     f"samples published")
+            stamp = decode_report(data, sched.seg_start_ns + sched.k * self.dt_ns)
         except Exception as exc:          # a foreign publisher's junk: ignored, counted
             self.invalid_input.count("recorder_progress", exc)
             return

@@ -20,7 +20,8 @@ Schema/Channel records precede the first chunk.
   starved of CPU for longer loses the oldest, counted below; docs/ros_graph.md, QoS). A
   lockstep plant keeps it within that history: it paces itself on the recorder's report on
   /halfcar/recorder_progress (nodes/recorder_progress.py: the first per-sample message taken,
-  then every 100), `recorder_lead` samples at most ahead of it.
+  then every 100, and what is left unreported within 0.1 s), `recorder_lead` samples at most
+  ahead of it, and ends its program once the recorder has its last sample.
 - Refuses to write into an existing path. Closes the bag (metadata.yaml, MCAP summary) on
   Ctrl-C / SIGTERM and at normal shutdown.
 - Crash safety: each MCAP chunk (1 MiB) is handed to the OS as soon as it is complete (no
@@ -51,12 +52,12 @@ from rclpy.serialization import deserialize_message
 from mr_halfcar_ros.contract import SENSOR_TOPICS, QosSpec, load_contract
 from mr_halfcar_ros.nodes import declarations, parameters, process
 from mr_halfcar_ros.nodes.bagmeta import name_distribution
-from mr_halfcar_ros.nodes.codec import codec, has_leading_stamp, stamp_from_cdr
+from mr_halfcar_ros.nodes.codec import has_leading_stamp, stamp_from_cdr
 from mr_halfcar_ros.nodes.diagnostics import diagnostic_array
 from mr_halfcar_ros.nodes.endpoints import msg_class, publisher, subscription
 from mr_halfcar_ros.nodes.guard import InvalidInput
 from mr_halfcar_ros.nodes.loss import LossAccount
-from mr_halfcar_ros.nodes.recorder_progress import ProgressReport
+from mr_halfcar_ros.nodes.recorder_progress import ProgressReport, encode_report
 
 NODE_NAME = "recorder"
 
@@ -156,8 +157,6 @@ class RecorderNode(Node):
         self.invalid_input = InvalidInput(self.get_logger().warning)
         self.progress = ProgressReport(keys, self._report_progress,
                                        lambda: sum(self.counts.values()))
-        self.pub_progress = publisher(self, "recorder_progress") if self.progress.keys else None
-        self.progress_codec = codec("recorder_progress")
         for key in keys:
             t = contract[key]
             rel = "reliable" if (key in SENSOR_TOPICS and sensor_qos == "reliable") else None
@@ -168,6 +167,12 @@ class RecorderNode(Node):
             subscription(self, key, self._callback(key, conn, has_leading_stamp(t.type),
                                                    latched),
                          reliability=rel, min_depth=1000)
+        # after the subscriptions: a plant that sees the report sees readers there too; the
+        # last messages of a program (fewer than a report's worth) are reported within 0.1 s
+        self.pub_progress = None
+        if self.progress.keys:
+            self.pub_progress = publisher(self, "recorder_progress")
+            self.create_timer(0.1, self.progress.flush)
         self.get_logger().info(f"recording {len(keys)} topics to {self.path} ({storage})")
 
     def _callback(self, key: str, conn, leading_stamp: bool, latched: bool):
@@ -220,7 +225,7 @@ class RecorderNode(Node):
         return cb
 
     def _report_progress(self, stamp: int, written: int) -> None:
-        self.pub_progress.publish(self.progress_codec.encode(stamp, [float(written)]))
+        self.pub_progress.publish(encode_report(stamp, written))
 
     def _count_reported(self, data: bytes) -> None:
         try:

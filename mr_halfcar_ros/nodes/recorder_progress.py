@@ -10,11 +10,16 @@ it. The per-sample topics are the two the plant publishes once a sample in locks
 the sensor streams' rates and losses: `sensor_sync` (after the sample's sensor messages) and
 the ground truth. Taken in order (each topic's messages arrive in order, and the
 EventsExecutor serves events first come, first served), the older of their latest stamps is
-the sample the recorder has all of, sensor messages included.
+the sample the recorder has all of, sensor messages included. Here: when the recorder
+reports (`ProgressReport`) and the message both ends read and write (`encode_report`,
+`decode_report`).
 """
 from __future__ import annotations
 
 from collections.abc import Callable, Iterable
+
+from mr_halfcar_ros.nodes.codec import codec
+from mr_halfcar_ros.nodes.guard import InvalidMessage, finite
 
 PACED = ("sensor_sync", "truth")     # the per-sample topics a report is about, when recorded
 REPORT_EVERY = 100                   # per-sample messages taken between two reports
@@ -22,8 +27,9 @@ REPORT_EVERY = 100                   # per-sample messages taken between two rep
 
 class ProgressReport:
     """Counts the per-sample messages taken and calls `publish(stamp, written)` for the first
-    one and then every REPORT_EVERY: `stamp` the older of the latest stamps taken on the paced
-    topics that have had a message, `written()` the bag's messages so far."""
+    one and then every REPORT_EVERY (and at `flush` for a remainder): `stamp` the older of the
+    latest stamps taken on the paced topics that have had a message, `written()` the bag's
+    messages so far."""
 
     def __init__(self, keys: Iterable[str], publish: Callable[[int, int], None],
                  written: Callable[[], int]) -> None:
@@ -37,6 +43,33 @@ class ProgressReport:
         self.latest[key] = stamp
         self.since += 1
         if self.since >= REPORT_EVERY:
-            self.since = 0
-            self.reports += 1
-            self.publish(min(self.latest.values()), self.written())
+            self._report()
+
+    def flush(self) -> None:
+        """Report now what was taken since the last report, if anything (a timer calls it:
+        the end of a program leaves fewer than REPORT_EVERY unreported)."""
+        if self.latest and 0 < self.since < REPORT_EVERY:
+            self._report()
+
+    def _report(self) -> None:
+        self.since = 0
+        self.reports += 1
+        self.publish(min(self.latest.values()), self.written())
+
+
+def encode_report(stamp: int, written: int) -> bytes:
+    """The report's message: stamped with the sample taken up to, `messages` = written."""
+    return codec("recorder_progress").encode(stamp, [float(written)])
+
+
+def decode_report(data: bytes, published_up_to: int) -> int:
+    """The stamp a report carries; InvalidMessage for one that is not a report, or that
+    reports a sample after `published_up_to` (the stamp of the plant's latest sample)."""
+    stamp, values = codec("recorder_progress").decode(data)
+    finite(values, "recorder_progress")
+    if len(values) != 1:
+        raise InvalidMessage(f"recorder_progress: {len(values)} values, expected 1")
+    if stamp > published_up_to:
+        raise InvalidMessage(f"recorder_progress: stamp {stamp} ns is past the samples "
+                             f"published")
+    return stamp

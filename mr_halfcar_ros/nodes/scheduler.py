@@ -18,8 +18,9 @@ describes the modes; test/test_scheduler.py drives them without DDS).
   behind the plant's writers' history and lose samples): once a recorder is present at the
   program's start or has reported (`recorded`: every message of the samples up to a stamp is
   taken), a control instant more than `recorder_lead_ns` past the last report waits
-  (WAIT_REC) for the next one; none within `recorder_timeout_ns` -> a warning, and it runs on
-  without pacing until a recorder reports again.
+  (WAIT_REC) for the next one, and the program's end for the report of its last sample; no
+  report that moves within `recorder_timeout_ns`, or the recorder gone -> a warning, and it
+  runs on (or ends) without pacing until a recorder reports again.
 - `RealtimeScheduler` (the wall clock, nodes/realtime_scheduler.py): each `tick` publishes and
   advances every sample that is due.
 """
@@ -152,7 +153,7 @@ class BaseScheduler:
         """The next segment from rest (or the end of the program)."""
         self.seg_pos += 1
         if self.seg_pos >= len(self.segments):
-            self._finish(out)
+            self._program_done(out)
             return
         self.k = 0
         self.n_samples = self.segments[self.seg_pos][1]
@@ -191,6 +192,10 @@ class BaseScheduler:
         out.append(Action(Do.END_SEGMENT, segment=self.seg_pos))
         self._start_segment(out)
 
+    def _program_done(self, out: list[Action]) -> None:
+        """The last segment's last sample is out."""
+        self._finish(out)
+
     def _finish(self, out: list[Action]) -> None:
         self.state = State.DONE
         out.append(Action(Do.FINISH))
@@ -211,14 +216,15 @@ class LockstepScheduler(BaseScheduler):
         self.recorder_timeout_ns = int(recorder_timeout_ns)
         self.recorder_present = recorder_present
         self.recorded_ns: int | None = None    # the recorder has every sample up to this stamp
-        self.n_recorder_waits = 0        # control instants that waited for a recorder
-        self.n_recorder_timeouts = 0
+        self.n_recorder_waits = 0        # waits for a recorder (control instants, the end)
+        self.n_recorder_timeouts = 0     # waits it ended by timing out or by going away
         self._recorder_lost = False      # it timed out: the next report says it is back
+        self.finish_stamp: int | None = None   # the end of the program waits for this report
 
     def begin(self, segments: Sequence[tuple[int, int]], *, wait_s: float,
               t0_ns: int = 0) -> list[Action]:
         self.degraded = False
-        self.recorded_ns, self._recorder_lost = None, False
+        self.recorded_ns, self._recorder_lost, self.finish_stamp = None, False, None
         return super().begin(segments, wait_s=wait_s, t0_ns=t0_ns) + [Action(Do.KICK)]
 
     def _segment_started(self) -> None:
@@ -234,15 +240,36 @@ class LockstepScheduler(BaseScheduler):
         out: list[Action] = []
         if self.recorder_lead_ns <= 0:
             return out
+        moved = self.recorded_ns is None or stamp > self.recorded_ns
         rec = int(stamp) if self.recorded_ns is None else max(self.recorded_ns, int(stamp))
         self.recorded_ns = rec
         if self._recorder_lost:
             self._recorder_lost = False
             out.append(info("the recorder reports again; pacing the program on it"))
-        if self.state is State.WAIT_REC and not self._recorder_behind(rec):
+        if self.state is not State.WAIT_REC:
+            return out
+        if moved:                        # the timeout counts from the last report that moved
+            self.wait_since = self.wall()
+        if self.finish_stamp is not None:
+            if rec >= self.finish_stamp:
+                self.finish_stamp = None
+                self._finish(out)
+        elif not self._recorder_behind(rec):
             self.state = State.RUN
             self._run(out)
         return out
+
+    def _program_done(self, out: list[Action]) -> None:
+        """The end waits for the recorder to report the last sample (its writers go with the
+        plant: a recorder that had not taken the last samples would lose them)."""
+        last = self.seg_start_ns + (self.n_samples - 1) * self.dt_ns
+        if self.recorded_ns is not None and self.recorded_ns < last:
+            self.finish_stamp = last
+            self.state = State.WAIT_REC
+            self.wait_since = self.wall()
+            self.n_recorder_waits += 1
+            return
+        self._finish(out)
 
     def _recorder_behind(self, recorded: int) -> bool:
         """Sample k is more than the lead past `recorded`, what the recorder has taken."""
@@ -289,14 +316,22 @@ class LockstepScheduler(BaseScheduler):
                              f"controller may not have reset)"))
             self.state = State.RUN
             self._run(out)
-        elif self.state is State.WAIT_REC and waited > self.recorder_timeout_ns:
+        elif self.state is State.WAIT_REC and (waited > self.recorder_timeout_ns
+                                               or not self.recorder_present()):
             self.n_recorder_timeouts += 1
-            out.append(warn(f"no report from the recorder within "
-                             f"{self.recorder_timeout_ns * 1e-9:g} s; running on without "
-                             f"waiting for it (it may lose samples) until it reports again"))
+            why = (f"no report from the recorder within {self.recorder_timeout_ns * 1e-9:g} s"
+                   if waited > self.recorder_timeout_ns else "the recorder has gone")
             self.recorded_ns, self._recorder_lost = None, True
-            self.state = State.RUN
-            self._run(out)
+            if self.finish_stamp is not None:
+                self.finish_stamp = None
+                out.append(warn(f"{why}; ending the program without its last report (it may "
+                                f"lack the last samples)"))
+                self._finish(out)
+            else:
+                out.append(warn(f"{why}; running on without waiting for it (it may lose "
+                                f"samples) until a recorder reports again"))
+                self.state = State.RUN
+                self._run(out)
         elif self.state is State.WAIT_CMD and waited > self.command_timeout_ns:
             self.n_timeouts += 1
             out.append(warn(f"no command for t = {self.wait_stamp * 1e-9:.3f} s within "

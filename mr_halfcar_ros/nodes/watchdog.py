@@ -9,8 +9,10 @@ blind, and when does it see again.
   samples keep coming (one within the last half of it): no /clock, e.g. a real-time plant,
   which publishes none, with a controller on sim time. A check that itself came late (the
   process stalled) does not count as the clock standing still. Neither clock nor samples
-  moving is a paused simulation, not a fault (`paused`): a lockstep plant waiting, e.g. for a
-  recorder in another process, or one that has stopped; its time does not pass.
+  moving while the plant's publishers are still matched (`sources`) is a paused simulation,
+  not a fault (`paused`): a lockstep plant waiting, e.g. for a recorder in another process;
+  its time does not pass. With no publisher left (the plant has gone) it is the no /clock
+  fault, as is a still clock after that fault began, whether or not samples still come.
 - Blind for lack of samples ends with the next sample; blind for lack of /clock when the clock
   moves again.
 """
@@ -39,7 +41,8 @@ class SensorWatchdog:
 
     def paused(self, wall: int) -> bool:
         """Sim time, seeing: neither the clock (as of the last check) nor a sample has moved
-        for `clock_timeout` of wall time up to `wall`."""
+        for `clock_timeout` of wall time up to `wall` (the plant's publishers still there: the
+        last check found them, else it would be blind)."""
         return (self.sim and self.armed and self.reason is None
                 and wall - self._clock_moved > self.clock_timeout_ns
                 and wall - self.last_wall > self.clock_timeout_ns)
@@ -55,9 +58,11 @@ class SensorWatchdog:
             return True
         return False
 
-    def check(self, wall: int, sim_now: int | None = None) -> tuple[str | None, str | None]:
-        """A periodic check at `wall` (and the sim time `sim_now`); returns (became blind for
-        reason, or None; ended a blind spell of reason, or None)."""
+    def check(self, wall: int, sim_now: int | None = None,
+              sources: bool = True) -> tuple[str | None, str | None]:
+        """A periodic check at `wall` (and the sim time `sim_now`; `sources`: a publisher of
+        the inputs is still matched); returns (became blind for reason, or None; ended a
+        blind spell of reason, or None)."""
         stalled = (self._last_check is not None
                    and wall - self._last_check > self.clock_timeout_ns // 2)
         self._last_check = wall
@@ -70,8 +75,9 @@ class SensorWatchdog:
         if not self.sim:
             if wall - self.last_wall > self.sensor_timeout_ns:
                 reason = NO_DATA
-        elif (wall - self._clock_moved > self.clock_timeout_ns
-              and wall - self.last_wall <= self.clock_timeout_ns // 2):
+        elif wall - self._clock_moved > self.clock_timeout_ns and (
+                self.reason == NO_CLOCK or not sources
+                or wall - self.last_wall <= self.clock_timeout_ns // 2):
             reason = NO_CLOCK
         elif sim_now is not None and sim_now - self.last_stamp > self.sensor_timeout_ns:
             reason = NO_DATA
