@@ -57,15 +57,17 @@ def spin_until(ex, cond, timeout=20.0, what="timed out", procs=()):
 
 class RecorderProgress:
     """What a recorder process reports on /diagnostics (once a second): the truth messages it
-    wrote (`truth_received`), on its own node and executor, spun apart from the graph's: an event
-    to wait for, where a sleep would guess how long a busy machine's recorder needs.
-    `graph(thing)` registers what the test's fixture destroys at the end."""
+    wrote (`truth_received`) and the nodes whose run_params it holds (`run_params_of`), on
+    its own node and executor, spun apart from the graph's: events to wait for, where a sleep
+    would guess how long a busy machine's recorder needs. `graph(thing)` registers what the
+    test's fixture destroys at the end."""
 
     def __init__(self, ros_context, graph):
         from diagnostic_msgs.msg import DiagnosticArray
         from rclpy.executors import SingleThreadedExecutor
         from rclpy.node import Node
         self.truth = 0
+        self.params_of: set[str] = set()
         self.node = graph(Node("progress_watch", context=ros_context))
         self.node.create_subscription(DiagnosticArray, "/diagnostics", self._on_diag, 50)
         self.ex = graph(SingleThreadedExecutor(context=ros_context))
@@ -77,6 +79,8 @@ class RecorderProgress:
                 for kv in st.values:
                     if kv.key == "truth_received":
                         self.truth = max(self.truth, int(kv.value))
+                    elif kv.key == "run_params_of":
+                        self.params_of |= set(kv.value.split())
 
     def wait_for(self, n, timeout=60.0, procs=()):
         """Spin until the recorder reports at least `n` truth messages written; fail after
@@ -84,6 +88,12 @@ class RecorderProgress:
         spin_until(self.ex, lambda: self.truth >= n, timeout,
                    lambda: f"the recorder reports {self.truth} of {n} truth messages written",
                    procs)
+
+    def wait_for_params_of(self, nodes, timeout=60.0, procs=()):
+        """Spin until the recorder reports holding the run_params of every node in `nodes`."""
+        spin_until(self.ex, lambda: set(nodes) <= self.params_of, timeout,
+                   lambda: f"the recorder holds the run_params of {sorted(self.params_of)}, "
+                           f"not of all of {sorted(nodes)}", procs)
 
 
 def spin_for(ex, seconds):

@@ -12,7 +12,7 @@ import time
 
 import numpy as np
 import pytest
-from helpers import UDP_ONLY, spin_until, start_process
+from helpers import UDP_ONLY, RecorderProgress, spin_until, start_process
 from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
@@ -94,6 +94,7 @@ def test_sigkilled_recorder_leaves_a_bag_the_analysis_recovers(ros_context, grap
         ex = graph(EventsExecutor(context=ros_context))
         ex.add_node(plant)
         ex.add_node(ctrl)
+        diag = RecorderProgress(ros_context, graph)
         # the recorder has matched every publisher it needs before the first sample: the
         # latched segment announcements (depth 1: matched late, segment 0's is lost once
         # segment 1 is announced) and run_params (matched late, stamped late)
@@ -104,6 +105,10 @@ def test_sigkilled_recorder_leaves_a_bag_the_analysis_recovers(ros_context, grap
                    and ctrl.pub_params.get_subscription_count() >= 1
                    and ctrl.pub_cmd.get_subscription_count() >= 2,
                    40.0, "the recorder never subscribed", [proc])
+        # and it has both nodes' run_params (latched: delivered after the match, which under
+        # load came after the whole program once, into the chunk the kill cuts off; the
+        # analysis needs the controller's)
+        diag.wait_for_params_of({"/plant", "/controller"}, procs=[proc])
         # ~2.3 kB per sample: 1.6 s of samples are ~3.5 MiB, three complete 1 MiB MCAP chunks,
         # which hold segment 0; segment 1's end stays in the open chunk that the kill cuts off
         plant.begin(make_program([2.0, 3.0], "in", 0.8, 0.4, 0.3))

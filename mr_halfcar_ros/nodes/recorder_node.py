@@ -245,6 +245,7 @@ class RecorderNode(Node):
             stamp, f"{self.get_name()}: bag recorder",
             "mr_halfcar_recorder", level, msg,
             {"node": self.get_fully_qualified_name(), "bag": str(self.path), **values,
+             "run_params_of": " ".join(sorted(self.run_params)),   # nodes whose it holds
              **self.invalid_input.values()}))
 
     def _remember_params(self, data: bytes) -> None:
