@@ -84,10 +84,10 @@ def test_sigkilled_recorder_leaves_a_bag_the_analysis_recovers(ros_context, grap
     bag = tmp_path / "killed"
     proc = _recorder(bag, "-p", "sensor_qos:=reliable", kill=True)
     try:
-        # the controller is in this executor: a command can only be late by the plant's own
-        # pacing on the recorder (recorder_lead), and that wait has the recorder's timeout
+        # a wait for the recorder (its pacing, below) is bounded by the recorder's timeout,
+        # not the command's: the controller is in this executor and answers at once
         plant = graph(PlantNode(context=ros_context, parameter_overrides=[
-            Parameter("mode", value="lockstep"), Parameter("command_timeout", value=60.0),
+            Parameter("mode", value="lockstep"), Parameter("command_timeout", value=5.0),
             Parameter("recorder_timeout", value=60.0)]))
         ctrl = graph(ControllerNode(context=ros_context, parameter_overrides=[
             Parameter("use_sim_time", value=True), Parameter("algorithm", value="passive")]))

@@ -135,7 +135,7 @@ def test_watchdog_state_machine():
     # the same stillness with the plant's publishers gone: the no /clock fault; and once in
     # it, samples that stop do not end it, only the clock moving again does
     for wall in range(1700, 2800, 100):
-        w3.check(wall, 20, sources=wall < 2000)
+        w3.check(wall, 20, sources=lambda w=wall: w < 2000)
     assert w3.reason == NO_CLOCK and not w3.paused(2800)
     w4 = SensorWatchdog(50, 1000, use_sim_time=True)
     w4.sample(0, 0)

@@ -14,7 +14,7 @@ from typing import Any
 def sensor_watchdog(node: Any) -> None:
     if node.use_sim:
         became, ended = node.watch.check(time.monotonic_ns(), node.now_ns(),
-                                         sources=_sources_present(node))
+                                         sources=lambda: _sources_present(node))
     else:
         became, ended = node.watch.check(time.monotonic_ns())
     if ended is not None:
@@ -22,8 +22,7 @@ def sensor_watchdog(node: Any) -> None:
     if became is not None:
         # the last announced segment is over (and the next, if armed, yet to come): the
         # plant's program ended or pauses, not a sensor fault (fail-safe current, no ERROR)
-        node.program_ended = (node.seg_end is not None and node.last_stamp is not None
-                              and node.last_stamp + node.dt_ns >= node.seg_end)
+        node.program_ended = segment_over(node)
         if node.program_ended:
             node.get_logger().info(f"the plant's program ended: idle at the fail-safe "
                                    f"current {node.cp.failsafe_current:g} A")
@@ -38,6 +37,13 @@ def sensor_watchdog(node: Any) -> None:
     i = float(node.cp.failsafe_current)
     node.pub_cmd.publish(node.cmd_codec.encode(node.now_ns(), [i, i]))
     node.n_failsafe_cmds += 1
+
+
+def segment_over(node: Any) -> bool:
+    """The last sample of the last announced segment has come (the next, if armed, is yet to
+    come)."""
+    return (node.seg_end is not None and node.last_stamp is not None
+            and node.last_stamp + node.dt_ns >= node.seg_end)
 
 
 def _sources_present(node: Any) -> bool:

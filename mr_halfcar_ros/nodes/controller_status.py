@@ -5,7 +5,7 @@ from __future__ import annotations
 
 from typing import Any
 
-from mr_halfcar_ros.nodes.controller_faults import timeout_text
+from mr_halfcar_ros.nodes.controller_faults import segment_over, timeout_text
 from mr_halfcar_ros.nodes.diagnostics import latency_summary
 
 
@@ -82,9 +82,7 @@ def controller_status(node, now: int) -> tuple[int, str, dict[str, Any]]:
     elif n.n_samples == 0:
         level, msg = 1, "no sensor data yet"
     elif n.watch.paused(now):
-        # the last announced segment is over and no next one is armed
-        if (n.seg_end is not None and n.last_stamp + n.dt_ns >= n.seg_end
-                and not n.seg_starts):
+        if segment_over(n) and not n.seg_starts:      # and no next segment is armed
             level, msg = 0, "program ended: the simulation stands still"
         else:
             level, msg = max(level, 1), (

@@ -30,8 +30,8 @@ MODEL_FILE = Param("model_file", "", "YAML overriding msg_configs/model.yaml (''
 
 
 def _recorder_lead_problem(value: int) -> str | None:
-    # below two reports' worth of samples the plant could wait for a report that its own
-    # wait holds back (a report comes every REPORT_EVERY per-sample messages, two a sample)
+    # a recorder reports every REPORT_EVERY per-sample messages (one or two a sample): with a
+    # lead of fewer samples the plant could wait for a report that its own wait holds back
     if 0 < value < REPORT_EVERY:
         return (f"recorder_lead = {value}: 0 (off) or at least {REPORT_EVERY} samples (a "
                 f"recorder reports every {REPORT_EVERY} messages)")
@@ -78,8 +78,8 @@ def plant_table() -> tuple[Param, ...]:
               "writers keep 1000 for a lagging reader); 0: do not wait for a recorder",
               lo=0, hi=900, check=_recorder_lead_problem, read_only=True),
         Param("recorder_timeout", 10.0, "lockstep: wall-clock time without a recorder's report "
-              "while waiting for it before the plant runs on without pacing, s", lo=0.001,
-              hi=600.0),
+              "that moves, while waiting for it, before the plant runs on (or ends its "
+              "program) without pacing, s", lo=0.001, hi=600.0),
         Param("max_catchup", 10, "realtime: most plant steps per timer tick when late (a tick "
               "up to this many periods late catches up; later, the plant slips whole control "
               "periods)", lo=1, hi=100),

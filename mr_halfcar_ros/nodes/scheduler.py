@@ -265,11 +265,14 @@ class LockstepScheduler(BaseScheduler):
         last = self.seg_start_ns + (self.n_samples - 1) * self.dt_ns
         if self.recorded_ns is not None and self.recorded_ns < last:
             self.finish_stamp = last
-            self.state = State.WAIT_REC
-            self.wait_since = self.wall()
-            self.n_recorder_waits += 1
+            self._wait_for_recorder()
             return
         self._finish(out)
+
+    def _wait_for_recorder(self) -> None:
+        self.state = State.WAIT_REC
+        self.wait_since = self.wall()
+        self.n_recorder_waits += 1
 
     def _recorder_behind(self, recorded: int) -> bool:
         """Sample k is more than the lead past `recorded`, what the recorder has taken."""
@@ -356,9 +359,7 @@ class LockstepScheduler(BaseScheduler):
             if self.k % self.ce == 0:
                 rec = self.recorded_ns
                 if rec is not None and self._recorder_behind(rec):
-                    self.state = State.WAIT_REC
-                    self.wait_since = self.wall()
-                    self.n_recorder_waits += 1
+                    self._wait_for_recorder()
                     return
                 if not self.degraded:
                     self.wait_stamp = self._sample(out)

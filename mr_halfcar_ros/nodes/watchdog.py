@@ -18,6 +18,8 @@ blind, and when does it see again.
 """
 from __future__ import annotations
 
+from collections.abc import Callable
+
 NO_DATA = "no sensor data"
 NO_CLOCK = "no /clock"
 
@@ -59,10 +61,10 @@ class SensorWatchdog:
         return False
 
     def check(self, wall: int, sim_now: int | None = None,
-              sources: bool = True) -> tuple[str | None, str | None]:
-        """A periodic check at `wall` (and the sim time `sim_now`; `sources`: a publisher of
-        the inputs is still matched); returns (became blind for reason, or None; ended a
-        blind spell of reason, or None)."""
+              sources: Callable[[], bool] = lambda: True) -> tuple[str | None, str | None]:
+        """A periodic check at `wall` (and the sim time `sim_now`; `sources()`: a publisher of
+        the inputs is still matched, asked only while the clock stands still); returns (became
+        blind for reason, or None; ended a blind spell of reason, or None)."""
         stalled = (self._last_check is not None
                    and wall - self._last_check > self.clock_timeout_ns // 2)
         self._last_check = wall
@@ -76,8 +78,8 @@ class SensorWatchdog:
             if wall - self.last_wall > self.sensor_timeout_ns:
                 reason = NO_DATA
         elif wall - self._clock_moved > self.clock_timeout_ns and (
-                self.reason == NO_CLOCK or not sources
-                or wall - self.last_wall <= self.clock_timeout_ns // 2):
+                self.reason == NO_CLOCK
+                or wall - self.last_wall <= self.clock_timeout_ns // 2 or not sources()):
             reason = NO_CLOCK
         elif sim_now is not None and sim_now - self.last_stamp > self.sensor_timeout_ns:
             reason = NO_DATA
