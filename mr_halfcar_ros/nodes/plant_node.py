@@ -33,7 +33,8 @@ Modes (`mode`, read-only; the scheduling itself is `nodes.scheduler`, this node 
 Stamps: every message of sample k carries header.stamp = segment start + k*dt (lockstep: exactly
 the sim time; realtime: the wall-clock schedule).
 This module: the endpoints, the scheduler's events and the samples; functions of the node in
-nodes/: plant_params (parameters, program), plant_segments (start, result), plant_status.
+nodes/: plant_endpoints (publishers, subscriptions, readers), plant_params (parameters,
+program), plant_segments (start, result), plant_status.
 """
 from __future__ import annotations
 
@@ -47,29 +48,27 @@ from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 
 from mr_halfcar_ros.accel.backend import backend_name, kernels_for, make_plant
-from mr_halfcar_ros.contract import SENSOR_TOPICS
 from mr_halfcar_ros.model.road import BumpTrain
 from mr_halfcar_ros.nodes import (
     declarations,
     health,
     parameters,
+    plant_endpoints,
     plant_params,
     plant_segments,
     process,
     qos,
     road_params,
 )
-from mr_halfcar_ros.nodes.codec import SensorCodec, clock_cdr, codec
+from mr_halfcar_ros.nodes.codec import clock_cdr
 from mr_halfcar_ros.nodes.diagnostics import PeriodStats, Stats, diagnostic_array
-from mr_halfcar_ros.nodes.endpoints import publisher, ros_name, subscription
-from mr_halfcar_ros.nodes.guard import InvalidInput, InvalidMessage, finite
+from mr_halfcar_ros.nodes.guard import InvalidMessage, finite
 from mr_halfcar_ros.nodes.plant_status import plant_status
 from mr_halfcar_ros.nodes.program import Segment, make_program, realtime_backend_refusal
-from mr_halfcar_ros.nodes.readers import MatchedReaders
 from mr_halfcar_ros.nodes.realtime_scheduler import RealtimeScheduler
 from mr_halfcar_ros.nodes.recorder_progress import decode_report
 from mr_halfcar_ros.nodes.scheduler import Action, Currents, Do, LockstepScheduler, State
-from mr_halfcar_ros.nodes.stream_output import StreamOutput, sync_ones
+from mr_halfcar_ros.nodes.stream_output import sync_ones
 from mr_halfcar_ros.offline.evaluation import SIGNALS
 from mr_halfcar_ros.params import load_model_params
 from mr_halfcar_ros.signals import GroundTruth
@@ -116,7 +115,7 @@ class PlantNode(Node):
         self.qos_watch = qos.QosWatch(self.get_logger(), lambda: self.publish_diagnostics())
         self.health = health.Health({n: p[n] for n in health.NAMES})
         self._was_running = False
-        self._make_endpoints(p["sensor_qos"])
+        plant_endpoints.make_endpoints(self, p["sensor_qos"])   # nodes/plant_endpoints.py
         self.wall = Clock(clock_type=ClockType.STEADY_TIME)
         timeout_ns = int(float(p["command_timeout"]) * 1e9)
         kw = dict(command_timeout_ns=timeout_ns, fallback=p["fallback"], wall=wall_ns,
@@ -124,7 +123,7 @@ class PlantNode(Node):
         self.sched = (LockstepScheduler(
             self.dt_ns, self.ce, recorder_lead_ns=int(p["recorder_lead"]) * self.dt_ns,
             recorder_timeout_ns=int(float(p["recorder_timeout"]) * 1e9),
-            recorder_present=self._recorder_present, **kw)
+            recorder_present=lambda: plant_endpoints.recorder_present(self), **kw)
                       if self.lockstep else
                       RealtimeScheduler(self.dt_ns, self.ce, max_catchup=p["max_catchup"],
                                         lead_periods=10, **kw))
@@ -174,43 +173,6 @@ class PlantNode(Node):
         self.add_post_set_parameters_callback(self._apply)
         parameters.all_or_nothing_set_parameters(self)   # a mixed request: all or none
         self.publish_run_params()
-
-    def _make_endpoints(self, sensor_qos: str) -> None:
-        sensor_rel = qos.plant_sensor_reliability(sensor_qos)
-        depth = 1000 if self.lockstep else 0     # room for a separate recorder process to lag
-        sc = SensorCodec()
-        self.pub_sensors = [(k, publisher(self, k, reliability=sensor_rel, min_depth=depth,
-                                          event_callbacks=self.qos_watch.publisher(ros_name(k))))
-                            for k in SENSOR_TOPICS]
-        self._sensor_out = [(pub, sc.codecs[k].row_encoder(sc.index[k]))
-                            for k, pub in self.pub_sensors]
-        # lockstep: a sensor_sync after each sample's sensor messages (docs/streams.md)
-        self.pub_sync = publisher(self, "sensor_sync", min_depth=depth) if self.lockstep else None
-        self.stream_out = None if self.mp.ideal_streams else StreamOutput(
-            self, dict(self.pub_sensors), self.pub_sync)
-        self.truth_codec, self.cmd_codec = codec("truth"), codec("current_cmd")
-        self.seg_codec, self.ack_codec = codec("segment"), codec("segment_ack")
-        self.pub_truth = publisher(self, "truth", min_depth=depth)
-        # readers of the truth and the sync, asked of DDS every 16 samples (nodes/readers.py)
-        self.truth_readers = MatchedReaders(self.pub_truth.get_subscription_count)
-        self.sync_readers = (MatchedReaders(self.pub_sync.get_subscription_count)
-                             if self.pub_sync is not None else None)
-        self.pub_segment = publisher(self, "segment")
-        self.pub_params = publisher(self, "run_params")
-        self.pub_diag = publisher(self, "diagnostics")
-        self.pub_clock = publisher(self, "clock") if self.lockstep else None
-        self.invalid_input = InvalidInput(self.get_logger().warning)
-        self.sub_cmd = subscription(self, "current_cmd", self.invalid_input.wrap("current_cmd",
-                                                                                  self._on_cmd))
-        subscription(self, "segment_ack", self.invalid_input.wrap("segment_ack", self._on_ack))
-        self.sub_progress = (subscription(self, "recorder_progress", self._on_progress)
-                             if self.lockstep else None)
-
-    def _recorder_present(self) -> bool:
-        """A recorder's progress report is matched, and a reader of what it reports on."""
-        return self.sub_progress.get_publisher_count() > 0 and (
-            self.pub_truth.get_subscription_count() > 0
-            or (self.pub_sync is not None and self.pub_sync.get_subscription_count() > 0))
 
     # ------------------------------------------------------------------ state, for callers
     @property
@@ -408,8 +370,11 @@ class PlantNode(Node):
             self._rt_timer.cancel()
         wall = (wall_ns() - self.began_wall) * 1e-9
         steps = self.sched.k_global
+        waits = getattr(self.sched, "n_recorder_waits", 0)      # lockstep: paced on a recorder
+        paced = (f", {waits} wait(s) for the recorder "
+                 f"({self.sched.n_recorder_timeouts} timed out)" if waits else "")
         self.get_logger().info(f"program done: {steps} steps in {wall:.2f} s wall "
-                               f"({steps / max(wall, 1e-9):.0f} steps/s)")
+                               f"({steps / max(wall, 1e-9):.0f} steps/s){paced}")
         self.publish_diagnostics()
 
     # ------------------------------------------------------------------ diagnostics
