@@ -138,8 +138,8 @@ topics:
     fields:
       position: "the recorder has taken every message of the plant's per-sample topics that it
         records (sensor_sync, ground truth) up to the sample at header.stamp, and written
-        `messages` messages in all; a lockstep plant paces itself on it (recorder_lead); not
-        recorded"
+        `messages` messages in all; header.frame_id: the recorder's fully qualified node name;
+        a lockstep plant paces itself on the slowest recorder (recorder_lead); not recorded"
   run_params:
     name: /halfcar/run_params
     type: std_msgs/msg/String

@@ -108,6 +108,8 @@ def test_junk_on_every_topic_kills_no_node_and_the_graph_stays_controlled(ros_co
     assert plant.invalid_input.counts.get("segment_ack", 0) >= 1
     # paced on the recorder's own reports throughout, the junk ones dropped
     assert plant.invalid_input.counts.get("recorder_progress", 0) >= 1
+    # a well-formed report of a node that is no recorder (no name): refused, it paces nothing
+    assert plant.sched.pacing.refused >= 1 and "" not in plant.sched.pacing.taken
     assert plant.sched.n_recorder_timeouts == 0
     assert ctrl.invalid_input.counts.get("segment", 0) >= 1
     assert ctrl.n_invalid_msgs >= ctrl.invalid_input.total

@@ -19,9 +19,17 @@ from rclpy.experimental import EventsExecutor
 from rclpy.parameter import Parameter
 
 from mr_halfcar_ros.contract import SENSOR_TOPICS, load_contract
+from mr_halfcar_ros.nodes import plant_endpoints
 from mr_halfcar_ros.nodes.controller_node import ControllerNode
 from mr_halfcar_ros.nodes.plant_node import PlantNode, make_program
-from mr_halfcar_ros.nodes.recorder_progress import REPORT_EVERY, ProgressReport
+from mr_halfcar_ros.nodes.recorder_pacing import RecorderPacing
+from mr_halfcar_ros.nodes.recorder_progress import (
+    MAX_RECORDERS,
+    REPORT_EVERY,
+    ProgressReport,
+    decode_report,
+    encode_report,
+)
 from mr_halfcar_ros.nodes.scheduler import State
 from mr_halfcar_ros.offline.bagio import Bag
 from mr_halfcar_ros.offline.batch import Scenario, run_batch
@@ -50,6 +58,46 @@ def test_progress_report_is_the_older_paced_stamp_first_at_once_then_every_100()
     r1.flush()                          # and nothing more: nothing new was taken
     assert one == [0, 100 * DT, 200 * DT, 249 * DT] and r1.reports == 4
     assert ProgressReport(["current_cmd", "segment"], print, lambda: 0).keys == ()
+
+
+def test_a_report_names_its_recorder_and_only_recorders_on_the_graph_pace():
+    # the name travels in header.frame_id; a report without one decodes as nameless
+    assert decode_report(encode_report(7 * DT, 12, "/car1/recorder"), 7 * DT) == (
+        7 * DT, "/car1/recorder")
+    assert decode_report(encode_report(7 * DT, 12), 9 * DT) == (7 * DT, "")
+    on_graph, wall, looked_up = {"/a"}, [0], []
+
+    def recorders():
+        looked_up.append(wall[0])
+        return frozenset(on_graph)
+    p = RecorderPacing(3 * DT, 10**9, recorders, lambda: wall[0])
+    p.start(-DT)
+    assert p.taken == {"/a": -DT} and p.behind(3 * DT) and not p.behind(2 * DT)
+    # no name, or a name that is no recorder on the graph: refused, counted, never paced on
+    assert p.report(0, "") == (False, False) and p.report(0, "/junk") == (False, False)
+    assert p.taken == {"/a": -DT} and p.refused == 2
+    assert p.report(4 * DT, "/a") == (True, False) and p.slowest == 4 * DT
+    assert p.report(2 * DT, "/a") == (False, False) and p.taken["/a"] == 4 * DT   # no step back
+    # a refused name is looked up again only after a second: a late recorder shows up later
+    on_graph.add("/b")
+    n = len(looked_up)
+    assert p.report(3 * DT, "/b") == (False, False) and p.slowest == 3 * DT  # late, slower
+    on_graph.add("/junk")
+    assert p.report(5 * DT, "/junk") == (False, False) and len(looked_up) == n + 1
+    wall[0] += 10**9
+    assert p.report(5 * DT, "/junk") == (False, False) and p.taken["/junk"] == 5 * DT
+    # gone from the graph: dropped, and back with its next report
+    on_graph.clear()
+    assert sorted(p.drop(False, lambda stamp: True)) == [
+        ("/a", "has gone"), ("/b", "has gone"), ("/junk", "has gone")]
+    assert p.slowest is None and p.lost == {"/a", "/b", "/junk"}
+    on_graph.add("/a")
+    assert p.report(6 * DT, "/a") == (True, True)
+    # at most MAX_RECORDERS are paced on
+    on_graph.update(f"/r{i}" for i in range(2 * MAX_RECORDERS))
+    for i in range(2 * MAX_RECORDERS):
+        p.report(6 * DT, f"/r{i}")
+    assert len(p.taken) == MAX_RECORDERS
 
 
 def _messages(bag):
@@ -131,3 +179,66 @@ def test_a_stopped_recorder_holds_a_lockstep_plant_at_its_lead_and_then_has_ever
         assert "nothing lost" in output
     else:                      # the writers kept the last 1000: the rest is gone for good
         assert counts[con["truth"].name] < n, counts
+
+
+def test_two_recorders_pace_the_plant_on_the_slower_and_both_bags_are_complete(
+        ros_context, graph, tmp_path):
+    n, lead = 1200, 300
+    procs = {name: start_process([
+        sys.executable, "-m", "mr_halfcar_ros.nodes.recorder_node", "--ros-args",
+        "-r", f"__node:={name}", "-p", f"bag:={tmp_path / name}", "-p", "sensor_qos:=reliable"])
+        for name in ("rec_fast", "rec_slow")}
+    stopped = False
+    outputs = {}
+    try:
+        plant = graph(PlantNode(context=ros_context, parameter_overrides=[
+            Parameter("mode", value="lockstep"), Parameter("recorder_lead", value=lead),
+            Parameter("recorder_timeout", value=120.0),
+            Parameter("command_timeout", value=120.0)]))
+        ctrl = graph(ControllerNode(context=ros_context, parameter_overrides=[
+            Parameter("use_sim_time", value=True), Parameter("algorithm", value="skyhook")]))
+        ex = graph(EventsExecutor(context=ros_context))
+        ex.add_node(plant)
+        ex.add_node(ctrl)
+        spin_until(ex, lambda: plant.pub_truth.get_subscription_count() >= 2
+                   and plant.pub_sync.get_subscription_count() >= 2
+                   and all(p.get_subscription_count() >= 3 for _, p in plant.pub_sensors)
+                   and plant_endpoints.recorders(plant) == {"/rec_fast", "/rec_slow"}
+                   and plant.pub_segment.get_subscription_count() >= 3,
+                   40.0, "the recorders never subscribed", list(procs.values()))
+        os.kill(procs["rec_slow"].pid, signal.SIGSTOP)
+        stopped = True
+        plant.begin(make_program([2.0], "in", n * 1e-3, 0.5, load_model_params().road.amplitude))
+        spin_until(ex, lambda: plant.state is State.WAIT_REC, 60.0,
+                   lambda: f"the plant ran to sample {plant.k_global} without waiting")
+        assert plant.k_global == lead
+        # the running recorder has taken all that is out: its reports do not release the plant
+        spin_until(ex, lambda: plant.sched.pacing.taken.get("/rec_fast", -1)
+                   >= (lead - 1) * DT, 60.0, "the running recorder never caught up",
+                   [procs["rec_fast"]])
+        assert plant.state is State.WAIT_REC and plant.k_global == lead
+        assert plant.sched.pacing.taken["/rec_slow"] == -DT and plant.sched.recorded_ns == -DT
+        os.kill(procs["rec_slow"].pid, signal.SIGCONT)
+        stopped = False
+        spin_until(ex, lambda: plant.done, 120.0,
+                   lambda: f"the plant did not finish: sample {plant.k_global}, "
+                           f"{plant.state.value}", list(procs.values()))
+        assert plant.sched.n_recorder_timeouts == 0
+        spin_until(ex, lambda: min(plant.sched.pacing.taken.values()) >= (n - 1) * DT, 60.0,
+                   "the recorders never reported the last sample", list(procs.values()))
+        for name, proc in procs.items():
+            proc.send_signal(signal.SIGINT)
+            outputs[name] = proc.communicate(timeout=30)[0]
+    finally:
+        if stopped:
+            os.kill(procs["rec_slow"].pid, signal.SIGCONT)
+        for proc in procs.values():
+            if proc.poll() is None:
+                proc.kill()
+    con = load_contract()
+    per_sample = [con[k].name for k in (*SENSOR_TOPICS, "sensor_sync", "truth")]
+    for name, proc in procs.items():
+        assert proc.returncode == 0, outputs[name]
+        counts = _messages(tmp_path / name)
+        assert {t: counts[t] for t in per_sample} == {t: n for t in per_sample}, (name, counts)
+        assert "nothing lost" in outputs[name], outputs[name]

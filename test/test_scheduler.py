@@ -145,11 +145,19 @@ REC_LEAD = 4 * DT                 # pace on a recorder: at most 4 samples past i
 REC_TIMEOUT = 4 * TIMEOUT
 
 
+REC = "/recorder"                 # the recorder's name in its reports
+
+
 def _paced(wall, recorder_present, lead=REC_LEAD):
-    """`recorder_present`: a bool, or a list (a recorder while it is not empty)."""
+    """`recorder_present`: a bool, a list (recorder REC while it is not empty), or a set of
+    the recorders' names on the graph."""
+    def recorders():
+        if isinstance(recorder_present, set):
+            return frozenset(recorder_present)
+        return frozenset({REC}) if recorder_present else frozenset()
     return LockstepScheduler(DT, CE, command_timeout_ns=TIMEOUT, wall=wall,
                              recorder_lead_ns=lead, recorder_timeout_ns=REC_TIMEOUT,
-                             recorder_present=lambda: bool(recorder_present))
+                             recorders=recorders)
 
 
 def _serve(s, out, until_k=None):
@@ -183,13 +191,13 @@ def test_lockstep_paces_on_a_recorder_within_its_lead_across_segments():
     assert s.poll() == [] and not s.degraded and s.state is State.WAIT_REC
     # the recorder has samples 0 and 1: 4 samples past 1, the control instant at 6 waits; it
     # is the first sample of segment 1 (segment-local k 0, stamp 6 dt on the global line)
-    published = _serve(s, s.recorded(DT))
+    published = _serve(s, s.recorded(DT, REC))
     assert published == [(4, 4 * DT), (5, 5 * DT)]
     assert s.state is State.WAIT_REC and s.index == 1 and s.n_recorder_waits == 2
-    assert s.recorded(0) == [] and s.recorded_ns == DT           # an older report moves nothing
+    assert s.recorded(0, REC) == [] and s.recorded_ns == DT      # an older report moves nothing
     # a report that keeps the next instant beyond the lead leaves the plant waiting
-    assert s.recorded(DT + DT // 2) == [] and s.state is State.WAIT_REC
-    published = _serve(s, s.recorded(3 * DT))
+    assert s.recorded(DT + DT // 2, REC) == [] and s.state is State.WAIT_REC
+    published = _serve(s, s.recorded(3 * DT, REC))
     assert published == [(0, 6 * DT), (1, 7 * DT)] and s.k_global == 8
     assert s.n_timeouts == 0 and s.n_recorder_timeouts == 0
 
@@ -204,13 +212,14 @@ def test_lockstep_runs_on_after_the_recorder_timeout_until_it_reports_again():
     assert s.poll() == []                                      # not more than the timeout yet
     wall.now += 1
     out = s.poll()
-    assert out[0].do is Do.WARN and "no report from the recorder within 0.2 s" in out[0].text
+    assert out[0].do is Do.WARN
+    assert "the recorder /recorder sent no report within 0.2 s" in out[0].text
     assert s.n_recorder_timeouts == 1 and s.recorded_ns is None
     # unpaced: the controller's commands alone move the plant, to global sample 10
     published = _serve(s, out, until_k=10)
     assert published[0] == (4, 4 * DT) and s.k_global == 10 and s.state is State.WAIT_CMD
     # it reports again (it has sample 6): an INFO, and the pacing resumes from that report
-    out = s.recorded(6 * DT)
+    out = s.recorded(6 * DT, REC)
     assert [a.do for a in out] == [Do.INFO] and "reports again" in out[0].text
     published = _serve(s, s.command(s.wait_stamp))
     assert published == [(11, 11 * DT)]          # 10 is the instant just answered; 12 > 6 + 4
@@ -223,15 +232,15 @@ def test_lockstep_program_ends_once_the_recorder_has_its_last_sample_or_has_gone
     s = _paced(wall, present)
     s.begin([(0, 6)], wait_s=0.0)
     _serve(s, s.kick())
-    assert _serve(s, s.recorded(3 * DT)) == [(4, 4 * DT), (5, 5 * DT)]
+    assert _serve(s, s.recorded(3 * DT, REC)) == [(4, 4 * DT), (5, 5 * DT)]
     # all six samples are out; the end waits for the report of the last one (stamp 5 dt)
     assert s.state is State.WAIT_REC and not s.done and s.n_recorder_waits == 2
     # the timeout counts from the last report that moved: a slow recorder keeps it waiting
     wall.now += REC_TIMEOUT - 1
-    assert s.recorded(4 * DT) == [] and s.state is State.WAIT_REC
+    assert s.recorded(4 * DT, REC) == [] and s.state is State.WAIT_REC
     wall.now += REC_TIMEOUT - 1
     assert s.poll() == [] and s.state is State.WAIT_REC
-    assert _kinds(s.recorded(5 * DT)) == [Do.FINISH] and s.done
+    assert _kinds(s.recorded(5 * DT, REC)) == [Do.FINISH] and s.done
     assert s.n_recorder_timeouts == 0
     # a recorder that goes away while the end waits for it: the program ends at the next poll
     s2 = _paced(wall, present)
@@ -241,26 +250,62 @@ def test_lockstep_program_ends_once_the_recorder_has_its_last_sample_or_has_gone
     assert s2.poll() == []
     present.clear()
     out = s2.poll()
-    assert _kinds(out) == [Do.WARN, Do.FINISH] and "the recorder has gone" in out[0].text
+    assert _kinds(out) == [Do.WARN, Do.FINISH] and "the recorder /recorder has gone" in out[0].text
     assert s2.done and s2.n_recorder_timeouts == 1
 
 
 def test_lockstep_without_a_recorder_runs_free_and_paces_from_a_late_ones_first_report():
     wall = Wall()
-    s = _paced(wall, recorder_present=False)
+    on_graph: set[str] = set()
+    s = _paced(wall, on_graph)
     s.begin([(0, 40)], wait_s=0.0)
     published = _serve(s, s.kick(), until_k=10)
     assert published == [(k, k * DT) for k in range(11)] and s.recorded_ns is None
     assert s.n_recorder_waits == 0
-    published = _serve(s, s.recorded(8 * DT))      # a recorder that joined reports sample 8
+    on_graph.add(REC)
+    published = _serve(s, s.recorded(8 * DT, REC))  # a recorder that joined reports sample 8
     assert published == [(11, 11 * DT), (12, 12 * DT), (13, 13 * DT)]
     assert s.state is State.WAIT_REC and s.k == 14
     # recorder_lead 0: reports are ignored, the plant never waits for a recorder
     off = _paced(wall, recorder_present=True, lead=0)
     off.begin([(0, 40)], wait_s=0.0)
-    assert off.recorded(0) == [] and off.recorded_ns is None
+    assert off.recorded(0, REC) == [] and off.recorded_ns is None
     published = _serve(off, off.kick())
     assert len(published) == 40 and off.done and off.n_recorder_waits == 0
+
+
+def test_lockstep_paces_on_the_slower_of_two_recorders_and_drops_one_that_stalls_or_goes():
+    wall = Wall()
+    on_graph = {"/rec_a", "/rec_b"}
+    s = _paced(wall, on_graph)
+    s.begin([(0, 40)], wait_s=0.0)
+    _serve(s, s.kick())
+    assert s.state is State.WAIT_REC and s.k == 4        # both have taken nothing yet
+    # a fast recorder's report does not release the plant while the slow one has nothing
+    assert s.recorded(3 * DT, "/rec_a") == [] and s.state is State.WAIT_REC
+    assert s.recorded_ns == -DT
+    published = _serve(s, s.recorded(1 * DT, "/rec_b"))   # the slower has 0 and 1: to 5
+    assert published == [(4, 4 * DT), (5, 5 * DT)] and s.k == 6
+    assert s.recorded_ns == DT and s.state is State.WAIT_REC
+    # the slow one stalls: past the timeout it alone is dropped, the plant paces on the other
+    wall.now += REC_TIMEOUT + 1
+    out = s.poll()
+    assert out[0].do is Do.WARN and "the recorder /rec_b sent no report" in out[0].text
+    assert "pacing the program on the other recorder(s)" in out[0].text
+    assert s.n_recorder_timeouts == 1 and s.recorded_ns == 3 * DT
+    published = _serve(s, out)
+    assert published == [(6, 6 * DT), (7, 7 * DT)] and s.k == 8   # 8 > 3 + 4: waits on /rec_a
+    # the dropped one reports again: back in the pacing, and again the slower
+    out = s.recorded(2 * DT, "/rec_b")
+    assert _kinds(out) == [Do.INFO] and "/rec_b reports again" in out[0].text
+    assert s.recorded_ns == 2 * DT and s.state is State.WAIT_REC
+    # one of the two leaves the graph while it holds the wait up: dropped at the next poll
+    assert s.recorded(7 * DT, "/rec_a") == [] and s.state is State.WAIT_REC
+    on_graph.discard("/rec_b")
+    out = s.poll()
+    assert out[0].do is Do.WARN and "the recorder /rec_b has gone" in out[0].text
+    assert s.recorded_ns == 7 * DT and s.n_recorder_timeouts == 2
+    assert _published(out) == [(8, 8 * DT)] and s.state is State.WAIT_CMD
 
 
 def test_stop_finishes_once():

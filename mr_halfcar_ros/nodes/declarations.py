@@ -74,12 +74,14 @@ def plant_table() -> tuple[Param, ...]:
               "every subscriber), 'contract' (best effort), 'reliable' or 'best_effort'",
               choices=("auto", "contract", "reliable", "best_effort"), read_only=True),
         Param("recorder_lead", 500, "lockstep: publish no control instant more than this many "
-              "samples past what a recorder reports taken on /halfcar/recorder_progress (its "
-              "writers keep 1000 for a lagging reader); 0: do not wait for a recorder",
+              "samples past what the slowest recorder reports taken on "
+              "/halfcar/recorder_progress (its writers keep 1000 for a lagging reader); 0: do "
+              "not wait for a recorder",
               lo=0, hi=900, check=_recorder_lead_problem, read_only=True),
         Param("recorder_timeout", 10.0, "lockstep: wall-clock time without a recorder's report "
-              "that moves, while waiting for it, before the plant runs on (or ends its "
-              "program) without pacing, s", lo=0.001, hi=600.0),
+              "that moves, while it holds the plant up, before the plant stops pacing on it "
+              "(and runs on, or ends its program, if no other recorder holds it up), s",
+              lo=0.001, hi=600.0),
         Param("max_catchup", 10, "realtime: most plant steps per timer tick when late (a tick "
               "up to this many periods late catches up; later, the plant slips whole control "
               "periods)", lo=1, hi=100),

@@ -1,7 +1,7 @@
 """The plant node's endpoints (nodes/plant_node.py): its publishers, with the encoder of each
 sensor topic's share of a readings row, its subscriptions, and who reads what it publishes
-(the truth and the lockstep sensor_sync go out only to a reader; a recorder present paces a
-lockstep plant). Functions of the node, as nodes/plant_segments.py.
+(the truth and the lockstep sensor_sync go out only to a reader; the recorders present pace
+a lockstep plant). Functions of the node, as nodes/plant_segments.py.
 
 QoS comes from the contract (nodes/endpoints.py, nodes/qos.py). In lockstep the per-sample
 writers keep 1000 samples for a reader that has not acknowledged them: room for a recorder in
@@ -54,8 +54,20 @@ def make_endpoints(node: Any, sensor_qos: str) -> None:
                          if node.lockstep else None)
 
 
-def recorder_present(node: Any) -> bool:
-    """A recorder's progress report is matched, and a reader of what it reports on."""
-    return node.sub_progress.get_publisher_count() > 0 and (
-        node.pub_truth.get_subscription_count() > 0
-        or (node.pub_sync is not None and node.pub_sync.get_subscription_count() > 0))
+def recorders(node: Any) -> frozenset[str]:
+    """The recorders on the graph that a lockstep plant paces on (nodes/recorder_pacing.py):
+    the nodes that publish the progress report and read what it reports on (the truth or the
+    sync), by fully qualified name. Another publisher of the report is no recorder."""
+    if node.sub_progress.get_publisher_count() == 0:
+        return frozenset()
+    readers = _names(node.get_subscriptions_info_by_topic(node.pub_truth.topic_name))
+    if node.pub_sync is not None:
+        readers |= _names(node.get_subscriptions_info_by_topic(node.pub_sync.topic_name))
+    if not readers:
+        return frozenset()
+    return frozenset(readers & _names(
+        node.get_publishers_info_by_topic(node.sub_progress.topic_name)))
+
+
+def _names(endpoints) -> set[str]:
+    return {f"{e.node_namespace.rstrip('/')}/{e.node_name}" for e in endpoints}

@@ -18,11 +18,9 @@ Modes (`mode`, read-only; the scheduling itself is `nodes.scheduler`, this node 
   last command or apply `failsafe_current`), then the plant runs on without waiting (one step per
   executor turn) until a command arrives again: never a hang. A recorder (another process)
   that falls behind holds the plant back: no control instant more than `recorder_lead`
-  samples past what the recorder reports taken on /halfcar/recorder_progress, so the
+  samples past what the slowest recorder reports taken on /halfcar/recorder_progress, so the
   writers' 1000-sample history always holds what it has not taken, and the program ends once
-  the recorder has its last sample; no report that moves within `recorder_timeout` (wall
-  clock), or the recorder gone: a warning, and the plant runs on (or ends) without pacing
-  until a recorder reports again.
+  the recorders have its last sample (nodes/recorder_pacing.py: timeouts, recorders gone).
 - `realtime`: a 1 kHz wall-clock timer; the latest command is applied at the next tick (ZOH).
   Late ticks catch up (at most `max_catchup` steps per tick), otherwise the plant slips whole
   control periods (missed periods). Segments are announced one plant period before their first
@@ -123,7 +121,7 @@ class PlantNode(Node):
         self.sched = (LockstepScheduler(
             self.dt_ns, self.ce, recorder_lead_ns=int(p["recorder_lead"]) * self.dt_ns,
             recorder_timeout_ns=int(float(p["recorder_timeout"]) * 1e9),
-            recorder_present=lambda: plant_endpoints.recorder_present(self), **kw)
+            recorders=lambda: plant_endpoints.recorders(self), **kw)
                       if self.lockstep else
                       RealtimeScheduler(self.dt_ns, self.ce, max_catchup=p["max_catchup"],
                                         lead_periods=10, **kw))
@@ -282,11 +280,11 @@ class PlantNode(Node):
     def _on_progress(self, data: bytes) -> None:
         sched = self.sched
         try:
-            stamp = decode_report(data, sched.seg_start_ns + sched.k * self.dt_ns)
+            stamp, who = decode_report(data, sched.seg_start_ns + sched.k * self.dt_ns)
         except Exception as exc:          # a foreign publisher's junk: ignored, counted
             self.invalid_input.count("recorder_progress", exc)
             return
-        self._do(self.sched.recorded(stamp))
+        self._do(self.sched.recorded(stamp, who))
 
     def _on_cmd(self, data: bytes) -> None:
         try:

@@ -33,7 +33,7 @@ def apply(node: Any, params) -> None:
         if p.name == "command_timeout":
             node.sched.command_timeout_ns = int(float(p.value) * 1e9)
         elif p.name == "recorder_timeout" and node.lockstep:
-            node.sched.recorder_timeout_ns = int(float(p.value) * 1e9)
+            node.sched.pacing.timeout_ns = int(float(p.value) * 1e9)
         elif p.name == "fallback":
             node.sched.fallback = p.value
         elif p.name == "max_catchup" and not node.lockstep:

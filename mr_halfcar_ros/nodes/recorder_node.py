@@ -20,8 +20,10 @@ Schema/Channel records precede the first chunk.
   starved of CPU for longer loses the oldest, counted below; docs/ros_graph.md, QoS). A
   lockstep plant keeps it within that history: it paces itself on the recorder's report on
   /halfcar/recorder_progress (nodes/recorder_progress.py: the first per-sample message taken,
-  then every 100, and what is left unreported within 0.1 s), `recorder_lead` samples at most
-  ahead of it, and ends its program once the recorder has its last sample.
+  then every 100, and what is left unreported within 0.1 s; header.frame_id is this node's
+  fully qualified name, so that a plant paces on the slowest of several recorders),
+  `recorder_lead` samples at most ahead of it, and ends its program once the recorder has its
+  last sample.
 - Refuses to write into an existing path. Closes the bag (metadata.yaml, MCAP summary) on
   Ctrl-C / SIGTERM and at normal shutdown.
 - Crash safety: each MCAP chunk (1 MiB) is handed to the OS as soon as it is complete (no
@@ -225,7 +227,7 @@ class RecorderNode(Node):
         return cb
 
     def _report_progress(self, stamp: int, written: int) -> None:
-        self.pub_progress.publish(encode_report(stamp, written))
+        self.pub_progress.publish(encode_report(stamp, written, self.get_fully_qualified_name()))
 
     def _count_reported(self, data: bytes) -> None:
         try:

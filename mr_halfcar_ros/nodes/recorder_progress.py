@@ -12,11 +12,15 @@ the ground truth. Taken in order (each topic's messages arrive in order, and the
 EventsExecutor serves events first come, first served), the older of their latest stamps is
 the sample the recorder has all of, sensor messages included. Here: when the recorder
 reports (`ProgressReport`) and the message both ends read and write (`encode_report`,
-`decode_report`).
+`decode_report`). Each report names its recorder (header.frame_id): with two recorders the
+plant paces on the slower.
 """
 from __future__ import annotations
 
 from collections.abc import Callable, Iterable
+
+from rclpy.serialization import deserialize_message, serialize_message
+from sensor_msgs.msg import JointState
 
 from mr_halfcar_ros.nodes.codec import codec
 from mr_halfcar_ros.nodes.guard import InvalidMessage, finite
@@ -57,19 +61,35 @@ class ProgressReport:
         self.publish(min(self.latest.values()), self.written())
 
 
-def encode_report(stamp: int, written: int) -> bytes:
-    """The report's message: stamped with the sample taken up to, `messages` = written."""
-    return codec("recorder_progress").encode(stamp, [float(written)])
+MAX_RECORDERS = 16      # identities a plant paces on at once; reports of more are refused
 
 
-def decode_report(data: bytes, published_up_to: int) -> int:
-    """The stamp a report carries; InvalidMessage for one that is not a report, or that
-    reports a sample after `published_up_to` (the stamp of the plant's latest sample)."""
-    stamp, values = codec("recorder_progress").decode(data)
+def encode_report(stamp: int, written: int, who: str = "") -> bytes:
+    """The report's message: stamped with the sample taken up to, `messages` = written,
+    header.frame_id = `who`, the recorder's fully qualified node name (which recorder reports:
+    a plant paces on the slowest of several)."""
+    data = codec("recorder_progress").encode(stamp, [float(written)])
+    if not who:
+        return data
+    msg = deserialize_message(data, JointState)
+    msg.header.frame_id = who
+    return serialize_message(msg)
+
+
+def decode_report(data: bytes, published_up_to: int) -> tuple[int, str]:
+    """(stamp, who) of a report: the sample it has taken up to and the recorder's name;
+    InvalidMessage for one that is not a report, or that reports a sample after
+    `published_up_to` (the stamp of the plant's latest sample)."""
+    c = codec("recorder_progress")
+    if c.fast(data):                  # the contract's own frame_id: a recorder without a name
+        who, (stamp, values) = "", c.decode(data)
+    else:
+        msg = deserialize_message(bytes(data), JointState)
+        who, (stamp, values) = str(msg.header.frame_id), c.decode_msg(msg)
     finite(values, "recorder_progress")
     if len(values) != 1:
         raise InvalidMessage(f"recorder_progress: {len(values)} values, expected 1")
     if stamp > published_up_to:
         raise InvalidMessage(f"recorder_progress: stamp {stamp} ns is past the samples "
                              f"published")
-    return stamp
+    return stamp, who

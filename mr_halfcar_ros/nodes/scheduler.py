@@ -14,13 +14,14 @@ describes the modes; test/test_scheduler.py drives them without DDS).
   publishes sample k and waits for the command stamped with sample k (WAIT_CMD) before advancing
   past it. Without an answer within `command_timeout_ns` (wall clock) it warns, applies the
   fallback and runs on without waiting, one step per `kick`, until commands arrive again.
-  With `recorder_lead_ns` > 0 it also paces itself on a recorder (another process may lag
-  behind the plant's writers' history and lose samples): once a recorder is present at the
-  program's start or has reported (`recorded`: every message of the samples up to a stamp is
-  taken), a control instant more than `recorder_lead_ns` past the last report waits
-  (WAIT_REC) for the next one, and the program's end for the report of its last sample; no
-  report that moves within `recorder_timeout_ns`, or the recorder gone -> a warning, and it
-  runs on (or ends) without pacing until a recorder reports again.
+  With `recorder_lead_ns` > 0 it also paces itself on the recorders (another process may lag
+  behind the plant's writers' history and lose samples; nodes/recorder_pacing.py): once a
+  recorder is present at the program's start or has reported (`recorded`: every message of
+  the samples up to a stamp is taken), a control instant more than `recorder_lead_ns` past
+  the slowest recorder's report waits (WAIT_REC) for the next one, and the program's end for
+  the report of its last sample; a recorder that holds a wait up with no report that moves
+  within `recorder_timeout_ns`, or that has gone -> a warning, and the plant paces on the
+  others, or runs on (or ends) without pacing until a recorder reports again.
 - `RealtimeScheduler` (the wall clock, nodes/realtime_scheduler.py): each `tick` publishes and
   advances every sample that is due.
 """
@@ -30,6 +31,8 @@ import time
 from collections.abc import Callable, Sequence
 from enum import Enum
 from typing import NamedTuple
+
+from mr_halfcar_ros.nodes.recorder_pacing import RecorderPacing
 
 
 class State(Enum):
@@ -75,6 +78,11 @@ class Action(NamedTuple):
     currents: Currents | None = None
     segment: int = -1
     text: str = ""
+
+
+def _named(who: str) -> str:
+    """' <name>' of a recorder in a message, or nothing for one without a name."""
+    return f" {who}" if who else ""
 
 
 def info(text: str) -> Action:
@@ -202,62 +210,70 @@ class BaseScheduler:
 
 
 class LockstepScheduler(BaseScheduler):
-    """The plant as the clock: every control instant waits for its command (and, paced on a
-    recorder, for the recorder to be within `recorder_lead_ns` of it)."""
+    """The plant as the clock: every control instant waits for its command (and, paced on the
+    recorders, for the slowest to be within `recorder_lead_ns` of it). `recorders()`: the names
+    of the recorders on the graph (RecorderPacing)."""
 
     def __init__(self, *args, recorder_lead_ns: int = 0, recorder_timeout_ns: int = 10**10,
-                 recorder_present: Callable[[], bool] = lambda: False, **kw) -> None:
+                 recorders: Callable[[], frozenset[str]] = frozenset, **kw) -> None:
         super().__init__(*args, **kw)
         self.degraded = False            # the controller timed out: not waiting for it
         self.wait_stamp = -1             # the stamp whose command is awaited
         self.wait_since = 0              # wall time the wait began
         self.n_late = 0                  # commands that came for no awaited stamp
-        self.recorder_lead_ns = int(recorder_lead_ns)      # 0: never wait for a recorder
-        self.recorder_timeout_ns = int(recorder_timeout_ns)
-        self.recorder_present = recorder_present
-        self.recorded_ns: int | None = None    # the recorder has every sample up to this stamp
+        self.pacing = RecorderPacing(recorder_lead_ns, recorder_timeout_ns, recorders,
+                                     self.wall)
         self.n_recorder_waits = 0        # waits for a recorder (control instants, the end)
-        self.n_recorder_timeouts = 0     # waits it ended by timing out or by going away
-        self._recorder_lost = False      # it timed out: the next report says it is back
+        self.n_recorder_timeouts = 0     # recorders dropped from a wait: timed out or gone
         self.finish_stamp: int | None = None   # the end of the program waits for this report
 
     def begin(self, segments: Sequence[tuple[int, int]], *, wait_s: float,
               t0_ns: int = 0) -> list[Action]:
         self.degraded = False
-        self.recorded_ns, self._recorder_lost, self.finish_stamp = None, False, None
+        self.pacing.reset()
+        self.finish_stamp = None
         return super().begin(segments, wait_s=wait_s, t0_ns=t0_ns) + [Action(Do.KICK)]
 
     def _segment_started(self) -> None:
         self.state = State.WAIT_ACK
         self.wait_since = self.wall()
-        if self.seg_pos == 0 and self.recorder_lead_ns > 0 and self.recorder_present():
-            # a recorder that has taken nothing yet: the program may run `recorder_lead_ns`
-            # ahead of its start before the first report is due
-            self.recorded_ns = self.seg_start_ns - self.dt_ns
+        if self.seg_pos == 0 and self.pacing.on:
+            # the recorders present have taken nothing yet: the program may run the lead
+            # ahead of its start before their first reports are due
+            self.pacing.start(self.seg_start_ns - self.dt_ns)
 
-    def recorded(self, stamp: int) -> list[Action]:
-        """A recorder reports that it has taken every message of the samples up to `stamp`."""
+    @property
+    def recorded_ns(self) -> int | None:
+        """Every recorder paced on has every sample up to this stamp (None: no recorder)."""
+        return self.pacing.slowest
+
+    def recorded(self, stamp: int, who: str = "") -> list[Action]:
+        """Recorder `who` reports that it has taken every message of the samples up to
+        `stamp`."""
         out: list[Action] = []
-        if self.recorder_lead_ns <= 0:
+        if not self.pacing.on:
             return out
-        moved = self.recorded_ns is None or stamp > self.recorded_ns
-        rec = int(stamp) if self.recorded_ns is None else max(self.recorded_ns, int(stamp))
-        self.recorded_ns = rec
-        if self._recorder_lost:
-            self._recorder_lost = False
-            out.append(info("the recorder reports again; pacing the program on it"))
+        moved, back = self.pacing.report(stamp, who)
+        if back:
+            out.append(info(f"the recorder{_named(who)} reports again; pacing the program "
+                            f"on it"))
         if self.state is not State.WAIT_REC:
             return out
         if moved:                        # the timeout counts from the last report that moved
             self.wait_since = self.wall()
+        self._end_recorder_wait(out)
+        return out
+
+    def _end_recorder_wait(self, out: list[Action]) -> None:
+        """Run on, or finish, if the recorders no longer hold the wait up."""
+        rec = self.recorded_ns
         if self.finish_stamp is not None:
-            if rec >= self.finish_stamp:
+            if rec is None or rec >= self.finish_stamp:
                 self.finish_stamp = None
                 self._finish(out)
-        elif not self._recorder_behind(rec):
+        elif rec is None or not self._recorder_behind(rec):
             self.state = State.RUN
             self._run(out)
-        return out
 
     def _program_done(self, out: list[Action]) -> None:
         """The end waits for the recorder to report the last sample (its writers go with the
@@ -275,8 +291,8 @@ class LockstepScheduler(BaseScheduler):
         self.n_recorder_waits += 1
 
     def _recorder_behind(self, recorded: int) -> bool:
-        """Sample k is more than the lead past `recorded`, what the recorder has taken."""
-        return self.seg_start_ns + self.k * self.dt_ns - recorded > self.recorder_lead_ns
+        """Sample k is more than the lead past `recorded`, what a recorder has taken."""
+        return self.seg_start_ns + self.k * self.dt_ns - recorded > self.pacing.lead_ns
 
     def kick(self) -> list[Action]:
         out: list[Action] = []
@@ -319,22 +335,8 @@ class LockstepScheduler(BaseScheduler):
                              f"controller may not have reset)"))
             self.state = State.RUN
             self._run(out)
-        elif self.state is State.WAIT_REC and (waited > self.recorder_timeout_ns
-                                               or not self.recorder_present()):
-            self.n_recorder_timeouts += 1
-            why = (f"no report from the recorder within {self.recorder_timeout_ns * 1e-9:g} s"
-                   if waited > self.recorder_timeout_ns else "the recorder has gone")
-            self.recorded_ns, self._recorder_lost = None, True
-            if self.finish_stamp is not None:
-                self.finish_stamp = None
-                out.append(warn(f"{why}; ending the program without its last report (it may "
-                                f"lack the last samples)"))
-                self._finish(out)
-            else:
-                out.append(warn(f"{why}; running on without waiting for it (it may lose "
-                                f"samples) until a recorder reports again"))
-                self.state = State.RUN
-                self._run(out)
+        elif self.state is State.WAIT_REC:
+            self._poll_recorders(out, waited > self.pacing.timeout_ns)
         elif self.state is State.WAIT_CMD and waited > self.command_timeout_ns:
             self.n_timeouts += 1
             out.append(warn(f"no command for t = {self.wait_stamp * 1e-9:.3f} s within "
@@ -345,6 +347,25 @@ class LockstepScheduler(BaseScheduler):
             self.state = State.RUN
             self._run(out)
         return out
+
+    def _poll_recorders(self, out: list[Action], timed_out: bool) -> None:
+        """A recorder wait: drop the recorders gone and, timed out, those holding it up."""
+        finish = self.finish_stamp
+        dropped = self.pacing.drop(timed_out, (lambda t: t < finish) if finish is not None
+                                   else self._recorder_behind)
+        if not dropped:
+            return
+        self.n_recorder_timeouts += len(dropped)
+        gone = "; ".join(f"the recorder{_named(who)} {why}" for who, why in dropped)
+        if self.recorded_ns is None:
+            then = ("ending the program without its last report (it may lack the last "
+                    "samples)" if finish is not None else
+                    "running on without waiting for it (it may lose samples) until a "
+                    "recorder reports again")
+        else:
+            then = "pacing the program on the other recorder(s)"
+        out.append(warn(f"{gone}; {then}"))
+        self._end_recorder_wait(out)
 
     def _run(self, out: list[Action]) -> None:
         """Publish and advance until the next wait (command, acknowledgement or recorder)."""
