@@ -21,9 +21,11 @@ from rclpy.parameter import Parameter
 from mr_halfcar_ros.contract import SENSOR_TOPICS, load_contract
 from mr_halfcar_ros.nodes import plant_endpoints
 from mr_halfcar_ros.nodes.controller_node import ControllerNode
+from mr_halfcar_ros.nodes.guard import InvalidMessage
 from mr_halfcar_ros.nodes.plant_node import PlantNode, make_program
-from mr_halfcar_ros.nodes.recorder_pacing import RecorderPacing
+from mr_halfcar_ros.nodes.recorder_pacing import LOOKUP_NS, UNNAMED, RecorderPacing
 from mr_halfcar_ros.nodes.recorder_progress import (
+    MAX_NAME,
     MAX_RECORDERS,
     REPORT_EVERY,
     ProgressReport,
@@ -62,42 +64,88 @@ def test_progress_report_is_the_older_paced_stamp_first_at_once_then_every_100()
 
 def test_a_report_names_its_recorder_and_only_recorders_on_the_graph_pace():
     # the name travels in header.frame_id; a report without one decodes as nameless
-    assert decode_report(encode_report(7 * DT, 12, "/car1/recorder"), 7 * DT) == (
-        7 * DT, "/car1/recorder")
+    assert decode_report(encode_report(7 * DT, 12, "/car1/recorder#ab"), 7 * DT) == (
+        7 * DT, "/car1/recorder#ab")
     assert decode_report(encode_report(7 * DT, 12), 9 * DT) == (7 * DT, "")
-    on_graph, wall, looked_up = {"/a"}, [0], []
+    with pytest.raises(InvalidMessage):
+        decode_report(encode_report(7 * DT, 12, "/r#" + "x" * MAX_NAME), 9 * DT)
+    on_graph, wall, asked = {"/a"}, [0], []
 
     def recorders():
-        looked_up.append(wall[0])
+        asked.append(wall[0])
         return frozenset(on_graph)
-    p = RecorderPacing(3 * DT, 10**9, recorders, lambda: wall[0])
-    p.start(-DT)
+    p = RecorderPacing(3 * DT, 10 * LOOKUP_NS, recorders, lambda: wall[0])
+    p.start(-DT)                         # known by node name until its first report
     assert p.taken == {"/a": -DT} and p.behind(3 * DT) and not p.behind(2 * DT)
-    # no name, or a name that is no recorder on the graph: refused, counted, never paced on
-    assert p.report(0, "") == (False, False) and p.report(0, "/junk") == (False, False)
+    # no name, or a node that is no recorder on the graph: refused, counted, never paced on
+    assert p.report(0, "") == (False, False) and p.report(0, "/junk#1") == (False, False)
     assert p.taken == {"/a": -DT} and p.refused == 2
-    assert p.report(4 * DT, "/a") == (True, False) and p.slowest == 4 * DT
-    assert p.report(2 * DT, "/a") == (False, False) and p.taken["/a"] == 4 * DT   # no step back
-    # a refused name is looked up again only after a second: a late recorder shows up later
+    assert p.report(4 * DT, "/a#1") == (True, False) and p.taken == {"/a#1": 4 * DT}
+    assert p.report(2 * DT, "/a#1") == (False, False) and p.taken["/a#1"] == 4 * DT
+    # the graph is asked at most once per LOOKUP_NS, whatever arrives
+    n = len(asked)
+    for i in range(100):
+        p.report(0, f"/junk#{i}")
+    assert len(asked) == n and p.refused == 102
+    # a late recorder, slower: it sets the pace from its first report
     on_graph.add("/b")
-    n = len(looked_up)
-    assert p.report(3 * DT, "/b") == (False, False) and p.slowest == 3 * DT  # late, slower
-    on_graph.add("/junk")
-    assert p.report(5 * DT, "/junk") == (False, False) and len(looked_up) == n + 1
-    wall[0] += 10**9
-    assert p.report(5 * DT, "/junk") == (False, False) and p.taken["/junk"] == 5 * DT
-    # gone from the graph: dropped, and back with its next report
+    wall[0] += LOOKUP_NS
+    assert p.report(3 * DT, "/b#2") == (False, False) and p.slowest == 3 * DT
+    # two recorders of one node name stay apart
+    assert p.report(1 * DT, "/b#3") == (False, False) and p.slowest == DT
+    # a stalled one that holds a wait up is dropped once it has not moved for the timeout,
+    # counted from the later of its last move and the wait's start; a moving one is kept
+    t0 = wall[0]                                      # the wait begins
+    holds_up = lambda stamp: stamp < 6 * DT           # noqa: E731 (the end waits for 6 dt)
+    wall[0] += 5 * LOOKUP_NS
+    assert p.report(5 * DT, "/a#1") == (False, False)    # /b#3 is still the slowest
+    wall[0] += 5 * LOOKUP_NS + 1
+    assert p.drop(wall[0], holds_up) == []            # a wait that began just now
+    assert sorted(w for w, _ in p.drop(t0, holds_up)) == ["/b#2", "/b#3"]
+    assert p.taken == {"/a#1": 5 * DT} and p.lost == {"/b#2", "/b#3"}
+    assert p.report(4 * DT, "/b#2") == (False, True)             # back
+    # gone from the graph: dropped at once
     on_graph.clear()
-    assert sorted(p.drop(False, lambda stamp: True)) == [
-        ("/a", "has gone"), ("/b", "has gone"), ("/junk", "has gone")]
-    assert p.slowest is None and p.lost == {"/a", "/b", "/junk"}
-    on_graph.add("/a")
-    assert p.report(6 * DT, "/a") == (True, True)
+    wall[0] += LOOKUP_NS
+    assert sorted(p.drop(wall[0], holds_up)) == [("/a#1", "has gone"), ("/b#2", "has gone")]
+    assert p.slowest is None
     # at most MAX_RECORDERS are paced on
     on_graph.update(f"/r{i}" for i in range(2 * MAX_RECORDERS))
+    wall[0] += LOOKUP_NS
     for i in range(2 * MAX_RECORDERS):
-        p.report(6 * DT, f"/r{i}")
+        p.report(6 * DT, f"/r{i}#0")
     assert len(p.taken) == MAX_RECORDERS
+
+
+def test_a_recorder_not_yet_named_at_the_start_is_paced_on_all_the_same():
+    # discovery names a node after its endpoints match: at the start the plant may see a
+    # recorder's report publisher without its node's name (UNNAMED)
+    on_graph, wall = set(), [0]
+
+    def pacing():
+        on_graph.clear()
+        on_graph.add(UNNAMED)
+        p = RecorderPacing(3 * DT, 10**9, lambda: frozenset(on_graph), lambda: wall[0])
+        p.start(-DT)
+        assert p.taken == {"": -DT} and p.behind(3 * DT)
+        wall[0] += LOOKUP_NS
+        assert p.drop(0, lambda stamp: True) == []        # still on the graph
+        return p
+    p = pacing()                         # its name shows: the entry takes it
+    on_graph.clear()
+    on_graph.add("/a")
+    wall[0] += LOOKUP_NS
+    assert p.drop(0, lambda stamp: True) == [] and p.taken == {"/a": -DT}
+    wall[0] += LOOKUP_NS
+    assert p.report(2 * DT, "/a#1") == (True, False) and p.taken == {"/a#1": 2 * DT}
+    p = pacing()                         # its first report comes before the plant has its name
+    on_graph.add("/a")
+    wall[0] += LOOKUP_NS
+    assert p.report(2 * DT, "/a#1") == (True, False) and p.taken == {"/a#1": 2 * DT}
+    p = pacing()                         # gone before it was ever named
+    on_graph.clear()
+    wall[0] += LOOKUP_NS
+    assert p.drop(0, lambda stamp: True) == [("", "has gone")] and p.slowest is None
 
 
 def _messages(bag):
@@ -213,9 +261,11 @@ def test_two_recorders_pace_the_plant_on_the_slower_and_both_bags_are_complete(
                    lambda: f"the plant ran to sample {plant.k_global} without waiting")
         assert plant.k_global == lead
         # the running recorder has taken all that is out: its reports do not release the plant
-        spin_until(ex, lambda: plant.sched.pacing.taken.get("/rec_fast", -1)
-                   >= (lead - 1) * DT, 60.0, "the running recorder never caught up",
-                   [procs["rec_fast"]])
+        def fast_taken():
+            return max([v for k, v in plant.sched.pacing.taken.items()
+                        if k.startswith("/rec_fast#")] or [-1])
+        spin_until(ex, lambda: fast_taken() >= (lead - 1) * DT, 60.0,
+                   "the running recorder never caught up", [procs["rec_fast"]])
         assert plant.state is State.WAIT_REC and plant.k_global == lead
         assert plant.sched.pacing.taken["/rec_slow"] == -DT and plant.sched.recorded_ns == -DT
         os.kill(procs["rec_slow"].pid, signal.SIGCONT)

@@ -7,6 +7,7 @@ control periods; segments follow one another on one time line."""
 import pytest
 
 from mr_halfcar_ros.nodes.realtime_scheduler import RealtimeScheduler
+from mr_halfcar_ros.nodes.recorder_pacing import LOOKUP_NS
 from mr_halfcar_ros.nodes.scheduler import Currents, Do, LockstepScheduler, State
 
 DT = 1_000_000          # 1 kHz
@@ -145,7 +146,8 @@ REC_LEAD = 4 * DT                 # pace on a recorder: at most 4 samples past i
 REC_TIMEOUT = 4 * TIMEOUT
 
 
-REC = "/recorder"                 # the recorder's name in its reports
+REC = "/recorder"                 # the recorder's node name on the graph
+REC_ID = "/recorder#a1"           # its name in its reports
 
 
 def _paced(wall, recorder_present, lead=REC_LEAD):
@@ -191,13 +193,13 @@ def test_lockstep_paces_on_a_recorder_within_its_lead_across_segments():
     assert s.poll() == [] and not s.degraded and s.state is State.WAIT_REC
     # the recorder has samples 0 and 1: 4 samples past 1, the control instant at 6 waits; it
     # is the first sample of segment 1 (segment-local k 0, stamp 6 dt on the global line)
-    published = _serve(s, s.recorded(DT, REC))
+    published = _serve(s, s.recorded(DT, REC_ID))
     assert published == [(4, 4 * DT), (5, 5 * DT)]
     assert s.state is State.WAIT_REC and s.index == 1 and s.n_recorder_waits == 2
-    assert s.recorded(0, REC) == [] and s.recorded_ns == DT      # an older report moves nothing
+    assert s.recorded(0, REC_ID) == [] and s.recorded_ns == DT      # an older report moves nothing
     # a report that keeps the next instant beyond the lead leaves the plant waiting
-    assert s.recorded(DT + DT // 2, REC) == [] and s.state is State.WAIT_REC
-    published = _serve(s, s.recorded(3 * DT, REC))
+    assert s.recorded(DT + DT // 2, REC_ID) == [] and s.state is State.WAIT_REC
+    published = _serve(s, s.recorded(3 * DT, REC_ID))
     assert published == [(0, 6 * DT), (1, 7 * DT)] and s.k_global == 8
     assert s.n_timeouts == 0 and s.n_recorder_timeouts == 0
 
@@ -219,7 +221,7 @@ def test_lockstep_runs_on_after_the_recorder_timeout_until_it_reports_again():
     published = _serve(s, out, until_k=10)
     assert published[0] == (4, 4 * DT) and s.k_global == 10 and s.state is State.WAIT_CMD
     # it reports again (it has sample 6): an INFO, and the pacing resumes from that report
-    out = s.recorded(6 * DT, REC)
+    out = s.recorded(6 * DT, REC_ID)
     assert [a.do for a in out] == [Do.INFO] and "reports again" in out[0].text
     published = _serve(s, s.command(s.wait_stamp))
     assert published == [(11, 11 * DT)]          # 10 is the instant just answered; 12 > 6 + 4
@@ -232,15 +234,15 @@ def test_lockstep_program_ends_once_the_recorder_has_its_last_sample_or_has_gone
     s = _paced(wall, present)
     s.begin([(0, 6)], wait_s=0.0)
     _serve(s, s.kick())
-    assert _serve(s, s.recorded(3 * DT, REC)) == [(4, 4 * DT), (5, 5 * DT)]
+    assert _serve(s, s.recorded(3 * DT, REC_ID)) == [(4, 4 * DT), (5, 5 * DT)]
     # all six samples are out; the end waits for the report of the last one (stamp 5 dt)
     assert s.state is State.WAIT_REC and not s.done and s.n_recorder_waits == 2
     # the timeout counts from the last report that moved: a slow recorder keeps it waiting
     wall.now += REC_TIMEOUT - 1
-    assert s.recorded(4 * DT, REC) == [] and s.state is State.WAIT_REC
+    assert s.recorded(4 * DT, REC_ID) == [] and s.state is State.WAIT_REC
     wall.now += REC_TIMEOUT - 1
     assert s.poll() == [] and s.state is State.WAIT_REC
-    assert _kinds(s.recorded(5 * DT, REC)) == [Do.FINISH] and s.done
+    assert _kinds(s.recorded(5 * DT, REC_ID)) == [Do.FINISH] and s.done
     assert s.n_recorder_timeouts == 0
     # a recorder that goes away while the end waits for it: the program ends at the next poll
     s2 = _paced(wall, present)
@@ -249,6 +251,7 @@ def test_lockstep_program_ends_once_the_recorder_has_its_last_sample_or_has_gone
     assert s2.state is State.WAIT_REC and s2.k_global == 2
     assert s2.poll() == []
     present.clear()
+    wall.now += LOOKUP_NS                    # the graph is asked again
     out = s2.poll()
     assert _kinds(out) == [Do.WARN, Do.FINISH] and "the recorder /recorder has gone" in out[0].text
     assert s2.done and s2.n_recorder_timeouts == 1
@@ -263,13 +266,14 @@ def test_lockstep_without_a_recorder_runs_free_and_paces_from_a_late_ones_first_
     assert published == [(k, k * DT) for k in range(11)] and s.recorded_ns is None
     assert s.n_recorder_waits == 0
     on_graph.add(REC)
-    published = _serve(s, s.recorded(8 * DT, REC))  # a recorder that joined reports sample 8
+    wall.now += LOOKUP_NS                    # the graph is asked again
+    published = _serve(s, s.recorded(8 * DT, REC_ID))  # a recorder that joined reports sample 8
     assert published == [(11, 11 * DT), (12, 12 * DT), (13, 13 * DT)]
     assert s.state is State.WAIT_REC and s.k == 14
     # recorder_lead 0: reports are ignored, the plant never waits for a recorder
     off = _paced(wall, recorder_present=True, lead=0)
     off.begin([(0, 40)], wait_s=0.0)
-    assert off.recorded(0, REC) == [] and off.recorded_ns is None
+    assert off.recorded(0, REC_ID) == [] and off.recorded_ns is None
     published = _serve(off, off.kick())
     assert len(published) == 40 and off.done and off.n_recorder_waits == 0
 
@@ -282,30 +286,50 @@ def test_lockstep_paces_on_the_slower_of_two_recorders_and_drops_one_that_stalls
     _serve(s, s.kick())
     assert s.state is State.WAIT_REC and s.k == 4        # both have taken nothing yet
     # a fast recorder's report does not release the plant while the slow one has nothing
-    assert s.recorded(3 * DT, "/rec_a") == [] and s.state is State.WAIT_REC
+    assert s.recorded(3 * DT, "/rec_a#1") == [] and s.state is State.WAIT_REC
     assert s.recorded_ns == -DT
-    published = _serve(s, s.recorded(1 * DT, "/rec_b"))   # the slower has 0 and 1: to 5
+    published = _serve(s, s.recorded(1 * DT, "/rec_b#2"))   # the slower has 0 and 1: to 5
     assert published == [(4, 4 * DT), (5, 5 * DT)] and s.k == 6
     assert s.recorded_ns == DT and s.state is State.WAIT_REC
     # the slow one stalls: past the timeout it alone is dropped, the plant paces on the other
     wall.now += REC_TIMEOUT + 1
     out = s.poll()
-    assert out[0].do is Do.WARN and "the recorder /rec_b sent no report" in out[0].text
+    assert out[0].do is Do.WARN and "the recorder /rec_b#2 sent no report" in out[0].text
     assert "pacing the program on the other recorder(s)" in out[0].text
     assert s.n_recorder_timeouts == 1 and s.recorded_ns == 3 * DT
     published = _serve(s, out)
     assert published == [(6, 6 * DT), (7, 7 * DT)] and s.k == 8   # 8 > 3 + 4: waits on /rec_a
     # the dropped one reports again: back in the pacing, and again the slower
-    out = s.recorded(2 * DT, "/rec_b")
-    assert _kinds(out) == [Do.INFO] and "/rec_b reports again" in out[0].text
+    out = s.recorded(2 * DT, "/rec_b#2")
+    assert _kinds(out) == [Do.INFO] and "/rec_b#2 reports again" in out[0].text
     assert s.recorded_ns == 2 * DT and s.state is State.WAIT_REC
     # one of the two leaves the graph while it holds the wait up: dropped at the next poll
-    assert s.recorded(7 * DT, "/rec_a") == [] and s.state is State.WAIT_REC
+    assert s.recorded(7 * DT, "/rec_a#1") == [] and s.state is State.WAIT_REC
     on_graph.discard("/rec_b")
+    wall.now += LOOKUP_NS                    # the graph is asked again
     out = s.poll()
-    assert out[0].do is Do.WARN and "the recorder /rec_b has gone" in out[0].text
+    assert out[0].do is Do.WARN and "the recorder /rec_b#2 has gone" in out[0].text
     assert s.recorded_ns == 7 * DT and s.n_recorder_timeouts == 2
     assert _published(out) == [(8, 8 * DT)] and s.state is State.WAIT_CMD
+
+
+def test_lockstep_ends_on_the_moving_recorder_when_the_other_stalls_at_the_end():
+    wall = Wall()
+    s = _paced(wall, {"/rec_a", "/rec_b"})
+    s.begin([(0, 6)], wait_s=0.0)
+    _serve(s, s.kick())
+    assert s.recorded(3 * DT, "/rec_a#1") == []
+    assert _serve(s, s.recorded(3 * DT, "/rec_b#2")) == [(4, 4 * DT), (5, 5 * DT)]
+    assert s.state is State.WAIT_REC and not s.done      # the end waits for stamp 5 dt
+    # /rec_a stalls at 3 dt; /rec_b moves, slowly, just inside the timeout
+    wall.now += REC_TIMEOUT - 1
+    assert s.recorded(4 * DT, "/rec_b#2") == []
+    wall.now += 2
+    out = s.poll()                       # only the stalled one is dropped
+    assert _kinds(out) == [Do.WARN] and "the recorder /rec_a#1 sent no report" in out[0].text
+    assert "/rec_b" not in out[0].text and s.recorded_ns == 4 * DT and not s.done
+    assert _kinds(s.recorded(5 * DT, "/rec_b#2")) == [Do.FINISH] and s.done
+    assert s.n_recorder_timeouts == 1
 
 
 def test_stop_finishes_once():

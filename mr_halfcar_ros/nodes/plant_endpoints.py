@@ -16,6 +16,7 @@ from mr_halfcar_ros.nodes.codec import SensorCodec, codec
 from mr_halfcar_ros.nodes.endpoints import publisher, ros_name, subscription
 from mr_halfcar_ros.nodes.guard import InvalidInput
 from mr_halfcar_ros.nodes.readers import MatchedReaders
+from mr_halfcar_ros.nodes.recorder_pacing import UNNAMED
 from mr_halfcar_ros.nodes.stream_output import StreamOutput
 
 LOCKSTEP_HISTORY = 1000      # samples a lockstep per-sample writer keeps for a lagging reader
@@ -57,17 +58,30 @@ def make_endpoints(node: Any, sensor_qos: str) -> None:
 def recorders(node: Any) -> frozenset[str]:
     """The recorders on the graph that a lockstep plant paces on (nodes/recorder_pacing.py):
     the nodes that publish the progress report and read what it reports on (the truth or the
-    sync), by fully qualified name. Another publisher of the report is no recorder."""
-    if node.sub_progress.get_publisher_count() == 0:
+    sync), by fully qualified name, and UNNAMED while a publisher of the report has no node
+    name yet (discovery names a node after its endpoints match). Another publisher of the
+    report is no recorder."""
+    if node.sub_progress.get_publisher_count() == 0 or not (
+            node.pub_truth.get_subscription_count() > 0
+            or (node.pub_sync is not None and node.pub_sync.get_subscription_count() > 0)):
         return frozenset()
     readers = _names(node.get_subscriptions_info_by_topic(node.pub_truth.topic_name))
     if node.pub_sync is not None:
         readers |= _names(node.get_subscriptions_info_by_topic(node.pub_sync.topic_name))
-    if not readers:
-        return frozenset()
-    return frozenset(readers & _names(
-        node.get_publishers_info_by_topic(node.sub_progress.topic_name)))
+    publishers = node.get_publishers_info_by_topic(node.sub_progress.topic_name)
+    found = readers & _names(publishers)
+    if any(e.node_name == "_NODE_NAME_UNKNOWN_" for e in publishers):   # no name yet
+        found.add(UNNAMED)
+    return frozenset(found)
+
+
+def _placeholder(name: str) -> bool:
+    """The name of an endpoint whose node is not known yet ("_NODE_NAME_UNKNOWN_"), or that
+    no ROS node made ("_CREATED_BY_BARE_DDS_APP_")."""
+    return name.startswith("_") and name.endswith("_")
 
 
 def _names(endpoints) -> set[str]:
-    return {f"{e.node_namespace.rstrip('/')}/{e.node_name}" for e in endpoints}
+    """Fully qualified node names of `endpoints` that have one."""
+    return {f"{e.node_namespace.rstrip('/')}/{e.node_name}" for e in endpoints
+            if not _placeholder(e.node_name)}

@@ -31,6 +31,8 @@ def plant_status(node: Any, now: int) -> tuple[int, str, dict[str, Any]]:
             "late_segment_starts": getattr(sched, "n_late_starts", 0),
             "recorder_waits": getattr(sched, "n_recorder_waits", 0),
             "recorder_timeouts": getattr(sched, "n_recorder_timeouts", 0),
+            "recorder_reports_refused": (sched.pacing.refused if hasattr(sched, "pacing")
+                                         else 0),
             "clipped_commands": int(node.sim.clipped.sum()),
             "invalid_commands": node.n_invalid_cmds,
             "command_publishers": node.sub_cmd.get_publisher_count(),

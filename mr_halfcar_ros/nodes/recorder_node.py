@@ -43,6 +43,7 @@ Schema/Channel records precede the first chunk.
 """
 from __future__ import annotations
 
+import secrets
 import sys
 from datetime import datetime
 from pathlib import Path
@@ -172,6 +173,9 @@ class RecorderNode(Node):
         # after the subscriptions: a plant that sees the report sees readers there too; the
         # last messages of a program (fewer than a report's worth) are reported within 0.1 s
         self.pub_progress = None
+        # its name in the reports: the node's, and a token of its own (two recorders may
+        # share a node name; a plant paces on each)
+        self.report_name = f"{self.get_fully_qualified_name()}#{secrets.token_hex(4)}"
         if self.progress.keys:
             self.pub_progress = publisher(self, "recorder_progress")
             self.create_timer(0.1, self.progress.flush)
@@ -227,7 +231,7 @@ class RecorderNode(Node):
         return cb
 
     def _report_progress(self, stamp: int, written: int) -> None:
-        self.pub_progress.publish(encode_report(stamp, written, self.get_fully_qualified_name()))
+        self.pub_progress.publish(encode_report(stamp, written, self.report_name))
 
     def _count_reported(self, data: bytes) -> None:
         try:

@@ -61,13 +61,14 @@ class ProgressReport:
         self.publish(min(self.latest.values()), self.written())
 
 
-MAX_RECORDERS = 16      # identities a plant paces on at once; reports of more are refused
+MAX_RECORDERS = 16      # recorders a plant paces on at once; reports of more are refused
+MAX_NAME = 256          # characters of a recorder's name in a report; longer is refused
 
 
 def encode_report(stamp: int, written: int, who: str = "") -> bytes:
     """The report's message: stamped with the sample taken up to, `messages` = written,
-    header.frame_id = `who`, the recorder's fully qualified node name (which recorder reports:
-    a plant paces on the slowest of several)."""
+    header.frame_id = `who`, the recorder's name: its fully qualified node name and a token,
+    "/recorder#3fa2c1d9" (which recorder reports: a plant paces on the slowest of several)."""
     data = codec("recorder_progress").encode(stamp, [float(written)])
     if not who:
         return data
@@ -86,6 +87,8 @@ def decode_report(data: bytes, published_up_to: int) -> tuple[int, str]:
     else:
         msg = deserialize_message(bytes(data), JointState)
         who, (stamp, values) = str(msg.header.frame_id), c.decode_msg(msg)
+        if len(who) > MAX_NAME:
+            raise InvalidMessage(f"recorder_progress: a name of {len(who)} characters")
     finite(values, "recorder_progress")
     if len(values) != 1:
         raise InvalidMessage(f"recorder_progress: {len(values)} values, expected 1")

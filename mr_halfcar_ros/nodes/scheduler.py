@@ -257,11 +257,8 @@ class LockstepScheduler(BaseScheduler):
         if back:
             out.append(info(f"the recorder{_named(who)} reports again; pacing the program "
                             f"on it"))
-        if self.state is not State.WAIT_REC:
-            return out
-        if moved:                        # the timeout counts from the last report that moved
-            self.wait_since = self.wall()
-        self._end_recorder_wait(out)
+        if moved and self.state is State.WAIT_REC:
+            self._end_recorder_wait(out)
         return out
 
     def _end_recorder_wait(self, out: list[Action]) -> None:
@@ -336,7 +333,7 @@ class LockstepScheduler(BaseScheduler):
             self.state = State.RUN
             self._run(out)
         elif self.state is State.WAIT_REC:
-            self._poll_recorders(out, waited > self.pacing.timeout_ns)
+            self._poll_recorders(out)
         elif self.state is State.WAIT_CMD and waited > self.command_timeout_ns:
             self.n_timeouts += 1
             out.append(warn(f"no command for t = {self.wait_stamp * 1e-9:.3f} s within "
@@ -348,10 +345,11 @@ class LockstepScheduler(BaseScheduler):
             self._run(out)
         return out
 
-    def _poll_recorders(self, out: list[Action], timed_out: bool) -> None:
-        """A recorder wait: drop the recorders gone and, timed out, those holding it up."""
+    def _poll_recorders(self, out: list[Action]) -> None:
+        """A recorder wait: drop the recorders gone, and those holding it up that have not
+        moved for the timeout (RecorderPacing.drop)."""
         finish = self.finish_stamp
-        dropped = self.pacing.drop(timed_out, (lambda t: t < finish) if finish is not None
+        dropped = self.pacing.drop(self.wait_since, (lambda t: t < finish) if finish is not None
                                    else self._recorder_behind)
         if not dropped:
             return
