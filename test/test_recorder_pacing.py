@@ -16,14 +16,15 @@ import time
 import pytest
 from helpers import RecorderProgress, spin_until, start_process
 from rclpy.experimental import EventsExecutor
+from rclpy.node import Node
 from rclpy.parameter import Parameter
 
 from mr_halfcar_ros.contract import SENSOR_TOPICS, load_contract
-from mr_halfcar_ros.nodes import plant_endpoints
+from mr_halfcar_ros.nodes import endpoints, plant_endpoints
 from mr_halfcar_ros.nodes.controller_node import ControllerNode
 from mr_halfcar_ros.nodes.guard import InvalidMessage
 from mr_halfcar_ros.nodes.plant_node import PlantNode, make_program
-from mr_halfcar_ros.nodes.recorder_pacing import LOOKUP_NS, UNNAMED, RecorderPacing
+from mr_halfcar_ros.nodes.recorder_pacing import LOOKUP_NS, PENDING, UNNAMED, RecorderPacing
 from mr_halfcar_ros.nodes.recorder_progress import (
     MAX_NAME,
     MAX_RECORDERS,
@@ -69,29 +70,30 @@ def test_a_report_names_its_recorder_and_only_recorders_on_the_graph_pace():
     assert decode_report(encode_report(7 * DT, 12), 9 * DT) == (7 * DT, "")
     with pytest.raises(InvalidMessage):
         decode_report(encode_report(7 * DT, 12, "/r#" + "x" * MAX_NAME), 9 * DT)
-    on_graph, wall, asked = {"/a"}, [0], []
+    on_graph, wall, asked = ["/a"], [0], []
 
     def recorders():
         asked.append(wall[0])
-        return frozenset(on_graph)
+        return list(on_graph)
     p = RecorderPacing(3 * DT, 10 * LOOKUP_NS, recorders, lambda: wall[0])
-    p.start(-DT)                         # known by node name until its first report
-    assert p.taken == {"/a": -DT} and p.behind(3 * DT) and not p.behind(2 * DT)
+    p.start(-DT)                         # one recorder present: it has taken nothing yet
+    assert p.pending == 1 and p.slowest == -DT and p.behind(3 * DT) and not p.behind(2 * DT)
     # no name, or a node that is no recorder on the graph: refused, counted, never paced on
     assert p.report(0, "") == (False, False) and p.report(0, "/junk#1") == (False, False)
-    assert p.taken == {"/a": -DT} and p.refused == 2
-    assert p.report(4 * DT, "/a#1") == (True, False) and p.taken == {"/a#1": 4 * DT}
+    assert p.taken == {} and p.pending == 1 and p.refused == 2
+    assert p.report(4 * DT, "/a#1") == (True, False)
+    assert p.taken == {"/a#1": 4 * DT} and p.pending == 0
     assert p.report(2 * DT, "/a#1") == (False, False) and p.taken["/a#1"] == 4 * DT
     # the graph is asked at most once per LOOKUP_NS, whatever arrives
     n = len(asked)
     for i in range(100):
         p.report(0, f"/junk#{i}")
     assert len(asked) == n and p.refused == 102
-    # a late recorder, slower: it sets the pace from its first report
-    on_graph.add("/b")
+    # a late recorder, slower: it sets the pace from its first report; two recorders of one
+    # node name stay apart
+    on_graph += ["/b", "/b"]
     wall[0] += LOOKUP_NS
     assert p.report(3 * DT, "/b#2") == (False, False) and p.slowest == 3 * DT
-    # two recorders of one node name stay apart
     assert p.report(1 * DT, "/b#3") == (False, False) and p.slowest == DT
     # a stalled one that holds a wait up is dropped once it has not moved for the timeout,
     # counted from the later of its last move and the wait's start; a moving one is kept
@@ -104,48 +106,69 @@ def test_a_report_names_its_recorder_and_only_recorders_on_the_graph_pace():
     assert sorted(w for w, _ in p.drop(t0, holds_up)) == ["/b#2", "/b#3"]
     assert p.taken == {"/a#1": 5 * DT} and p.lost == {"/b#2", "/b#3"}
     assert p.report(4 * DT, "/b#2") == (False, True)             # back
+    # the dropped /b#3 restarts (a new token), then the other /b leaves: two /b entries for
+    # one /b publisher, so the stalest of them has gone
+    wall[0] += LOOKUP_NS
+    assert p.report(5 * DT, "/b#4") == (False, False)
+    assert set(p.taken) == {"/a#1", "/b#2", "/b#4"} and p.drop(wall[0], holds_up) == []
+    on_graph.remove("/b")
+    wall[0] += LOOKUP_NS
+    assert p.drop(wall[0], holds_up) == [("/b#2", "has gone")]
     # gone from the graph: dropped at once
     on_graph.clear()
     wall[0] += LOOKUP_NS
-    assert sorted(p.drop(wall[0], holds_up)) == [("/a#1", "has gone"), ("/b#2", "has gone")]
+    assert sorted(p.drop(wall[0], holds_up)) == [("/a#1", "has gone"), ("/b#4", "has gone")]
     assert p.slowest is None
     # at most MAX_RECORDERS are paced on
-    on_graph.update(f"/r{i}" for i in range(2 * MAX_RECORDERS))
+    on_graph += [f"/r{i}" for i in range(2 * MAX_RECORDERS)]
     wall[0] += LOOKUP_NS
     for i in range(2 * MAX_RECORDERS):
         p.report(6 * DT, f"/r{i}#0")
     assert len(p.taken) == MAX_RECORDERS
 
 
-def test_a_recorder_not_yet_named_at_the_start_is_paced_on_all_the_same():
+def test_the_recorders_present_at_the_start_are_paced_on_named_or_not_yet():
     # discovery names a node after its endpoints match: at the start the plant may see a
-    # recorder's report publisher without its node's name (UNNAMED)
-    on_graph, wall = set(), [0]
+    # recorder's report publisher without its node's name (UNNAMED); each one present counts
+    on_graph, wall = [UNNAMED, UNNAMED, "/a"], [0]
+    p = RecorderPacing(3 * DT, 10 * LOOKUP_NS, lambda: list(on_graph), lambda: wall[0])
+    p.start(-DT)
+    assert p.pending == 3 and p.slowest == -DT
+    on_graph[:] = ["/a", "/b", "/c"]             # named now
+    wall[0] += LOOKUP_NS
+    assert p.report(5 * DT, "/c#1") == (False, False) and p.pending == 2
+    assert p.report(6 * DT, "/a#1") == (False, False) and p.pending == 1 and p.slowest == -DT
+    assert p.report(4 * DT, "/b#1") == (True, False) and p.pending == 0
+    assert p.slowest == 4 * DT
+    # pending ones that never report are dropped together after the timeout, and the first
+    # report of a new name then says one of them is back
+    p.start(-DT)
+    assert p.pending == 3 and p.taken == {}               # a new program starts afresh
+    wall[0] += 10 * LOOKUP_NS + 1
+    assert p.drop(0, lambda stamp: True) == [(PENDING, "sent no report within 0.2 s")]
+    assert p.pending == 0 and p.slowest is None
+    assert p.report(2 * DT, "/a#2") == (True, True)
+    on_graph.clear()                             # and gone, before any report
+    p.start(-DT)
+    assert p.pending == 0 and p.slowest is None
 
-    def pacing():
-        on_graph.clear()
-        on_graph.add(UNNAMED)
-        p = RecorderPacing(3 * DT, 10**9, lambda: frozenset(on_graph), lambda: wall[0])
-        p.start(-DT)
-        assert p.taken == {"": -DT} and p.behind(3 * DT)
-        wall[0] += LOOKUP_NS
-        assert p.drop(0, lambda stamp: True) == []        # still on the graph
-        return p
-    p = pacing()                         # its name shows: the entry takes it
-    on_graph.clear()
-    on_graph.add("/a")
-    wall[0] += LOOKUP_NS
-    assert p.drop(0, lambda stamp: True) == [] and p.taken == {"/a": -DT}
-    wall[0] += LOOKUP_NS
-    assert p.report(2 * DT, "/a#1") == (True, False) and p.taken == {"/a#1": 2 * DT}
-    p = pacing()                         # its first report comes before the plant has its name
-    on_graph.add("/a")
-    wall[0] += LOOKUP_NS
-    assert p.report(2 * DT, "/a#1") == (True, False) and p.taken == {"/a#1": 2 * DT}
-    p = pacing()                         # gone before it was ever named
-    on_graph.clear()
-    wall[0] += LOOKUP_NS
-    assert p.drop(0, lambda stamp: True) == [("", "has gone")] and p.slowest is None
+
+def test_the_plant_takes_for_a_recorder_a_node_that_reports_and_reads_the_truth(ros_context,
+                                                                              graph):
+    plant = graph(PlantNode(context=ros_context, parameter_overrides=[
+        Parameter("mode", value="lockstep")]))
+    rec = graph(Node("rec_like", context=ros_context))
+    endpoints.publisher(rec, "recorder_progress")
+    endpoints.subscription(rec, "truth", lambda data: None)
+    junk = graph(Node("junk", context=ros_context))     # reports, reads nothing: no recorder
+    endpoints.publisher(junk, "recorder_progress")
+    ex = graph(EventsExecutor(context=ros_context))
+    for n in (plant, rec, junk):
+        ex.add_node(n)
+    spin_until(ex, lambda: plant.sub_progress.get_publisher_count() == 2
+               and plant_endpoints.recorders(plant) == ["/rec_like"], 30.0,
+               lambda: f"the plant sees {plant_endpoints.recorders(plant)}")
+    assert rec.get_fully_qualified_name() == "/rec_like"     # the name its reports carry
 
 
 def _messages(bag):
@@ -251,7 +274,7 @@ def test_two_recorders_pace_the_plant_on_the_slower_and_both_bags_are_complete(
         spin_until(ex, lambda: plant.pub_truth.get_subscription_count() >= 2
                    and plant.pub_sync.get_subscription_count() >= 2
                    and all(p.get_subscription_count() >= 3 for _, p in plant.pub_sensors)
-                   and plant_endpoints.recorders(plant) == {"/rec_fast", "/rec_slow"}
+                   and sorted(plant_endpoints.recorders(plant)) == ["/rec_fast", "/rec_slow"]
                    and plant.pub_segment.get_subscription_count() >= 3,
                    40.0, "the recorders never subscribed", list(procs.values()))
         os.kill(procs["rec_slow"].pid, signal.SIGSTOP)
@@ -267,7 +290,8 @@ def test_two_recorders_pace_the_plant_on_the_slower_and_both_bags_are_complete(
         spin_until(ex, lambda: fast_taken() >= (lead - 1) * DT, 60.0,
                    "the running recorder never caught up", [procs["rec_fast"]])
         assert plant.state is State.WAIT_REC and plant.k_global == lead
-        assert plant.sched.pacing.taken["/rec_slow"] == -DT and plant.sched.recorded_ns == -DT
+        # the stopped one has not reported: it counts as present at the start, nothing taken
+        assert plant.sched.pacing.pending == 1 and plant.sched.recorded_ns == -DT
         os.kill(procs["rec_slow"].pid, signal.SIGCONT)
         stopped = False
         spin_until(ex, lambda: plant.done, 120.0,

@@ -215,7 +215,7 @@ def test_lockstep_runs_on_after_the_recorder_timeout_until_it_reports_again():
     wall.now += 1
     out = s.poll()
     assert out[0].do is Do.WARN
-    assert "the recorder /recorder sent no report within 0.2 s" in out[0].text
+    assert "the recorder(s) present at the start sent no report within 0.2 s" in out[0].text
     assert s.n_recorder_timeouts == 1 and s.recorded_ns is None
     # unpaced: the controller's commands alone move the plant, to global sample 10
     published = _serve(s, out, until_k=10)
@@ -253,7 +253,8 @@ def test_lockstep_program_ends_once_the_recorder_has_its_last_sample_or_has_gone
     present.clear()
     wall.now += LOOKUP_NS                    # the graph is asked again
     out = s2.poll()
-    assert _kinds(out) == [Do.WARN, Do.FINISH] and "the recorder /recorder has gone" in out[0].text
+    assert _kinds(out) == [Do.WARN, Do.FINISH]
+    assert "the recorder(s) present at the start have gone" in out[0].text
     assert s2.done and s2.n_recorder_timeouts == 1
 
 

@@ -55,24 +55,30 @@ def make_endpoints(node: Any, sensor_qos: str) -> None:
                          if node.lockstep else None)
 
 
-def recorders(node: Any) -> frozenset[str]:
+def recorders(node: Any) -> list[str]:
     """The recorders on the graph that a lockstep plant paces on (nodes/recorder_pacing.py):
-    the nodes that publish the progress report and read what it reports on (the truth or the
-    sync), by fully qualified name, and UNNAMED while a publisher of the report has no node
-    name yet (discovery names a node after its endpoints match). Another publisher of the
-    report is no recorder."""
+    per publisher of the progress report whose node reads what it reports on (the truth or
+    the sync), its node's fully qualified name; UNNAMED per publisher whose node has no name
+    yet (discovery names a node after its endpoints match). Another publisher of the report
+    is no recorder."""
     if node.sub_progress.get_publisher_count() == 0 or not (
             node.pub_truth.get_subscription_count() > 0
             or (node.pub_sync is not None and node.pub_sync.get_subscription_count() > 0)):
-        return frozenset()
+        return []
     readers = _names(node.get_subscriptions_info_by_topic(node.pub_truth.topic_name))
     if node.pub_sync is not None:
         readers |= _names(node.get_subscriptions_info_by_topic(node.pub_sync.topic_name))
-    publishers = node.get_publishers_info_by_topic(node.sub_progress.topic_name)
-    found = readers & _names(publishers)
-    if any(e.node_name == "_NODE_NAME_UNKNOWN_" for e in publishers):   # no name yet
-        found.add(UNNAMED)
-    return frozenset(found)
+    out = []
+    for e in node.get_publishers_info_by_topic(node.sub_progress.topic_name):
+        if e.node_name == "_NODE_NAME_UNKNOWN_":
+            out.append(UNNAMED)
+        elif not _placeholder(e.node_name) and _name(e) in readers:
+            out.append(_name(e))
+    return out
+
+
+def _name(e) -> str:
+    return f"{e.node_namespace.rstrip('/')}/{e.node_name}"
 
 
 def _placeholder(name: str) -> bool:
@@ -83,5 +89,4 @@ def _placeholder(name: str) -> bool:
 
 def _names(endpoints) -> set[str]:
     """Fully qualified node names of `endpoints` that have one."""
-    return {f"{e.node_namespace.rstrip('/')}/{e.node_name}" for e in endpoints
-            if not _placeholder(e.node_name)}
+    return {_name(e) for e in endpoints if not _placeholder(e.node_name)}

@@ -17,12 +17,15 @@ plant paces on the slower.
 """
 from __future__ import annotations
 
+import struct
 from collections.abc import Callable, Iterable
+from dataclasses import replace
 
 from rclpy.serialization import deserialize_message, serialize_message
 from sensor_msgs.msg import JointState
 
-from mr_halfcar_ros.nodes.codec import codec
+from mr_halfcar_ros.contract import load_contract
+from mr_halfcar_ros.nodes.codec import TopicCodec, codec
 from mr_halfcar_ros.nodes.guard import InvalidMessage, finite
 
 PACED = ("sensor_sync", "truth")     # the per-sample topics a report is about, when recorded
@@ -65,28 +68,58 @@ MAX_RECORDERS = 16      # recorders a plant paces on at once; reports of more ar
 MAX_NAME = 256          # characters of a recorder's name in a report; longer is refused
 
 
+_NAMED: dict[str, TopicCodec] = {}     # name -> the report's codec with that frame_id
+
+
+def _named(who: str) -> TopicCodec | None:
+    """The report's codec with header.frame_id = `who` (a template of its own: encoding and
+    decoding then take the fixed-offset path, ~1 us instead of ~30 for a full (de)serialize),
+    made for at most 4 * MAX_RECORDERS names."""
+    c = _NAMED.get(who)
+    if c is None and len(_NAMED) < 4 * MAX_RECORDERS:
+        c = _NAMED[who] = TopicCodec(replace(load_contract()["recorder_progress"],
+                                             frame_id=who))
+    return c
+
+
 def encode_report(stamp: int, written: int, who: str = "") -> bytes:
     """The report's message: stamped with the sample taken up to, `messages` = written,
     header.frame_id = `who`, the recorder's name: its fully qualified node name and a token,
     "/recorder#3fa2c1d9" (which recorder reports: a plant paces on the slowest of several)."""
-    data = codec("recorder_progress").encode(stamp, [float(written)])
-    if not who:
-        return data
-    msg = deserialize_message(data, JointState)
-    msg.header.frame_id = who
-    return serialize_message(msg)
+    c = _named(who) if who else codec("recorder_progress")
+    if c is None:
+        msg = deserialize_message(codec("recorder_progress").encode(stamp, [float(written)]),
+                                  JointState)
+        msg.header.frame_id = who
+        return serialize_message(msg)
+    return c.encode(stamp, [float(written)])
+
+
+def _frame_id(data: bytes) -> str | None:
+    """header.frame_id of a serialized JointState (None if it cannot be one)."""
+    if len(data) < 16:
+        return None
+    n = struct.unpack_from("<I", data, 12)[0]
+    if not 1 <= n <= MAX_NAME + 1 or len(data) < 16 + n:
+        return None
+    try:
+        return bytes(data[16:15 + n]).decode()
+    except UnicodeDecodeError:
+        return None
 
 
 def decode_report(data: bytes, published_up_to: int) -> tuple[int, str]:
     """(stamp, who) of a report: the sample it has taken up to and the recorder's name;
     InvalidMessage for one that is not a report, or that reports a sample after
     `published_up_to` (the stamp of the plant's latest sample)."""
-    c = codec("recorder_progress")
-    if c.fast(data):                  # the contract's own frame_id: a recorder without a name
-        who, (stamp, values) = "", c.decode(data)
-    else:
+    who = _frame_id(data)
+    c = (codec("recorder_progress") if not who else _named(who)) if who is not None else None
+    if c is not None and c.fast(data):
+        stamp, values = c.decode(data)
+    else:                                 # another layout: read in full
         msg = deserialize_message(bytes(data), JointState)
-        who, (stamp, values) = str(msg.header.frame_id), c.decode_msg(msg)
+        who, (stamp, values) = (str(msg.header.frame_id),
+                                codec("recorder_progress").decode_msg(msg))
         if len(who) > MAX_NAME:
             raise InvalidMessage(f"recorder_progress: a name of {len(who)} characters")
     finite(values, "recorder_progress")

@@ -32,7 +32,7 @@ from collections.abc import Callable, Sequence
 from enum import Enum
 from typing import NamedTuple
 
-from mr_halfcar_ros.nodes.recorder_pacing import RecorderPacing
+from mr_halfcar_ros.nodes.recorder_pacing import RecorderPacing, describe
 
 
 class State(Enum):
@@ -78,11 +78,6 @@ class Action(NamedTuple):
     currents: Currents | None = None
     segment: int = -1
     text: str = ""
-
-
-def _named(who: str) -> str:
-    """' <name>' of a recorder in a message, or nothing for one without a name."""
-    return f" {who}" if who else ""
 
 
 def info(text: str) -> Action:
@@ -215,7 +210,7 @@ class LockstepScheduler(BaseScheduler):
     of the recorders on the graph (RecorderPacing)."""
 
     def __init__(self, *args, recorder_lead_ns: int = 0, recorder_timeout_ns: int = 10**10,
-                 recorders: Callable[[], frozenset[str]] = frozenset, **kw) -> None:
+                 recorders: Callable[[], Sequence[str]] = tuple, **kw) -> None:
         super().__init__(*args, **kw)
         self.degraded = False            # the controller timed out: not waiting for it
         self.wait_stamp = -1             # the stamp whose command is awaited
@@ -255,8 +250,7 @@ class LockstepScheduler(BaseScheduler):
             return out
         moved, back = self.pacing.report(stamp, who)
         if back:
-            out.append(info(f"the recorder{_named(who)} reports again; pacing the program "
-                            f"on it"))
+            out.append(info(f"{describe(who, 'reports again')}; pacing the program on it"))
         if moved and self.state is State.WAIT_REC:
             self._end_recorder_wait(out)
         return out
@@ -354,7 +348,7 @@ class LockstepScheduler(BaseScheduler):
         if not dropped:
             return
         self.n_recorder_timeouts += len(dropped)
-        gone = "; ".join(f"the recorder{_named(who)} {why}" for who, why in dropped)
+        gone = "; ".join(describe(who, why) for who, why in dropped)
         if self.recorded_ns is None:
             then = ("ending the program without its last report (it may lack the last "
                     "samples)" if finish is not None else
