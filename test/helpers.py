@@ -68,6 +68,8 @@ class RecorderProgress:
         from rclpy.node import Node
         self.truth = 0
         self.params_of: set[str] = set()
+        self.matched: dict[str, dict[str, int]] = {}   # recorder node -> topic key -> writers
+        self.values: dict[str, dict[str, str]] = {}    # recorder node -> its latest values
         self.node = graph(Node("progress_watch", context=ros_context))
         self.node.create_subscription(DiagnosticArray, "/diagnostics", self._on_diag, 50)
         self.ex = graph(SingleThreadedExecutor(context=ros_context))
@@ -76,11 +78,17 @@ class RecorderProgress:
     def _on_diag(self, msg):
         for st in msg.status:
             if st.name.endswith(": bag recorder"):
+                self.values[st.name.rsplit(": bag recorder", 1)[0]] = {
+                    kv.key: kv.value for kv in st.values}
                 for kv in st.values:
                     if kv.key == "truth_received":
                         self.truth = max(self.truth, int(kv.value))
                     elif kv.key == "run_params_of":
                         self.params_of |= set(kv.value.split())
+                    elif kv.key == "matched_publishers":
+                        name = st.name.rsplit(": bag recorder", 1)[0]
+                        self.matched[name] = {k: int(n) for k, n in
+                                              (p.split(":") for p in kv.value.split())}
 
     def wait_for(self, n, timeout=60.0, procs=()):
         """Spin until the recorder reports at least `n` truth messages written; fail after
@@ -94,6 +102,26 @@ class RecorderProgress:
         spin_until(self.ex, lambda: set(nodes) <= self.params_of, timeout,
                    lambda: f"the recorder holds the run_params of {sorted(self.params_of)}, "
                            f"not of all of {sorted(nodes)}", procs)
+
+
+    def wait_for_received(self, recorder, counts, timeout=60.0, procs=()):
+        """Spin until recorder node `recorder` reports at least counts[key] messages of each
+        topic key received (its `<key>_received` values on /diagnostics)."""
+        def ok():
+            got = self.values.get(recorder, {})
+            return all(int(got.get(f"{k}_received", 0)) >= n for k, n in counts.items())
+        spin_until(self.ex, ok, timeout, lambda: f"{recorder} reports "
+                   f"{ {k: self.values.get(recorder, {}).get(f'{k}_received') for k in counts} }"
+                   f" received, not {counts}", procs)
+
+    def wait_for_matched(self, recorder, keys, timeout=60.0, procs=()):
+        """Spin until recorder node `recorder` reports each of `keys` (topic key -> count)
+        matched to at least that many writers, as its readers see them."""
+        def ok():
+            got = self.matched.get(recorder, {})
+            return all(got.get(k, 0) >= n for k, n in keys.items())
+        spin_until(self.ex, ok, timeout, lambda: f"{recorder} has matched "
+                   f"{self.matched.get(recorder)}, not {keys}", procs)
 
 
 def spin_for(ex, seconds):

@@ -21,6 +21,7 @@ from rclpy.parameter import Parameter
 
 from mr_halfcar_ros.contract import SENSOR_TOPICS, load_contract
 from mr_halfcar_ros.nodes import endpoints, plant_endpoints
+from mr_halfcar_ros.nodes.codec import codec, stamp_from_cdr
 from mr_halfcar_ros.nodes.controller_node import ControllerNode
 from mr_halfcar_ros.nodes.guard import InvalidMessage
 from mr_halfcar_ros.nodes.plant_node import PlantNode, make_program
@@ -41,17 +42,42 @@ from mr_halfcar_ros.params import load_controller_params, load_model_params
 DT = 1_000_000
 
 
-def test_progress_report_is_the_older_paced_stamp_first_at_once_then_every_100():
+def _sync(stamp, counts=(1, 1, 1, 1, 1)):
+    return codec("sensor_sync").encode(stamp, [float(c) for c in counts])
+
+
+def test_progress_report_is_the_latest_sample_taken_whole_first_at_once_then_every_100():
     sent = []
-    r = ProgressReport(["segment", "truth", "sensor_sync", "imu_body_front"],
+    r = ProgressReport(["segment", "truth", "sensor_sync", "imu_body_front", "damper_stroke"],
                        lambda stamp, written: sent.append((stamp, written)), lambda: 42)
-    assert r.keys == ("sensor_sync", "truth")
-    for k in range(150):             # the plant's order: the sample's sync, then its truth
-        r.taken("sensor_sync", k * DT)
+    assert r.keys == ("sensor_sync", "truth", "imu_body_front", "damper_stroke")
+    for k in range(150):             # the plant's order: sensor messages, the sync, the truth
+        r.taken("imu_body_front", k * DT)
+        r.taken("damper_stroke", k * DT)
+        r.taken("sensor_sync", k * DT, _sync(k * DT))
         r.taken("truth", k * DT)
-    # message 1 (sync 0) at once, 101 (sync 50: truth only has 49) and 201 (sync 100)
+    # sync 0 at once (its sensor messages are in; no truth yet), then every 100 sync and
+    # truth messages: after sync 50 (truth 49) and sync 100 (truth 99)
     assert REPORT_EVERY == 100 and r.reports == 3
     assert sent == [(0, 42), (49 * DT, 42), (99 * DT, 42)]
+    # a stopped recorder gets its messages back by retransmission, a topic at a time: sample
+    # 150's sync and truth before its damper stroke. It is not taken until the stroke is
+    r.taken("imu_body_front", 150 * DT)
+    r.taken("sensor_sync", 150 * DT, _sync(150 * DT))
+    r.taken("truth", 150 * DT)
+    r.flush()
+    assert sent[-1] == (149 * DT, 42)                 # not sample 150: its stroke is due
+    r.taken("damper_stroke", 150 * DT)
+    r.flush()
+    assert sent[-1] == (150 * DT, 42)
+    # a sample whose stream published nothing on a topic (a count of 0) does not wait for it
+    r.taken("imu_body_front", 151 * DT)
+    r.taken("sensor_sync", 151 * DT, _sync(151 * DT, (1, 1, 1, 1, 0)))
+    r.taken("truth", 151 * DT)
+    r.flush()
+    assert sent[-1] == (151 * DT, 42)
+    with pytest.raises(InvalidMessage):                # a sync that counts nonsense
+        r.taken("sensor_sync", 152 * DT, _sync(152 * DT, (1, 1, 1, 1, 1e9)))
     one = []
     r1 = ProgressReport(["truth"], lambda stamp, written: one.append(stamp), lambda: 0)
     for k in range(250):
@@ -61,6 +87,8 @@ def test_progress_report_is_the_older_paced_stamp_first_at_once_then_every_100()
     r1.flush()                          # and nothing more: nothing new was taken
     assert one == [0, 100 * DT, 200 * DT, 249 * DT] and r1.reports == 4
     assert ProgressReport(["current_cmd", "segment"], print, lambda: 0).keys == ()
+    # without the sync, the sensor topics are not counted (nothing says what to expect)
+    assert ProgressReport(["truth", "imu_body_front"], print, lambda: 0).keys == ("truth",)
 
 
 def test_a_report_names_its_recorder_and_only_recorders_on_the_graph_pace():
@@ -77,12 +105,12 @@ def test_a_report_names_its_recorder_and_only_recorders_on_the_graph_pace():
         return list(on_graph)
     p = RecorderPacing(3 * DT, 10 * LOOKUP_NS, recorders, lambda: wall[0])
     p.start(-DT)                         # one recorder present: it has taken nothing yet
-    assert p.pending == 1 and p.slowest == -DT and p.behind(3 * DT) and not p.behind(2 * DT)
+    assert p.n_pending == 1 and p.slowest == -DT and p.behind(3 * DT) and not p.behind(2 * DT)
     # no name, or a node that is no recorder on the graph: refused, counted, never paced on
     assert p.report(0, "") == (False, False) and p.report(0, "/junk#1") == (False, False)
-    assert p.taken == {} and p.pending == 1 and p.refused == 2
+    assert p.taken == {} and p.n_pending == 1 and p.refused == 2
     assert p.report(4 * DT, "/a#1") == (True, False)
-    assert p.taken == {"/a#1": 4 * DT} and p.pending == 0
+    assert p.taken == {"/a#1": 4 * DT} and p.n_pending == 0
     assert p.report(2 * DT, "/a#1") == (False, False) and p.taken["/a#1"] == 4 * DT
     # the graph is asked at most once per LOOKUP_NS, whatever arrives
     n = len(asked)
@@ -133,24 +161,47 @@ def test_the_recorders_present_at_the_start_are_paced_on_named_or_not_yet():
     on_graph, wall = [UNNAMED, UNNAMED, "/a"], [0]
     p = RecorderPacing(3 * DT, 10 * LOOKUP_NS, lambda: list(on_graph), lambda: wall[0])
     p.start(-DT)
-    assert p.pending == 3 and p.slowest == -DT
+    assert p.n_pending == 3 and p.slowest == -DT
     on_graph[:] = ["/a", "/b", "/c"]             # named now
     wall[0] += LOOKUP_NS
-    assert p.report(5 * DT, "/c#1") == (False, False) and p.pending == 2
-    assert p.report(6 * DT, "/a#1") == (False, False) and p.pending == 1 and p.slowest == -DT
-    assert p.report(4 * DT, "/b#1") == (True, False) and p.pending == 0
+    assert p.report(5 * DT, "/c#1") == (False, False) and p.n_pending == 2
+    assert p.report(6 * DT, "/a#1") == (False, False) and p.n_pending == 1 and p.slowest == -DT
+    assert p.report(4 * DT, "/b#1") == (True, False) and p.n_pending == 0
     assert p.slowest == 4 * DT
     # pending ones that never report are dropped together after the timeout, and the first
     # report of a new name then says one of them is back
     p.start(-DT)
-    assert p.pending == 3 and p.taken == {}               # a new program starts afresh
+    assert p.n_pending == 3 and p.taken == {}               # a new program starts afresh
     wall[0] += 10 * LOOKUP_NS + 1
     assert p.drop(0, lambda stamp: True) == [(PENDING, "sent no report within 0.2 s")]
-    assert p.pending == 0 and p.slowest is None
+    assert p.n_pending == 0 and p.slowest is None
     assert p.report(2 * DT, "/a#2") == (True, True)
     on_graph.clear()                             # and gone, before any report
     p.start(-DT)
-    assert p.pending == 0 and p.slowest is None
+    assert p.n_pending == 0 and p.slowest is None
+    # a report while a publisher has no node name yet may be that one's: taken
+    on_graph[:] = [UNNAMED]
+    p.start(-DT)
+    assert p.report(3 * DT, "/u#1") == (True, False) and p.n_pending == 0
+    # a report that comes before the graph shows its node as a recorder (its reader of the
+    # truth not associated with it yet): refused, kept, and taken once the graph shows it
+    on_graph[:] = ["/a"]
+    p.start(-DT)
+    on_graph[:] = []
+    wall[0] += LOOKUP_NS
+    assert p.report(4 * DT, "/a#7") == (False, False) and p.report(5 * DT, "/a#7") == (
+        False, False)
+    assert p.retry() is False and p.slowest == -DT        # not on the graph yet
+    on_graph[:] = ["/a"]
+    wall[0] += LOOKUP_NS
+    assert p.retry() is True and p.taken == {"/a#7": 5 * DT} and p.n_pending == 0
+    # a recorder that joins later does not take the place of a named one that has not reported
+    on_graph[:] = ["/a"]
+    p.start(-DT)
+    on_graph.append("/z")
+    wall[0] += LOOKUP_NS
+    assert p.report(5 * DT, "/z#1") == (False, False)
+    assert p.n_pending == 1 and p.slowest == -DT and p.taken == {"/z#1": 5 * DT}
 
 
 def test_the_plant_takes_for_a_recorder_a_node_that_reports_and_reads_the_truth(ros_context,
@@ -169,6 +220,28 @@ def test_the_plant_takes_for_a_recorder_a_node_that_reports_and_reads_the_truth(
                and plant_endpoints.recorders(plant) == ["/rec_like"], 30.0,
                lambda: f"the plant sees {plant_endpoints.recorders(plant)}")
     assert rec.get_fully_qualified_name() == "/rec_like"     # the name its reports carry
+
+
+def _controller_state(ctrl):
+    """What a failure message says of the controller (why it may not have answered)."""
+    return (f"controller: {ctrl.n_samples} samples, last {ctrl.last_stamp}, {ctrl.n_cmds} "
+            f"commands, dropped {ctrl.n_dropped}, blind {ctrl.watch.reason}, "
+            f"pending {sorted(ctrl.pending)[:3]}, lifecycle {ctrl.lifecycle.state}")
+
+
+def _pacing_state(plant):
+    """What a failure message says of the plant's pacing on the recorders."""
+    p = plant.sched.pacing
+    return (f"pacing: taken {p.taken}, pending {dict(p.pending)}, refused {p.refused}, "
+            f"recorders on the graph {plant_endpoints.recorders(plant)}")
+
+
+def _command_stamps(bag):
+    """What a failure message says of the commands a bag holds: how many, which stamps."""
+    with Bag(bag) as b:
+        stamps = [stamp_from_cdr(d) // DT for _, d in b.raw_messages(
+            load_contract()["current_cmd"].name)]
+    return f"{len(stamps)} commands, samples {stamps[:5]} ... {stamps[-5:]}"
 
 
 def _messages(bag):
@@ -200,8 +273,10 @@ def test_a_stopped_recorder_holds_a_lockstep_plant_at_its_lead_and_then_has_ever
                    and plant.pub_sync.get_subscription_count() >= 1
                    and all(p.get_subscription_count() >= 2 for _, p in plant.pub_sensors)
                    and plant.sub_progress.get_publisher_count() >= 1
-                   and plant.pub_segment.get_subscription_count() >= 2,
+                   and plant.pub_segment.get_subscription_count() >= 2
+                   and ctrl.pub_cmd is not None and ctrl.pub_cmd.get_subscription_count() >= 2,
                    40.0, "the recorder never subscribed", [proc])
+        progress.wait_for_matched("recorder", {"current_cmd": 1, "truth": 1}, procs=[proc])
         os.kill(proc.pid, signal.SIGSTOP)
         stopped = True
         amplitude = load_model_params().road.amplitude
@@ -223,7 +298,8 @@ def test_a_stopped_recorder_holds_a_lockstep_plant_at_its_lead_and_then_has_ever
         stopped = False
         spin_until(ex, lambda: plant.done, 120.0,
                    lambda: f"the plant did not finish: sample {plant.k_global}, "
-                           f"{plant.state.value}", [proc])
+                           f"{plant.state.value}; {_controller_state(ctrl)}; "
+                           f"{_pacing_state(plant)}", [proc])
         if lead:
             assert plant.sched.n_recorder_waits >= 1 and plant.sched.n_recorder_timeouts == 0
             progress.wait_for(n, procs=[proc])      # the recorder has written every truth
@@ -275,8 +351,15 @@ def test_two_recorders_pace_the_plant_on_the_slower_and_both_bags_are_complete(
                    and plant.pub_sync.get_subscription_count() >= 2
                    and all(p.get_subscription_count() >= 3 for _, p in plant.pub_sensors)
                    and sorted(plant_endpoints.recorders(plant)) == ["/rec_fast", "/rec_slow"]
-                   and plant.pub_segment.get_subscription_count() >= 3,
+                   and plant.pub_segment.get_subscription_count() >= 3
+                   and ctrl.pub_cmd is not None and ctrl.pub_cmd.get_subscription_count() >= 3,
                    40.0, "the recorders never subscribed", list(procs.values()))
+        # and the slow one's readers have matched the writers, as it sees them: a volatile
+        # reader that matches a writer after it published gets none of that (the controller's
+        # command writer, made last, is the one a stopped recorder missed)
+        progress = RecorderProgress(ros_context, graph)
+        progress.wait_for_matched("rec_slow", {"current_cmd": 1, "truth": 1, "sensor_sync": 1},
+                                  procs=list(procs.values()))
         os.kill(procs["rec_slow"].pid, signal.SIGSTOP)
         stopped = True
         plant.begin(make_program([2.0], "in", n * 1e-3, 0.5, load_model_params().road.amplitude))
@@ -291,15 +374,21 @@ def test_two_recorders_pace_the_plant_on_the_slower_and_both_bags_are_complete(
                    "the running recorder never caught up", [procs["rec_fast"]])
         assert plant.state is State.WAIT_REC and plant.k_global == lead
         # the stopped one has not reported: it counts as present at the start, nothing taken
-        assert plant.sched.pacing.pending == 1 and plant.sched.recorded_ns == -DT
+        assert plant.sched.pacing.n_pending == 1 and plant.sched.recorded_ns == -DT
         os.kill(procs["rec_slow"].pid, signal.SIGCONT)
         stopped = False
         spin_until(ex, lambda: plant.done, 120.0,
                    lambda: f"the plant did not finish: sample {plant.k_global}, "
-                           f"{plant.state.value}", list(procs.values()))
+                           f"{plant.state.value}; {_controller_state(ctrl)}; "
+                           f"{_pacing_state(plant)}", list(procs.values()))
         assert plant.sched.n_recorder_timeouts == 0
         spin_until(ex, lambda: min(plant.sched.pacing.taken.values()) >= (n - 1) * DT, 60.0,
                    "the recorders never reported the last sample", list(procs.values()))
+        # the commands are not paced on: the stopped one's come back when the controller's
+        # writer retransmits them (its heartbeat: seconds), after the program's end
+        for name in procs:
+            progress.wait_for_received(name, {"current_cmd": n // 2}, procs=list(
+                procs.values()))
         for name, proc in procs.items():
             proc.send_signal(signal.SIGINT)
             outputs[name] = proc.communicate(timeout=30)[0]
@@ -315,4 +404,4 @@ def test_two_recorders_pace_the_plant_on_the_slower_and_both_bags_are_complete(
         assert proc.returncode == 0, outputs[name]
         counts = _messages(tmp_path / name)
         assert {t: counts[t] for t in per_sample} == {t: n for t in per_sample}, (name, counts)
-        assert "nothing lost" in outputs[name], outputs[name]
+        assert "nothing lost" in outputs[name], (outputs[name], _command_stamps(tmp_path / name))

@@ -19,9 +19,10 @@ Schema/Channel records precede the first chunk.
   as the recorder stays within the plant writers' 1000-sample history (a recorder process
   starved of CPU for longer loses the oldest, counted below; docs/ros_graph.md, QoS). A
   lockstep plant keeps it within that history: it paces itself on the recorder's report on
-  /halfcar/recorder_progress (nodes/recorder_progress.py: the first per-sample message taken,
-  then every 100, and what is left unreported within 0.1 s; header.frame_id is this node's
-  fully qualified name, so that a plant paces on the slowest of several recorders),
+  /halfcar/recorder_progress (nodes/recorder_progress.py: the latest sample whose truth and
+  sensor messages, as the sync counts them, are all taken; at the first, then every 100 sync
+  and truth messages, and what is left unreported within 0.1 s; header.frame_id is this node's
+  fully qualified name and a token, so that a plant paces on the slowest of several),
   `recorder_lead` samples at most ahead of it, and ends its program once the recorder has its
   last sample.
 - Refuses to write into an existing path. Closes the bag (metadata.yaml, MCAP summary) on
@@ -158,6 +159,7 @@ class RecorderNode(Node):
         self.create_timer(1.0, self.publish_diagnostics)
         # a message without a readable stamp (short, not CDR) is dropped and counted per topic
         self.invalid_input = InvalidInput(self.get_logger().warning)
+        self.subs: dict = {}                 # key -> its subscription
         self.progress = ProgressReport(keys, self._report_progress,
                                        lambda: sum(self.counts.values()))
         for key in keys:
@@ -167,9 +169,9 @@ class RecorderNode(Node):
                                               offered_qos_profiles=[_rosbags_qos(t.qos)])
             self.counts[key] = 0
             latched = t.qos.durability == "transient_local"
-            subscription(self, key, self._callback(key, conn, has_leading_stamp(t.type),
-                                                   latched),
-                         reliability=rel, min_depth=1000)
+            self.subs[key] = subscription(
+                self, key, self._callback(key, conn, has_leading_stamp(t.type), latched),
+                reliability=rel, min_depth=1000)
         # after the subscriptions: a plant that sees the report sees readers there too; the
         # last messages of a program (fewer than a report's worth) are reported within 0.1 s
         self.pub_progress = None
@@ -221,7 +223,7 @@ class RecorderNode(Node):
                     return
                 counts[key] += 1
                 if progress is not None:
-                    progress(key, t if header else stamp_from_cdr(data))
+                    progress(key, t if header else stamp_from_cdr(data), data)
                 elif is_params:
                     self._remember_params(data)
                 elif is_diag:
@@ -252,6 +254,11 @@ class RecorderNode(Node):
             "mr_halfcar_recorder", level, msg,
             {"node": self.get_fully_qualified_name(), "bag": str(self.path), **values,
              "run_params_of": " ".join(sorted(self.run_params)),   # nodes whose it holds
+             # the writers each reader has matched, as the reader sees it (a writer can see
+             # a reader before the reader sees it, and gives a volatile reader nothing it
+             # published before that)
+             "matched_publishers": " ".join(f"{k}:{s.get_publisher_count()}"
+                                            for k, s in self.subs.items()),
              **self.invalid_input.values()}))
 
     def _remember_params(self, data: bytes) -> None:

@@ -6,62 +6,117 @@ controller answers; a reliable writer keeps only the last 1000 samples of each t
 reader that has not acknowledged them, so a recorder starved of CPU for longer loses the
 oldest. The report says "every message of the per-sample topics up to the sample at this stamp
 is taken": the plant then publishes no control instant more than `recorder_lead` samples past
-it. The per-sample topics are the two the plant publishes once a sample in lockstep, whatever
-the sensor streams' rates and losses: `sensor_sync` (after the sample's sensor messages) and
-the ground truth. Taken in order (each topic's messages arrive in order, and the
-EventsExecutor serves events first come, first served), the older of their latest stamps is
-the sample the recorder has all of, sensor messages included. Here: when the recorder
-reports (`ProgressReport`) and the message both ends read and write (`encode_report`,
-`decode_report`). Each report names its recorder (header.frame_id): with two recorders the
-plant paces on the slower.
+it. The per-sample topics: the ground truth, and the sensor topics as the lockstep plant's
+`sensor_sync` counts them (the messages published on each for the sample at its stamp,
+whatever the streams' rates and losses). A sample is taken once its truth is, and each
+recorded sensor topic has as many messages taken as the syncs up to it count: the topics are
+counted apart, since only each topic's own messages arrive in order (a recorder that was
+stopped gets its messages back by retransmission, a sample's sync before its sensor
+messages: an earlier version took the sync for them, and a stopped recorder lost 9 of 1200
+damper strokes). Here: when the recorder reports (`ProgressReport`) and the message both ends
+read and write (`encode_report`, `decode_report`). Each report names its recorder
+(header.frame_id): with two recorders the plant paces on the slower.
 """
 from __future__ import annotations
 
 import struct
+from collections import deque
 from collections.abc import Callable, Iterable
 from dataclasses import replace
 
 from rclpy.serialization import deserialize_message, serialize_message
 from sensor_msgs.msg import JointState
 
-from mr_halfcar_ros.contract import load_contract
+from mr_halfcar_ros.contract import SENSOR_TOPICS, load_contract
 from mr_halfcar_ros.nodes.codec import TopicCodec, codec
 from mr_halfcar_ros.nodes.guard import InvalidMessage, finite
+from mr_halfcar_ros.params.streams import STREAM_NAMES as STREAM_ORDER  # sync's names
 
-PACED = ("sensor_sync", "truth")     # the per-sample topics a report is about, when recorded
+PACED = ("sensor_sync", "truth")     # the per-sample topics that drive the reports, when recorded
 REPORT_EVERY = 100                   # per-sample messages taken between two reports
+MAX_DUE = 10_000                     # samples synced, not yet complete, a recorder keeps
+MAX_COUNT = 1000                     # messages a sync may count on one topic for one sample
 
 
 class ProgressReport:
     """Counts the per-sample messages taken and calls `publish(stamp, written)` for the first
-    one and then every REPORT_EVERY (and at `flush` for a remainder): `stamp` the older of the
-    latest stamps taken on the paced topics that have had a message, `written()` the bag's
-    messages so far."""
+    one and then every REPORT_EVERY (and at `flush` for a remainder): `stamp` the latest
+    sample taken whole (the older of the truth's latest stamp and the latest sync whose sensor
+    messages are all taken, of those recorded), `written()` the bag's messages so far. The
+    recorder calls `taken(key, stamp, data)` for every message of `keys`."""
 
     def __init__(self, keys: Iterable[str], publish: Callable[[int, int], None],
                  written: Callable[[], int]) -> None:
-        self.latest: dict[str, int] = {}
-        self.keys = tuple(k for k in PACED if k in set(keys))
+        keys = set(keys)
+        self.paced = tuple(k for k in PACED if k in keys)
+        self.sensors = (tuple(k for k in SENSOR_TOPICS if k in keys)
+                        if "sensor_sync" in keys else ())
+        self.keys = self.paced + self.sensors
+        self.latest: dict[str, int] = {}       # paced key -> its latest sample taken whole
+        self.got = dict.fromkeys(self.sensors, 0)      # sensor messages taken, per topic
+        self._expected = dict.fromkeys(self.sensors, 0)   # ... counted by the syncs taken
+        self._index = [STREAM_ORDER.index(k) for k in self.sensors]
+        self._due: deque[tuple[int, tuple[int, ...]]] = deque()   # sync stamp, expected
         self.publish, self.written = publish, written
         self.since = REPORT_EVERY              # the first message is reported at once
         self.reports = 0
 
-    def taken(self, key: str, stamp: int) -> None:
-        self.latest[key] = stamp
+    def taken(self, key: str, stamp: int, data: bytes = b"") -> None:
+        if key == "sensor_sync":
+            self._synced(stamp, data)
+        elif key != "truth":                   # a sensor message
+            self.got[key] += 1
+            if not (self._due and self._settle()):
+                return                         # (it completes no sample synced before it)
+        else:
+            self.latest[key] = stamp
         self.since += 1
         if self.since >= REPORT_EVERY:
             self._report()
 
+    def _synced(self, stamp: int, data: bytes) -> None:
+        """A sync: its sample is taken whole once the sensor messages it counts are."""
+        if self.sensors:
+            counts = codec("sensor_sync").decode(data)[1]
+            if len(counts) != len(STREAM_ORDER) or not all(
+                    0 <= c <= MAX_COUNT and c == int(c) for c in counts):
+                raise InvalidMessage(f"sensor_sync: counts {counts!r}")
+            if len(self._due) >= MAX_DUE:      # messages gone for good: it stays behind
+                return
+            exp = self._expected
+            for k, i in zip(self.sensors, self._index):
+                exp[k] += int(counts[i])
+            self._due.append((stamp, tuple(exp[k] for k in self.sensors)))
+            self._settle()
+        else:
+            self.latest["sensor_sync"] = stamp
+
+    def _settle(self) -> bool:
+        """Take the synced samples whose sensor messages are all in; True if one was."""
+        got = tuple(self.got[k] for k in self.sensors)
+        due, done = self._due, None
+        while due and all(g >= e for g, e in zip(got, due[0][1])):
+            done = due.popleft()[0]
+        if done is None:
+            return False
+        self.latest["sensor_sync"] = done
+        return True
+
     def flush(self) -> None:
         """Report now what was taken since the last report, if anything (a timer calls it:
         the end of a program leaves fewer than REPORT_EVERY unreported)."""
-        if self.latest and 0 < self.since < REPORT_EVERY:
+        if (self.latest or self._due) and 0 < self.since < REPORT_EVERY:
             self._report()
 
     def _report(self) -> None:
+        whole = list(self.latest.values())
+        if self._due:                        # a sync whose sensor messages are not all in
+            whole.append(self._due[0][0] - 1)
+        if not whole:
+            return
         self.since = 0
         self.reports += 1
-        self.publish(min(self.latest.values()), self.written())
+        self.publish(min(whole), self.written())
 
 
 MAX_RECORDERS = 16      # recorders a plant paces on at once; reports of more are refused

@@ -343,6 +343,10 @@ class LockstepScheduler(BaseScheduler):
         """A recorder wait: drop the recorders gone, and those holding it up that have not
         moved for the timeout (RecorderPacing.drop)."""
         finish = self.finish_stamp
+        if self.pacing.retry():              # a report refused before the graph named its node
+            self._end_recorder_wait(out)
+            if self.state is not State.WAIT_REC:
+                return
         dropped = self.pacing.drop(self.wait_since, (lambda t: t < finish) if finish is not None
                                    else self._recorder_behind)
         if not dropped:
