@@ -222,6 +222,22 @@ def test_the_plant_takes_for_a_recorder_a_node_that_reports_and_reads_the_truth(
     assert rec.get_fully_qualified_name() == "/rec_like"     # the name its reports carry
 
 
+def _paced_pair(ros_context, graph, lead, **controller):
+    """A lockstep plant paced at `lead` and a sim-time skyhook controller (`controller`:
+    more of its parameters) on one events executor; no timeout of theirs ends a test's
+    waits."""
+    plant = graph(PlantNode(context=ros_context, parameter_overrides=[
+        Parameter("mode", value="lockstep"), Parameter("recorder_lead", value=lead),
+        Parameter("recorder_timeout", value=120.0), Parameter("command_timeout", value=120.0)]))
+    ctrl = graph(ControllerNode(context=ros_context, parameter_overrides=[
+        Parameter("use_sim_time", value=True), Parameter("algorithm", value="skyhook"),
+        *(Parameter(k, value=v) for k, v in controller.items())]))
+    ex = graph(EventsExecutor(context=ros_context))
+    ex.add_node(plant)
+    ex.add_node(ctrl)
+    return plant, ctrl, ex
+
+
 def _controller_state(ctrl):
     """What a failure message says of the controller (why it may not have answered)."""
     return (f"controller: {ctrl.n_samples} samples, last {ctrl.last_stamp}, {ctrl.n_cmds} "
@@ -258,16 +274,8 @@ def test_a_stopped_recorder_holds_a_lockstep_plant_at_its_lead_and_then_has_ever
                           "--ros-args", "-p", f"bag:={bag}", "-p", "sensor_qos:=reliable"])
     stopped = False
     try:
-        plant = graph(PlantNode(context=ros_context, parameter_overrides=[
-            Parameter("mode", value="lockstep"), Parameter("recorder_lead", value=lead),
-            Parameter("recorder_timeout", value=120.0),
-            Parameter("command_timeout", value=120.0)]))
-        ctrl = graph(ControllerNode(context=ros_context, parameter_overrides=[
-            Parameter("use_sim_time", value=True), Parameter("algorithm", value="skyhook"),
-            Parameter("clock_timeout", value=0.2)]))
-        ex = graph(EventsExecutor(context=ros_context))
-        ex.add_node(plant)
-        ex.add_node(ctrl)
+        # longer than the controller's clock_timeout: a pause it must see as one (below)
+        plant, ctrl, ex = _paced_pair(ros_context, graph, lead, clock_timeout=0.2)
         progress = RecorderProgress(ros_context, graph)
         spin_until(ex, lambda: plant.pub_truth.get_subscription_count() >= 1
                    and plant.pub_sync.get_subscription_count() >= 1
@@ -338,15 +346,7 @@ def test_two_recorders_pace_the_plant_on_the_slower_and_both_bags_are_complete(
     stopped = False
     outputs = {}
     try:
-        plant = graph(PlantNode(context=ros_context, parameter_overrides=[
-            Parameter("mode", value="lockstep"), Parameter("recorder_lead", value=lead),
-            Parameter("recorder_timeout", value=120.0),
-            Parameter("command_timeout", value=120.0)]))
-        ctrl = graph(ControllerNode(context=ros_context, parameter_overrides=[
-            Parameter("use_sim_time", value=True), Parameter("algorithm", value="skyhook")]))
-        ex = graph(EventsExecutor(context=ros_context))
-        ex.add_node(plant)
-        ex.add_node(ctrl)
+        plant, ctrl, ex = _paced_pair(ros_context, graph, lead)
         spin_until(ex, lambda: plant.pub_truth.get_subscription_count() >= 2
                    and plant.pub_sync.get_subscription_count() >= 2
                    and all(p.get_subscription_count() >= 3 for _, p in plant.pub_sensors)
