@@ -3,6 +3,7 @@ controllers, plant rows in chunks shared by a worker thread) against the plain s
 run_batch on one numba thread: whole runs, the same bits, on one and on two threads. Also: a
 run whose controllers fail stops the worker thread (no thread left spinning)."""
 import threading
+import time
 
 import numba
 import numpy as np
@@ -106,3 +107,81 @@ def test_a_failing_controller_stops_the_worker_thread():
     with pytest.raises(IndexError):
         _run(2, sc, 0.05, pipeline=True, replay=bad_replay)
     assert threading.active_count() == threads
+
+
+def _period_loop():
+    sc = sweep_scenarios([CP.replace(algorithm=a) for a in THREE], ["in", "anti"], FREQS)
+    _, _, plant, groups = prepare(sc, MP)
+    loop = pipeline.PipelinedLoop(plant, groups, 4, 0, (), ("v_s",), 1)
+    loop.x[:] = 1e-3
+    loop.commands[:] = 0.5 * MP.bouc_wen.i_max
+    return loop
+
+
+def test_the_claim_word_takes_rows_from_both_ends_once_each():
+    from mr_halfcar_ros.accel import rows
+    ctl = np.zeros(rows.CTL_SIZE, dtype=np.int64)
+    rows.start_job(ctl, 5, 10, 200, 0, 0, rows.CHUNK)
+    word = ctl[rows.CTL_NEXT]
+    assert word >= 0 and word == rows.claim_word(5, 10, 200)
+    assert (word >> (2 * rows.ROW_BITS), (word >> rows.ROW_BITS) & rows.MAX_ROWS,
+            word & rows.MAX_ROWS) == (5, 10, 200)
+    top = rows.claim_word((1 << rows.TAG_BITS) - 1, rows.MAX_ROWS, rows.MAX_ROWS)
+    assert top > 0                                           # the sign bit is never set
+    assert rows.claim_word(1 << rows.TAG_BITS, 0, 3) == rows.claim_word(0, 0, 3)   # the wrap
+
+
+def test_a_thread_that_slept_through_a_tag_wrap_does_its_rows_with_that_jobs_fields():
+    """A worker that read job J's fields, slept through 2**TAG_BITS jobs and claims a chunk of
+    job J' (the same tag) as the caller is still writing J' (its claim word stored, its fields
+    and number not yet): it waits for J' and does the rows with J' fields, as the caller's own
+    run of J' does them."""
+    from mr_halfcar_ros.accel import rows
+    job = (1 << rows.TAG_BITS) + 7
+    ref = _period_loop()
+    rows.start_job(ref.ctl, job, 0, ref.n, 0, 1, rows.CHUNK)
+    assert rows.take_chunks(ref.ctl, job, True, *ref._args()) == ref.n
+    loop = _period_loop()
+    ctl = loop.ctl
+    rows.start_job(ctl, job - 1, 0, loop.n, 2, 3, rows.CHUNK)     # the job before, k 2, slot 3
+    rows.publish(ctl, rows.CTL_NEXT, rows.claim_word(job, 0, loop.n))   # J' claim word only
+    word = int(ctl[rows.CTL_NEXT])
+
+    def caller():                # the rest of J' once the sleeper has claimed its first chunk
+        give_up = time.monotonic() + 60.0           # (a broken claim must not hang the suite)
+        while int(ctl[rows.CTL_NEXT]) == word and time.monotonic() < give_up:
+            pass
+        for field, value in ((rows.CTL_K, 0), (rows.CTL_SLOT, 1), (rows.CTL_SEQ, job)):
+            rows.publish(ctl, field, value)
+    t = threading.Thread(target=caller)
+    t.start()
+    done = rows.take_chunks(ctl, job - (1 << rows.TAG_BITS), False, *loop._args())
+    t.join()
+    assert done == loop.n and ctl[rows.CTL_DONE] == loop.n
+    assert np.array_equal(loop.x, ref.x)
+    assert np.array_equal(loop.ring_truth[1], ref.ring_truth[1])
+
+
+
+
+def test_a_thread_one_job_late_claims_nothing():
+    from mr_halfcar_ros.accel import rows
+    sc = sweep_scenarios([CP.replace(algorithm="passive")], ["in"], FREQS)
+    _, _, plant, groups = prepare(sc, MP)
+    loop = pipeline.PipelinedLoop(plant, groups, 4, 0, (), ("v_s",), 1)
+    rows.start_job(loop.ctl, 9, 0, loop.n, 0, 1, rows.CHUNK)
+    assert rows.take_chunks(loop.ctl, 8, True, *loop._args()) == 0
+    assert loop.ctl[rows.CTL_DONE] == 0
+
+
+def test_more_scenarios_than_the_claim_word_holds_take_the_plain_loop(monkeypatch):
+    from mr_halfcar_ros.accel import rows
+    from mr_halfcar_ros.offline import batch
+    assert batch._pipeline_rows() == rows.MAX_ROWS == 2 ** rows.ROW_BITS - 1
+    sc = sweep_scenarios([CP.replace(algorithm="skyhook")], ["in"], FREQS[:12])
+    pipelined = run_batch(sc, MP, dwell=0.05, eval_window=0.025, record=RECORD)
+    monkeypatch.setattr(batch, "_pipeline_rows", lambda: 11)     # a claim word of 11 rows
+    with pytest.raises(ValueError, match="at most 11 scenarios"):
+        run_batch(sc, MP, dwell=0.05, eval_window=0.025, pipeline=True)
+    _assert_identical(run_batch(sc, MP, dwell=0.05, eval_window=0.025, record=RECORD),
+                      pipelined)                             # None: the plain loop, same bits

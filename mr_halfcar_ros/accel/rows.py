@@ -1,17 +1,24 @@
 """The batch step on a range of rows, for offline/pipeline.py: one plant period (hold the
 commands, RK4, sample, record) of rows a..b with the plant kernels' own row loops
 (accel/kernels.py), and a worker that shares a period's rows with the calling thread in chunks
-taken from an atomic counter, compiled without the GIL and never in numba's thread pool.
+taken from an atomic claim word, compiled without the GIL and never in numba's thread pool.
 
 The worker thread lives in `worker_loop` for the whole run and meets the calling thread through
 an int64 control array (`CTL_*`): the caller writes a job (rows, sample, ring slot; each field
-a release store, the job's (number, next row) first), then publishes its sequence number;
-both threads claim chunks of up to ctl[CTL_CHUNK] rows (CHUNK; all rows in one without a
-worker; near the end of a period a quarter of what is left, at least MIN_CHUNK, so that the
-thread that ends first waits for a small chunk of the other's) by compare-and-swap of (job,
-next row) and count the rows done; the caller goes on when all rows are done, without waiting
-for the worker to have seen the job (a preempted worker costs nothing then), and a late worker
-claims nothing: one that reads a field of the next job also reads that job's number.
+a release store, the job's claim word first), then publishes its sequence number. The claim
+word holds the job's tag (its number's low TAG_BITS bits) and the rows still unclaimed, as a
+front and a back index. The worker claims chunks from the front, the caller from the back, by
+compare-and-swap of the word: each thread keeps working on the same rows period after period
+(only those where they meet change hands), since a row that moves to the other core takes its
+state, its ring slots and its sums with it through the caches (on this project's 2-vCPU VMs
+that halved what the second thread added). A chunk is up to ctl[CTL_CHUNK] rows (CHUNK; all
+rows in one without a worker); near the end of a period a quarter of what is left, at least
+MIN_CHUNK, so that the thread that ends first waits for a small chunk of the other's. Both
+count the rows done; the caller goes on when all rows are done, without waiting for the worker
+to have seen the job (a preempted worker costs nothing then), and a late worker claims nothing:
+one that reads a field of the next job also reads that job's tag. A thread that slept through
+2**TAG_BITS jobs and finds its old tag again notices it (the job number differs) and does the
+rows it claimed with that job's fields.
 Waiting spins on acquire loads with the x86 `pause` hint (none on other machines) and, after
 _SPINS spins, sched_yield, so that a loaded machine's other threads get the CPU: a blocking
 hand-over (a lock) costs ~70-100 us on this project's virtual machines (a sleeping vCPU's
@@ -40,6 +47,11 @@ CTL_SEQ, CTL_NEXT, CTL_DONE, CTL_A, CTL_B, CTL_K, CTL_SLOT, CTL_QUIT, CTL_CHUNK 
 CTL_SIZE = 16                   # (padding: the fields stay on their own cache line)
 CHUNK = 16                      # rows per chunk on two threads (~10 us of plant work)
 MIN_CHUNK = 4                   # the smallest chunk, near a period's end (module docstring)
+ROW_BITS = 20                   # the claim word: tag (23 bits), front and back row (20 each)
+TAG_BITS = 64 - 2 * ROW_BITS - 1
+MAX_ROWS = (1 << ROW_BITS) - 1  # rows of one job at most (offline/batch.py: else the plain loop)
+_ROW_MASK = MAX_ROWS
+_TAG_MASK = (1 << TAG_BITS) - 1
 _X86 = platform.machine().lower() in ("x86_64", "amd64", "i386", "i686")
 _SPINS = 2000                   # pauses before a waiting thread starts yielding the CPU
 
@@ -120,13 +132,19 @@ def publish(ctl, field, value):
     _store_release(ctl, field, value)
 
 
+@_leaf
+def claim_word(seq, front, back):
+    """The claim word of job `seq` with rows front..back unclaimed (module docstring)."""
+    return ((seq & _TAG_MASK) << (2 * ROW_BITS)) | (front << ROW_BITS) | back
+
+
 @_nogil
 def start_job(ctl, seq, a, b, k, slot, chunk):
-    """Write job `seq`, plant period k of rows a..b into ring slot `slot` in chunks of up to
-    `chunk` rows, and publish it (CTL_SEQ, last). Release stores in this order (plain moves on
-    x86, which the compiler may neither reorder nor merge): a worker still in the previous job
-    that sees any new field sees the new (job, next row) too, and claims nothing of it."""
-    _store_release(ctl, CTL_NEXT, (seq << 32) | a)
+    """Write job `seq`, plant period k of rows a..b (b <= MAX_ROWS) into ring slot `slot` in
+    chunks of up to `chunk` rows, and publish it (CTL_SEQ, last). Release stores in this order
+    (plain moves on x86, which the compiler may neither reorder nor merge): a worker still in
+    the previous job that sees any new field sees the new claim word too, and claims nothing."""
+    _store_release(ctl, CTL_NEXT, claim_word(seq, a, b))
     _store_release(ctl, CTL_DONE, 0)
     _store_release(ctl, CTL_A, a)
     _store_release(ctl, CTL_B, b)
@@ -202,38 +220,63 @@ def period_rows(x, a, b, k, dt, substeps, n_samples, k_eval, road, commands, cur
 
 
 @_nogil
-def take_chunks(ctl, seq, x, dt, substeps, n_samples, k_eval, road, commands, currents,
-                clipped, i_max, polys, P, g, ring_truth, ring_clean, sums, sig, traces, rec):
-    """Chunks of up to ctl[CTL_CHUNK] rows of job `seq` until none is left or the job is not
-    `seq` any more; -> rows done here. A chunk is claimed by a compare-and-swap of CTL_NEXT =
-    (job, next row), so a thread that comes late to a job (the caller finished it and published
-    the next one) claims nothing. Below 4 chunks' worth of rows left, a chunk is a quarter of
-    what is left (at least MIN_CHUNK rows): the thread that ends first waits for at most a small
-    chunk of the other's. The job's work arrays are made once per call, not per chunk."""
-    a, b, k = _load_acquire(ctl, CTL_A), _load_acquire(ctl, CTL_B), _load_acquire(ctl, CTL_K)
-    slot, chunk = _load_acquire(ctl, CTL_SLOT), _load_acquire(ctl, CTL_CHUNK)
-    guided = chunk < b - a         # False when one chunk holds all the rows (no worker)
-    times, w, kw = _step_work(k * dt, dt, substeps, x.shape[1])
-    ds = np.empty(x.shape[1])
-    truth, clean = ring_truth[slot], ring_clean[slot]
+def take_chunks(ctl, seq, from_back, x, dt, substeps, n_samples, k_eval, road, commands,
+                currents, clipped, i_max, polys, P, g, ring_truth, ring_clean, sums, sig,
+                traces, rec):
+    """Chunks of job `seq` from the front of its unclaimed rows (the worker) or from their back
+    (`from_back`, the caller) until none is left or the job is not `seq` any more; -> rows done
+    here. A chunk is claimed by a compare-and-swap of the claim word (module docstring), so a
+    thread that comes late to a job (the caller finished it and published the next one) claims
+    nothing. Below 4 chunks' worth of rows left, a chunk is a quarter of what is left (at least
+    MIN_CHUNK rows): the thread that ends first waits for at most a small chunk of the other's.
+    The job's work arrays are made once per job, not per chunk."""
     done = 0
+    a0 = b0 = 0                      # rows claimed under a tag that came round again (below)
+    ds = np.empty(x.shape[1])
     while True:
-        cur = _load_acquire(ctl, CTL_NEXT)
-        a0 = cur & 0xFFFFFFFF
-        if (cur >> 32) != seq or a0 >= b:
-            return done
-        left = b - a0
-        step = chunk
-        if guided and left < 4 * chunk:
-            step = max(MIN_CHUNK, left >> 2)
-        b0 = min(a0 + step, b)
-        if not _compare_exchange(ctl, CTL_NEXT, cur, cur + (b0 - a0)):
-            continue
-        period_rows(x, a0, b0, k, dt, substeps, n_samples, k_eval, road, commands, currents,
-                    clipped, i_max, polys, P, g, truth, clean, sums, sig, traces, rec, times, w,
-                    kw, ds)
-        _fetch_add(ctl, CTL_DONE, b0 - a0)
-        done += b0 - a0
+        a, b, k = _load_acquire(ctl, CTL_A), _load_acquire(ctl, CTL_B), _load_acquire(ctl, CTL_K)
+        slot, chunk = _load_acquire(ctl, CTL_SLOT), _load_acquire(ctl, CTL_CHUNK)
+        guided = chunk < b - a       # False when one chunk holds all the rows (no worker)
+        times, w, kw = _step_work(k * dt, dt, substeps, x.shape[1])
+        truth, clean = ring_truth[slot], ring_clean[slot]
+        if b0 > a0:
+            period_rows(x, a0, b0, k, dt, substeps, n_samples, k_eval, road, commands,
+                        currents, clipped, i_max, polys, P, g, truth, clean, sums, sig, traces,
+                        rec, times, w, kw, ds)
+            _fetch_add(ctl, CTL_DONE, b0 - a0)
+            done += b0 - a0
+        tag = seq & _TAG_MASK
+        while True:
+            cur = _load_acquire(ctl, CTL_NEXT)
+            front, back = (cur >> ROW_BITS) & _ROW_MASK, cur & _ROW_MASK
+            if (cur >> (2 * ROW_BITS)) != tag or front >= back:
+                return done
+            left = back - front
+            step = chunk
+            if guided and left < 4 * chunk:
+                step = max(MIN_CHUNK, left >> 2)
+            step = min(step, left)
+            if from_back:
+                a0, b0, new = back - step, back, cur - step
+            else:
+                a0, b0, new = front, front + step, cur + (step << ROW_BITS)
+            if not _compare_exchange(ctl, CTL_NEXT, cur, new):
+                continue
+            if _load_acquire(ctl, CTL_SEQ) != seq:
+                break                # the tag came round again: rows of a later job claimed
+            period_rows(x, a0, b0, k, dt, substeps, n_samples, k_eval, road, commands,
+                        currents, clipped, i_max, polys, P, g, truth, clean, sums, sig, traces,
+                        rec, times, w, kw, ds)
+            _fetch_add(ctl, CTL_DONE, b0 - a0)
+            done += b0 - a0
+        # that job cannot end without these rows: wait until it is published, take its fields
+        spins = 0
+        now = _load_acquire(ctl, CTL_SEQ)
+        while now == seq or (now & _TAG_MASK) != tag:
+            spins += 1
+            _relax(spins, 0)
+            now = _load_acquire(ctl, CTL_SEQ)
+        seq = now
 
 
 @_nogil
@@ -242,9 +285,9 @@ def finish_job(ctl, seq, yield_fn, x, dt, substeps, n_samples, k_eval, road, com
                rec):
     """The calling thread's part of job `seq`: the chunks it can take (take_chunks), then wait
     until all the job's rows are done; -> rows done here."""
-    done = take_chunks(ctl, seq, x, dt, substeps, n_samples, k_eval, road, commands, currents,
-                       clipped, i_max, polys, P, g, ring_truth, ring_clean, sums, sig, traces,
-                       rec)
+    done = take_chunks(ctl, seq, True, x, dt, substeps, n_samples, k_eval, road, commands,
+                       currents, clipped, i_max, polys, P, g, ring_truth, ring_clean, sums, sig,
+                       traces, rec)
     wait_until_done(ctl, _load_acquire(ctl, CTL_B) - _load_acquire(ctl, CTL_A), yield_fn)
     return done
 
@@ -262,6 +305,7 @@ def worker_loop(ctl, yield_fn, x, dt, substeps, n_samples, k_eval, road, command
         if _load_acquire(ctl, CTL_QUIT) != 0:
             return
         seq = _load_acquire(ctl, CTL_SEQ)
-        take_chunks(ctl, seq, x, dt, substeps, n_samples, k_eval, road, commands, currents,
-                    clipped, i_max, polys, P, g, ring_truth, ring_clean, sums, sig, traces, rec)
+        take_chunks(ctl, seq, False, x, dt, substeps, n_samples, k_eval, road, commands,
+                    currents, clipped, i_max, polys, P, g, ring_truth, ring_clean, sums, sig,
+                    traces, rec)
 

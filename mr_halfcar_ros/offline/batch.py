@@ -121,10 +121,10 @@ def run_batch(scenarios: Sequence[Scenario], mp: ModelParams, dwell: float = 8.0
         streamed = StreamedInputs(mp, [s.seed for s in ordered], groups)
     kn = kernels_for("auto")
     usable = (kn is not None and plant.model.backend == "numba" and streamed is None
-              and observe is None and _noise_free(mp))
+              and observe is None and _noise_free(mp) and len(ordered) <= _pipeline_rows())
     if pipeline and not usable:
         raise ValueError("the pipelined loop needs the numba kernels, noise-free sensors, no "
-                         "observe and no input stage")
+                         f"observe, no input stage and at most {_pipeline_rows()} scenarios")
     if usable and pipeline is not False:
         from mr_halfcar_ros.offline.pipeline import PipelinedLoop  # (loads the kernels)
         loop = PipelinedLoop(plant, groups, n_samples, k_eval, record, SIGNALS,
@@ -181,6 +181,12 @@ def _noise_free(mp: ModelParams) -> bool:
     c = mp.sensors
     return (c.accel_noise_std == 0 and c.gyro_noise_std == 0 and c.stroke_noise_std == 0
             and c.accel_bias == 0 and c.gyro_bias == 0 and c.stroke_bias == 0)
+
+
+def _pipeline_rows() -> int:
+    """The most scenarios the pipelined loop takes (accel/rows.py's claim word)."""
+    from mr_halfcar_ros.accel.rows import MAX_ROWS
+    return MAX_ROWS
 
 
 def pipeline_threads(n: int) -> int:

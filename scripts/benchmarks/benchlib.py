@@ -165,7 +165,7 @@ def two_thread_throughput(sc, mp, calls):
         ctl = np.zeros(rows.CTL_SIZE, dtype=np.int64)
         for k in range(calls):
             rows.start_job(ctl, k + 1, 0, lp.n, k, (k + 1) % len(lp.ring_truth), rows.CHUNK)
-            rows.take_chunks(ctl, k + 1, *lp._args())
+            rows.take_chunks(ctl, k + 1, False, *lp._args())
 
     one, two = [], []
     for _ in range(3):
