@@ -43,7 +43,8 @@ ir = cgutils.ir           # llvmlite's IR builder types, as numba's code generat
 _nogil = numba.njit(cache=True, nogil=True)
 
 # control array fields
-CTL_SEQ, CTL_NEXT, CTL_DONE, CTL_A, CTL_B, CTL_K, CTL_SLOT, CTL_QUIT, CTL_CHUNK = range(9)
+(CTL_SEQ, CTL_NEXT, CTL_DONE, CTL_A, CTL_B, CTL_K, CTL_SLOT, CTL_QUIT, CTL_CHUNK,
+ CTL_READY) = range(10)
 CTL_SIZE = 16                   # (padding: the fields stay on their own cache line)
 CHUNK = 16                      # rows per chunk on two threads (~10 us of plant work)
 MIN_CHUNK = 4                   # the smallest chunk, near a period's end (module docstring)
@@ -295,7 +296,9 @@ def finish_job(ctl, seq, yield_fn, x, dt, substeps, n_samples, k_eval, road, com
 @_nogil
 def worker_loop(ctl, yield_fn, x, dt, substeps, n_samples, k_eval, road, commands, currents,
                 clipped, i_max, polys, P, g, ring_truth, ring_clean, sums, sig, traces, rec):
-    """The worker thread's whole run: wait for a new job, take its chunks; until QUIT."""
+    """The worker thread's whole run: say READY, wait for a new job, take its chunks; until
+    QUIT."""
+    _store_release(ctl, CTL_READY, 1)
     seq = 0
     while True:
         spins = 0

@@ -19,6 +19,7 @@ count; with one numba thread the same loop runs on the calling thread alone.
 from __future__ import annotations
 
 import threading
+import time
 from collections.abc import Callable, Sequence
 
 import numpy as np
@@ -133,10 +134,16 @@ class PipelinedLoop:
         rows.record_all(truth, 0, self.k_eval <= 0, self.sums, self.sig, self.traces,
                         self.rec)
         if self.threads > 1:
+            self.ctl[rows.CTL_READY] = 0
             self.worker = threading.Thread(
                 target=rows.worker_loop, args=(self.ctl, self.yield_fn, *self._row_args),
                 name="mr-halfcar-plant", daemon=True)
             self.worker.start()
+            # until the worker is in its compiled loop: starting it takes the GIL several times,
+            # which this thread's Python controllers would hold for ~5 ms each (the switch
+            # interval): the first ~100 samples ran on this thread alone (30-45 ms)
+            while not self.ctl[rows.CTL_READY] and self.worker.is_alive():
+                time.sleep(50e-6)
         try:
             for k in range(self.n_samples):
                 if len(self.segments) == 1:
