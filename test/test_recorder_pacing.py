@@ -13,6 +13,7 @@ import signal
 import sys
 import time
 
+import numpy as np
 import pytest
 from helpers import RecorderProgress, spin_until, start_process
 from rclpy.experimental import EventsExecutor
@@ -37,7 +38,7 @@ from mr_halfcar_ros.nodes.recorder_progress import (
 from mr_halfcar_ros.nodes.scheduler import State
 from mr_halfcar_ros.offline.bagio import Bag
 from mr_halfcar_ros.offline.batch import Scenario, run_batch
-from mr_halfcar_ros.params import load_controller_params, load_model_params
+from mr_halfcar_ros.params import STREAM_NAMES, load_controller_params, load_model_params
 
 DT = 1_000_000
 
@@ -89,6 +90,38 @@ def test_progress_report_is_the_latest_sample_taken_whole_first_at_once_then_eve
     assert ProgressReport(["current_cmd", "segment"], print, lambda: 0).keys == ()
     # without the sync, the sensor topics are not counted (nothing says what to expect)
     assert ProgressReport(["truth", "imu_body_front"], print, lambda: 0).keys == ("truth",)
+
+
+def test_progress_report_takes_a_sample_whole_in_any_order_of_arrival():
+    """Topics interleaved at random (each topic's own messages in order, as one reliable
+    writer delivers them), counts of 0-2 messages per topic and sample: after every message
+    the report's sample is the latest one whose sync is taken and whose topics each hold the
+    messages of all syncs up to it, counted here directly from what was taken."""
+    rng = np.random.default_rng(15)
+    topics = ("imu_body_front", "damper_stroke")
+    for trial in range(20):
+        n = 40
+        counts = rng.integers(0, 3, size=(n, 2))
+        queues = {"sensor_sync": [(k, None) for k in range(n)]}
+        for j, t in enumerate(topics):
+            queues[t] = [(k, None) for k in range(n) for _ in range(counts[k, j])]
+        r = ProgressReport(["sensor_sync", *topics], lambda stamp, written: None, lambda: 0)
+        syncs, got = 0, [0, 0]
+        while any(queues.values()):
+            key = rng.choice([k for k, q in queues.items() if q])
+            k, _ = queues[key].pop(0)
+            if key == "sensor_sync":
+                full = dict.fromkeys(STREAM_NAMES, 1) | dict(zip(topics, counts[k]))
+                r.taken(key, k * DT, _sync(k * DT, [full[t] for t in STREAM_NAMES]))
+                syncs += 1
+            else:
+                r.taken(key, k * DT)
+                got[topics.index(key)] += 1
+            need = np.cumsum(counts[:syncs], axis=0)
+            whole = [k for k in range(syncs) if (need[k] <= got).all()]
+            # complete samples are a prefix: counts only grow
+            expect = whole[-1] * DT if whole else None
+            assert r.latest.get("sensor_sync") == expect, (trial, key, k)
 
 
 def test_a_report_names_its_recorder_and_only_recorders_on_the_graph_pace():

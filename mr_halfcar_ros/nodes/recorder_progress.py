@@ -36,6 +36,9 @@ PACED = ("sensor_sync", "truth")     # the per-sample topics that drive the repo
 REPORT_EVERY = 100                   # per-sample messages taken between two reports
 MAX_DUE = 10_000                     # samples synced, not yet complete, a recorder keeps
 MAX_COUNT = 1000                     # messages a sync may count on one topic for one sample
+# a remainder of fewer than REPORT_EVERY is reported within this: a lockstep program ends when
+# the recorder has its last samples (0.1 s cost a 10 s program at 8,000 steps/s 5 % of its wall)
+FLUSH_S = 0.01
 
 
 class ProgressReport:
@@ -53,10 +56,13 @@ class ProgressReport:
                         if "sensor_sync" in keys else ())
         self.keys = self.paced + self.sensors
         self.latest: dict[str, int] = {}       # paced key -> its latest sample taken whole
-        self.got = dict.fromkeys(self.sensors, 0)      # sensor messages taken, per topic
-        self._expected = dict.fromkeys(self.sensors, 0)   # ... counted by the syncs taken
+        self._slot = {k: j for j, k in enumerate(self.sensors)}
+        self._got = [0] * len(self.sensors)         # sensor messages taken, per topic
+        self._expected = [0] * len(self.sensors)    # ... counted by the syncs taken
         self._index = [STREAM_ORDER.index(k) for k in self.sensors]
         self._due: deque[tuple[int, tuple[int, ...]]] = deque()   # sync stamp, expected
+        self._short = 0              # topics short of the oldest due sample's counts
+        self._sync = codec("sensor_sync")
         self.publish, self.written = publish, written
         self.since = REPORT_EVERY              # the first message is reported at once
         self.reports = 0
@@ -65,8 +71,11 @@ class ProgressReport:
         if key == "sensor_sync":
             self._synced(stamp, data)
         elif key != "truth":                   # a sensor message
-            self.got[key] += 1
-            if not (self._due and self._settle()):
+            j = self._slot[key]
+            got = self._got[j] = self._got[j] + 1
+            # O(1) a message: only the topic that reaches the oldest due sample's count can
+            # complete it (the counts only grow, so each topic reaches it once)
+            if not (self._due and got == self._due[0][1][j] and self._reached()):
                 return                         # (it completes no sample synced before it)
         else:
             self.latest[key] = stamp
@@ -77,25 +86,35 @@ class ProgressReport:
     def _synced(self, stamp: int, data: bytes) -> None:
         """A sync: its sample is taken whole once the sensor messages it counts are."""
         if self.sensors:
-            counts = codec("sensor_sync").decode(data)[1]
+            counts = self._sync.decode(data)[1]
             if len(counts) != len(STREAM_ORDER) or not all(
                     0 <= c <= MAX_COUNT and c == int(c) for c in counts):
                 raise InvalidMessage(f"sensor_sync: counts {counts!r}")
             if len(self._due) >= MAX_DUE:      # messages gone for good: it stays behind
                 return
             exp = self._expected
-            for k, i in zip(self.sensors, self._index):
-                exp[k] += int(counts[i])
-            self._due.append((stamp, tuple(exp[k] for k in self.sensors)))
-            self._settle()
+            for j, i in enumerate(self._index):
+                exp[j] += int(counts[i])
+            self._due.append((stamp, tuple(exp)))
+            if len(self._due) == 1:
+                self._head()
         else:
             self.latest["sensor_sync"] = stamp
 
-    def _settle(self) -> bool:
-        """Take the synced samples whose sensor messages are all in; True if one was."""
-        got = tuple(self.got[k] for k in self.sensors)
-        due, done = self._due, None
-        while due and all(g >= e for g, e in zip(got, due[0][1])):
+    def _reached(self) -> bool:
+        """A topic reached the oldest due sample's count: True if that completed it."""
+        self._short -= 1
+        return self._short == 0 and self._head()
+
+    def _head(self) -> bool:
+        """Take the due samples whose sensor messages are all in, and count the topics short
+        of the next one's; True if one was taken."""
+        got, due, done = self._got, self._due, None
+        while due:
+            short = sum(g < e for g, e in zip(got, due[0][1]))
+            if short:
+                self._short = short
+                break
             done = due.popleft()[0]
         if done is None:
             return False
