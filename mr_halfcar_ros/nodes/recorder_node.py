@@ -21,7 +21,7 @@ Schema/Channel records precede the first chunk.
   lockstep plant keeps it within that history: it paces itself on the recorder's report on
   /halfcar/recorder_progress (nodes/recorder_progress.py: the latest sample whose truth and
   sensor messages, as the sync counts them, are all taken; at the first, then every 100 sync
-  and truth messages, and what is left unreported within 0.1 s; header.frame_id is this node's
+  and truth messages, and what is left unreported within 10 ms; header.frame_id is this node's
   fully qualified name and a token, so that a plant paces on the slowest of several),
   `recorder_lead` samples at most ahead of it, and ends its program once the recorder has its
   last sample.
@@ -61,7 +61,7 @@ from mr_halfcar_ros.nodes.diagnostics import diagnostic_array
 from mr_halfcar_ros.nodes.endpoints import msg_class, publisher, subscription
 from mr_halfcar_ros.nodes.guard import InvalidInput
 from mr_halfcar_ros.nodes.loss import LossAccount
-from mr_halfcar_ros.nodes.recorder_progress import ProgressReport, encode_report
+from mr_halfcar_ros.nodes.recorder_progress import FLUSH_S, ProgressReport, encode_report
 
 NODE_NAME = "recorder"
 
@@ -173,14 +173,14 @@ class RecorderNode(Node):
                 self, key, self._callback(key, conn, has_leading_stamp(t.type), latched),
                 reliability=rel, min_depth=1000)
         # after the subscriptions: a plant that sees the report sees readers there too; the
-        # last messages of a program (fewer than a report's worth) are reported within 0.1 s
+        # last messages of a program (fewer than a report's worth) are reported within FLUSH_S
         self.pub_progress = None
         # its name in the reports: the node's, and a token of its own (two recorders may
         # share a node name; a plant paces on each)
         self.report_name = f"{self.get_fully_qualified_name()}#{secrets.token_hex(4)}"
         if self.progress.keys:
             self.pub_progress = publisher(self, "recorder_progress")
-            self.create_timer(0.1, self.progress.flush)
+            self.create_timer(FLUSH_S, self.progress.flush)
         self.get_logger().info(f"recording {len(keys)} topics to {self.path} ({storage})")
 
     def _callback(self, key: str, conn, leading_stamp: bool, latched: bool):
