@@ -69,8 +69,14 @@ def recover(node: Any, now: int) -> None:
 def watch_law(node: Any) -> None:
     """A law that raised: its traceback logged once per failure episode and ERROR on
     /diagnostics (the runtime commanded the fail-safe current); its recovery logged too.
-    Calls longer than the control period: WARN on /diagnostics."""
+    Calls longer than the control period: WARN on /diagnostics. A diverged FxLMS filter
+    (reset to zero by the law, MixedFxLMS.weight_resets): a warning per reset."""
     rt = node.runtime
+    if rt.weight_resets != node._resets_logged:
+        node._resets_logged = rt.weight_resets
+        node.get_logger().warning(f"FxLMS filter diverged (non-finite or a tap beyond "
+                                  f"{node.cp.fxlms_weight_limit:g}): reset to zero "
+                                  f"({node._resets_logged} resets so far)")
     if rt.law_failures != node._law_failures_seen:
         first = node._law_failures_seen == 0 or not node._law_failing
         node._law_failures_seen = rt.law_failures

@@ -311,11 +311,6 @@ class ControllerNode(ManagedController, LifecycleNode):
         if (rt.rejected != self._rejected_reported
                 and now_wall - self._last_diag_wall > 200_000_000):
             self.publish_diagnostics()            # a new fault is reported at once (<= 5/s)
-        if rt.weight_resets != self._resets_logged:
-            self._resets_logged = rt.weight_resets
-            self.get_logger().warning(f"FxLMS filter diverged (non-finite or a tap beyond "
-                                      f"{self.cp.fxlms_weight_limit:g}): reset to zero "
-                                      f"({self._resets_logged} resets so far)")
 
     # ------------------------------------------------------------------ faults
     def _sensor_watchdog(self) -> None:

@@ -7,8 +7,10 @@ A and B. With C(s, k) the controllers of segment s on sample k and P(s, k) its p
 the chain C(s, 0) -> P(s, 0) -> C(s, 1) -> ..., independent of the other one, so the loop runs
 the phases {C(A, k), P(B, k - 1)} then {C(B, k), P(A, k)}: the controllers (Python, the calling
 thread) of one segment beside the plant (accel/rows.py, compiled without the GIL) of the other.
-The plant's rows of a phase are claimed in chunks by a worker thread and, once its controllers
-are done, by the calling thread, so both finish together whatever the controllers cost. A
+The plant's rows of a phase are claimed in chunks by a worker thread from the front and, once
+its controllers are done, by the calling thread from the back (accel/rows.py), so both finish
+together whatever the controllers cost, and each row stays on one core but near where they
+meet. A
 batch of one group runs C(k) then P(k) over both threads. The controllers read the truth and
 readings of sample k as views of a ring of RING samples (the serial loop gives fresh arrays):
 they stay valid for RING samples. Each scenario's arithmetic and its order are those of the
