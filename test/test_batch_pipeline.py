@@ -118,7 +118,7 @@ def _period_loop():
     return loop
 
 
-def test_the_claim_word_takes_rows_from_both_ends_once_each():
+def test_the_claim_word_packs_the_tag_and_both_ends_below_the_sign_bit():
     from mr_halfcar_ros.accel import rows
     ctl = np.zeros(rows.CTL_SIZE, dtype=np.int64)
     rows.start_job(ctl, 5, 10, 200, 0, 0, rows.CHUNK)
@@ -133,9 +133,10 @@ def test_the_claim_word_takes_rows_from_both_ends_once_each():
 
 def test_a_thread_that_slept_through_a_tag_wrap_does_its_rows_with_that_jobs_fields():
     """A worker that read job J's fields, slept through 2**TAG_BITS jobs and claims a chunk of
-    job J' (the same tag) as the caller is still writing J' (its claim word stored, its fields
-    and number not yet): it waits for J' and does the rows with J' fields, as the caller's own
-    run of J' does them."""
+    job J' (the same tag) as the caller is still writing J' (its claim word stored, the rest
+    not yet): it waits for J' and does the rows with J' fields, counted after J' reset the
+    count, as the caller's own run of J' does them. The sleeper runs in a thread of its own, so
+    a broken wait fails the test instead of hanging the suite."""
     from mr_halfcar_ros.accel import rows
     job = (1 << rows.TAG_BITS) + 7
     ref = _period_loop()
@@ -144,24 +145,29 @@ def test_a_thread_that_slept_through_a_tag_wrap_does_its_rows_with_that_jobs_fie
     loop = _period_loop()
     ctl = loop.ctl
     rows.start_job(ctl, job - 1, 0, loop.n, 2, 3, rows.CHUNK)     # the job before, k 2, slot 3
-    rows.publish(ctl, rows.CTL_NEXT, rows.claim_word(job, 0, loop.n))   # J' claim word only
+    rows.publish(ctl, rows.CTL_DONE, loop.n)                      # ... and done
+    rows.publish(ctl, rows.CTL_NEXT, rows.claim_word(job, 0, loop.n))   # J': its word only
     word = int(ctl[rows.CTL_NEXT])
-
-    def caller():                # the rest of J' once the sleeper has claimed its first chunk
-        give_up = time.monotonic() + 60.0           # (a broken claim must not hang the suite)
-        while int(ctl[rows.CTL_NEXT]) == word and time.monotonic() < give_up:
-            pass
-        for field, value in ((rows.CTL_K, 0), (rows.CTL_SLOT, 1), (rows.CTL_SEQ, job)):
-            rows.publish(ctl, field, value)
-    t = threading.Thread(target=caller)
-    t.start()
-    done = rows.take_chunks(ctl, job - (1 << rows.TAG_BITS), False, *loop._args())
-    t.join()
-    assert done == loop.n and ctl[rows.CTL_DONE] == loop.n
-    assert np.array_equal(loop.x, ref.x)
+    out = []
+    sleeper = threading.Thread(daemon=True, target=lambda: out.append(
+        rows.take_chunks(ctl, job - (1 << rows.TAG_BITS), False, *loop._args())))
+    sleeper.start()
+    give_up = time.monotonic() + 60.0
+    while int(ctl[rows.CTL_NEXT]) == word and time.monotonic() < give_up:
+        time.sleep(0)
+    assert int(ctl[rows.CTL_NEXT]) != word, "the sleeper claimed nothing"
+    # the rest of start_job(J'), in its order, once the sleeper has claimed its first chunk
+    for field, value in ((rows.CTL_DONE, 0), (rows.CTL_A, 0), (rows.CTL_B, loop.n),
+                         (rows.CTL_K, 0), (rows.CTL_SLOT, 1), (rows.CTL_CHUNK, rows.CHUNK),
+                         (rows.CTL_SEQ, job)):
+        rows.publish(ctl, field, value)
+    sleeper.join(timeout=120.0)
+    assert not sleeper.is_alive(), "the sleeper did not finish job J'"
+    assert out == [loop.n] and ctl[rows.CTL_DONE] == loop.n
+    for name in ("x", "sums", "clipped"):
+        assert np.array_equal(getattr(loop, name), getattr(ref, name)), name
     assert np.array_equal(loop.ring_truth[1], ref.ring_truth[1])
-
-
+    assert np.array_equal(loop.ring_clean[1], ref.ring_clean[1])
 
 
 def test_a_thread_one_job_late_claims_nothing():

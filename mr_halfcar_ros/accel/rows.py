@@ -225,10 +225,11 @@ def take_chunks(ctl, seq, from_back, x, dt, substeps, n_samples, k_eval, road, c
                 currents, clipped, i_max, polys, P, g, ring_truth, ring_clean, sums, sig,
                 traces, rec):
     """Chunks of job `seq` from the front of its unclaimed rows (the worker) or from their back
-    (`from_back`, the caller) until none is left or the job is not `seq` any more; -> rows done
-    here. A chunk is claimed by a compare-and-swap of the claim word (module docstring), so a
-    thread that comes late to a job (the caller finished it and published the next one) claims
-    nothing. Below 4 chunks' worth of rows left, a chunk is a quarter of what is left (at least
+    (`from_back`, the caller) until none is left or the claim word is another job's; -> rows
+    done here. A chunk is claimed by a compare-and-swap of the claim word (module docstring),
+    so a thread that comes late to a job (the caller finished it and published the next one)
+    claims nothing, unless the tag came round again: it then goes on in the job that carries
+    its tag. Below 4 chunks' worth of rows left, a chunk is a quarter of what is left (at least
     MIN_CHUNK rows): the thread that ends first waits for at most a small chunk of the other's.
     The job's work arrays are made once per job, not per chunk."""
     done = 0

@@ -104,7 +104,7 @@ def run_batch(scenarios: Sequence[Scenario], mp: ModelParams, dwell: float = 8.0
     `pipeline`: run the sample loop of offline/pipeline.py (the plant of one half of the batch
     beside the controllers of the other, on numba's threads up to two; the same numbers bit for
     bit); None: wherever it applies (numba kernels, noise-free sensors, no `observe`, no input
-    stage), False: the plain loop below."""
+    stage, at most 2**20 - 1 scenarios), False: the plain loop below."""
     if not scenarios:
         raise ValueError("no scenarios")
     if not 0 < eval_window <= dwell:
@@ -120,11 +120,13 @@ def run_batch(scenarios: Sequence[Scenario], mp: ModelParams, dwell: float = 8.0
     if input_stage or (input_stage is None and not mp.ideal_streams):
         streamed = StreamedInputs(mp, [s.seed for s in ordered], groups)
     kn = kernels_for("auto")
+    fits = kn is None or len(ordered) <= _pipeline_rows()
     usable = (kn is not None and plant.model.backend == "numba" and streamed is None
-              and observe is None and _noise_free(mp) and len(ordered) <= _pipeline_rows())
+              and observe is None and _noise_free(mp) and fits)
     if pipeline and not usable:
         raise ValueError("the pipelined loop needs the numba kernels, noise-free sensors, no "
-                         f"observe, no input stage and at most {_pipeline_rows()} scenarios")
+                         "observe and no input stage" + (
+                             "" if fits else f", and takes at most {_pipeline_rows()} scenarios"))
     if usable and pipeline is not False:
         from mr_halfcar_ros.offline.pipeline import PipelinedLoop  # (loads the kernels)
         loop = PipelinedLoop(plant, groups, n_samples, k_eval, record, SIGNALS,

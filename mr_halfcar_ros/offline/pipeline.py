@@ -10,13 +10,12 @@ thread) of one segment beside the plant (accel/rows.py, compiled without the GIL
 The plant's rows of a phase are claimed in chunks by a worker thread from the front and, once
 its controllers are done, by the calling thread from the back (accel/rows.py), so both finish
 together whatever the controllers cost, and each row stays on one core but near where they
-meet. A
-batch of one group runs C(k) then P(k) over both threads. The controllers read the truth and
-readings of sample k as views of a ring of RING samples (the serial loop gives fresh arrays):
-they stay valid for RING samples. Each scenario's arithmetic and its order are those of the
-serial loop (the plant kernels' row loops on the same rows, sums of squares accumulated per
-scenario in sample order), so the numbers are bit for bit the same on any split and any thread
-count; with one numba thread the same loop runs on the calling thread alone.
+meet. A batch of one group runs C(k) then P(k) over both threads. The controllers read the
+truth and readings of sample k as views of a ring of RING samples (the serial loop gives fresh
+arrays): they stay valid for RING samples. Each scenario's arithmetic and its order are those
+of the serial loop (the plant kernels' row loops on the same rows, sums of squares accumulated
+per scenario in sample order), so the numbers are bit for bit the same on any split and any
+thread count; with one numba thread the same loop runs on the calling thread alone.
 """
 from __future__ import annotations
 
@@ -68,6 +67,9 @@ class PipelinedLoop:
         bounds = [(0, m), (m, self.n)] if m else [(0, self.n)]
         self.segments = [(lo, hi, [(sl, rt) for sl, rt in self.groups if lo <= sl.start < hi])
                          for lo, hi in bounds]
+        if self.n > rows.MAX_ROWS:
+            raise ValueError(f"the pipelined loop takes at most {rows.MAX_ROWS} scenarios, "
+                             f"not {self.n} (accel/rows.py: the claim word)")
         self.threads = threads
         # the samples in flight: segment A's k + 1 while B's controllers read k (RING > 2)
         self.ring_truth = np.empty((RING, self.n, N_TRUTH))
@@ -136,17 +138,19 @@ class PipelinedLoop:
         rows.record_all(truth, 0, self.k_eval <= 0, self.sums, self.sig, self.traces,
                         self.rec)
         if self.threads > 1:
-            self.ctl[rows.CTL_READY] = 0
+            self.ctl[rows.CTL_READY] = self.ctl[rows.CTL_QUIT] = 0
             self.worker = threading.Thread(
                 target=rows.worker_loop, args=(self.ctl, self.yield_fn, *self._row_args),
                 name="mr-halfcar-plant", daemon=True)
             self.worker.start()
+        try:
             # until the worker is in its compiled loop: starting it takes the GIL several times,
             # which this thread's Python controllers would hold for ~5 ms each (the switch
-            # interval): the first ~100 samples ran on this thread alone (30-45 ms)
-            while not self.ctl[rows.CTL_READY] and self.worker.is_alive():
+            # interval): the first ~100 samples ran on this thread alone (30-45 ms). Inside
+            # the try: an exception here (Ctrl-C) still tells the worker to quit
+            while (self.worker is not None and not self.ctl[rows.CTL_READY]
+                   and self.worker.is_alive()):
                 time.sleep(50e-6)
-        try:
             for k in range(self.n_samples):
                 if len(self.segments) == 1:
                     self._control(0, k, replay, order)
