@@ -369,6 +369,46 @@ def test_a_stopped_recorder_holds_a_lockstep_plant_at_its_lead_and_then_has_ever
         assert counts[con["truth"].name] < n, counts
 
 
+def test_a_sim_time_recorder_reports_the_programs_last_samples_without_the_timeout(
+        ros_context, graph, tmp_path):
+    """The recorder as the lockstep launch starts it (use_sim_time): its timers run on the
+    wall's steady clock, since /clock stops with the program. On the node's clock the last
+    fewer than 100 messages were never reported and the plant waited recorder_timeout (120 s
+    here) before ending; the program of 1234 samples ends on the last report instead."""
+    n = 1234
+    bag = tmp_path / "bag"
+    proc = start_process([sys.executable, "-m", "mr_halfcar_ros.nodes.recorder_node",
+                          "--ros-args", "-p", f"bag:={bag}", "-p", "sensor_qos:=reliable",
+                          "-p", "use_sim_time:=true"])
+    try:
+        plant, ctrl, ex = _paced_pair(ros_context, graph, 300)
+        progress = RecorderProgress(ros_context, graph)
+        spin_until(ex, lambda: plant.pub_truth.get_subscription_count() >= 1
+                   and all(p.get_subscription_count() >= 2 for _, p in plant.pub_sensors)
+                   and plant.sub_progress.get_publisher_count() >= 1
+                   and ctrl.pub_cmd is not None and ctrl.pub_cmd.get_subscription_count() >= 2,
+                   40.0, "the recorder never subscribed", [proc])
+        progress.wait_for_matched("recorder", {"current_cmd": 1, "truth": 1}, procs=[proc])
+        amplitude = load_model_params().road.amplitude
+        plant.begin(make_program([2.0], "in", n * 1e-3, 0.5, amplitude))
+        # well under the recorder_timeout of 120 s, far over the program's own time
+        spin_until(ex, lambda: plant.done, 60.0,
+                   lambda: f"the plant did not finish: sample {plant.k_global}, "
+                           f"{plant.state.value}; {_pacing_state(plant)}", [proc])
+        assert plant.sched.n_recorder_timeouts == 0
+        sched = plant.sched                                     # the last sample reported
+        assert sched.recorded_ns >= sched.seg_start_ns + (sched.n_samples - 1) * DT
+        proc.send_signal(signal.SIGINT)
+        output = proc.communicate(timeout=30)[0]
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert proc.returncode == 0, output
+    con = load_contract()
+    counts = _messages(bag)
+    assert counts[con["truth"].name] == n and "nothing lost" in output, output
+
+
 def test_two_recorders_pace_the_plant_on_the_slower_and_both_bags_are_complete(
         ros_context, graph, tmp_path):
     n, lead = 1200, 300

@@ -50,6 +50,7 @@ from datetime import datetime
 from pathlib import Path
 
 import yaml
+from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.serialization import deserialize_message
 
@@ -145,7 +146,11 @@ class RecorderNode(Node):
             aside = f" (set aside as {self.incomplete_path})" if created else ""
             raise RecorderError(f"cannot create bag {self.path}: {exc.strerror or exc}"
                                 f"{aside}") from None
-        self.create_timer(1.0, self._flush)
+        # the timers on the wall's steady clock: with use_sim_time (the lockstep launch) a
+        # timer on the node's clock follows /clock, which stops with the program, so the
+        # last report never came and the plant waited its recorder_timeout at the end
+        self.wall = Clock(clock_type=ClockType.STEADY_TIME)
+        self.create_timer(1.0, self._flush, clock=self.wall)
         self.header_stamps = stamp == "header"
         self.last_stamp = 0
         self.counts: dict[str, int] = {}
@@ -156,7 +161,7 @@ class RecorderNode(Node):
         self.keys = keys
         self.loss = LossAccount(self.counts, self.get_namespace())
         self.pub_diag = publisher(self, "diagnostics")
-        self.create_timer(1.0, self.publish_diagnostics)
+        self.create_timer(1.0, self.publish_diagnostics, clock=self.wall)
         # a message without a readable stamp (short, not CDR) is dropped and counted per topic
         self.invalid_input = InvalidInput(self.get_logger().warning)
         self.subs: dict = {}                 # key -> its subscription
@@ -180,7 +185,7 @@ class RecorderNode(Node):
         self.report_name = f"{self.get_fully_qualified_name()}#{secrets.token_hex(4)}"
         if self.progress.keys:
             self.pub_progress = publisher(self, "recorder_progress")
-            self.create_timer(FLUSH_S, self.progress.flush)
+            self.create_timer(FLUSH_S, self.progress.flush, clock=self.wall)
         self.get_logger().info(f"recording {len(keys)} topics to {self.path} ({storage})")
 
     def _callback(self, key: str, conn, leading_stamp: bool, latched: bool):
