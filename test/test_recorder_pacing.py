@@ -28,6 +28,7 @@ from mr_halfcar_ros.nodes.guard import InvalidMessage
 from mr_halfcar_ros.nodes.plant_node import PlantNode, make_program
 from mr_halfcar_ros.nodes.recorder_pacing import LOOKUP_NS, PENDING, UNNAMED, RecorderPacing
 from mr_halfcar_ros.nodes.recorder_progress import (
+    MAX_DUE,
     MAX_NAME,
     MAX_RECORDERS,
     REPORT_EVERY,
@@ -122,6 +123,22 @@ def test_progress_report_takes_a_sample_whole_in_any_order_of_arrival():
             # complete samples are a prefix: counts only grow
             expect = whole[-1] * DT if whole else None
             assert r.latest.get("sensor_sync") == expect, (trial, key, k)
+
+
+def test_a_sync_past_the_backlog_still_counts_for_the_samples_after_it():
+    """MAX_DUE syncs wait for messages: the next sync is not kept, but its count is, so that
+    the report never names a later sample before that sync's messages are in too."""
+    r = ProgressReport(["sensor_sync", "imu_body_front"], lambda stamp, written: None, lambda: 0)
+    for k in range(MAX_DUE + 1):             # sync MAX_DUE finds the backlog full
+        r.taken("sensor_sync", k * DT, _sync(k * DT))
+    for k in range(MAX_DUE):
+        r.taken("imu_body_front", k * DT)
+    assert r.latest["sensor_sync"] == (MAX_DUE - 1) * DT
+    r.taken("sensor_sync", (MAX_DUE + 1) * DT, _sync((MAX_DUE + 1) * DT))
+    r.taken("imu_body_front", MAX_DUE * DT)  # sample MAX_DUE's message: not yet MAX_DUE + 1's
+    assert r.latest["sensor_sync"] == (MAX_DUE - 1) * DT
+    r.taken("imu_body_front", (MAX_DUE + 1) * DT)
+    assert r.latest["sensor_sync"] == (MAX_DUE + 1) * DT
 
 
 def test_a_report_names_its_recorder_and_only_recorders_on_the_graph_pace():

@@ -90,11 +90,14 @@ class ProgressReport:
             if len(counts) != len(STREAM_ORDER) or not all(
                     0 <= c <= MAX_COUNT and c == int(c) for c in counts):
                 raise InvalidMessage(f"sensor_sync: counts {counts!r}")
-            if len(self._due) >= MAX_DUE:      # messages gone for good: it stays behind
-                return
             exp = self._expected
             for j, i in enumerate(self._index):
                 exp[j] += int(counts[i])
+            # a sync past MAX_DUE waiting ones is not kept (messages most likely gone for good:
+            # the report stays behind), but its counts are: a later sync's sample, once its
+            # messages are in, has this one's too
+            if len(self._due) >= MAX_DUE:
+                return
             self._due.append((stamp, tuple(exp)))
             if len(self._due) == 1:
                 self._head()
