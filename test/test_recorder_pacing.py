@@ -8,6 +8,7 @@ bag is the pacing's doing. The controller (skyhook, on sim time) sees the long p
 paused simulation, not as the blind fault, so the paced run still equals the batch engine.
 The report itself: at the first per-sample message, then every 100, the older of the paced
 topics' latest stamps."""
+import contextlib
 import os
 import signal
 import sys
@@ -394,10 +395,11 @@ def test_a_sim_time_recorder_reports_the_programs_last_samples_without_the_timeo
     here) before ending; the program of 1234 samples ends on the last report instead."""
     n = 1234
     bag = tmp_path / "bag"
-    proc = start_process([sys.executable, "-m", "mr_halfcar_ros.nodes.recorder_node",
-                          "--ros-args", "-p", f"bag:={bag}", "-p", "sensor_qos:=reliable",
-                          "-p", "use_sim_time:=true"])
-    try:
+    with contextlib.ExitStack() as stack:
+        proc = start_process([sys.executable, "-m", "mr_halfcar_ros.nodes.recorder_node",
+                              "--ros-args", "-p", f"bag:={bag}", "-p", "sensor_qos:=reliable",
+                              "-p", "use_sim_time:=true"])
+        stack.callback(lambda: proc.poll() is None and proc.kill())
         plant, ctrl, ex = _paced_pair(ros_context, graph, 300)
         progress = RecorderProgress(ros_context, graph)
         spin_until(ex, lambda: plant.pub_truth.get_subscription_count() >= 1
@@ -412,18 +414,14 @@ def test_a_sim_time_recorder_reports_the_programs_last_samples_without_the_timeo
         spin_until(ex, lambda: plant.done, 60.0,
                    lambda: f"the plant did not finish: sample {plant.k_global}, "
                            f"{plant.state.value}; {_pacing_state(plant)}", [proc])
-        assert plant.sched.n_recorder_timeouts == 0
         sched = plant.sched                                     # the last sample reported
+        assert sched.n_recorder_timeouts == 0
         assert sched.recorded_ns >= sched.seg_start_ns + (sched.n_samples - 1) * DT
         proc.send_signal(signal.SIGINT)
         output = proc.communicate(timeout=30)[0]
-    finally:
-        if proc.poll() is None:
-            proc.kill()
-    assert proc.returncode == 0, output
-    con = load_contract()
-    counts = _messages(bag)
-    assert counts[con["truth"].name] == n and "nothing lost" in output, output
+        assert proc.returncode == 0, output
+    truth = _messages(bag)[load_contract()["truth"].name]
+    assert truth == n and "nothing lost" in output, output
 
 
 def test_two_recorders_pace_the_plant_on_the_slower_and_both_bags_are_complete(
