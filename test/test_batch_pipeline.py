@@ -9,9 +9,9 @@ import numba
 import numpy as np
 import pytest
 
-from mr_halfcar_ros.accel import kernels
+from mr_halfcar_ros.accel import kernels, rows
 from mr_halfcar_ros.model.roadspec import RoadSpec
-from mr_halfcar_ros.offline import pipeline
+from mr_halfcar_ros.offline import batch, pipeline
 from mr_halfcar_ros.offline.batch import (
     Scenario,
     pipeline_threads,
@@ -119,7 +119,6 @@ def _period_loop():
 
 
 def test_the_claim_word_packs_the_tag_and_both_ends_below_the_sign_bit():
-    from mr_halfcar_ros.accel import rows
     ctl = np.zeros(rows.CTL_SIZE, dtype=np.int64)
     rows.start_job(ctl, 5, 10, 200, 0, 0, rows.CHUNK)
     word = ctl[rows.CTL_NEXT]
@@ -137,7 +136,6 @@ def test_a_thread_that_slept_through_a_tag_wrap_does_its_rows_with_that_jobs_fie
     not yet): it waits for J' and does the rows with J' fields, counted after J' reset the
     count, as the caller's own run of J' does them. The sleeper runs in a thread of its own, so
     a broken wait fails the test instead of hanging the suite."""
-    from mr_halfcar_ros.accel import rows
     job = (1 << rows.TAG_BITS) + 7
     ref = _period_loop()
     rows.start_job(ref.ctl, job, 0, ref.n, 0, 1, rows.CHUNK)
@@ -171,18 +169,13 @@ def test_a_thread_that_slept_through_a_tag_wrap_does_its_rows_with_that_jobs_fie
 
 
 def test_a_thread_one_job_late_claims_nothing():
-    from mr_halfcar_ros.accel import rows
-    sc = sweep_scenarios([CP.replace(algorithm="passive")], ["in"], FREQS)
-    _, _, plant, groups = prepare(sc, MP)
-    loop = pipeline.PipelinedLoop(plant, groups, 4, 0, (), ("v_s",), 1)
+    loop = _period_loop()
     rows.start_job(loop.ctl, 9, 0, loop.n, 0, 1, rows.CHUNK)
     assert rows.take_chunks(loop.ctl, 8, True, *loop._args()) == 0
     assert loop.ctl[rows.CTL_DONE] == 0
 
 
 def test_more_scenarios_than_the_claim_word_holds_take_the_plain_loop(monkeypatch):
-    from mr_halfcar_ros.accel import rows
-    from mr_halfcar_ros.offline import batch
     assert batch._pipeline_rows() == rows.MAX_ROWS == 2 ** rows.ROW_BITS - 1
     sc = sweep_scenarios([CP.replace(algorithm="skyhook")], ["in"], FREQS[:12])
     pipelined = run_batch(sc, MP, dwell=0.05, eval_window=0.025, record=RECORD)
