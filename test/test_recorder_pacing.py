@@ -94,6 +94,39 @@ def test_progress_report_is_the_latest_sample_taken_whole_first_at_once_then_eve
     assert ProgressReport(["truth", "imu_body_front"], print, lambda: 0).keys == ("truth",)
 
 
+
+def test_the_flush_timer_reports_a_remainder_only_once_the_messages_pause():
+    sent = []
+    r = ProgressReport(["truth"], lambda stamp, written: sent.append(stamp), lambda: 0)
+    k = 0
+    for _ in range(30):                 # a real-time stream: 7 samples between two ticks
+        for _ in range(7):
+            r.taken("truth", k * DT)
+            k += 1
+        r.tick()
+    # only the first message and every 100th: no remainder while the messages flow
+    assert sent == [0, 100 * DT, 200 * DT] and k == 210
+    r.tick()                            # the first tick with nothing new: the remainder
+    assert sent[-1] == 209 * DT and r.reports == 4
+    r.tick()
+    r.tick()                            # and nothing more until something new is taken
+    assert r.reports == 4
+    r.taken("truth", k * DT)
+    r.tick()                            # that tick saw a message: it waits for a quiet one
+    assert r.reports == 4
+    r.tick()
+    assert sent[-1] == 210 * DT and r.reports == 5
+    # a report between two ticks that leaves the same count since it is still new work
+    r2 = ProgressReport(["truth"], lambda stamp, written: None, lambda: 0)
+    for j in range(150):
+        r2.taken("truth", j * DT)       # reports at 0 and 100; 49 since
+    r2.tick()
+    for j in range(150, 250):
+        r2.taken("truth", j * DT)       # the report at 200 and again 49 since
+    r2.tick()
+    assert r2.reports == 3              # not taken for a pause: the reports moved on
+    r2.tick()
+    assert r2.reports == 4
 def test_progress_report_takes_a_sample_whole_in_any_order_of_arrival():
     """Topics interleaved at random (each topic's own messages in order, as one reliable
     writer delivers them), counts of 0-2 messages per topic and sample: after every message

@@ -178,14 +178,14 @@ class RecorderNode(Node):
                 self, key, self._callback(key, conn, has_leading_stamp(t.type), latched),
                 reliability=rel, min_depth=1000)
         # after the subscriptions: a plant that sees the report sees readers there too; the
-        # last messages of a program (fewer than a report's worth) are reported within FLUSH_S
+        # last messages of a program (fewer than a report's worth) are reported within 2 FLUSH_S
         self.pub_progress = None
         # its name in the reports: the node's, and a token of its own (two recorders may
         # share a node name; a plant paces on each)
         self.report_name = f"{self.get_fully_qualified_name()}#{secrets.token_hex(4)}"
         if self.progress.keys:
             self.pub_progress = publisher(self, "recorder_progress")
-            self.create_timer(FLUSH_S, self.progress.flush, clock=self.wall)
+            self.create_timer(FLUSH_S, self.progress.tick, clock=self.wall)
         self.get_logger().info(f"recording {len(keys)} topics to {self.path} ({storage})")
 
     def _callback(self, key: str, conn, leading_stamp: bool, latched: bool):

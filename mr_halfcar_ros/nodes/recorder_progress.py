@@ -36,9 +36,10 @@ PACED = ("sensor_sync", "truth")     # the per-sample topics that drive the repo
 REPORT_EVERY = 100                   # per-sample messages taken between two reports
 MAX_DUE = 10_000                     # samples synced, not yet complete, a recorder keeps
 MAX_COUNT = 1000                     # messages a sync may count on one topic for one sample
-# a remainder of fewer than REPORT_EVERY is reported within this: a lockstep program ends when
-# the recorder has its last samples (0.1 s cost a 10 s program at 8,000 steps/s 5 % of its wall)
-FLUSH_S = 0.01
+# the flush timer's period: a remainder of fewer than REPORT_EVERY is reported within two of
+# them once the messages pause. A lockstep program ends when the recorder has its last samples
+# (a 0.1 s flush cost a 10 s program at 8,000 steps/s 5 % of its wall)
+FLUSH_S = 0.005
 
 
 class ProgressReport:
@@ -46,7 +47,8 @@ class ProgressReport:
     one and then every REPORT_EVERY (and at `flush` for a remainder): `stamp` the latest
     sample taken whole (the older of the truth's latest stamp and the latest sync whose sensor
     messages are all taken, of those recorded), `written()` the bag's messages so far. The
-    recorder calls `taken(key, stamp, data)` for every message of `keys`."""
+    recorder calls `taken(key, stamp, data)` for every message of `keys`, and `tick` every
+    FLUSH_S."""
 
     def __init__(self, keys: Iterable[str], publish: Callable[[int, int], None],
                  written: Callable[[], int]) -> None:
@@ -66,6 +68,7 @@ class ProgressReport:
         self.publish, self.written = publish, written
         self.since = REPORT_EVERY              # the first message is reported at once
         self.reports = 0
+        self._mark = (0, 0)                    # (reports, since) at the last tick
 
     def taken(self, key: str, stamp: int, data: bytes = b"") -> None:
         if key == "sensor_sync":
@@ -124,9 +127,19 @@ class ProgressReport:
         self.latest["sensor_sync"] = done
         return True
 
+    def tick(self) -> None:
+        """The flush timer: `flush` once nothing was taken for a whole tick. The end of a
+        program, or a plant waiting for this report, leaves fewer than REPORT_EVERY
+        unreported; while the messages flow (a real-time run) the reports every REPORT_EVERY
+        are all a reader needs, and a remainder each tick would be ~100 reports a second that
+        the plant decodes for nothing."""
+        mark = (self.reports, self.since)
+        if mark == self._mark:
+            self.flush()
+        self._mark = mark
+
     def flush(self) -> None:
-        """Report now what was taken since the last report, if anything (a timer calls it:
-        the end of a program leaves fewer than REPORT_EVERY unreported)."""
+        """Report now what was taken since the last report, if anything."""
         if (self.latest or self._due) and 0 < self.since < REPORT_EVERY:
             self._report()
 
