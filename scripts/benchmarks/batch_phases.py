@@ -2,6 +2,7 @@
 """Benchmark (profile): where the batch step's time goes, in CPU time of the calling thread.
 
     scripts/benchmarks/batch_phases.py [--dwell 1.0] [--loop pipelined] [--pairs N]
+    scripts/benchmarks/batch_phases.py --scan [--scan-samples 2000] [--scan-repeat 3]
 
 The full default sweep (5 controllers x 2 phases x 91 frequencies = 910 scenarios) through
 run_batch for --dwell s, its parts wrapped in counters of time.thread_time_ns, on one numba
@@ -42,6 +43,10 @@ def main():
     ap.add_argument('--pairs', type=int, default=0,
                     help='then wall time on one and two numba threads, alternating, this many '
                          'pairs (in-process numba.set_num_threads; uninstrumented)')
+    ap.add_argument('--scan', action='store_true',
+                    help='only the scan of the pipelined loop over batch sizes (docstring)')
+    ap.add_argument('--scan-samples', type=int, default=2000, help='samples per scan run')
+    ap.add_argument('--scan-repeat', type=int, default=3, help='runs per scan point (fastest)')
     args = ap.parse_args()
     import numba
 
@@ -49,6 +54,9 @@ def main():
     from mr_halfcar_ros.offline import batch
 
     mp, sc = benchlib.full_sweep()
+    if args.scan:
+        scan(batch, sc, mp, args)
+        return
     acc = collections.Counter()
 
     def wrap(obj, name, label):
@@ -140,6 +148,53 @@ def side_by_side(batch, rows, sc, mp, args):
               flush=True)
     print(f'  {args.loop} loop, two threads over one: median x{benchlib.median(ratios):.2f} '
           f'over {len(ratios)} pairs')
+
+
+def scan(batch, sc, mp, args):
+    """The --scan mode (module docstring)."""
+    import numpy as np
+
+    from mr_halfcar_ros.offline.pipeline import PipelinedLoop
+
+    n = args.scan_samples
+    shares = (10, 5, 3, 2, 1)
+    best = {}
+    print(f'# bench_batch_phases --scan: {benchlib.machine()}')
+    print(f'pipelined loop, {n} samples a run, the fastest of {args.scan_repeat} '
+          f'(wall per sample)')
+    for _ in range(args.scan_repeat):
+        for every in shares:
+            part = sc[::every]
+            order, _, plant, groups = batch.prepare(part, mp, n * mp.timing.dt)
+            replay = np.full((n, len(part), 2), 0.5 * mp.bouc_wen.i_max)
+            for mode, rep in (('controllers', None), ('replayed', replay)):
+                for threads in (1, 2):
+                    # each run a fresh copy of the controllers (they keep state) and plant
+                    if mode == 'controllers':
+                        order, _, plant, groups = batch.prepare(part, mp, n * mp.timing.dt)
+                    loop = PipelinedLoop(plant, groups, n, n // 2, (), ('v_s',), threads)
+                    t0 = time.perf_counter()
+                    loop.run(rep, order)
+                    us = (time.perf_counter() - t0) / n * 1e6
+                    key = (mode, threads, len(part))
+                    best[key] = min(best.get(key, us), us)
+    sizes = sorted({k[2] for k in best})
+    for mode in ('replayed', 'controllers'):
+        fit = {}
+        for threads in (1, 2):
+            y = [best[mode, threads, m] for m in sizes]
+            slope, icpt = np.polyfit(sizes, y, 1)
+            fit[threads] = slope, icpt
+            print(f'  {mode:11s} {threads} thread{"s" if threads > 1 else " "}: '
+                  + '  '.join(f'{m} rows {v:6.1f} us' for m, v in zip(sizes, y))
+                  + f'  | {slope:.4f} us a row + {icpt:5.1f} us a sample')
+        r = 2 * fit[2][0] / fit[1][0]
+        print(f'  {mode}: a row on two threads costs x{r:.2f} its one-thread cost; '
+              f'two threads over one at {sizes[-1]} rows: '
+              f'x{best[mode, 1, sizes[-1]] / best[mode, 2, sizes[-1]]:.2f}')
+    f = benchlib.two_thread_throughput(sc, mp, 200)
+    print(f'  this machine now: two threads running plant periods at once do x{f:.2f} the work '
+          f'of one (a row then costs x{2 / f:.2f}; load average {os.getloadavg()[0]:.2f})')
 
 
 if __name__ == '__main__':
