@@ -207,6 +207,37 @@ def test_faults_are_reported_per_segment(tmp_path, capsys):
     assert "saturated" not in summary and "clipped_commands" not in summary
 
 
+def test_start_up_states_and_the_idle_tail_are_no_faults_of_a_segment(tmp_path, capsys):
+    """As a lockstep launch records them (sim time): the controller's start-up states logged at
+    the first sample's time (its clock reads 0 until the first /clock, and the program starts
+    at 0), a counter it started with, and its idle fail-safe commands after the program."""
+    end = 4 * DWELL
+    diags = [(0.0, [("controller", 1, "inactive: commanding the fail-safe current 0.5 A",
+                     {"failsafe_commands": 2, "lifecycle_state": "inactive"})]),
+             (0.0, [("controller", 1, "no sensor data yet", {"failsafe_commands": 2})]),
+             (1.5, [("controller", 0, "ok", {"failsafe_commands": 2, "idle_commands": 0})]),
+             (end, [("controller", 0, "program ended: idle at the fail-safe current 0.5 A",
+                     {"failsafe_commands": 2, "idle_commands": 25, "program_ended": "True"})]),
+             (end, [("controller", 0, "program ended: idle at the fail-safe current 0.5 A",
+                     {"failsafe_commands": 2, "idle_commands": 75, "program_ended": "True"})])]
+    bag = write_synthetic_run(tmp_path / "launch", _segments(GAINS), dwell=DWELL, eval_s=EVAL,
+                              diagnostics=diags)
+    out = tmp_path / "out"
+    rc, stdout, err = _main([bag, "--out", out], capsys)
+    assert rc == 0, err
+    summary = (out / "summary.md").read_text()
+    assert "WARNING: faults seen" not in stdout, summary
+    assert "None during the evaluated segments." in summary
+    # the same statuses one sample into the program are faults of segment 0, as before
+    late = [(t + (1e-3 if t == 0.0 else 0.0), st) for t, st in diags[:3]]
+    bag = write_synthetic_run(tmp_path / "late", _segments(GAINS), dwell=DWELL, eval_s=EVAL,
+                              diagnostics=late)
+    assert _main([bag, "--out", tmp_path / "out_late"], capsys)[0] == 0
+    summary = (tmp_path / "out_late" / "summary.md").read_text()
+    assert "level WARN: no sensor data yet (segments 0)" in summary
+    assert "failsafe_commands = 2 at the end of the recording (segments 0)" in summary
+
+
 # --- bad input ------------------------------------------------------------------------------
 
 def _cut(src, dst, fraction):

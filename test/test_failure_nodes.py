@@ -382,11 +382,17 @@ def test_end_of_the_plants_program_is_not_a_sensor_fault(ros_context, graph):
     # a stall of more than sensor_timeout while the program ran (a busy machine, one process)
     # is a sensor timeout, rightly; what the end of the program must not add is another one
     during = ctrl.n_sensor_timeouts
-    spin_until(ex, lambda: ctrl.blind and ctrl.n_failsafe_cmds > 2, 30.0, "not idle")
-    assert ctrl.program_ended and ctrl.n_sensor_timeouts == during
+    spin_until(ex, lambda: ctrl.blind and ctrl.program_ended, 30.0, "not idle")
+    failsafe = ctrl.n_failsafe_cmds
+    spin_until(ex, lambda: ctrl.n_idle_cmds > 2, 30.0, "no idle commands")
+    # the fail-safe commands of the idle tail count apart: failsafe_commands, a fault counter
+    # for the analysis, stays where the program left it
+    assert ctrl.n_sensor_timeouts == during and ctrl.n_failsafe_cmds == failsafe
     got = []
     ctrl.pub_diag.publish = lambda data: got.append(data)     # what it would report now
     ctrl.publish_diagnostics()
     st = got[0].status[0]
     level = st.level[0] if isinstance(st.level, bytes) else int(st.level)
     assert level == 0 and "program ended" in st.message
+    values = {kv.key: kv.value for kv in st.values}
+    assert int(values["idle_commands"]) > 2 and int(values["failsafe_commands"]) == failsafe

@@ -36,7 +36,10 @@ def sensor_watchdog(node: Any) -> None:
         return
     i = float(node.cp.failsafe_current)
     node.pub_cmd.publish(node.cmd_codec.encode(node.now_ns(), [i, i]))
-    node.n_failsafe_cmds += 1
+    if node.program_ended:       # idle after the program: not a fault (failsafe_commands is)
+        node.n_idle_cmds += 1
+    else:
+        node.n_failsafe_cmds += 1
 
 
 def segment_over(node: Any) -> bool:

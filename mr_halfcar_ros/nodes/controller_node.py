@@ -183,6 +183,7 @@ class ControllerNode(ManagedController, LifecycleNode):
         self.n_invalid_msgs = 0
         self.n_sensor_timeouts = 0
         self.n_failsafe_cmds = 0
+        self.n_idle_cmds = 0          # the fail-safe current once the plant's program ended
         self.n_late_segments = 0
         self.watch = SensorWatchdog(int(self.cp.sensor_timeout * 1e9),
                                     int(self.get_parameter("clock_timeout").value * 1e9), use_sim)

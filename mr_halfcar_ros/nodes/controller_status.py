@@ -40,6 +40,7 @@ def controller_status(node, now: int) -> tuple[int, str, dict[str, Any]]:
             "blind_failsafe_commands": n.runtime.blind_commands,
             "all_samples_rejected": bool(n.runtime.blind.any()),
             "failsafe_commands": n.n_failsafe_cmds,
+            "idle_commands": n.n_idle_cmds,
             "late_segment_announcements": n.n_late_segments,
             "new_programs": getattr(n, "n_new_programs", 0),
             **(n.invalid_input.values() if hasattr(n, "invalid_input") else {}),

@@ -49,7 +49,9 @@ def _level(v: Any) -> int:
 def diagnostic_faults(bag: Bag, topic: str, tl: Timeline) -> list[Fault]:
     """Faults reported on /diagnostics: any status above OK, any fault counter that grew (or a
     fault flag that is true), attributed to the segments overlapping the interval since the
-    previous diagnostics message."""
+    previous diagnostics message of the same status. A status logged before the program (at or
+    before the first segment's start, Timeline.before_program) touches no segment: its
+    counters are where the next status counts from."""
     if topic not in bag.topics:
         return []
     faults: dict[tuple[str, str], Fault] = {}
@@ -57,10 +59,11 @@ def diagnostic_faults(bag: Bag, topic: str, tl: Timeline) -> list[Fault]:
     prev_t: dict[str, int] = {}
     for t_log, msg in bag.read_messages(topic):
         t = tl.sample_time(t_log)
+        early = tl.before_program(t)
         for st in getattr(msg, "status", []):
             name = str(st.name)
             level = _level(st.level)
-            segs = tl.overlapping(prev_t.get(name, -(2 ** 62)), t)
+            segs = [] if early else tl.overlapping(prev_t.get(name, -(2 ** 62)), t)
             prev_t[name] = t
             if level >= 1:
                 key = (name, f"level {_LEVELS.get(level, level)}: {st.message}")

@@ -28,3 +28,10 @@ class Timeline:
     def overlapping(self, t0: int, t1: int) -> list[int]:
         """Segments with samples in (t0, t1] (sample time)."""
         return [i for i, a, b in self.spans if a <= t1 and t0 < b]
+
+    def before_program(self, t: int) -> bool:
+        """Sample time t is at or before the first segment's start: what a node reported then
+        describes no sample of the program. (On sim time a node's clock reads 0 until the first
+        /clock, and a lockstep program's first sample is at 0 too: the start-up states of a
+        launch, "inactive", "no sensor data yet", are logged at the first sample's time.)"""
+        return bool(self.spans) and t <= min(a for _, a, _ in self.spans)
