@@ -1,6 +1,6 @@
 """ros2 launch mr_halfcar_ros lockstep.launch.py [namespace:=/car1] [algorithm:=mixed_fxlms]
 [params_file:=...] [record:=true] [bag:=...] [frequencies:='[2.0]'] [dwell:=8.0] [phase:=in]
-[autostart:=true]
+[autostart:=true] [exit_with_plant:=true]
 
 The lockstep graph: plant + controller (+ recorder with record:=true), all on the plant's
 /clock (use_sim_time).

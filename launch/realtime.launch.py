@@ -1,6 +1,6 @@
 """ros2 launch mr_halfcar_ros realtime.launch.py [namespace:=/car1] [algorithm:=mixed_fxlms]
 [params_file:=...] [record:=true] [bag:=...] [frequencies:='[2.0]'] [dwell:=8.0] [phase:=in]
-[autostart:=true]
+[autostart:=true] [exit_with_plant:=true]
 
 The realtime graph: plant + controller (+ recorder with record:=true), on the wall clock.
 The controller is a managed (lifecycle) node; autostart:=false leaves it unconfigured for

@@ -79,6 +79,17 @@ def test_every_node_a_launch_file_starts_exists_and_loads(ros_context, graph, tm
             assert node.use_sim == (graph_name == "lockstep")
 
 
+def test_the_plant_ends_the_launch_unless_told_not_to():
+    for graph_name in GRAPHS:
+        specs = node_specs(graph_name, {"record": "true"})
+        assert [s.name for s in specs if s.ends_launch] == ["plant"]
+        specs = node_specs(graph_name, {"record": "true", "exit_with_plant": "False"})
+        assert not any(s.ends_launch for s in specs)
+    for name in ("exit_with_plant", "autostart"):
+        with pytest.raises(ValueError, match=f"{name} must be true or false, not 'yes'"):
+            node_specs("lockstep", {name: "yes"})
+
+
 def test_arguments_are_documented():
     for a in ARGUMENTS:
         assert a.description
@@ -103,6 +114,10 @@ def test_the_launch_description_builds(path):
     ctx = LaunchContext()
     for a in ld.get_launch_arguments():
         a.visit(ctx)
-    nodes = [e for e in ld.entities if type(e).__name__ == "OpaqueFunction"][0].visit(ctx)
+    made = [e for e in ld.entities if type(e).__name__ == "OpaqueFunction"][0].visit(ctx)
+    nodes = [n for n in made if hasattr(n, "node_executable")]
     assert [n.node_executable for n in nodes][:2] == ["mr-halfcar-plant",
                                                       "mr-halfcar-controller"]
+    # exit_with_plant:=true (the default): the plant's exit shuts the launch down
+    handlers = [h for h in made if type(h).__name__ == "RegisterEventHandler"]
+    assert len(handlers) == 1 and type(handlers[0].event_handler).__name__ == "OnProcessExit"

@@ -9,7 +9,9 @@ algorithm ('' = the params file's, else the controller's default), params_file (
 --params-file keyed '/**', e.g. the package's msg_configs/params_<name>.yaml), record
 ('true'/'false'), bag ('' = halfcar_<date>_<time>), frequencies, dwell, phase, autostart
 ('true'/'false': the controller configures and activates itself; with 'false' it waits,
-unconfigured, for `ros2 lifecycle set`).
+unconfigured, for `ros2 lifecycle set`), exit_with_plant ('true'/'false': when the plant's
+process ends, its program done, the launch shuts down: the controller and the recorder get
+Ctrl-C, and the recorder closes its bag; with 'false' they stay up, e.g. for `ros2 topic`).
 
 The controller is a managed node (nodes/lifecycle.py): launch_ros starts it as a `LifecycleNode`
 action (its transitions become launch events; the action's own `autostart` is left off, the node's
@@ -39,6 +41,7 @@ class NodeSpec:
     parameters: list[Any] = field(default_factory=list)   # dicts and params file paths
     namespace: str = ""
     lifecycle: bool = False          # a managed node: launch_ros.actions.LifecycleNode
+    ends_launch: bool = False        # its process's exit shuts the launch down
 
 
 ARGUMENTS = (
@@ -53,6 +56,9 @@ ARGUMENTS = (
     Argument("phase", "in", "'in' or 'anti'"),
     Argument("autostart", "true", "the controller (a managed node) configures and activates "
              "itself (true/false; false: unconfigured until `ros2 lifecycle set`)"),
+    Argument("exit_with_plant", "true", "shut the launch down when the plant exits, its "
+             "program done: the other nodes get Ctrl-C, the recorder closes its bag "
+             "(true/false)"),
 )
 GRAPHS = ("realtime", "lockstep")
 
@@ -76,11 +82,8 @@ def node_specs(graph: str, args: dict[str, str]) -> list[NodeSpec]:
     plant = NodeSpec("mr-halfcar-plant", "plant", [*files, {
         "mode": graph, "frequencies": [float(f) for f in yaml.safe_load(a["frequencies"])],
         "dwell": float(a["dwell"]), "eval_window": min(4.0, float(a["dwell"])),
-        "phase": a["phase"]}], ns)
-    autostart = str(a["autostart"]).lower()
-    if autostart not in ("true", "false"):
-        raise ValueError(f"autostart must be true or false, not {a['autostart']!r}")
-    ctrl: dict[str, Any] = {"use_sim_time": lockstep, "autostart": autostart == "true"}
+        "phase": a["phase"]}], ns, ends_launch=_flag(a, "exit_with_plant"))
+    ctrl: dict[str, Any] = {"use_sim_time": lockstep, "autostart": _flag(a, "autostart")}
     if a["algorithm"]:
         ctrl["algorithm"] = a["algorithm"]
     nodes = [plant, NodeSpec("mr-halfcar-controller", "controller", [*files, ctrl], ns,
@@ -92,11 +95,26 @@ def node_specs(graph: str, args: dict[str, str]) -> list[NodeSpec]:
     return nodes
 
 
+def _flag(a: dict[str, str], name: str) -> bool:
+    value = str(a[name]).lower()
+    if value not in ("true", "false"):
+        raise ValueError(f"{name} must be true or false, not {a[name]!r}")
+    return value == "true"
+
+
 def launch_description(graph: str) -> Any:
     """The launch_ros description of `graph`: the ARGUMENTS declared, the nodes of node_specs
-    made when the arguments are known. `launch` is imported here only, on a ROS install (it is
-    not on PyPI: the tests check the data above without it)."""
-    from launch.actions import DeclareLaunchArgument, OpaqueFunction
+    made when the arguments are known, and a shutdown when a node that ends the launch exits.
+    `launch` is imported here only, on a ROS install (it is not on PyPI: the tests check the
+    data above without it)."""
+    from launch.actions import (
+        DeclareLaunchArgument,
+        EmitEvent,
+        OpaqueFunction,
+        RegisterEventHandler,
+    )
+    from launch.event_handlers import OnProcessExit
+    from launch.events import Shutdown
     from launch.substitutions import LaunchConfiguration
     from launch_ros.actions import LifecycleNode, Node
 
@@ -104,10 +122,17 @@ def launch_description(graph: str) -> Any:
 
     def nodes(context: Any) -> list[Any]:
         args = {a.name: LaunchConfiguration(a.name).perform(context) for a in ARGUMENTS}
-        return [(LifecycleNode if n.lifecycle else Node)(
-                    package=PACKAGE, executable=n.executable, name=n.name,
-                    namespace=n.namespace, parameters=n.parameters, output="screen")
-                for n in node_specs(graph, args)]
+        out: list[Any] = []
+        for n in node_specs(graph, args):
+            action = (LifecycleNode if n.lifecycle else Node)(
+                package=PACKAGE, executable=n.executable, name=n.name,
+                namespace=n.namespace, parameters=n.parameters, output="screen")
+            out.append(action)
+            if n.ends_launch:
+                out.append(RegisterEventHandler(OnProcessExit(
+                    target_action=action, on_exit=[EmitEvent(event=Shutdown(
+                        reason=f"the {n.name} exited (exit_with_plant:=true)"))])))
+        return out
 
     return LaunchDescription(
         [DeclareLaunchArgument(a.name, default_value=a.default, description=a.description)
