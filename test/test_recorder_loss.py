@@ -56,6 +56,29 @@ def test_recorder_reports_lost_samples_on_diagnostics_metadata_and_analysis(
     assert [f.what for f in faults] == ["truth: 30 of 100 messages lost (30.0 %)"]
 
 
+def test_messages_in_flight_at_a_status_are_not_lost_until_the_next_one():
+    from mr_halfcar_ros.nodes.loss import LossAccount
+    counts = {"imu_body_front": 0, "damper_stroke": 0, "truth": 0}
+    acct = LossAccount(counts, "/")
+    # a sample's accelerometer in, its stroke and truth still in flight: nothing lost yet
+    counts.update(imu_body_front=500, damper_stroke=499, truth=499)
+    assert acct.status()[:2] == (0, "ok")
+    counts.update(imu_body_front=1500, damper_stroke=1499, truth=1500)   # they came
+    level, msg, values = acct.status()
+    assert (level, msg, values["lost_messages"]) == (0, "ok", 0)
+    # expected at the last status (1500) and still not here a status later: lost, and the
+    # bag, once closed, counts every message expected
+    counts.update(imu_body_front=2500, damper_stroke=2499, truth=2499)
+    assert acct.status()[:2] == (0, "ok")          # 1499 of the 1500 due: in flight, or...
+    counts.update(imu_body_front=3500, damper_stroke=2499, truth=3500)
+    level, msg, values = acct.status()              # ... 2500 due, 2499 come: 1 lost
+    assert (level, msg) == (1, "lost: damper_stroke 1 of 3500")
+    assert values["damper_stroke_lost"] == 1
+    level, msg, _ = acct.status(settled=True)
+    assert (level, msg) == (1, "lost: damper_stroke 1001 of 3500")
+    assert acct.report()["damper_stroke"] == {"received": 2499, "expected": 3500, "lost": 1001}
+
+
 def test_analysis_flags_a_segment_whose_window_lacks_commands(tmp_path, capsys):
     segs = [SyntheticSegment(2.0 + k) for k in range(3)]
     # segment 1 loses ten commands of its evaluation window (its last 0.5 s)

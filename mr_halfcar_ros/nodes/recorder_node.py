@@ -366,7 +366,7 @@ class RecorderNode(Node):
             self._write_failed(exc)
             self.close()
         name_distribution(self.path)
-        level, msg, _ = self.loss.status()
+        level, msg, _ = self.loss.status(settled=True)
         text = f"bag closed: {self.path} ({sum(self.counts.values())} messages)"
         if level:
             self.get_logger().warning(f"{text}; {msg}")
