@@ -264,7 +264,8 @@ def test_cleanup_destroys_the_endpoints_and_configure_makes_them_again(ros_conte
         assert ctrl.lifecycle.state == "unconfigured" and endpoints() == bare
         # a timer event the executor took before the cleanup, served after it (a stress run
         # saw the ack timer's own cancel() raise InvalidHandle at shutdown): nothing happens
-        failsafe = ctrl.n_failsafe_cmds
+        failsafe = ctrl.n_failsafe_cmds, ctrl.n_idle_cmds
         for callback in stale:
             callback()
-        assert ctrl.lifecycle.n_faults == 0 and ctrl.n_failsafe_cmds == failsafe
+        assert ctrl.lifecycle.n_faults == 0
+        assert (ctrl.n_failsafe_cmds, ctrl.n_idle_cmds) == failsafe

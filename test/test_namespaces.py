@@ -47,7 +47,8 @@ def test_two_cars_in_two_namespaces_share_a_domain_without_remaps(ros_context, g
         # no sample of the other car: never more samples than this car's plant published
         assert 0 < ctrl.n_samples <= plant.published["sensors"], (ns, ctrl.n_samples)
         assert plant.n_invalid_cmds == 0
-        assert plant.n_cmds <= ctrl.n_cmds + ctrl.n_failsafe_cmds, ns
+        # (the controller's own commands, and the fail-safe ones idle after the program)
+        assert plant.n_cmds <= ctrl.n_cmds + ctrl.n_failsafe_cmds + ctrl.n_idle_cmds, ns
     p1, p2 = cars["/car1"][0], cars["/car2"][0]
     assert p1.published["sensors"] == 400 and p2.published["sensors"] == 600
     assert cars["/car1"][1].seg_index == 0 and cars["/car2"][1].seg_index == 0
