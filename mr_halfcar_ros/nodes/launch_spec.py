@@ -19,6 +19,7 @@ parameter of that name does it, so that `ros2 run` and `mr-halfcar-run` behave t
 """
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -130,9 +131,15 @@ def launch_description(graph: str) -> Any:
             out.append(action)
             if n.ends_launch:
                 out.append(RegisterEventHandler(OnProcessExit(
-                    target_action=action, on_exit=[EmitEvent(event=Shutdown(
-                        reason=f"the {n.name} exited (exit_with_plant:=true)"))])))
+                    target_action=action, on_exit=functools.partial(_shut_down, n.name))))
         return out
+
+    def _shut_down(name: str, event: Any, context: Any) -> list[Any] | None:
+        # not when the launch is shutting down already (Ctrl-C): a second Shutdown runs
+        # launch_ros's adapter shutdown again, which raises, and the launch ends with status 1
+        if context.is_shutdown:
+            return None
+        return [EmitEvent(event=Shutdown(reason=f"the {name} exited (exit_with_plant:=true)"))]
 
     return LaunchDescription(
         [DeclareLaunchArgument(a.name, default_value=a.default, description=a.description)
