@@ -2,40 +2,55 @@
 this machine, rclpy init and the spin loop of a node's main() with its exit statuses."""
 from __future__ import annotations
 
+# a signal this soon after the first is the same stop: `ros2 launch` relays a terminal's Ctrl-C
+# to each node after the terminal sent it to the whole process group
+RELAY_S = 2.0
+
 
 class StopFlag:
     """Set by SIGINT / SIGTERM (see install_stop_handlers)."""
 
     def __init__(self) -> None:
         self.signum: int | None = None
+        self.at = 0.0                          # time.monotonic() of the first signal
         self.previous: dict = {}
 
     def __bool__(self) -> bool:
         return self.signum is not None
 
     def restore(self) -> None:
-        """Put the previous signal handlers back."""
+        """Put the previous signal handlers back; after a stop by signal, ignore SIGINT and
+        SIGTERM instead: the node is done and its bag closed, and a relayed signal while the
+        process ends would raise KeyboardInterrupt inside a destructor that rclpy calls from
+        C++ (an abort) or, once Python's finalization has reset a Python handler to the
+        default, kill the process (exit -2)."""
         import signal
         for s, h in self.previous.items():
-            signal.signal(s, h)
+            signal.signal(s, signal.SIG_IGN if self.signum is not None else h)
         self.previous = {}
 
 
-def install_stop_handlers() -> StopFlag:
+def install_stop_handlers(relay_s: float = RELAY_S) -> StopFlag:
     """SIGINT and SIGTERM only set a flag that the spin loop checks. Use with
     rclpy.init(signal_handler_options=SignalHandlerOptions.NO): rclpy's own handler chains to
     Python's KeyboardInterrupt, which can be raised inside a callback that the EventsExecutor
     runs from C++ and then aborts the process (measured here) instead of closing a bag cleanly.
-    A second signal interrupts for good."""
+    A second signal within `relay_s` of the first is the same stop (a launch's relay of
+    Ctrl-C: it came while the node was still spinning and aborted it, "terminate called after
+    throwing an instance of 'pybind11::error_already_set'"); a later one interrupts for good,
+    e.g. a bag's close that takes too long."""
     import signal
+    import time
 
     flag = StopFlag()
 
     def handler(signum, frame):
-        if flag.signum is not None:
+        now = time.monotonic()
+        if flag.signum is None:
+            flag.signum, flag.at = signum, now
+        elif now - flag.at >= relay_s:
             signal.signal(signum, signal.SIG_DFL)
             raise KeyboardInterrupt
-        flag.signum = signum
 
     for s in (signal.SIGINT, signal.SIGTERM):
         flag.previous[s] = signal.signal(s, handler)
