@@ -238,6 +238,46 @@ def test_start_up_states_and_the_idle_tail_are_no_faults_of_a_segment(tmp_path, 
     assert "failsafe_commands = 2 at the end of the recording (segments 0)" in summary
 
 
+def test_a_late_start_and_slips_of_a_real_time_plant_keep_every_sample_of_the_segment(
+        tmp_path, capsys):
+    """As a real-time launch records them: segment 0 starts 28 ms after its announced stamp
+    (the controller acknowledged it late), segment 1 slips 4 ms in its evaluation window (the
+    plant fell behind): every sample is there, later than the grid, and the window is the last
+    eval_s of them (it was "too short to evaluate: 3972 of the 4000 samples")."""
+    late = {0: lambda j: 28_000_000, 1: lambda j: 4_000_000 if j >= 1800 else 0,
+            2: lambda j: 0, 3: lambda j: 0}
+    bag = write_synthetic_run(tmp_path / "rt", _segments(GAINS), dwell=DWELL, eval_s=EVAL,
+                              gap_s=0.1, late_ns=lambda k, j: late[k](j))
+    out = tmp_path / "out"
+    rc, stdout, err = _main([bag, "--out", out], capsys)
+    assert rc == 0, err
+    summary = (out / "summary.md").read_text()
+    assert "None during the evaluated segments." in summary
+    assert "ground-truth samples missing" not in summary
+    t = _table(out)
+    assert sum(key[0] == "skyhook" for key in t) == 4 and "1000/1000" in summary
+    for (f, anti), g in zip(POINTS, GAINS):          # each window its own segment's samples
+        row = t[("skyhook", "anti" if anti else "in", f)]
+        for name, sig in T_OF.items():
+            assert row.T(name) == pytest.approx(g[sig], rel=1e-14), (f, anti, name)
+    # a sample the recorder lost is still no sample: the late segment's window (on the grid
+    # of its first sample) is incomplete without its last one, and complete without one before
+    n = round(DWELL * 1000)
+    bag = write_synthetic_run(tmp_path / "lost", _segments(GAINS), dwell=DWELL, eval_s=EVAL,
+                              gap_s=0.1, late_ns=lambda k, j: late[k](j),
+                              drop=lambda k, j: k == 0 and j == n - 1)
+    rc, _, err = _main([bag, "--out", tmp_path / "out_lost"], capsys)
+    assert rc == 2 and "segment 0" in err and "too short to evaluate" in err, err
+    bag = write_synthetic_run(tmp_path / "lost_before", _segments(GAINS), dwell=DWELL,
+                              eval_s=EVAL, gap_s=0.1, late_ns=lambda k, j: late[k](j),
+                              drop=lambda k, j: k == 0 and j == 10)
+    assert _main([bag, "--out", tmp_path / "out_before"], capsys)[0] == 0
+    summary = (tmp_path / "out_before" / "summary.md").read_text()
+    assert "1 of its 1000 ground-truth samples missing (before the evaluation window)" in summary
+    row = _table(tmp_path / "out_before")[("skyhook", "in", 2.0)]
+    assert row.T("T_vs") == GAINS[0]["v_s"]
+
+
 # --- bad input ------------------------------------------------------------------------------
 
 def _cut(src, dst, fraction):

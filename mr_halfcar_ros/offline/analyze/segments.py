@@ -1,15 +1,19 @@
 """Splitting the truth stream into the excitation segments and evaluating each one.
 
-The segments come from the segment topic: one message at each segment start (index,
-frequency_hz, antiphase, amplitude, dwell_s, eval_s). A segment's truth samples are those
-stamped in [start, start + dwell), with half a plant period of tolerance at both ends so that
-nanosecond rounding of the stamps does not matter. It is evaluated over its last
-``eval_s * plant_rate`` samples: sums over the window at the plant rate, the road input taken at
-the front wheel, T_vs = sqrt(sum v_s^2 / sum v_rf^2), T_ws = sqrt(sum w_s^2 / sum v_rf^2),
-T_as = sqrt(sum a_s^2 / sum a_rf^2), T_es = sqrt(sum eps_s^2 / sum a_rf^2) (eq. 20-23,
-docs/model.md). The window must be complete: a missing or duplicated sample there is an error,
-never silently summed over; so is an implausible (non-finite, out-of-range) truth sample there
-(:mod:`.plausible`). With ``--recover`` such a segment is skipped and listed instead.
+The segments come from the segment topic: one message at each segment start (index, frequency_hz,
+antiphase, amplitude, dwell_s, eval_s). A segment's truth samples are those stamped from its start
+to the next segment's when there are exactly ``dwell_s * plant_rate`` of them (a real-time plant
+starts a segment late when the controller acknowledged it late, and slips whole control periods
+when it falls behind: the samples are all there, later than the grid from the announced start);
+otherwise those stamped in [first, first + dwell), first the later of the start and the first
+sample recorded. Both with half a plant period of tolerance so
+that nanosecond rounding of the stamps does not matter. It is evaluated over its last ``eval_s *
+plant_rate`` samples: sums over the window at the plant rate, the road input taken at the front
+wheel, T_vs = sqrt(sum v_s^2 / sum v_rf^2), T_ws = sqrt(sum w_s^2 / sum v_rf^2), T_as = sqrt(sum
+a_s^2 / sum a_rf^2), T_es = sqrt(sum eps_s^2 / sum a_rf^2) (eq. 20-23, docs/model.md). The window
+must be complete: a missing or duplicated sample there is an error, never silently summed over; so
+is an implausible (non-finite, out-of-range) truth sample there (:mod:`.plausible`). With
+``--recover`` such a segment is skipped and listed instead.
 """
 from __future__ import annotations
 
@@ -125,12 +129,25 @@ def split_segments(bag: Bag, run: RunInfo, truth: VectorSeries,
             raise AnalysisError(f"{where}: the next segment starts "
                                 f"{(end - announced[k + 1][0]) / 1e9:.3f} s before this one's "
                                 f"{dwell:g} s dwell ends")
+        lo = np.searchsorted(stamps_sorted, start - dt_ns / 2, side="left")
+        until = announced[k + 1][0] - dt_ns / 2 if k + 1 < len(announced) else math.inf
+        hi = np.searchsorted(stamps_sorted, until, side="left")
+        if hi - lo == n_exp:
+            # every sample of the segment is there: its last m, wherever they lie. A real-time
+            # plant holds a start back for a late acknowledgement and slips whole control
+            # periods when it falls behind, both after the announced stamp
+            w_lo = hi - m
+            end = max(end, int(stamps_sorted[hi - 1] + round(dt_ns)))
+        else:
+            # samples lost: the grid of its first sample (a late start), the window complete
+            # only if every sample of it is there
+            if hi > lo and stamps_sorted[lo] > start:
+                end = int(stamps_sorted[lo]) + int(round(dwell * 1e9))
+            hi = np.searchsorted(stamps_sorted, end - dt_ns / 2, side="left")
+            w_lo = np.searchsorted(stamps_sorted, end - m * dt_ns - dt_ns / 2, side="left")
         setting, changed = run.controller_for(start, end - int(round(dt_ns)))
         label = setting.label
         spans.append((idx, start, end))
-        lo = np.searchsorted(stamps_sorted, start - dt_ns / 2, side="left")
-        hi = np.searchsorted(stamps_sorted, end - dt_ns / 2, side="left")
-        w_lo = np.searchsorted(stamps_sorted, end - m * dt_ns - dt_ns / 2, side="left")
         n_seg, n_win = int(hi - lo), int(hi - w_lo)
         title = f"segment {idx} ({label}, {excitation})"
         if n_win < m:
