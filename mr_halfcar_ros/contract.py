@@ -106,6 +106,13 @@ def load_contract(path: str | None = None) -> Contract:
     return Contract(topics)
 
 
+def namespace_of(fqn: str) -> str:
+    """The namespace of a node's fully qualified name ("/car1/plant" -> "/car1", "/plant" ->
+    "/"). The topics are relative (a whole car moves with its namespace), /diagnostics is
+    global: its statuses name their node in a "node" value, by which a car's are told apart."""
+    return fqn.rsplit("/", 1)[0] or "/"
+
+
 def markdown_table(contract: Contract | None = None) -> str:
     """The contract as the README's Markdown table (test_contract checks the README has it)."""
     contract = contract or load_contract()

@@ -238,6 +238,24 @@ def test_start_up_states_and_the_idle_tail_are_no_faults_of_a_segment(tmp_path, 
     assert "failsafe_commands = 2 at the end of the recording (segments 0)" in summary
 
 
+def test_another_cars_diagnostics_in_the_bag_are_not_this_cars_faults(tmp_path, capsys):
+    """/diagnostics is global, so a recorder records every car's statuses; found with two
+    real-time cars, whose bags each listed the other car's missed_periods as their own."""
+    diags = [(0.5, [("controller", 0, "ok", {"node": "/controller", "missed_periods": 2}),
+                    ("controller", 2, "no sensor data", {"node": "/car2/controller",
+                                                         "missed_periods": 15})]),
+             (1.5, [("controller", 0, "ok", {"node": "/car2/controller",
+                                             "sensor_timeouts": 3})])]
+    bag = write_synthetic_run(tmp_path / "car", _segments(GAINS), dwell=DWELL, eval_s=EVAL,
+                              diagnostics=diags)
+    out = tmp_path / "out"
+    assert _main([bag, "--out", out], capsys)[0] == 0
+    summary = (out / "summary.md").read_text()
+    assert "missed_periods = 2 at the end of the recording (segments 0)" in summary
+    assert "15" not in summary and "no sensor data" not in summary
+    assert "sensor_timeouts" not in summary
+
+
 def test_a_late_start_and_slips_of_a_real_time_plant_keep_every_sample_of_the_segment(
         tmp_path, capsys):
     """As a real-time launch records them: segment 0 starts 28 ms after its announced stamp

@@ -20,15 +20,10 @@ from __future__ import annotations
 
 from typing import Any
 
-from mr_halfcar_ros.contract import SENSOR_TOPICS
+from mr_halfcar_ros.contract import SENSOR_TOPICS, namespace_of
 
 PER_SAMPLE = (*SENSOR_TOPICS, "truth")
 REPORTED = {"published_samples": PER_SAMPLE, "commands": ("current_cmd",)}
-
-
-def _namespace(fqn: str) -> str:
-    ns = fqn.rsplit("/", 1)[0]
-    return ns or "/"
 
 
 class LossAccount:
@@ -41,7 +36,7 @@ class LossAccount:
     def on_diagnostics(self, msg) -> None:
         for st in msg.status:
             values = {kv.key: kv.value for kv in st.values}
-            if _namespace(values.get("node", "/")) != self.namespace:
+            if namespace_of(values.get("node", "/")) != self.namespace:
                 continue
             for name, keys in REPORTED.items():
                 try:

@@ -71,7 +71,7 @@ def analyze_bag(path: str | Path, *, slow: bool = False, recover: bool = False,
             raise AnalysisError(f"{bag.path}: no segment could be evaluated" +
                                 (f" ({'; '.join(skipped)})" if skipped else ""))
         tl = Timeline(truth, spans)
-        faults = diagnostic_faults(bag, t_diag.name, tl)
+        faults = diagnostic_faults(bag, t_diag.name, tl, run.namespace)
         faults += command_faults(bag, t_cmd.name, t_cmd.names, run.model.bouc_wen.i_max, tl,
                                  slow=slow)
         faults += recorder_loss_faults(bag, segments)

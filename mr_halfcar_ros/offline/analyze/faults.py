@@ -12,6 +12,7 @@ from typing import Any
 
 import numpy as np
 
+from mr_halfcar_ros.contract import namespace_of
 from mr_halfcar_ros.offline.analyze.segments import Segment
 from mr_halfcar_ros.offline.analyze.timeline import Timeline
 from mr_halfcar_ros.offline.bagio import Bag
@@ -46,12 +47,15 @@ def _level(v: Any) -> int:
     return int(v)
 
 
-def diagnostic_faults(bag: Bag, topic: str, tl: Timeline) -> list[Fault]:
+def diagnostic_faults(bag: Bag, topic: str, tl: Timeline,
+                      namespace: str | None = None) -> list[Fault]:
     """Faults reported on /diagnostics: any status above OK, any fault counter that grew (or a
     fault flag that is true), attributed to the segments overlapping the interval since the
     previous diagnostics message of the same status. A status logged before the program (at or
     before the first segment's start, Timeline.before_program) touches no segment: its
-    counters are where the next status counts from."""
+    counters are where the next status counts from. With `namespace` (the bag's car), a status
+    whose "node" value is in another namespace is another car's (/diagnostics is global: a
+    recorder records every car's) and is left out."""
     if topic not in bag.topics:
         return []
     faults: dict[tuple[str, str], Fault] = {}
@@ -61,6 +65,8 @@ def diagnostic_faults(bag: Bag, topic: str, tl: Timeline) -> list[Fault]:
         t = tl.sample_time(t_log)
         early = tl.before_program(t)
         for st in getattr(msg, "status", []):
+            if namespace is not None and _other_car(st, namespace):
+                continue
             name = str(st.name)
             level = _level(st.level)
             segs = [] if early else tl.overlapping(prev_t.get(name, -(2 ** 62)), t)
@@ -96,6 +102,11 @@ def diagnostic_faults(bag: Bag, topic: str, tl: Timeline) -> list[Fault]:
             f.what = f"{k} was true"
         out.append(f)
     return out
+
+
+def _other_car(st: Any, namespace: str) -> bool:
+    node = next((str(kv.value) for kv in st.values if str(kv.key) == "node"), None)
+    return node is not None and namespace_of(node) != namespace
 
 
 def command_faults(bag: Bag, topic: str, names: Sequence[str] | None, i_max: float, tl: Timeline,

@@ -15,7 +15,7 @@ from pathlib import Path
 
 import yaml
 
-from mr_halfcar_ros.contract import load_contract
+from mr_halfcar_ros.contract import load_contract, namespace_of
 from mr_halfcar_ros.offline.analyze.errors import AnalysisError
 from mr_halfcar_ros.offline.bagio import Bag
 from mr_halfcar_ros.offline.results import controller_label
@@ -71,6 +71,13 @@ class RunInfo:
             if start < c.t < last and c.params != (changed[-1] if changed else current).params:
                 changed.append(c)
         return current, changed
+
+    @property
+    def namespace(self) -> str | None:
+        """The car's namespace, from its controller's node name ("/car1/controller" ->
+        "/car1"); None if the bag holds controllers of several (or a name without a "/")."""
+        spaces = {namespace_of(c.node) for c in self.controllers if c.node.startswith("/")}
+        return spaces.pop() if len(spaces) == 1 else None
 
 
 def _params_documents(text: str, where: str) -> dict[str, dict]:
