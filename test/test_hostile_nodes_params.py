@@ -41,6 +41,35 @@ def test_a_mixed_set_parameters_request_changes_nothing(ros_context, graph, make
     assert node.get_parameter(good[0]).value == good[1]
 
 
+def test_a_dump_of_every_parameter_loads_back_read_only_ones_included(ros_context, graph):
+    """`ros2 param load` of a `ros2 param dump` sends every parameter, the read-only ones at
+    their values too: checked by hand, it applied nothing ("Trying to set a read-only
+    parameter: autostart")."""
+    node = graph(ControllerNode(context=ros_context))
+    client_node = graph(Node("param_client", context=ros_context))
+    ex = graph(EventsExecutor(context=ros_context))
+    ex.add_node(node)
+    ex.add_node(client_node)
+    client = AsyncParameterClient(client_node, node.get_fully_qualified_name())
+    spin_until(ex, client.services_are_ready, 30.0, "no parameter services")
+    dump = list(node.get_parameters_by_prefix("").values())
+    assert any(node.describe_parameter(p.name).read_only for p in dump)     # autostart, ...
+    dump = [Parameter("failsafe_current", value=0.3) if p.name == "failsafe_current" else p
+            for p in dump]
+    fut = client.set_parameters(dump)
+    spin_until(ex, fut.done, 30.0, "no answer")
+    results = fut.result().results
+    assert len(results) == len(dump) and all(r.successful for r in results), results[0].reason
+    assert node.get_parameter("failsafe_current").value == 0.3
+    # a read-only parameter at another value is still refused, and nothing applied
+    fut = client.set_parameters([Parameter("failsafe_current", value=0.4),
+                                 Parameter("autostart", value=False)])
+    spin_until(ex, fut.done, 30.0, "no answer")
+    results = fut.result().results
+    assert not any(r.successful for r in results) and "read-only" in results[0].reason
+    assert node.get_parameter("failsafe_current").value == 0.3
+
+
 def _run(module, *args, cwd):
     return subprocess.run([sys.executable, "-m", module, *args], env=env(), cwd=cwd,
                           capture_output=True, text=True, timeout=120)

@@ -152,20 +152,29 @@ def all_or_nothing_set_parameters(node: Node) -> None:
     """Make `node`'s ~/set_parameters service all-or-nothing, as ~/set_parameters_atomically
     is: rclpy's applies each parameter of a request on its own, so the good ones of a mixed
     request were applied and the bad ones refused. Now a request with any refused (or
-    undeclared) parameter changes nothing, and every result carries the refusal's reason."""
+    undeclared) parameter changes nothing, and every result carries the refusal's reason. A
+    read-only parameter at the value it has is no change and no refusal: `ros2 param load` of a
+    `ros2 param dump` sends every parameter, the read-only ones too, and applied nothing."""
     from rcl_interfaces.msg import SetParametersResult
     from rclpy.exceptions import ParameterNotDeclaredException
     from rclpy.parameter import Parameter
 
+    def unchanged_read_only(msg) -> bool:
+        if not node.has_parameter(msg.name) or not node.describe_parameter(msg.name).read_only:
+            return False
+        return node.get_parameter(msg.name).get_parameter_value() == msg.value
+
     def callback(request, response):
-        params = [Parameter.from_parameter_msg(p) for p in request.parameters]
+        params = [Parameter.from_parameter_msg(p) for p in request.parameters
+                  if not unchanged_read_only(p)]
         try:
-            result = node.set_parameters_atomically(params)
+            result = (node.set_parameters_atomically(params) if params
+                      else SetParametersResult(successful=True))
         except ParameterNotDeclaredException as exc:
             result = SetParametersResult(successful=False, reason=str(exc))
         if not result.successful:
             result.reason = f"nothing applied: {result.reason}"
-        response.results = [result] * len(params)
+        response.results = [result] * len(request.parameters)
         return response
 
     name = f"{node.get_name()}/set_parameters"          # as rclpy's ParameterService names it
