@@ -68,6 +68,14 @@ def test_a_dump_of_every_parameter_loads_back_read_only_ones_included(ros_contex
     results = fut.result().results
     assert not any(r.successful for r in results) and "read-only" in results[0].reason
     assert node.get_parameter("failsafe_current").value == 0.3
+    # what `ros2 param load` makes of fxlms_zeta: 1.0e-15 (rclpy's loader): refused, by name
+    fut = client.set_parameters([Parameter("failsafe_current", value=0.4),
+                                 Parameter("fxlms_zeta", value="1e-15")])
+    spin_until(ex, fut.done, 30.0, "no answer")
+    reason = fut.result().results[0].reason
+    assert not fut.result().results[0].successful
+    assert "nothing applied: fxlms_zeta string for a double (a number sent as the string " \
+        "'1e-15'" in reason and "ros2 param set" in reason, reason
 
 
 def _run(module, *args, cwd):

@@ -148,6 +148,31 @@ def run_params_msg(node: Node):
     return String(data=parameters_yaml(node))
 
 
+def _mistyped(node: Node, params: list) -> str:
+    """'name, ...: ' of the parameters of a refused request whose type is not the declared one
+    (rclpy's reason does not say which), '' if none. A float that `ros2 param load` read as a
+    string (rclpy issue 1672: its loader turns 1e-15 into '1e-15') is named as such."""
+    from rclpy.parameter import Parameter
+    bad = []
+    for p in params:
+        if not node.has_parameter(p.name):
+            continue
+        declared = node.get_parameter(p.name).type_
+        if declared is Parameter.Type.NOT_SET or p.type_ is declared:
+            continue
+        note = ""
+        if declared is Parameter.Type.DOUBLE and p.type_ is Parameter.Type.STRING:
+            try:
+                float(p.value)
+                note = (" (a number sent as the string "
+                        f"{p.value!r}: `ros2 param load` does this to floats such as 1e-15, "
+                        "rclpy issue 1672; use `ros2 param set` for it)")
+            except ValueError:
+                pass
+        bad.append(f"{p.name} {p.type_.name.lower()} for a {declared.name.lower()}{note}")
+    return "; ".join(bad) + ": " if bad else ""
+
+
 def all_or_nothing_set_parameters(node: Node) -> None:
     """Make `node`'s ~/set_parameters service all-or-nothing, as ~/set_parameters_atomically
     is: rclpy's applies each parameter of a request on its own, so the good ones of a mixed
@@ -173,7 +198,7 @@ def all_or_nothing_set_parameters(node: Node) -> None:
         except ParameterNotDeclaredException as exc:
             result = SetParametersResult(successful=False, reason=str(exc))
         if not result.successful:
-            result.reason = f"nothing applied: {result.reason}"
+            result.reason = f"nothing applied: {_mistyped(node, params)}{result.reason}"
         response.results = [result] * len(request.parameters)
         return response
 
