@@ -80,13 +80,15 @@ class ControllerParams:
                                  "rad/s")
     damper_travel: float = spec(1e-3, 1.0, doc="damper travel from its static position, m "
                                 "(|stroke| beyond it is rejected as implausible)")
-    sensor_timeout: float = spec(1e-3, 60.0, doc="no sensor sample for this long (wall, s): the "
-                                 "controller commands failsafe_current and reports ERROR")
+    sensor_timeout: float = spec(1e-3, 60.0, doc="no sensor sample for this long (s; wall "
+                                 "clock, sim time with use_sim_time): the controller commands "
+                                 "failsafe_current and reports ERROR")
     max_stamp_jump: float = spec(1e-3, 3600.0, lo_open=False, doc="a sensor sample stamped "
                                  "more than this after its topic's last one (s) is a jump: "
                                  "rejected and counted (control/stamps.py)")
     failsafe_current: float = spec(0.0, 1.33, doc="current commanded when the controller is "
-                                   "blind (sensor timeout) or its output is not finite, A")
+                                   "blind (sensor timeout), its output is not finite, it is "
+                                   "inactive, or idle after the plant's program, A")
     fxlms_weight_limit: float = spec(1.0, 1e9, doc="FxLMS filter taps beyond "
                                      "|h| > this (or non-finite) are reset to zero, N s/m")
 
