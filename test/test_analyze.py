@@ -262,7 +262,7 @@ def test_a_late_start_and_slips_of_a_real_time_plant_keep_every_sample_of_the_se
     (the controller acknowledged it late), segment 1 slips 4 ms in its evaluation window (the
     plant fell behind): every sample is there, later than the grid, and the window is the last
     eval_s of them (it was "too short to evaluate: 3972 of the 4000 samples")."""
-    late = {0: lambda j: 28_000_000, 1: lambda j: 4_000_000 if j >= 1800 else 0,
+    late = {0: lambda j: 28_000_000, 1: lambda j: 4_000_000 if j >= 800 else 0,
             2: lambda j: 0, 3: lambda j: 0}
     bag = write_synthetic_run(tmp_path / "rt", _segments(GAINS), dwell=DWELL, eval_s=EVAL,
                               gap_s=0.1, late_ns=lambda k, j: late[k](j))
@@ -270,7 +270,8 @@ def test_a_late_start_and_slips_of_a_real_time_plant_keep_every_sample_of_the_se
     rc, stdout, err = _main([bag, "--out", out], capsys)
     assert rc == 0, err
     summary = (out / "summary.md").read_text()
-    assert "None during the evaluated segments." in summary
+    # (the commands of the slipped window are all there: counted in its window, not the grid's)
+    assert "None during the evaluated segments." in summary, summary
     assert "ground-truth samples missing" not in summary
     t = _table(out)
     assert sum(key[0] == "skyhook" for key in t) == 4 and "1000/1000" in summary
@@ -294,6 +295,24 @@ def test_a_late_start_and_slips_of_a_real_time_plant_keep_every_sample_of_the_se
     assert "1 of its 1000 ground-truth samples missing (before the evaluation window)" in summary
     row = _table(tmp_path / "out_before")[("skyhook", "in", 2.0)]
     assert row.T("T_vs") == GAINS[0]["v_s"]
+    # lockstep (segments back to back): a segment's lost first samples are no late start, and
+    # its window does not slide into the next segment's samples
+    # (and a real-time segment on time that lost its first sample: its announced grid)
+    for lost, gap in ((1, 0.0), (2, 0.0), (600, 0.0), (1, 0.1)):
+        bag = write_synthetic_run(tmp_path / f"ls_{lost}_{gap}", _segments(GAINS), dwell=DWELL,
+                                  eval_s=EVAL, gap_s=gap,
+                                  drop=lambda k, j, lost=lost: k == 0 and j < lost)
+        out = tmp_path / f"out_ls_{lost}_{gap}"
+        rc, _, err = _main([bag, "--out", out], capsys)
+        if lost > n - round(EVAL * 1000):               # into the window: refused
+            assert rc == 2 and "segment 0" in err and "too short to evaluate" in err, err
+            continue
+        assert rc == 0, err
+        row = _table(out)[("skyhook", "in", 2.0)]
+        assert [row.T(t) for t in T_OF] == pytest.approx([GAINS[0][s] for s in T_OF.values()],
+                                                         rel=1e-14)
+        summary = (out / "summary.md").read_text()
+        assert f"{lost} of its 1000 ground-truth samples missing" in summary
 
 
 # --- bad input ------------------------------------------------------------------------------

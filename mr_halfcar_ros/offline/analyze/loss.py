@@ -43,16 +43,17 @@ def recorder_loss_faults(bag: Bag, segments: Sequence[Segment]) -> list[Fault]:
 
 def command_window_loss(bag: Bag, topic: str, names, segments: Sequence[Segment],
                         control_every: int, rate_hz: float, slow: bool = False) -> None:
-    """Flag each segment whose evaluation window lacks current commands (stamps on the control
-    grid: one per `control_every` plant samples)."""
+    """Flag each segment whose evaluation window (the stamps of its first and last sample,
+    Segment.window: a real-time plant's late start and slips move it) lacks current commands
+    (stamps on the control grid: one per `control_every` plant samples)."""
     if topic not in bag.topics:
         return
     stamps = np.sort(bag.read_vectors(topic, names, slow=slow).stamp)
     dt_ns = 1e9 / rate_hz
     for s in segments:
-        end = s.start_ns + int(round(s.dwell_s * 1e9))
-        lo = end - s.n_eval * dt_ns - dt_ns / 2
-        n = int(np.searchsorted(stamps, end - dt_ns / 2) - np.searchsorted(stamps, lo))
+        first, last = s.window
+        n = int(np.searchsorted(stamps, last + dt_ns / 2)
+                - np.searchsorted(stamps, first - dt_ns / 2))
         expected = -(-s.n_eval // control_every)
         if n < expected:
             s.faults.append(f"{topic}: {expected - n} of the {expected} current commands of its "

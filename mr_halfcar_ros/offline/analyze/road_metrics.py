@@ -30,8 +30,9 @@ def road_metrics(rows: np.ndarray, model: ModelParams, travel: float,
 def count_clipped(stamps: np.ndarray, values: np.ndarray, segments: Sequence[Any],
                   i_max: float, rate_hz: float) -> None:
     """Set each road segment's `clipped`: the current-command entries stamped in its evaluation
-    window that are outside [0, i_max] or not finite (what the plant clips, counted as the
-    batch engine's `clipped`). `segments`: segments.Segment (which imports this module)."""
+    window (Segment.window) that are outside [0, i_max] or not finite (what the plant clips,
+    counted as the batch engine's `clipped`). `segments`: segments.Segment (which imports this
+    module)."""
     dt_ns = 1e9 / rate_hz
     order = np.argsort(stamps, kind="stable")
     stamps, values = stamps[order], values[order]
@@ -39,7 +40,7 @@ def count_clipped(stamps: np.ndarray, values: np.ndarray, segments: Sequence[Any
     for s in segments:
         if s.road.is_bumps:
             continue
-        end = s.start_ns + int(round(s.dwell_s * 1e9))
-        lo = np.searchsorted(stamps, end - s.n_eval * dt_ns - dt_ns / 2)
-        hi = np.searchsorted(stamps, end - dt_ns / 2)
+        first, last = s.window
+        lo = np.searchsorted(stamps, first - dt_ns / 2)
+        hi = np.searchsorted(stamps, last + dt_ns / 2)
         s.clipped = int(bad[lo:hi].sum())

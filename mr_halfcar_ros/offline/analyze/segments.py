@@ -5,8 +5,9 @@ antiphase, amplitude, dwell_s, eval_s). A segment's truth samples are those stam
 to the next segment's when there are exactly ``dwell_s * plant_rate`` of them (a real-time plant
 starts a segment late when the controller acknowledged it late, and slips whole control periods
 when it falls behind: the samples are all there, later than the grid from the announced start);
-otherwise those stamped in [first, first + dwell), first the later of the start and the first
-sample recorded. Both with half a plant period of tolerance so
+otherwise those stamped in [start, start + dwell), start moved to the first sample recorded if
+that is later by whole control periods and the segment then still ends before the next
+announcement (a late start with samples lost). Both with half a plant period of tolerance so
 that nanosecond rounding of the stamps does not matter. It is evaluated over its last ``eval_s *
 plant_rate`` samples: sums over the window at the plant rate, the road input taken at the front
 wheel, T_vs = sqrt(sum v_s^2 / sum v_rf^2), T_ws = sqrt(sum w_s^2 / sum v_rf^2), T_as = sqrt(sum
@@ -56,6 +57,7 @@ class Segment:
     road: AnnouncedRoad = BUMPS
     metrics: dict[str, float] = field(default_factory=dict)   # road: road_metrics.py
     clipped: int = -1        # road: command entries outside [0, i_max] (-1: none recorded)
+    window: tuple[int, int] = (0, 0)   # stamps of its evaluation window's first and last sample
 
     @property
     def excitation(self) -> str:
@@ -93,6 +95,7 @@ def split_segments(bag: Bag, run: RunInfo, truth: VectorSeries,
     them)."""
     rate = run.model.timing.plant_rate_hz
     dt_ns = 1e9 / rate
+    period_ns = run.model.timing.control_every * dt_ns      # a real-time plant's shifts
     stamps = truth.stamp
     srt = np.argsort(stamps, kind="stable")
     stamps_sorted = stamps[srt]
@@ -139,11 +142,17 @@ def split_segments(bag: Bag, run: RunInfo, truth: VectorSeries,
             w_lo = hi - m
             end = max(end, int(stamps_sorted[hi - 1] + round(dt_ns)))
         else:
-            # samples lost: the grid of its first sample (a late start), the window complete
-            # only if every sample of it is there
-            if hi > lo and stamps_sorted[lo] > start:
-                end = int(stamps_sorted[lo]) + int(round(dwell * 1e9))
-            hi = np.searchsorted(stamps_sorted, end - dt_ns / 2, side="left")
+            # samples lost: the window must be complete on the segment's grid, the announced
+            # one, or that of its first sample if a late start explains it (later by whole
+            # control periods, and the segment still ending before the next announcement: a
+            # lockstep segment's lost first samples must not slide its window into the next)
+            if hi > lo:
+                off = int(stamps_sorted[lo]) - start
+                periods = round(off / period_ns)
+                if (periods > 0 and abs(off - periods * period_ns) < dt_ns / 2
+                        and end + off <= until + dt_ns / 2):
+                    end += off
+            hi = min(hi, np.searchsorted(stamps_sorted, end - dt_ns / 2, side="left"))
             w_lo = np.searchsorted(stamps_sorted, end - m * dt_ns - dt_ns / 2, side="left")
         setting, changed = run.controller_for(start, end - int(round(dt_ns)))
         label = setting.label
@@ -162,6 +171,7 @@ def split_segments(bag: Bag, run: RunInfo, truth: VectorSeries,
             raise AnalysisError(f"{where}: {n_win} ground-truth samples in a window of {m}: the "
                                 f"stamps are not at the plant rate of {rate:g} Hz")
         rows = truth.values[srt[w_lo:hi]]
+        window = (int(stamps_sorted[w_lo]), int(stamps_sorted[hi - 1]))
         bad = truth_problem(truth.names, rows, stamps_sorted[w_lo:hi], setting.params,
                             run.model.bouc_wen.i_max)
         if bad is not None:
@@ -178,14 +188,15 @@ def split_segments(bag: Bag, run: RunInfo, truth: VectorSeries,
                 raise AnalysisError(f"{where}: transmissibility is not finite ({T})" + (
                     "; the road input is zero over the evaluation window" if zero else ""))
             s = Segment(str(bag.path), idx, label, setting.params, phase, freq, amp, dwell,
-                        eval_s, start, n_exp, n_seg, n_win, T)
+                        eval_s, start, n_exp, n_seg, n_win, T, window=window)
         else:
             metrics = road_metrics(rows, run.model, setting.params.damper_travel)
             if not all(math.isfinite(v) for v in metrics.values()):
                 raise AnalysisError(f"{where}: a ride metric is not finite over the evaluation "
                                     f"window")
             s = Segment(str(bag.path), idx, label, setting.params, phase, freq, amp, dwell,
-                        eval_s, start, n_exp, n_seg, n_win, {}, road=road, metrics=metrics)
+                        eval_s, start, n_exp, n_seg, n_win, {}, road=road, metrics=metrics,
+                        window=window)
         if n_seg < n_exp:
             s.faults.append(f"{n_exp - n_seg} of its {n_exp} ground-truth samples missing "
                             f"(before the evaluation window)")
