@@ -33,16 +33,20 @@ def test_a_second_signal_soon_after_the_first_is_the_same_stop_and_a_later_one_e
         with pytest.raises(KeyboardInterrupt):
             signal.raise_signal(signal.SIGINT)
         assert signal.getsignal(signal.SIGINT) is signal.SIG_DFL
-        # the node done after a signal: nothing more to stop, a relayed signal is ignored
-        flag.restore()
+        # the node executable done after a signal: a relayed signal is ignored while it ends
+        flag.restore(ending=True)
         assert [signal.getsignal(s) for s in previous] == [signal.SIG_IGN] * 2
     finally:
         for s, h in previous.items():
             signal.signal(s, h)
-    # done without a signal: the previous handlers come back
+    # done without a signal, or in a process that goes on: the previous handlers come back
     flag = process.install_stop_handlers()
-    flag.restore()
+    flag.restore(ending=True)
     assert {s: signal.getsignal(s) for s in previous} == previous
+    flag = process.install_stop_handlers()
+    signal.raise_signal(signal.SIGINT)
+    flag.restore()
+    assert flag and {s: signal.getsignal(s) for s in previous} == previous
 
 
 def test_a_recorder_busy_with_messages_closes_its_bag_on_a_burst_of_signals(

@@ -18,15 +18,16 @@ class StopFlag:
     def __bool__(self) -> bool:
         return self.signum is not None
 
-    def restore(self) -> None:
-        """Put the previous signal handlers back; after a stop by signal, ignore SIGINT and
-        SIGTERM instead: the node is done and its bag closed, and a relayed signal while the
-        process ends would raise KeyboardInterrupt inside a destructor that rclpy calls from
-        C++ (an abort) or, once Python's finalization has reset a Python handler to the
-        default, kill the process (exit -2)."""
+    def restore(self, ending: bool = False) -> None:
+        """Put the previous signal handlers back. `ending` (a node executable's main, about to
+        exit): after a stop by signal, ignore SIGINT and SIGTERM instead, since a relayed signal
+        while the process ends would raise KeyboardInterrupt inside a destructor that rclpy
+        calls from C++ (an abort) or, once Python's finalization has reset a Python handler to
+        the default, kill the process (exit -2). Not for a process that goes on (tests, an
+        embedding program: it would no longer stop on Ctrl-C, nor would its children)."""
         import signal
         for s, h in self.previous.items():
-            signal.signal(s, signal.SIG_IGN if self.signum is not None else h)
+            signal.signal(s, signal.SIG_IGN if ending and self.signum is not None else h)
         self.previous = {}
 
 
@@ -174,5 +175,5 @@ def run_node(prog: str, argv, make_node, finished=lambda node: False, linger: fl
         if node is not None:
             rc = (destroy(node) if destroy else node.destroy_node()) or rc
         release_default_context(ctx)
-        stop.restore()
+        stop.restore(ending=True)
     return rc
