@@ -21,6 +21,14 @@ against one, the throughput factor two threads get on this machine at this load 
 2.0: two free cores), the ceiling of any two-thread speed-up of this work.
 --pairs N: then the uninstrumented run_batch on one and on two numba threads, alternating, N
 pairs (the wall-time speed-up, with the machine's factor measured beside each pair).
+--scan (instead of the above): the pipelined loop alone (offline/pipeline.py, without
+run_batch's set-up) on 1/10, 1/5, 1/3, 1/2 and all of the sweep's scenarios (each share has all
+five controllers), on one and two threads, with the controllers and with their commands
+replayed (no controllers: the plant and the hand-over alone); the fastest of --scan-repeat runs
+of --scan-samples samples. A least-squares line of wall time per sample against the rows splits
+it into what each row adds (the plant's rows) and what a sample costs whatever the rows (the
+controllers' Python per group, the two hand-overs, the loop): a two-thread slope of half the
+one-thread slope means the rows cost on two threads what they cost on one.
 """
 import argparse
 import collections
@@ -165,13 +173,11 @@ def scan(batch, sc, mp, args):
     for _ in range(args.scan_repeat):
         for every in shares:
             part = sc[::every]
-            order, _, plant, groups = batch.prepare(part, mp, n * mp.timing.dt)
             replay = np.full((n, len(part), 2), 0.5 * mp.bouc_wen.i_max)
             for mode, rep in (('controllers', None), ('replayed', replay)):
                 for threads in (1, 2):
-                    # each run a fresh copy of the controllers (they keep state) and plant
-                    if mode == 'controllers':
-                        order, _, plant, groups = batch.prepare(part, mp, n * mp.timing.dt)
+                    # each run its own plant and controllers (they keep state)
+                    order, _, plant, groups = batch.prepare(part, mp, n * mp.timing.dt)
                     loop = PipelinedLoop(plant, groups, n, n // 2, (), ('v_s',), threads)
                     t0 = time.perf_counter()
                     loop.run(rep, order)
