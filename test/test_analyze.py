@@ -228,6 +228,14 @@ def test_start_up_states_and_the_idle_tail_are_no_faults_of_a_segment(tmp_path, 
     summary = (out / "summary.md").read_text()
     assert "WARNING: faults seen" not in stdout, summary
     assert "None during the evaluated segments." in summary
+    # a real-time segment 28 ms late for its acknowledgement: the start-up states logged
+    # between its announced start and its first sample
+    bag = write_synthetic_run(tmp_path / "rt_late", _segments(GAINS), dwell=DWELL, eval_s=EVAL,
+                              gap_s=0.1, diagnostics=[(1e-3, diags[0][1]), (2e-3, diags[1][1])],
+                              late_ns=lambda k, j: 28_000_000 if k == 0 else 0)
+    assert _main([bag, "--out", tmp_path / "out_rt_late"], capsys)[0] == 0
+    summary = (tmp_path / "out_rt_late" / "summary.md").read_text()
+    assert "None during the evaluated segments." in summary, summary
     # the same statuses one sample into the program are faults of segment 0, as before
     late = [(t + (1e-3 if t == 0.0 else 0.0), st) for t, st in diags[:3]]
     bag = write_synthetic_run(tmp_path / "late", _segments(GAINS), dwell=DWELL, eval_s=EVAL,

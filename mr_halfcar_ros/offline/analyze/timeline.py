@@ -30,8 +30,13 @@ class Timeline:
         return [i for i, a, b in self.spans if a <= t1 and t0 < b]
 
     def before_program(self, t: int) -> bool:
-        """Sample time t is at or before the first segment's start: what a node reported then
-        describes no sample of the program. (On sim time a node's clock reads 0 until the first
-        /clock, and a lockstep program's first sample is at 0 too: the start-up states of a
-        launch, "inactive", "no sensor data yet", are logged at the first sample's time.)"""
-        return bool(self.spans) and t <= min(a for _, a, _ in self.spans)
+        """Sample time t is at or before the first segment's start, or before the first truth
+        sample recorded: what a node reported then describes no sample of the program. (On sim
+        time a node's clock reads 0 until the first /clock, and a lockstep program's first
+        sample is at 0 too: the start-up states of a launch, "inactive", "no sensor data yet",
+        are logged at the first sample's time. A real-time segment that starts late, for a
+        late acknowledgement, has them logged after its announced start.)"""
+        if not self.spans:
+            return False
+        return (t <= min(a for _, a, _ in self.spans)
+                or (self.stamp.size > 0 and t < int(self.stamp[0])))
