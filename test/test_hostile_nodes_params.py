@@ -16,17 +16,23 @@ from mr_halfcar_ros.nodes.controller_node import ControllerNode
 from mr_halfcar_ros.nodes.plant_node import PlantNode
 
 
-@pytest.mark.parametrize("make, good, bad", [
-    (ControllerNode, ("failsafe_current", 0.3), ("damper_travel", -0.1)),
-    (PlantNode, ("command_timeout", 0.7), ("fallback", "explode"))])
-def test_a_mixed_set_parameters_request_changes_nothing(ros_context, graph, make, good, bad):
-    node = graph(make(context=ros_context))
+def _parameter_client(ros_context, graph, node):
+    """(executor spinning `node` and a client node, a parameter client of `node`, ready)."""
     client_node = graph(Node("param_client", context=ros_context))
     ex = graph(EventsExecutor(context=ros_context))
     ex.add_node(node)
     ex.add_node(client_node)
     client = AsyncParameterClient(client_node, node.get_fully_qualified_name())
     spin_until(ex, client.services_are_ready, 30.0, "no parameter services")
+    return ex, client
+
+
+@pytest.mark.parametrize("make, good, bad", [
+    (ControllerNode, ("failsafe_current", 0.3), ("damper_travel", -0.1)),
+    (PlantNode, ("command_timeout", 0.7), ("fallback", "explode"))])
+def test_a_mixed_set_parameters_request_changes_nothing(ros_context, graph, make, good, bad):
+    node = graph(make(context=ros_context))
+    ex, client = _parameter_client(ros_context, graph, node)
     before = node.get_parameter(good[0]).value
     fut = client.set_parameters([Parameter(good[0], value=good[1]),
                                  Parameter(bad[0], value=bad[1])])
@@ -46,12 +52,7 @@ def test_a_dump_of_every_parameter_loads_back_read_only_ones_included(ros_contex
     their values too: checked by hand, it applied nothing ("Trying to set a read-only
     parameter: autostart")."""
     node = graph(ControllerNode(context=ros_context))
-    client_node = graph(Node("param_client", context=ros_context))
-    ex = graph(EventsExecutor(context=ros_context))
-    ex.add_node(node)
-    ex.add_node(client_node)
-    client = AsyncParameterClient(client_node, node.get_fully_qualified_name())
-    spin_until(ex, client.services_are_ready, 30.0, "no parameter services")
+    ex, client = _parameter_client(ros_context, graph, node)
     dump = list(node.get_parameters_by_prefix("").values())
     assert any(node.describe_parameter(p.name).read_only for p in dump)     # autostart, ...
     dump = [Parameter("failsafe_current", value=0.3) if p.name == "failsafe_current" else p
