@@ -233,7 +233,7 @@ def take_chunks(ctl, seq, from_back, x, dt, substeps, n_samples, k_eval, road, c
     MIN_CHUNK rows): the thread that ends first waits for at most a small chunk of the other's.
     The job's work arrays are made once per job, not per chunk."""
     done = 0
-    a0 = b0 = 0                      # rows claimed under a tag that came round again (below)
+    a0 = b0 = 0                      # rows claimed, not yet done
     ds = np.empty(x.shape[1])
     while True:
         a, b, k = _load_acquire(ctl, CTL_A), _load_acquire(ctl, CTL_B), _load_acquire(ctl, CTL_K)
@@ -241,14 +241,15 @@ def take_chunks(ctl, seq, from_back, x, dt, substeps, n_samples, k_eval, road, c
         guided = chunk < b - a       # False when one chunk holds all the rows (no worker)
         times, w, kw = _step_work(k * dt, dt, substeps, x.shape[1])
         truth, clean = ring_truth[slot], ring_clean[slot]
-        if b0 > a0:
-            period_rows(x, a0, b0, k, dt, substeps, n_samples, k_eval, road, commands,
-                        currents, clipped, i_max, polys, P, g, truth, clean, sums, sig, traces,
-                        rec, times, w, kw, ds)
-            _fetch_add(ctl, CTL_DONE, b0 - a0)
-            done += b0 - a0
         tag = seq & _TAG_MASK
         while True:
+            if b0 > a0:              # done with the fields of the job that they are of
+                period_rows(x, a0, b0, k, dt, substeps, n_samples, k_eval, road, commands,
+                            currents, clipped, i_max, polys, P, g, truth, clean, sums, sig,
+                            traces, rec, times, w, kw, ds)
+                _fetch_add(ctl, CTL_DONE, b0 - a0)
+                done += b0 - a0
+                a0 = b0 = 0
             cur = _load_acquire(ctl, CTL_NEXT)
             front, back = (cur >> ROW_BITS) & _ROW_MASK, cur & _ROW_MASK
             if (cur >> (2 * ROW_BITS)) != tag or front >= back:
@@ -259,18 +260,14 @@ def take_chunks(ctl, seq, from_back, x, dt, substeps, n_samples, k_eval, road, c
                 step = max(MIN_CHUNK, left >> 2)
             step = min(step, left)
             if from_back:
-                a0, b0, new = back - step, back, cur - step
+                lo, new = back - step, cur - step
             else:
-                a0, b0, new = front, front + step, cur + (step << ROW_BITS)
+                lo, new = front, cur + (step << ROW_BITS)
             if not _compare_exchange(ctl, CTL_NEXT, cur, new):
                 continue
+            a0, b0 = lo, lo + step
             if _load_acquire(ctl, CTL_SEQ) != seq:
                 break                # the tag came round again: rows of a later job claimed
-            period_rows(x, a0, b0, k, dt, substeps, n_samples, k_eval, road, commands,
-                        currents, clipped, i_max, polys, P, g, truth, clean, sums, sig, traces,
-                        rec, times, w, kw, ds)
-            _fetch_add(ctl, CTL_DONE, b0 - a0)
-            done += b0 - a0
         # that job cannot end without these rows: wait until it is published, take its fields
         spins = 0
         now = _load_acquire(ctl, CTL_SEQ)
