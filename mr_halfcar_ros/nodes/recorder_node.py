@@ -20,9 +20,10 @@ Schema/Channel records precede the first chunk.
   starved of CPU for longer loses the oldest, counted below; docs/ros_graph.md, QoS). A
   lockstep plant keeps it within that history: it paces itself on the recorder's report on
   /halfcar/recorder_progress (nodes/recorder_progress.py: the latest sample whose truth and
-  sensor messages, as the sync counts them, are all taken; at the first, then every 100 sync
-  and truth messages, and what is left unreported within 10 ms; header.frame_id is this node's
-  fully qualified name and a token, so that a plant paces on the slowest of several),
+  sensor messages, as the sync counts them, are all taken; at the first, then every 100
+  per-sample messages, and what is left unreported within 10 ms of the messages' pause;
+  header.frame_id is this node's fully qualified name and a token, so that a plant paces on
+  the slowest of several),
   `recorder_lead` samples at most ahead of it, and ends its program once the recorder has its
   last sample.
 - Refuses to write into an existing path. Closes the bag (metadata.yaml, MCAP summary) on
