@@ -52,8 +52,8 @@ def _assert_identical(a, b):
 
 
 def _serial_and_pipelined(sc, dwell, **kw):
-    serial = _run(1, sc, dwell, pipeline=False, **kw)
-    return serial, [_run(t, sc, dwell, pipeline=True, **kw) for t in (1, 2)]
+    serial = _run(1, sc, dwell, loop="plain", **kw)
+    return serial, [_run(t, sc, dwell, loop="pipelined", **kw) for t in (1, 2)]
 
 
 def test_a_sweep_with_fxlms_and_ideal_sensing_gives_the_serial_loops_bits():
@@ -105,7 +105,7 @@ def test_a_failing_controller_stops_the_worker_thread():
     threads = threading.active_count()
     bad_replay = np.zeros((3, len(sc), 2))                    # shorter than the run
     with pytest.raises(IndexError):
-        _run(2, sc, 0.05, pipeline=True, replay=bad_replay)
+        _run(2, sc, 0.05, loop="pipelined", replay=bad_replay)
     assert threading.active_count() == threads
 
 
@@ -178,9 +178,11 @@ def test_a_thread_one_job_late_claims_nothing():
 def test_more_scenarios_than_the_claim_word_holds_take_the_plain_loop(monkeypatch):
     assert batch._pipeline_rows() == rows.MAX_ROWS == 2 ** rows.ROW_BITS - 1
     sc = sweep_scenarios([CP.replace(algorithm="skyhook")], ["in"], FREQS[:12])
-    pipelined = run_batch(sc, MP, dwell=0.05, eval_window=0.025, record=RECORD)
+    # a replay: the compiled loop does not apply, None picks the pipelined loop where it fits
+    kw = dict(dwell=0.05, eval_window=0.025, record=RECORD,
+              replay=np.full((50, len(sc), 2), 0.3))
+    pipelined = run_batch(sc, MP, **kw)
     monkeypatch.setattr(batch, "_pipeline_rows", lambda: 11)     # a claim word of 11 rows
     with pytest.raises(ValueError, match="at most 11 scenarios"):
-        run_batch(sc, MP, dwell=0.05, eval_window=0.025, pipeline=True)
-    _assert_identical(run_batch(sc, MP, dwell=0.05, eval_window=0.025, record=RECORD),
-                      pipelined)                             # None: the plain loop, same bits
+        run_batch(sc, MP, loop="pipelined", **kw)
+    _assert_identical(run_batch(sc, MP, **kw), pipelined)    # None: the plain loop, same bits

@@ -30,7 +30,7 @@ import math
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from types import MappingProxyType, ModuleType
-from typing import Any, ClassVar
+from typing import Any, ClassVar, NamedTuple
 
 import numpy as np
 
@@ -83,6 +83,17 @@ class LawParam:
         return value
 
 
+class RowLaw(NamedTuple):
+    """A law as the batch engine's compiled closed loop runs it on each scenario's row
+    (accel/closed_loop.py, Controller.compiled_rows): `law` its formula (laws.LAW_*), `gains`
+    (4,) the gains that formula reads, `filter` the law's FxLMS filter (fxlms.FxLMS, whose
+    arrays the loop adapts in place) or None, `c_avg` the fictitious rear damper of eq. 19."""
+    law: int
+    gains: np.ndarray
+    filter: Any = None
+    c_avg: float = 0.0
+
+
 class Controller:
     """Base of every control law: Estimates in, currents (N, 2) out (see the module doc)."""
     name: ClassVar[str] = "base"
@@ -133,6 +144,14 @@ class Controller:
         one compiled call (accel/kernels.py), so that the runtime need not build an Estimates
         and run the law's Python on arrays of one entry. None (the default, and for every
         subclass that computes its currents in a way of its own): the runtime calls `step`."""
+        return None
+
+    def compiled_rows(self) -> RowLaw | None:
+        """For N scenarios on the compiled kernels: the law as one of the formulas the batch
+        engine's compiled closed loop knows (accel/closed_loop.py), which then runs it with the
+        estimator and the plant per scenario, the numbers of `step` bit for bit
+        (test_batch_compiled.py). None (the default, and for every subclass with a formula of
+        its own): the batch engine calls `step` on all scenarios at once."""
         return None
 
     def _is_own_formula(self, cls: type[Controller]) -> bool:

@@ -14,7 +14,7 @@ from types import ModuleType
 import numpy as np
 
 from mr_halfcar_ros.control.fxlms import FxLMS, StateSpaceFilter, rear_secondary_path
-from mr_halfcar_ros.control.interface import Controller
+from mr_halfcar_ros.control.interface import Controller, RowLaw
 from mr_halfcar_ros.control.lq import skyhook2d_gains
 from mr_halfcar_ros.elementwise import Elem
 from mr_halfcar_ros.entry import compiled_entry
@@ -35,11 +35,25 @@ class Passive(Controller):
     def step(self, est: Estimates) -> np.ndarray:
         return np.full((self.n, 2), self.cp.passive_current)
 
+    def compiled_rows(self) -> RowLaw | None:
+        if type(self).step is not Passive.step or self.kernels is None:
+            return None
+        return _row_law(LAW_PASSIVE, self.cp.passive_current)
+
 
 # The linear laws' formulas, on rows of N scenarios here and compiled for one scenario in
 # accel/kernels.py (law_currents_one, which the laws' compiled_step calls with their formula
-# number and four gains).
-LAW_SKYHOOK, LAW_SKYHOOK2D = 0, 1
+# number and four gains); with the passive and the FxLMS laws, the formulas the batch engine's
+# compiled closed loop runs per scenario (accel/closed_loop.py, compiled_rows).
+LAW_SKYHOOK, LAW_SKYHOOK2D, LAW_PASSIVE, LAW_FXLMS = 0, 1, 2, 3
+
+
+def _row_law(law: int, *gains: float, fxlms: FxLMS | None = None,
+             c_avg: float = 0.0) -> RowLaw:
+    """compiled_rows' RowLaw: the gains padded to four."""
+    g = np.zeros(4)
+    g[:len(gains)] = gains
+    return RowLaw(law, g, fxlms, c_avg)
 _EST_ROW = np.zeros((1, len(Estimates.names())))   # the type of the estimator's rows
 
 
@@ -79,6 +93,11 @@ class Skyhook(Controller):
             return None
         return _linear_step(self, LAW_SKYHOOK, (self.cp.g_f, self.cp.g_r, 0.0, 0.0))
 
+    def compiled_rows(self) -> RowLaw | None:
+        if not self._is_own_formula(Skyhook) or self.kernels is None:
+            return None
+        return _row_law(LAW_SKYHOOK, self.cp.g_f, self.cp.g_r)
+
 
 class Skyhook2D(Controller):
     """2-D Skyhook (clipped LQ), eq. 18: F_alg = -g_vs v_s - g_ws w_s, gains from eq. 9-17."""
@@ -102,6 +121,12 @@ class Skyhook2D(Controller):
         (g_vs_f, g_ws_f), (g_vs_r, g_ws_r) = self.gains
         return _linear_step(self, LAW_SKYHOOK2D,
                             (float(g_vs_f), float(g_ws_f), float(g_vs_r), float(g_ws_r)))
+
+    def compiled_rows(self) -> RowLaw | None:
+        if not self._is_own_formula(Skyhook2D) or self.kernels is None:
+            return None
+        (g_vs_f, g_ws_f), (g_vs_r, g_ws_r) = self.gains
+        return _row_law(LAW_SKYHOOK2D, g_vs_f, g_ws_f, g_vs_r, g_ws_r)
 
 
 class Skyhook2DHeave(Skyhook2D):
@@ -170,6 +195,11 @@ class MixedFxLMS(Controller):
                 self.weight_resets += 1
             return out
         return step
+
+    def compiled_rows(self) -> RowLaw | None:
+        if not self._is_own_formula(MixedFxLMS) or self.kernels is None:
+            return None
+        return _row_law(LAW_FXLMS, self.cp.g_f, fxlms=self.fxlms, c_avg=self.c_avg)
 
     def reset(self, mask: np.ndarray | None = None) -> None:
         self.fxlms.reset(mask)

@@ -10,6 +10,7 @@ from typing import Any
 import numpy as np
 
 from mr_halfcar_ros.accel.backend import kernels_for, make_plant, make_runtime
+from mr_halfcar_ros.control.interface import RowLaw
 from mr_halfcar_ros.control.runtime import ControllerRuntime
 from mr_halfcar_ros.model.plant import PlantSimulator
 from mr_halfcar_ros.model.road import BumpTrain
@@ -19,6 +20,8 @@ from mr_halfcar_ros.offline.evaluation import PHASES, SIGNALS, transmissibilitie
 from mr_halfcar_ros.offline.streamed import StreamedInputs
 from mr_halfcar_ros.params import ControllerParams, ModelParams
 from mr_halfcar_ros.signals import GroundTruth
+
+LOOPS = ("compiled", "pipelined", "plain")     # run_batch's sample loops
 
 
 @dataclass(frozen=True)
@@ -93,7 +96,7 @@ def run_batch(scenarios: Sequence[Scenario], mp: ModelParams, dwell: float = 8.0
               eval_window: float = 4.0, record: Sequence[str] = (), progress: bool = False,
               desc: str = "sweep", replay: np.ndarray | None = None,
               observe: Callable[[np.ndarray], None] | None = None,
-              input_stage: bool | None = None, pipeline: bool | None = None) -> BatchResult:
+              input_stage: bool | None = None, loop: str | None = None) -> BatchResult:
     """Simulate every scenario from rest for `dwell` s and evaluate eq. 20-23 over the last
     `eval_window` s. Scenarios sharing a controller configuration share one controller object.
     `replay` (n_samples, N, 2), e.g. the recorded i_f, i_r of an earlier run, drives the plant
@@ -101,10 +104,14 @@ def run_batch(scenarios: Sequence[Scenario], mp: ModelParams, dwell: float = 8.0
     every sample with the (N, 24) truth in the caller's order (streamed metrics).
     `input_stage`: feed the controllers through the sensor streams and the input stage
     (offline/streamed.py); None: when the model's streams are not ideal.
-    `pipeline`: run the sample loop of offline/pipeline.py (the plant of one half of the batch
-    beside the controllers of the other, on numba's threads up to two; the same numbers bit for
-    bit); None: wherever it applies (numba kernels, noise-free sensors, no `observe`, no input
-    stage, at most 2**20 - 1 scenarios), False: the plain loop below."""
+    `loop`, the sample loop, each giving the same numbers bit for bit: "compiled"
+    (offline/compiled_loop.py: estimator, laws and plant compiled per scenario, both cores for
+    all of it; needs every group's law to have compiled rows, Controller.compiled_rows, and no
+    `replay`), "pipelined" (offline/pipeline.py: the plant of one half of the batch beside the
+    Python controllers of the other, on numba's threads up to two; at most 2**20 - 1
+    scenarios), both only with the numba kernels, noise-free sensors, no `observe` and no input
+    stage; "plain" (the loop below: the controllers in Python, the plant's kernels in chunks);
+    None: the first of them that applies."""
     if not scenarios:
         raise ValueError("no scenarios")
     if not 0 < eval_window <= dwell:
@@ -119,26 +126,40 @@ def run_batch(scenarios: Sequence[Scenario], mp: ModelParams, dwell: float = 8.0
     streamed = None
     if input_stage or (input_stage is None and not mp.ideal_streams):
         streamed = StreamedInputs(mp, [s.seed for s in ordered], groups)
+    if loop not in (None, *LOOPS):
+        raise ValueError(f"loop must be one of {', '.join(LOOPS)} or None, not {loop!r}")
     kn = kernels_for("auto")
     fits = kn is None or len(ordered) <= _pipeline_rows()
-    usable = (kn is not None and plant.model.backend == "numba" and streamed is None
-              and observe is None and _noise_free(mp) and fits)
-    if pipeline and not usable:
+    compiled = (kn is not None and plant.model.backend == "numba" and streamed is None
+                and observe is None and _noise_free(mp))
+    laws = _row_laws(groups) if compiled and replay is None else None
+    if loop == "compiled" and laws is None:
+        raise ValueError("the compiled loop needs the numba kernels, noise-free sensors, no "
+                         "observe, no input stage, no replay and laws with compiled rows")
+    if loop == "pipelined" and not (compiled and fits):
         raise ValueError("the pipelined loop needs the numba kernels, noise-free sensors, no "
                          "observe and no input stage" + (
                              "" if fits else f", and takes at most {_pipeline_rows()} scenarios"))
-    if usable and pipeline is not False:
-        from mr_halfcar_ros.offline.pipeline import PipelinedLoop  # (loads the kernels)
-        loop = PipelinedLoop(plant, groups, n_samples, k_eval, record, SIGNALS,
-                             pipeline_threads(len(ordered)))
-        tick = None if bar is None else (
-            lambda k: bar.update(100) if (k + 1) % 100 == 0 else None)
-        loop.run(replay, order, tick)
+    tick = None if bar is None else (lambda k: bar.update(100) if (k + 1) % 100 == 0 else None)
+    if laws is not None and loop in (None, "compiled"):
+        from mr_halfcar_ros.offline.compiled_loop import CompiledLoop  # (loads the kernels)
+        fused = CompiledLoop(plant, groups, laws, n_samples, k_eval, record, SIGNALS)
+        fused.run(tick)
         if bar is not None:
             bar.close()
         return _result(scenarios, inverse, mp,
-                       {name: loop.sums[:, i] for i, name in enumerate(SIGNALS)}, loop.clipped,
-                       {name: loop.traces[i] for i, name in enumerate(record)})
+                       {name: fused.sums[:, i] for i, name in enumerate(SIGNALS)}, fused.clipped,
+                       {name: fused.traces[i] for i, name in enumerate(record)})
+    if compiled and fits and loop in (None, "pipelined"):
+        from mr_halfcar_ros.offline.pipeline import PipelinedLoop  # (loads the kernels)
+        piped = PipelinedLoop(plant, groups, n_samples, k_eval, record, SIGNALS,
+                              pipeline_threads(len(ordered)))
+        piped.run(replay, order, tick)
+        if bar is not None:
+            bar.close()
+        return _result(scenarios, inverse, mp,
+                       {name: piped.sums[:, i] for i, name in enumerate(SIGNALS)}, piped.clipped,
+                       {name: piped.traces[i] for i, name in enumerate(record)})
     for k in range(n_samples):
         readings, truth_m = plant.sample_arrays()
         truth = GroundTruth.from_matrix(truth_m)
@@ -176,6 +197,12 @@ def _result(scenarios: Sequence[Scenario], inverse: np.ndarray, mp: ModelParams,
     T = {name: val[inverse] for name, val in transmissibilities_from_sums(sums).items()}
     return BatchResult(list(scenarios), T, clipped[inverse],
                        {name: tr[:, inverse] for name, tr in traces.items()}, mp.timing.dt)
+
+
+def _row_laws(groups: Sequence[tuple[slice, ControllerRuntime]]) -> list[RowLaw] | None:
+    """Each group's law as compiled rows (Controller.compiled_rows), or None if one has none."""
+    laws = [runtime.controller.compiled_rows() for _, runtime in groups]
+    return None if any(law is None for law in laws) else laws   # type: ignore[return-value]
 
 
 def _noise_free(mp: ModelParams) -> bool:

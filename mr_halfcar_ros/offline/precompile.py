@@ -45,14 +45,16 @@ def precompile() -> float:
     at_rest[:, [0, 1, 3, 4]] = mp.vehicle.g
     for k in range(mp.timing.control_every + 1):
         runtime.on_sample(k, at_rest)
-    # the batch engine's pipelined loop (two groups of 2 x MIN_CHUNK scenarios: split in two,
-    # rows shared with the worker thread where numba has two threads), a few samples, a trace
+    # the batch engine's compiled closed loop (the built-in laws' sweeps) and its pipelined
+    # loop (plug-in laws, replays: two groups of 2 x MIN_CHUNK scenarios, split in two, rows
+    # shared with the worker thread where numba has two threads), a few samples, a trace
     from mr_halfcar_ros.offline.batch import run_batch, sweep_scenarios
     freqs = np.linspace(1.0, 10.0, kernels.MIN_CHUNK)
     scenarios = sweep_scenarios([cp.replace(algorithm="skyhook", ideal_sensing=False),
                                  cp.replace(algorithm="mixed_fxlms", ideal_sensing=False)],
                                 ["in"], freqs)
-    run_batch(scenarios, mp, dwell=0.006, eval_window=0.002, record=("z_s",))
+    for loop in ("compiled", "pipelined"):
+        run_batch(scenarios, mp, dwell=0.006, eval_window=0.002, record=("z_s",), loop=loop)
     return time.perf_counter() - t0
 
 

@@ -1,7 +1,7 @@
 #!/usr/bin/env python3
 """Benchmark (profile): where the batch step's time goes, in CPU time of the calling thread.
 
-    scripts/benchmarks/batch_phases.py [--dwell 1.0] [--loop pipelined] [--pairs N]
+    scripts/benchmarks/batch_phases.py [--dwell 1.0] [--loop compiled] [--pairs N]
     scripts/benchmarks/batch_phases.py --scan [--scan-samples 2000] [--scan-repeat 3]
 
 The full default sweep (5 controllers x 2 phases x 91 frequencies = 910 scenarios) through
@@ -9,13 +9,15 @@ run_batch for --dwell s, its parts wrapped in counters of time.thread_time_ns, o
 thread (numba.set_num_threads(1)): every part runs on the calling thread, so the counters split
 all the work, and CPU time depends less on how loaded the machine is than wall time does (on
 this project's VMs a busy neighbour still slows a thread's CPU time by up to 2x).
---loop serial (run_batch(pipeline=False)): the plant's kernels, the sensor model,
+--loop serial (run_batch(loop="plain")): the plant's kernels, the sensor model,
 apply_currents and each controller group's on_sample (its estimator and its law apart); the
 plant's kernels are what runs in parallel chunks on more threads, everything else is the serial
 part, which bounds the threads speed-up (Amdahl) printed at the end.
---loop pipelined (offline/pipeline.py, the default loop): the controllers' on_sample, the
+--loop pipelined (offline/pipeline.py, plug-in laws' loop): the controllers' on_sample, the
 plant's periods (hold, step, sample, records: accel/rows.py), the rest; on two threads only the
 controllers must stay on the calling thread, so the bound is total / max(total / 2, controllers).
+--loop compiled (offline/compiled_loop.py, the built-in laws' loop, the default): all of it is
+compiled and runs in parallel chunks, so the profile has one part; use --pairs.
 Then the machine itself: two threads each running the same plant period of all rows at once
 against one, the throughput factor two threads get on this machine at this load (1.0: none;
 2.0: two free cores), the ceiling of any two-thread speed-up of this work.
@@ -40,12 +42,14 @@ import benchlib
 benchlib.reexec_in_venv(__file__)
 
 PARALLEL = ('plant sample kernel', 'plant step kernel')
+# --loop: run_batch's loop
+LOOPS = {'compiled': 'compiled', 'pipelined': 'pipelined', 'serial': 'plain'}
 
 
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument('--dwell', type=float, default=1.0, help='simulated s per scenario')
-    ap.add_argument('--loop', choices=('pipelined', 'serial'), default='pipelined')
+    ap.add_argument('--loop', choices=tuple(LOOPS), default='compiled')
     ap.add_argument('--probe-calls', type=int, default=200,
                     help='plant periods per thread in the two-thread probe (0: no probe)')
     ap.add_argument('--pairs', type=int, default=0,
@@ -88,7 +92,7 @@ def main():
             wrap(plant.model, 'sample', 'plant sample kernel')
             wrap(plant.sensors, 'read', 'sensor model')
             wrap(plant, 'apply_currents', 'apply_currents')
-        for _, rt in groups:
+        for _, rt in groups if args.loop != 'compiled' else ():
             wrap(rt, 'on_sample', 'controller on_sample (5 groups)')
             wrap(rt.estimator, 'update', '  estimator update (kernel + checks)')
             wrap(rt.controller, 'step', '  control law (FxLMS, inverse tanh kernels)')
@@ -97,12 +101,12 @@ def main():
     batch.prepare = instrumented
     numba.set_num_threads(1)                 # the profile: every part on the calling thread
     finish_job = rows.finish_job
-    if not serial:      # (the loop looks the kernel up when it is made: it gets the wrapper)
+    if args.loop == 'pipelined':  # (the loop looks the kernel up when made: it gets the wrapper)
         wrap(rows, 'finish_job', 'plant periods (hold, step, sample, records)')
-    batch.run_batch(sc[::40], mp, dwell=0.01, eval_window=0.005, pipeline=not serial)
+    batch.run_batch(sc[::40], mp, dwell=0.01, eval_window=0.005, loop=LOOPS[args.loop])
     acc.clear()
     t0, c0 = time.perf_counter(), time.thread_time_ns()
-    batch.run_batch(sc, mp, dwell=args.dwell, eval_window=args.dwell / 2, pipeline=not serial)
+    batch.run_batch(sc, mp, dwell=args.dwell, eval_window=args.dwell / 2, loop=LOOPS[args.loop])
     wall, cpu = time.perf_counter() - t0, (time.thread_time_ns() - c0) * 1e-9
     n = int(round(args.dwell / mp.timing.dt))
     print(f'# bench_batch_phases: {benchlib.machine()}')
@@ -120,7 +124,7 @@ def main():
         for t in (2, 4):
             print(f'  bound on the threads speed-up at {t} threads (Amdahl)       '
                   f'{cpu / (cpu - par + par / t):.2f}x')
-    else:
+    elif args.loop == 'pipelined':
         ctrl = parts['controller on_sample (5 groups)'] * 1e-9
         print(f'  bound on the threads speed-up at 2 threads (controllers on the calling '
               f'thread) {cpu / max(cpu / 2, ctrl):.2f}x')
@@ -147,7 +151,7 @@ def side_by_side(batch, rows, sc, mp, args):
             numba.set_num_threads(t)
             t0 = time.perf_counter()
             batch.run_batch(sc, mp, dwell=args.dwell, eval_window=args.dwell / 2,
-                            pipeline=args.loop != 'serial')
+                            loop=LOOPS[args.loop])
             wall[t] = time.perf_counter() - t0
         ratios.append(wall[1] / wall[2])
         f = benchlib.two_thread_throughput(sc, mp, 50) if args.probe_calls else float('nan')
