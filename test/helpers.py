@@ -188,3 +188,15 @@ def interrupt_once_it_says(argv, marker: bytes, timeout: float = 120.0):
         if proc.poll() is None:
             proc.kill()
     return shell_status(proc.returncode), (seen + err).decode()
+
+
+def assert_same_batch(a, b):
+    """Two BatchResults bit for bit: every transmissibility (NaN where both are), trace and
+    clipped count."""
+    import numpy as np
+    assert a.T.keys() == b.T.keys() and a.traces.keys() == b.traces.keys()
+    for name in a.T:
+        assert np.array_equal(a.T[name], b.T[name], equal_nan=True), name
+    for name in a.traces:
+        assert np.array_equal(a.traces[name], b.traces[name]), name
+    assert np.array_equal(a.clipped, b.clipped)

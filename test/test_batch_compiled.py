@@ -7,6 +7,7 @@ import numba
 import numpy as np
 import pytest
 from foreign_laws import Flaky
+from helpers import assert_same_batch
 
 from mr_halfcar_ros.accel.backend import make_runtime
 from mr_halfcar_ros.control.laws import Skyhook
@@ -42,23 +43,14 @@ def _run(loop, scenarios, dwell, threads=1, monkeypatch=None, **kw):
     return (result, seen[-1][3]) if monkeypatch is not None else result
 
 
-def _assert_identical(a, b):
-    assert a.T.keys() == b.T.keys() and a.traces.keys() == b.traces.keys()
-    for name in a.T:
-        assert np.array_equal(a.T[name], b.T[name], equal_nan=True), name
-    for name in a.traces:
-        assert np.array_equal(a.traces[name], b.traces[name]), name
-    assert np.array_equal(a.clipped, b.clipped)
-
-
 def test_every_built_in_law_gives_the_serial_loops_bits_on_one_and_two_threads():
     cps = [CP.replace(algorithm=a) for a in LAWS]
     cps += [CP.replace(algorithm=a, ideal_sensing=True) for a in ("mixed_fxlms", "skyhook")]
     sc = sweep_scenarios(cps, ["in", "anti"], FREQS)
     serial = _run("plain", sc, 0.3)
     for threads in (1, 2):
-        _assert_identical(serial, _run("compiled", sc, 0.3, threads))
-    _assert_identical(serial, _run(None, sc, 0.3, 2))        # None: the compiled loop applies
+        assert_same_batch(serial, _run("compiled", sc, 0.3, threads))
+    assert_same_batch(serial, _run(None, sc, 0.3, 2))        # None: the compiled loop applies
     fx = [j for j, s in enumerate(sc) if s.controller.algorithm == "mixed_fxlms"]
     assert np.ptp(serial.traces["i_r"][:, fx]) > 0.0          # FxLMS commanded something
     passive = [j for j, s in enumerate(sc) if s.controller.algorithm == "passive"]
@@ -75,7 +67,7 @@ def test_rejected_samples_blind_commands_and_filter_resets_are_those_of_the_seri
     sc = sweep_scenarios(cps, ["in", "anti"], np.linspace(6.0, 10.0, 9))
     serial, s_groups = _run("plain", sc, 0.4, monkeypatch=monkeypatch)
     fused, f_groups = _run("compiled", sc, 0.4, 2, monkeypatch=monkeypatch)
-    _assert_identical(serial, fused)
+    assert_same_batch(serial, fused)
     for (_, s), (_, f) in zip(s_groups, f_groups):
         assert (f.rejected, f.blind_commands, f.unsafe_outputs, f.weight_resets) == (
             s.rejected, s.blind_commands, s.unsafe_outputs, s.weight_resets)
@@ -112,7 +104,7 @@ def test_a_plug_in_law_or_a_replay_takes_the_other_loops():
                           CP.replace(algorithm="skyhook")], ["in"], FREQS)
     with pytest.raises(ValueError, match="compiled rows"):
         _run("compiled", sc, 0.05)
-    _assert_identical(_run(None, sc, 0.05), _run("plain", sc, 0.05))
+    assert_same_batch(_run(None, sc, 0.05), _run("plain", sc, 0.05))
     replay = np.full((50, len(sc), 2), 0.4)
     with pytest.raises(ValueError, match="no replay"):
         _run("compiled", sc, 0.05, replay=replay)

@@ -8,6 +8,7 @@ import time
 import numba
 import numpy as np
 import pytest
+from helpers import assert_same_batch
 
 from mr_halfcar_ros.accel import kernels, rows
 from mr_halfcar_ros.model.roadspec import RoadSpec
@@ -42,15 +43,6 @@ def _run(n_threads, scenarios, dwell, **kw):
         numba.set_num_threads(before)
 
 
-def _assert_identical(a, b):
-    assert a.T.keys() == b.T.keys() and a.traces.keys() == b.traces.keys()
-    for name in a.T:
-        assert np.array_equal(a.T[name], b.T[name], equal_nan=True), name
-    for name in a.traces:
-        assert np.array_equal(a.traces[name], b.traces[name]), name
-    assert np.array_equal(a.clipped, b.clipped)
-
-
 def _serial_and_pipelined(sc, dwell, **kw):
     serial = _run(1, sc, dwell, loop="plain", **kw)
     return serial, [_run(t, sc, dwell, loop="pipelined", **kw) for t in (1, 2)]
@@ -65,7 +57,7 @@ def test_a_sweep_with_fxlms_and_ideal_sensing_gives_the_serial_loops_bits():
     assert len(groups) == 4 and 0 < pipeline.split_point(groups) < len(sc)   # two segments
     serial, runs = _serial_and_pipelined(sc, 0.25)
     for r in runs:
-        _assert_identical(serial, r)
+        assert_same_batch(serial, r)
     fx = [j for j, s in enumerate(sc) if s.controller.algorithm == "mixed_fxlms"]
     assert np.ptp(serial.traces["i_r"][:, fx]) > 0.0          # FxLMS commanded something
     assert np.all(np.isfinite(serial.T["T_vs"]))
@@ -79,7 +71,7 @@ def test_one_group_on_an_iso8608_road_gives_the_serial_loops_bits():
     assert len(sc) >= 2 * kernels.MIN_CHUNK
     serial, runs = _serial_and_pipelined(sc, 0.3)
     for r in runs:
-        _assert_identical(serial, r)
+        assert_same_batch(serial, r)
     assert np.ptp(serial.traces["a_rf"]) > 0.0                # the road moved the wheels
 
 
@@ -92,7 +84,7 @@ def test_a_replay_with_unusable_commands_gives_the_serial_loops_bits_and_counts(
     replay[rng.random(replay.shape) < 0.02] = np.inf
     serial, runs = _serial_and_pipelined(sc, dwell, replay=replay)
     for r in runs:
-        _assert_identical(serial, r)
+        assert_same_batch(serial, r)
     i_max = MP.bouc_wen.i_max
     bad = (~np.isfinite(replay) | (replay < 0.0) | (replay > i_max)).sum(axis=(0, 2))
     assert np.array_equal(serial.clipped, bad)                # every unusable entry counted
@@ -185,4 +177,4 @@ def test_more_scenarios_than_the_claim_word_holds_take_the_plain_loop(monkeypatc
     monkeypatch.setattr(batch, "_pipeline_rows", lambda: 11)     # a claim word of 11 rows
     with pytest.raises(ValueError, match="at most 11 scenarios"):
         run_batch(sc, MP, loop="pipelined", **kw)
-    _assert_identical(run_batch(sc, MP, **kw), pipelined)    # None: the plain loop, same bits
+    assert_same_batch(run_batch(sc, MP, **kw), pipelined)    # None: the plain loop, same bits

@@ -9,6 +9,7 @@ FxLMS adaptation and the streamed sums included), on the bump train and on a sam
 import numba
 import numpy as np
 import pytest
+from helpers import assert_same_batch
 
 from mr_halfcar_ros.accel import kernels
 from mr_halfcar_ros.model.roadspec import RoadSpec
@@ -38,21 +39,13 @@ def _on_threads(n_threads, scenarios, dwell, loop=None):
         numba.set_num_threads(before)
 
 
-def _assert_identical(a, b):
-    for name in a.T:
-        assert np.array_equal(a.T[name], b.T[name], equal_nan=True), name
-    for name in a.traces:
-        assert np.array_equal(a.traces[name], b.traces[name]), name
-    assert np.array_equal(a.clipped, b.clipped)
-
-
 @pytest.mark.parametrize("loop", LOOPS)
 def test_a_sweep_with_fxlms_gives_the_same_bits_on_one_and_two_threads(loop):
     sc = sweep_scenarios([CP.replace(algorithm=a) for a in ALGS[:2]], ["in", "anti"], FREQS)
     sc += sweep_scenarios([CP.replace(algorithm="passive")], ["in"], FREQS[:20])
     assert len(sc) >= 2 * kernels.MIN_CHUNK                 # the plant runs in chunks
     one, two = _on_threads(1, sc, 0.3, loop), _on_threads(2, sc, 0.3, loop)
-    _assert_identical(one, two)
+    assert_same_batch(one, two)
     fx = [j for j, s in enumerate(sc) if s.controller.algorithm == "mixed_fxlms"]
     assert np.ptp(two.traces["i_r"][:, fx]) > 0.0          # FxLMS commanded something
 
@@ -65,5 +58,5 @@ def test_a_road_batch_gives_the_same_bits_on_one_and_two_threads(loop):
     sc = [Scenario(CP.replace(algorithm=a), "in", 1.0, road=r) for a in ALGS for r in specs]
     assert len(sc) >= 2 * kernels.MIN_CHUNK
     one, two = _on_threads(1, sc, 0.4, loop), _on_threads(2, sc, 0.4, loop)
-    _assert_identical(one, two)
+    assert_same_batch(one, two)
     assert np.ptp(two.traces["a_rf"]) > 0.0                 # the road moved the wheels

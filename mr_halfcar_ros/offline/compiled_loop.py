@@ -19,6 +19,7 @@ from mr_halfcar_ros.accel import closed_loop, rows
 from mr_halfcar_ros.control.interface import RowLaw
 from mr_halfcar_ros.control.runtime import ControllerRuntime
 from mr_halfcar_ros.model.plant import PlantSimulator
+from mr_halfcar_ros.offline.loop_state import LoopState
 from mr_halfcar_ros.signals import Estimates, GroundTruth
 
 BLOCK = 500              # samples a call: progress and Ctrl-C between calls
@@ -29,28 +30,17 @@ _NO_FILTER = (np.zeros((1, 1)), np.zeros((1, 1)), np.zeros((1, 1)), np.zeros((1,
               np.zeros((1, 1)), np.zeros(1), np.zeros(1), 0.0, (0.0, 0.0, 0.0, 0.0, 0.0))
 
 
-class CompiledLoop:
+class CompiledLoop(LoopState):
     """run_batch's sample loop in compiled code (module docstring). `plant`: the batch's
     PlantSimulator on the numba kernels, noise-free sensors; `laws`: each group's
     Controller.compiled_rows(); `record`, `signals`: truth fields (GroundTruth order) traced
-    and summed over the evaluation window. Attributes sums, traces, clipped as PipelinedLoop's."""
+    and summed over the evaluation window (LoopState: sums, traces, clipped afterwards)."""
 
     def __init__(self, plant: PlantSimulator, groups: Sequence[tuple[slice, ControllerRuntime]],
                  laws: Sequence[RowLaw], n_samples: int, k_eval: int, record: Sequence[str],
                  signals: Sequence[str]) -> None:
-        self.plant, self.groups, self.laws = plant, list(groups), list(laws)
-        self.n, self.n_samples, self.k_eval = plant.n, n_samples, k_eval
-        names = GroundTruth.names()
-        self.sig = np.array([names.index(s) for s in signals], dtype=np.int64)
-        self.rec = np.array([names.index(s) for s in record], dtype=np.int64)
-        self.sums = np.zeros((self.n, self.sig.size))
-        self.traces = np.empty((self.rec.size, n_samples if self.rec.size else 1, self.n))
-        self.x = plant.x.copy()
-        self.held = plant.currents.copy()
-        self.clipped = plant.clipped.copy()
-        self.commands = np.zeros((self.n, 2))
-        bw = plant.params.bouc_wen               # eq. 5's polynomials, as HalfCarModel holds them
-        self.polys = np.array([bw.alpha_poly, bw.c_poly], dtype=float)
+        super().__init__(plant, n_samples, k_eval, record, signals)
+        self.groups, self.laws = list(groups), list(laws)
 
     def _group_args(self, runtime: ControllerRuntime, law: RowLaw) -> tuple:
         """run_group's controller arguments after (n_chunks, lo, hi, k0, k1), and the counters."""

@@ -30,6 +30,7 @@ from mr_halfcar_ros.control.runtime import ControllerRuntime
 from mr_halfcar_ros.entry import compiled_entry
 from mr_halfcar_ros.model.halfcar import N_READINGS, N_TRUTH
 from mr_halfcar_ros.model.plant import PlantSimulator
+from mr_halfcar_ros.offline.loop_state import LoopState
 from mr_halfcar_ros.signals import GroundTruth
 
 RING = 8                 # samples of truth and readings kept for the controllers
@@ -42,27 +43,16 @@ def split_point(groups: Sequence[tuple[slice, ControllerRuntime]]) -> int:
     return min(bounds, key=lambda b: abs(2 * b - n)) if bounds else 0
 
 
-class PipelinedLoop:
+class PipelinedLoop(LoopState):
     """run_batch's sample loop (module docstring). `plant`: the batch's PlantSimulator on the
     numba kernels, noise-free sensors; `record`, `signals`: truth fields (GroundTruth order)
-    traced and summed over the evaluation window; `threads`: 1 or 2."""
+    traced and summed over the evaluation window (LoopState); `threads`: 1 or 2."""
 
     def __init__(self, plant: PlantSimulator,
                  groups: Sequence[tuple[slice, ControllerRuntime]], n_samples: int, k_eval: int,
                  record: Sequence[str], signals: Sequence[str], threads: int) -> None:
-        self.plant, self.groups = plant, list(groups)
-        self.n, self.n_samples, self.k_eval = plant.n, n_samples, k_eval
-        names = GroundTruth.names()
-        self.sig = np.array([names.index(s) for s in signals], dtype=np.int64)
-        self.rec = np.array([names.index(s) for s in record], dtype=np.int64)
-        self.sums = np.zeros((self.n, self.sig.size))
-        self.traces = np.empty((self.rec.size, n_samples if self.rec.size else 1, self.n))
-        self.x = plant.x.copy()
-        self.held = plant.currents.copy()
-        self.clipped = plant.clipped.copy()
-        self.commands = np.zeros((self.n, 2))
-        bw = plant.params.bouc_wen               # eq. 5's polynomials, as HalfCarModel holds them
-        self.polys = np.array([bw.alpha_poly, bw.c_poly], dtype=float)
+        super().__init__(plant, n_samples, k_eval, record, signals)
+        self.groups = list(groups)
         m = split_point(self.groups) if threads > 1 else 0
         bounds = [(0, m), (m, self.n)] if m else [(0, self.n)]
         self.segments = [(lo, hi, [(sl, rt) for sl, rt in self.groups if lo <= sl.start < hi])
