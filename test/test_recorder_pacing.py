@@ -44,6 +44,14 @@ from mr_halfcar_ros.params import STREAM_NAMES, load_controller_params, load_mod
 
 DT = 1_000_000
 
+# The writers a recorder's readers must have matched, as the reader sees them, before a test
+# stops it: the writer side can have matched a reader that has not yet matched it, and a
+# volatile reader drops what comes before its own match (the controller's command writer, made
+# last, was the one first seen missed; under load it was the plant's damper stroke writer, the
+# last sensor writer made: 7 of 1200 strokes lost, and the pacing then held the plant's end)
+PER_SAMPLE_WRITERS = {"current_cmd": 1, "truth": 1, "sensor_sync": 1,
+                      **{k: 1 for k in SENSOR_TOPICS}}
+
 
 def _sync(stamp, counts=(1, 1, 1, 1, 1)):
     return codec("sensor_sync").encode(stamp, [float(c) for c in counts])
@@ -368,7 +376,7 @@ def test_a_stopped_recorder_holds_a_lockstep_plant_at_its_lead_and_then_has_ever
                    and plant.pub_segment.get_subscription_count() >= 2
                    and ctrl.pub_cmd is not None and ctrl.pub_cmd.get_subscription_count() >= 2,
                    40.0, "the recorder never subscribed", [proc])
-        progress.wait_for_matched("recorder", {"current_cmd": 1, "truth": 1}, procs=[proc])
+        progress.wait_for_matched("recorder", PER_SAMPLE_WRITERS, procs=[proc])
         os.kill(proc.pid, signal.SIGSTOP)
         stopped = True
         amplitude = load_model_params().road.amplitude
@@ -440,7 +448,7 @@ def test_a_sim_time_recorder_reports_the_programs_last_samples_without_the_timeo
                    and plant.sub_progress.get_publisher_count() >= 1
                    and ctrl.pub_cmd is not None and ctrl.pub_cmd.get_subscription_count() >= 2,
                    40.0, "the recorder never subscribed", [proc])
-        progress.wait_for_matched("recorder", {"current_cmd": 1, "truth": 1}, procs=[proc])
+        progress.wait_for_matched("recorder", PER_SAMPLE_WRITERS, procs=[proc])
         amplitude = load_model_params().road.amplitude
         plant.begin(make_program([2.0], "in", n * 1e-3, 0.5, amplitude))
         # well under the recorder_timeout of 120 s, far over the program's own time
@@ -475,12 +483,9 @@ def test_two_recorders_pace_the_plant_on_the_slower_and_both_bags_are_complete(
                    and plant.pub_segment.get_subscription_count() >= 3
                    and ctrl.pub_cmd is not None and ctrl.pub_cmd.get_subscription_count() >= 3,
                    40.0, "the recorders never subscribed", list(procs.values()))
-        # and the slow one's readers have matched the writers, as it sees them: a volatile
-        # reader that matches a writer after it published gets none of that (the controller's
-        # command writer, made last, is the one a stopped recorder missed)
+        # and the slow one's readers have matched the writers, as it sees them (PER_SAMPLE_WRITERS)
         progress = RecorderProgress(ros_context, graph)
-        progress.wait_for_matched("rec_slow", {"current_cmd": 1, "truth": 1, "sensor_sync": 1},
-                                  procs=list(procs.values()))
+        progress.wait_for_matched("rec_slow", PER_SAMPLE_WRITERS, procs=list(procs.values()))
         os.kill(procs["rec_slow"].pid, signal.SIGSTOP)
         stopped = True
         plant.begin(make_program([2.0], "in", n * 1e-3, 0.5, load_model_params().road.amplitude))
