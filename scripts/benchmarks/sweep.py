@@ -16,10 +16,12 @@ side.
    run_batch; the largest relative T difference; the speed ratio per scenario against the
    full sweep's run_batch time per scenario measured above.
 Each full sweep is followed by the same sweep on one numba thread (NUMBA_NUM_THREADS=1), so that
-the threads speed-up (median over the pairs) is measured side by side under the same load; after
-each pair, this machine's own two-thread factor at that moment (two threads running the sweep's
-plant periods at once against one, benchlib.two_thread_throughput; --probe-calls 0: none): the
-ceiling of any speed-up of this work, which on a shared VM moves from minute to minute.
+the threads speed-up (median over the pairs) is measured side by side under the same load (and,
+apart, without run_batch's fixed part: a 0.02 s sweep's run_batch, the kernels' load and set-up,
+serial on any thread count); after each pair, this machine's own two-thread factor at that
+moment (two threads running the sweep's plant periods at once against one,
+benchlib.two_thread_throughput; --probe-calls 0: none): the ceiling of any speed-up of this
+work, which on a shared VM moves from minute to minute.
 """
 import argparse
 import os
@@ -125,6 +127,13 @@ def main():
                   f'{singles[-1]["batch_wall_s"] / r["batch_wall_s"]:.2f}, machine '
                   f'x{machine_x[-1]:.2f} (load average '
                   f'{" ".join(f"{x:.2f}" for x in os.getloadavg())})', flush=True)
+        # run_batch's own fixed part (the kernels' import and load, numba's thread pool, the
+        # controllers' set-up, the plant's first sample): the same sweep of 0.02 s, each thread
+        # count in a fresh process; serial on both, it bounds the pairs' ratio (Amdahl)
+        tiny = ['--dwell', '0.02', '--eval-window', '0.01']
+        fixed = {t: benchlib.median([benchlib.run_sweep_cli(tiny, os.path.join(
+            tmp, f'fixed{t}{i}'), NUMBA_NUM_THREADS=str(t))['batch_wall_s'] for i in range(3)])
+            for t in (2, 1)}
     single = {'batch_wall_s': benchlib.median([r['batch_wall_s'] for r in singles])}
     med = lambda k: benchlib.median([r[k] for r in runs])
     n = runs[0]['n']
@@ -173,6 +182,11 @@ def main():
     print(f'  run_batch, one numba thread [s]         {single["batch_wall_s"]:8.2f}   '
           f'(threads speed-up {benchlib.median(pair_x):.2f}x, median of the pairs '
           f'{", ".join(f"{x:.2f}" for x in pair_x)})')
+    rest_x = [(s['batch_wall_s'] - fixed[1]) / (r['batch_wall_s'] - fixed[2])
+              for r, s in zip(runs, singles)]
+    print(f'  run_batch of a 0.02 s sweep [s]         {fixed[2]:8.2f}   (one thread '
+          f'{fixed[1]:.2f}: its fixed part; the pairs without it x{benchlib.median(rest_x):.2f}, '
+          f'{", ".join(f"{x:.2f}" for x in rest_x)})')
     if probe:
         print(f"  this machine's two-thread factor beside each pair  "
               f'{", ".join(f"x{x:.2f}" for x in machine_x)}')
