@@ -10,7 +10,8 @@ from foreign_laws import Flaky
 from helpers import assert_same_batch
 
 from mr_halfcar_ros.accel.backend import make_runtime
-from mr_halfcar_ros.control.laws import Skyhook
+from mr_halfcar_ros.control.fxlms import FxLMS
+from mr_halfcar_ros.control.laws import MixedFxLMS, Skyhook
 from mr_halfcar_ros.offline import batch
 from mr_halfcar_ros.offline.batch import run_batch, sweep_scenarios
 from mr_halfcar_ros.params import load_controller_params, load_model_params
@@ -91,12 +92,53 @@ class OwnSkyhook(Skyhook):
         return -2.0 * self.cp.g_f * est.v_sf, -2.0 * self.cp.g_r * est.v_sr
 
 
+class CurrentSkyhook(Skyhook):
+    """A Skyhook that computes currents itself (output 'current'): its own formula too."""
+    output = "current"
+
+    def currents(self, est):
+        return np.full((self.n, 2), 0.9)
+
+
+class OwnFilter(FxLMS):
+    """An FxLMS whose output is its own."""
+    def output(self, u):
+        return 0.5 * super().output(u)
+
+
 def test_laws_with_formulas_of_their_own_have_no_compiled_rows():
+    kernels = make_runtime(CP, MP, 1).kernels
     assert make_runtime(CP.replace(algorithm="skyhook"), MP, 3).controller.compiled_rows()
     assert make_runtime(CP.replace(algorithm="skyhook"), MP, 3,
                         backend="numpy").controller.compiled_rows() is None
-    assert OwnSkyhook(CP, MP, 3, make_runtime(CP, MP, 1).kernels).compiled_rows() is None
-    assert Flaky(CP, MP, 3, make_runtime(CP, MP, 1).kernels).compiled_rows() is None
+    for cls in (OwnSkyhook, CurrentSkyhook, Flaky):
+        assert cls(CP, MP, 3, kernels).compiled_rows() is None, cls.__name__
+        assert cls(CP, MP, 1, kernels).compiled_step() is None, cls.__name__
+    law = Skyhook(CP, MP, 3, kernels)
+    law.step = lambda est: np.zeros((3, 2))                  # a step of this object's own
+    assert law.compiled_rows() is None and Skyhook(CP, MP, 3, kernels).compiled_rows()
+    fx = MixedFxLMS(CP, MP, 3, kernels)
+    assert fx.compiled_rows() is not None
+    f = fx.fxlms
+    fx.fxlms = OwnFilter(3, f.taps, f.mu, f.leakage, f.zeta, f.path, f.weight_limit, kernels)
+    assert fx.compiled_rows() is None
+
+
+def test_a_current_law_subclass_in_a_batch_gives_its_own_currents(monkeypatch):
+    import sys
+    monkeypatch.setitem(sys.modules, "own_laws_for_batch", sys.modules[__name__])
+    sc = sweep_scenarios([CP.replace(algorithm="own_laws_for_batch:CurrentSkyhook")], ["in"],
+                         FREQS[:3])
+    result = _run(None, sc, 0.02)
+    assert np.all(result.traces["i_f"][1:] == 0.9)          # its currents, not Skyhook's
+    assert_same_batch(result, _run("plain", sc, 0.02))
+
+
+def test_a_batch_needs_a_sample_in_its_dwell_and_its_evaluation_window():
+    sc = sweep_scenarios([CP.replace(algorithm="skyhook")], ["in"], FREQS[:2])
+    for dwell, window in ((0.0004, 0.0004), (0.01, 0.0004)):
+        with pytest.raises(ValueError, match="at least one sample each"):
+            run_batch(sc, MP, dwell=dwell, eval_window=window)
 
 
 def test_a_plug_in_law_or_a_replay_takes_the_other_loops():

@@ -49,6 +49,9 @@ def test_controller_values_are_validated_on_replace():
         cp.replace(g_f=-5.0)
     with pytest.raises(ParameterError, match="fxlms_taps = 2.5: must be an integer"):
         cp.replace(fxlms_taps=2.5)
+    # eq. 19 divides by r'r + zeta, and r = 0 from rest: zeta = 0 is refused, not a crash later
+    with pytest.raises(ParameterError, match="fxlms_zeta = 0.0: must be > 0.0"):
+        cp.replace(fxlms_zeta=0.0)
     assert cp.replace(g_f=1500).g_f == 1500.0
     assert set(ALGORITHMS) <= set(registry.known_names())
     assert "law_params" not in describe(ControllerParams)

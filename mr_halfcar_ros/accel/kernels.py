@@ -8,10 +8,10 @@ Controller: the plausibility check (safety.py), the estimator
 (damper.py). One scenario's numbers do not depend on how many run beside it.
 
 Compiled code is cached on disk under a directory keyed by a hash of the compiled formulas'
-source (`_cache_dir`), so an edit to any of them recompiles instead of reusing stale code, and an
-edit to anything else does not. The formulas' own `select` is np.where (elementwise.py); each is
-compiled here as a copy (`_rebind`) whose `select` is the scalar branch below: no module's
-globals are changed."""
+source and of the compiled loops' files (`_cache_dir`), so an edit to any of them recompiles
+instead of reusing stale code, and an edit to anything else does not. The formulas' own
+`select` is np.where (elementwise.py); each is compiled here as a copy (`_rebind`) whose
+`select` is the scalar branch below: no module's globals are changed."""
 from __future__ import annotations
 
 import hashlib
@@ -56,17 +56,27 @@ _EST = tuple(Estimates.names().index(n) for n in ("v_s", "w_s", "v_sf", "v_sr", 
 _V_S, _W_S, _V_SF, _V_SR, _V_UF, _Z_F, _Z_R, _V_F, _V_R = _EST
 
 
+_LOOP_FILES = ("rows.py", "closed_loop.py")     # compiled code that calls across files
+
+
 def _cache_dir() -> str:
     """numba's cache directory for this source: <base>/<hash of the compiled formulas' source,
-    of the constants they read as globals, and of this file>. numba itself also checks each
-    defining file's time stamp, so an edit to such a file recompiles its functions alone."""
-    digest = hashlib.sha256(Path(__file__).read_bytes())
+    of the constants they read as globals, of this file and of the compiled loops' files>.
+    numba itself also checks each defining file's time stamp, so an edit to such a file
+    recompiles its functions alone."""
+    here = Path(__file__)
+    digest = hashlib.sha256(here.read_bytes())
+    # the compiled loops' files: numba checks the stamp of the file that defines a function,
+    # not those of the functions it calls, so closed_loop.py's cached kernels would keep an
+    # old rows.py's period_rows
+    for name in _LOOP_FILES:
+        digest.update((here.parent / name).read_bytes())
     for module, names in _FORMULAS:
         for name in names:
             digest.update(inspect.getsource(getattr(module, name)).encode())
     digest.update(repr((halfcar.N_STATE, halfcar.N_TRUTH, halfcar.N_READINGS,
                         halfcar.TRUTH_INDEX, roads.KIND_BUMPS, _EST, laws.LAW_SKYHOOK,
-                        laws.LAW_SKYHOOK2D)).encode())
+                        laws.LAW_SKYHOOK2D, laws.LAW_PASSIVE, laws.LAW_FXLMS)).encode())
     base = os.environ.get("MR_HALFCAR_NUMBA_CACHE") or os.path.join(
         os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache"),
         "mr_halfcar_ros", "numba")

@@ -39,6 +39,8 @@ from mr_halfcar_ros.params import ControllerParams, LawValue, ModelParams, Param
 from mr_halfcar_ros.signals import Estimates
 
 OUTPUTS = ("force", "current")
+# the methods through which a law computes its currents (Controller._is_own_formula)
+_OVERRIDABLE = frozenset(("step", "desired_forces", "currents", "forces_to_currents"))
 _TYPES: dict[type, str] = {float: "a number", int: "an integer", bool: "true or false",
                            str: "a string"}
 
@@ -156,10 +158,12 @@ class Controller:
 
     def _is_own_formula(self, cls: type[Controller]) -> bool:
         """Whether this object computes its currents as `cls` does: a subclass that overrides
-        desired_forces, step or forces_to_currents has a formula of its own."""
+        desired_forces, step or forces_to_currents or changes `output`, or an object given one
+        of those methods of its own, has a formula of its own."""
         me = type(self)
         return (me.desired_forces is cls.desired_forces and me.step is Controller.step
-                and me.forces_to_currents is Controller.forces_to_currents)
+                and me.forces_to_currents is Controller.forces_to_currents
+                and me.output == cls.output and not _OVERRIDABLE & vars(self).keys())
 
     def reset(self, mask: np.ndarray | None = None) -> None:
         """Segment start for the scenarios in `mask` (None: all): forget learnt state."""

@@ -36,7 +36,8 @@ class Passive(Controller):
         return np.full((self.n, 2), self.cp.passive_current)
 
     def compiled_rows(self) -> RowLaw | None:
-        if type(self).step is not Passive.step or self.kernels is None:
+        if (type(self).step is not Passive.step or "step" in vars(self)
+                or self.kernels is None):
             return None
         return _row_law(LAW_PASSIVE, self.cp.passive_current)
 
@@ -197,9 +198,11 @@ class MixedFxLMS(Controller):
         return step
 
     def compiled_rows(self) -> RowLaw | None:
-        if not self._is_own_formula(MixedFxLMS) or self.kernels is None:
-            return None
-        return _row_law(LAW_FXLMS, self.cp.g_f, fxlms=self.fxlms, c_avg=self.c_avg)
+        f = self.fxlms
+        if (not self._is_own_formula(MixedFxLMS) or self.kernels is None
+                or type(f) is not FxLMS or type(f.path) is not StateSpaceFilter):
+            return None                      # (a filter of a class of its own: its own output)
+        return _row_law(LAW_FXLMS, self.cp.g_f, fxlms=f, c_avg=self.c_avg)
 
     def reset(self, mask: np.ndarray | None = None) -> None:
         self.fxlms.reset(mask)

@@ -117,6 +117,9 @@ def run_batch(scenarios: Sequence[Scenario], mp: ModelParams, dwell: float = 8.0
     if not 0 < eval_window <= dwell:
         raise ValueError("need 0 < eval_window <= dwell")
     n_samples, k_eval = sample_counts(mp, dwell, eval_window)
+    if k_eval >= n_samples:
+        raise ValueError(f"dwell {dwell:g} s and eval_window {eval_window:g} s need at least one "
+                         f"sample each (dt = {mp.timing.dt:g} s)")
     order, ordered, plant, groups = prepare(scenarios, mp, dwell)
     inverse = np.argsort(order)           # back to the caller's order
     sums = {name: np.zeros(len(ordered)) for name in SIGNALS}

@@ -19,6 +19,8 @@ class LoopState:
 
     def __init__(self, plant: PlantSimulator, n_samples: int, k_eval: int,
                  record: Sequence[str], signals: Sequence[str]) -> None:
+        if n_samples < 1:          # (sample 0 is recorded before the loop, unchecked)
+            raise ValueError(f"a sample loop needs at least one sample, not {n_samples}")
         self.plant = plant
         self.n, self.n_samples, self.k_eval = plant.n, n_samples, k_eval
         names = GroundTruth.names()

@@ -68,7 +68,8 @@ class ControllerParams:
     fxlms_taps: int = spec(1, 4096, doc="FIR length M (eq. 19)")
     fxlms_mu: float = spec(0.0, 2.0, doc="FxLMS step mu (eq. 19)")
     fxlms_leakage: float = spec(0.0, 1.0, doc="FxLMS leakage gamma (eq. 19)")
-    fxlms_zeta: float = spec(0.0, 1.0, doc="FxLMS regulariser zeta (eq. 19)")
+    fxlms_zeta: float = spec(0.0, 1.0, lo_open=True,
+                             doc="FxLMS regulariser zeta (eq. 19), > 0: from rest r'r = 0")
     c_avg: float = spec(-1.0, 1e5, doc="fictitious rear damper, N s/m; < 0: from the tanh model")
     c_avg_v_ref: float = spec(1e-3, 10.0, doc="velocity range of the c_avg average, m/s")
     estimator_f_hp: float = spec(1e-3, 50.0, doc="leaky-integrator corner of the estimator, Hz")
