@@ -260,7 +260,8 @@ def test_another_cars_diagnostics_in_the_bag_are_not_this_cars_faults(tmp_path, 
     assert _main([bag, "--out", out], capsys)[0] == 0
     summary = (out / "summary.md").read_text()
     assert "missed_periods = 2 at the end of the recording (segments 0)" in summary
-    assert "15" not in summary and "no sensor data" not in summary
+    # (not a bare "15": the summary names the bag's path, and pytest's temp dirs are numbered)
+    assert "missed_periods = 15" not in summary and "no sensor data" not in summary
     assert "sensor_timeouts" not in summary
 
 
