@@ -1,8 +1,9 @@
 """The compiled closed loop (offline/compiled_loop.py, accel/closed_loop.py: estimator, law, guard
 and plant compiled per scenario) against the plain serial loop of run_batch: whole runs of every
-built-in law, the same bits on one and two threads, and the same state and counters in the
-controller groups' objects afterwards (rejected samples, blind commands, FxLMS resets). Laws
-without compiled rows, and replays, take the other loops."""
+built-in law, with noise-free and with noisy, biased sensors, the same bits on one and two
+threads, and the same state and counters in the controller groups' objects afterwards
+(rejected samples, blind commands, FxLMS resets). Laws without compiled rows, and replays, take
+the other loops."""
 import numba
 import numpy as np
 import pytest
@@ -12,6 +13,7 @@ from helpers import assert_same_batch
 from mr_halfcar_ros.accel.backend import make_runtime
 from mr_halfcar_ros.control.fxlms import FxLMS
 from mr_halfcar_ros.control.laws import MixedFxLMS, Skyhook
+from mr_halfcar_ros.model.sensors import SensorModel
 from mr_halfcar_ros.offline import batch
 from mr_halfcar_ros.offline.batch import run_batch, sweep_scenarios
 from mr_halfcar_ros.params import load_controller_params, load_model_params
@@ -56,6 +58,41 @@ def test_every_built_in_law_gives_the_serial_loops_bits_on_one_and_two_threads()
     assert np.ptp(serial.traces["i_r"][:, fx]) > 0.0          # FxLMS commanded something
     passive = [j for j, s in enumerate(sc) if s.controller.algorithm == "passive"]
     assert np.all(serial.traces["i_f"][1:, passive] == CP.passive_current)
+
+
+def test_noisy_and_biased_sensors_give_the_serial_loops_bits():
+    # more than one of the sensor model's noise chunks (1024 samples), and block boundaries
+    noisy = load_model_params(overrides={"sensors": {
+        "accel_noise_std": 0.05, "gyro_noise_std": 0.002, "stroke_noise_std": 1e-4,
+        "accel_bias": 0.01, "stroke_bias": 2e-4, "seed": 11}})
+    cps = [CP.replace(algorithm=a) for a in ("mixed_fxlms", "skyhook2d_heave", "passive")]
+    cps.append(CP.replace(algorithm="skyhook", ideal_sensing=True))
+    sc = sweep_scenarios(cps, ["in", "anti"], FREQS[:5])
+    kw = dict(dwell=1.2, eval_window=0.6, record=RECORD)
+    serial = run_batch(sc, noisy, loop="plain", **kw)
+    for threads in (1, 2):
+        if numba.config.NUMBA_NUM_THREADS < threads:
+            continue
+        numba.set_num_threads(threads)
+        try:
+            assert_same_batch(serial, run_batch(sc, noisy, loop="compiled", **kw))
+        finally:
+            numba.set_num_threads(numba.config.NUMBA_NUM_THREADS)
+    assert_same_batch(serial, run_batch(sc, noisy, **kw))     # None: the compiled loop
+    clean = run_batch(sc, MP, loop="plain", **kw)
+    sensed = [j for j, s in enumerate(sc) if not s.controller.ideal_sensing]
+    assert not np.array_equal(clean.traces["i_r"][:, sensed], serial.traces["i_r"][:, sensed])
+    with pytest.raises(ValueError, match="noise-free sensors"):
+        run_batch(sc, noisy, loop="pipelined", **kw)
+
+
+def test_the_sensor_models_noise_rows_are_the_noise_its_readings_get():
+    noisy = load_model_params(overrides={"sensors": {"accel_noise_std": 0.05, "seed": 3}})
+    reads, rows = SensorModel(noisy, 3), SensorModel(noisy, 3)
+    zero = np.zeros((3, 7))
+    added = np.stack([reads.read(zero) for _ in range(2100)])     # three noise chunks
+    drawn = np.concatenate([rows.noise_rows(n) for n in (700, 500, 900)])
+    assert np.array_equal(added, drawn) and np.ptp(drawn) > 0.0
 
 
 def test_rejected_samples_blind_commands_and_filter_resets_are_those_of_the_serial_loop(

@@ -9,8 +9,9 @@ Each row's arithmetic is that of the serial loop (offline/batch.py) in its order
 functions: safety.readings_plausible, estimator.estimator_update and estimates_of, the laws'
 force formulas (laws.skyhook_forces, skyhook2d_forces, MixedFxLMS.desired_forces on
 fxlms.state_space_step, fir_output, fxlms_update), the inverse tanh model (damper.inverse_tanh,
-eq. 7), safety.safe_currents for one current, the runtime's blind check; so the numbers are bit
-for bit those of the serial loop on any chunking and thread count (test_batch_compiled.py).
+eq. 7), safety.safe_currents for one current, the runtime's blind check, the sensor model's
+noise and bias added as SensorModel.read adds them; so the numbers are bit for bit those of
+the serial loop on any chunking and thread count (test_batch_compiled.py).
 """
 from __future__ import annotations
 
@@ -42,13 +43,15 @@ def guarded(v, i_max, failsafe):
 @kn._leaf
 def control_rows(a, b, off, k, every, law, ideal, from_truth, truth, clean, commands, state,
                  est, C, bad_run, counts, gains, th, i_max, failsafe, timeout, h, u_buf, r_buf,
-                 px, A, B, Cp, D, fx, work):
+                 px, A, B, Cp, D, fx, work, noisy, noise, k0, biased, bias, m_row):
     """ControllerRuntime.on_sample of sample k for rows a..b of the batch (rows off.. of the
     group's arrays: state, est, bad_run, counts and the FxLMS filter h, u_buf, r_buf with its
     secondary path's states px): the estimator at every sample (or the true states,
     `ideal`: from_truth their places in the truth row), the law `law` at every `every`-th,
     its currents through the guard into `commands`. fx = (mu, leakage, zeta, weight limit,
-    c_avg) of the FxLMS law; th = the tanh model's (alpha0, alpha1, beta, gamma, c, k)."""
+    c_avg) of the FxLMS law; th = the tanh model's (alpha0, alpha1, beta, gamma, c, k). The
+    readings: the clean values, then (SensorModel.read) plus noise[k - k0] where `noisy`, plus
+    `bias` where `biased`, in m_row."""
     a0, a1, beta, gamma, c, kk = th
     for j in range(a, b):
         g = j - off
@@ -60,6 +63,15 @@ def control_rows(a, b, off, k, every, law, ideal, from_truth, truth, clean, comm
                 e[i] = truth[j, from_truth[i]]
         else:
             m = clean[j]
+            if noisy or biased:
+                for i in range(m_row.shape[0]):
+                    v = m[i]
+                    if noisy:
+                        v = v + noise[k - k0, j, i]
+                    if biased:
+                        v = v + bias[i]
+                    m_row[i] = v
+                m = m_row
             valid = kn.readings_plausible(m, C.a_max, C.w_max, C.z_max)
             kn.estimator_update(state[g], m, valid, C)
             kn.estimates_of(state[g], C, e)
@@ -104,21 +116,24 @@ def control_rows(a, b, off, k, every, law, ideal, from_truth, truth, clean, comm
 @kn._jit_parallel
 def run_group(n_chunks, lo, hi, k0, k1, every, law, ideal, from_truth, state, est, C, bad_run,
               counts, gains, th, failsafe, timeout, h, u_buf, r_buf, px, A, B, Cp, D, fx,
-              x, dt, substeps, n_samples, k_eval, road, commands, currents, clipped, i_max,
-              polys, P, g, truth, clean, sums, sig, traces, rec):
+              noisy, noise, biased, bias, x, dt, substeps, n_samples, k_eval, road, commands,
+              currents, clipped, i_max, polys, P, g, truth, clean, sums, sig, traces, rec):
     """Samples k0..k1 of the group on rows lo..hi of the batch, in n_chunks chunks on numba's
-    threads: in each, sample k's controllers (control_rows) then its plant period
-    (rows.period_rows: hold, RK4, sample k + 1 into `truth` and `clean`, its records)."""
+    threads: in each, sample k's controllers (control_rows; noise: the sensor noise of samples
+    k0..k1) then its plant period (rows.period_rows: hold, RK4, sample k + 1 into `truth` and
+    `clean`, its records)."""
     for ch in numba.prange(n_chunks):
         a = lo + ch * (hi - lo) // n_chunks
         b = lo + (ch + 1) * (hi - lo) // n_chunks
         times, w, kw = kn._step_work(0.0, dt, substeps, x.shape[1])
         ds = np.empty(x.shape[1])
         work = np.empty(px.shape[1])
+        m_row = np.empty(clean.shape[1])
         for k in range(k0, k1):
             control_rows(a, b, lo, k, every, law, ideal, from_truth, truth, clean, commands,
                          state, est, C, bad_run, counts, gains, th, i_max, failsafe, timeout,
-                         h, u_buf, r_buf, px, A, B, Cp, D, fx, work)
+                         h, u_buf, r_buf, px, A, B, Cp, D, fx, work, noisy, noise, k0, biased,
+                         bias, m_row)
             kn.rk4_times(k * dt, dt, substeps, times)
             period_rows(x, a, b, k, dt, substeps, n_samples, k_eval, road, commands, currents,
                         clipped, i_max, polys, P, g, truth, clean, sums, sig, traces, rec, times,

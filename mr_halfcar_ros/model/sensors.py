@@ -43,6 +43,32 @@ class SensorModel:
         self._pos += 1
         return out
 
+    @property
+    def noisy(self) -> bool:
+        return self._noisy
+
+    @property
+    def bias(self) -> np.ndarray | None:
+        """The readings' bias (7,), None when there is none."""
+        return self._bias if self._biased else None
+
+    def noise_rows(self, n: int) -> np.ndarray:
+        """The noise of the next n samples, (n, N, 7): the rows n calls of `read` would add,
+        drawn from the same streams in the same chunks (the batch engine's compiled loop adds
+        them itself)."""
+        out = np.empty((n, self.n, self._std.size))
+        k = 0
+        while k < n:
+            if self._block is None or self._pos == _CHUNK:
+                self._noise()                          # a new chunk, its first row taken
+                self._pos -= 1
+            take = min(n - k, _CHUNK - self._pos)
+            assert self._block is not None
+            out[k:k + take] = self._block[self._pos:self._pos + take]
+            self._pos += take
+            k += take
+        return out
+
     def read(self, clean: np.ndarray) -> np.ndarray:
         """Readings (N, 7), SensorReadings field order, from the noise-free values of
         HalfCarModel.sample: noise, then bias."""

@@ -109,9 +109,9 @@ def run_batch(scenarios: Sequence[Scenario], mp: ModelParams, dwell: float = 8.0
     all of it; needs every group's law to have compiled rows, Controller.compiled_rows, and no
     `replay`), "pipelined" (offline/pipeline.py: the plant of one half of the batch beside the
     Python controllers of the other, on numba's threads up to two; at most 2**20 - 1
-    scenarios), both only with the numba kernels, noise-free sensors, no `observe` and no input
-    stage; "plain" (the loop below: the controllers in Python, the plant's kernels in chunks);
-    None: the first of them that applies."""
+    scenarios and noise-free sensors), both only with the numba kernels, no `observe` and no
+    input stage; "plain" (the loop below: the controllers in Python, the plant's kernels in
+    chunks); None: the first of them that applies."""
     if not scenarios:
         raise ValueError("no scenarios")
     if not 0 < eval_window <= dwell:
@@ -134,12 +134,12 @@ def run_batch(scenarios: Sequence[Scenario], mp: ModelParams, dwell: float = 8.0
     kn = kernels_for("auto")
     fits = kn is None or len(ordered) <= _pipeline_rows()
     compiled = (kn is not None and plant.model.backend == "numba" and streamed is None
-                and observe is None and _noise_free(mp))
+                and observe is None)
     laws = _row_laws(groups) if compiled and replay is None else None
     if loop == "compiled" and laws is None:
-        raise ValueError("the compiled loop needs the numba kernels, noise-free sensors, no "
-                         "observe, no input stage, no replay and laws with compiled rows")
-    if loop == "pipelined" and not (compiled and fits):
+        raise ValueError("the compiled loop needs the numba kernels, no observe, no input "
+                         "stage, no replay and laws with compiled rows")
+    if loop == "pipelined" and not (compiled and fits and _noise_free(mp)):
         raise ValueError("the pipelined loop needs the numba kernels, noise-free sensors, no "
                          "observe and no input stage" + (
                              "" if fits else f", and takes at most {_pipeline_rows()} scenarios"))
@@ -153,7 +153,7 @@ def run_batch(scenarios: Sequence[Scenario], mp: ModelParams, dwell: float = 8.0
         return _result(scenarios, inverse, mp,
                        {name: fused.sums[:, i] for i, name in enumerate(SIGNALS)}, fused.clipped,
                        {name: fused.traces[i] for i, name in enumerate(record)})
-    if compiled and fits and loop in (None, "pipelined"):
+    if compiled and fits and _noise_free(mp) and loop in (None, "pipelined"):
         from mr_halfcar_ros.offline.pipeline import PipelinedLoop  # (loads the kernels)
         piped = PipelinedLoop(plant, groups, n_samples, k_eval, record, SIGNALS,
                               pipeline_threads(len(ordered)))

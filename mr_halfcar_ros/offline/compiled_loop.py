@@ -32,9 +32,10 @@ _NO_FILTER = (np.zeros((1, 1)), np.zeros((1, 1)), np.zeros((1, 1)), np.zeros((1,
 
 class CompiledLoop(LoopState):
     """run_batch's sample loop in compiled code (module docstring). `plant`: the batch's
-    PlantSimulator on the numba kernels, noise-free sensors; `laws`: each group's
-    Controller.compiled_rows(); `record`, `signals`: truth fields (GroundTruth order) traced
-    and summed over the evaluation window (LoopState: sums, traces, clipped afterwards)."""
+    PlantSimulator on the numba kernels (its sensor model's noise and bias included); `laws`:
+    each group's Controller.compiled_rows(); `record`, `signals`: truth fields (GroundTruth
+    order) traced and summed over the evaluation window (LoopState: sums, traces, clipped
+    afterwards)."""
 
     def __init__(self, plant: PlantSimulator, groups: Sequence[tuple[slice, ControllerRuntime]],
                  laws: Sequence[RowLaw], n_samples: int, k_eval: int, record: Sequence[str],
@@ -66,8 +67,13 @@ class CompiledLoop(LoopState):
         """All samples; sums, traces, clipped hold the records afterwards, the groups' objects
         their state and counters. `tick(k)` after sample k (called after each block)."""
         p = self.plant
-        clean, truth = p.sample_arrays()          # sample 0 of every scenario
-        truth, clean = truth.copy(), clean.copy()  # (the plant's own; rows are written here)
+        # sample 0 of every scenario, its noise-free readings: the noise of each sample is
+        # drawn below (SensorModel.noise_rows), the same rows `sample_arrays` would add
+        truth, clean = p.model.sample(p.x, p.t, p.road, p.currents, own=True)
+        truth, clean = truth.copy(), clean.copy()  # (rows are written here)
+        sensors = p.sensors
+        bias = sensors.bias
+        no_noise = np.zeros((1, 1, clean.shape[1]))
         rows.record_all(truth, 0, self.k_eval <= 0, self.sums, self.sig, self.traces, self.rec)
         plant_args = (self.x, p.dt, p.substeps, self.n_samples, self.k_eval, p.road.kernel_args,
                       self.commands, self.held, self.clipped, p.i_max, self.polys, p.model.P,
@@ -80,8 +86,11 @@ class CompiledLoop(LoopState):
             jobs.append((n_chunks, sl.start, sl.stop, args, counts))
         for k0 in range(0, self.n_samples, BLOCK):
             k1 = min(k0 + BLOCK, self.n_samples)
+            noise = sensors.noise_rows(k1 - k0) if sensors.noisy else no_noise
+            sensed = (sensors.noisy, noise, bias is not None,
+                      np.zeros(clean.shape[1]) if bias is None else bias)
             for n_chunks, lo, hi, args, _ in jobs:
-                closed_loop.run_group(n_chunks, lo, hi, k0, k1, *args, *plant_args)
+                closed_loop.run_group(n_chunks, lo, hi, k0, k1, *args, *sensed, *plant_args)
             if tick is not None:
                 for k in range(k0, k1):
                     tick(k)
