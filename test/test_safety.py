@@ -14,7 +14,7 @@ from hypothesis import strategies as st
 from mr_halfcar_ros.accel.backend import kernels_for
 from mr_halfcar_ros.control.estimator import VelocityEstimator
 from mr_halfcar_ros.control.runtime import ControllerRuntime
-from mr_halfcar_ros.control.safety import safe_currents
+from mr_halfcar_ros.control.safety import safe_current, safe_currents
 from mr_halfcar_ros.model.damper import inverse_tanh_current
 from mr_halfcar_ros.nodes import codec
 from mr_halfcar_ros.params import load_controller_params, load_model_params
@@ -85,6 +85,20 @@ def test_output_guard_failsafe_on_nan_and_clip():
     assert np.array_equal(safe_currents(np.array([[math.nan, 2.0]]), I_MAX, 0.5), [[0.5, I_MAX]])
     x = np.array([[0.0, 1.2]])
     assert safe_currents(x, I_MAX, 0.5) is x
+
+
+def test_the_guard_for_one_current_is_the_guard_for_many_bit_for_bit():
+    # safe_current (the compiled loop's, accel/closed_loop.py) against safe_currents, on every
+    # kind of value, a fail-safe current inside and one outside the range; also compiled
+    i_max = I_MAX
+    values = [math.nan, math.inf, -math.inf, -0.0, 0.0, -1e-9, 0.5, i_max, i_max + 1e-9, 7.0]
+    kn = kernels_for("numba")
+    for failsafe in (0.3, i_max + 1.0):
+        many = safe_currents(np.array(values), i_max, failsafe)
+        for fn in (safe_current, kn.safe_current):
+            one = [fn(v, i_max, failsafe) for v in values]
+            assert struct.pack(f"{len(values)}d", *(v for v, _ in one)) == many.tobytes()
+            assert [bad for _, bad in one] == [not (0.0 <= v <= i_max) for v in values]
 
 
 @pytest.mark.parametrize("backend", ["numba", "numpy"])

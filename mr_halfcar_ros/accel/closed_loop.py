@@ -9,9 +9,9 @@ Each row's arithmetic is that of the serial loop (offline/batch.py) in its order
 functions: safety.readings_plausible, estimator.estimator_update and estimates_of, the laws'
 force formulas (laws.skyhook_forces, skyhook2d_forces, MixedFxLMS.desired_forces on
 fxlms.state_space_step, fir_output, fxlms_update), the inverse tanh model (damper.inverse_tanh,
-eq. 7), safety.safe_currents for one current, the runtime's blind check, the sensor model's
-noise and bias added as SensorModel.read adds them; so the numbers are bit for bit those of
-the serial loop on any chunking and thread count (test_batch_compiled.py).
+eq. 7), safety.safe_current (safe_currents for one current), the runtime's blind check, the
+sensor model's noise and bias added as SensorModel.read adds them; so the numbers are bit for
+bit those of the serial loop on any chunking and thread count (test_batch_compiled.py).
 """
 from __future__ import annotations
 
@@ -27,17 +27,6 @@ _V_S, _W_S, _V_SF, _V_SR, _V_UF, _Z_F, _Z_R, _V_F, _V_R = kn._EST
 # control_rows' per-group counters, one row per scenario (ControllerRuntime's totals)
 COUNT_REJECTED, COUNT_BLIND, COUNT_UNSAFE, COUNT_RESETS = 0, 1, 2, 3
 N_COUNTS = 4
-
-
-@kn._leaf
-def guarded(v, i_max, failsafe):
-    """safety.safe_currents for one current: -> (the current that may leave, whether it was
-    outside [0, i_max] or not finite)."""
-    if 0.0 <= v <= i_max:                          # False for NaN
-        return v, False
-    if not np.isfinite(v):
-        v = failsafe
-    return min(max(v, 0.0), i_max), True
 
 
 @kn._leaf
@@ -103,8 +92,8 @@ def control_rows(a, b, off, k, every, law, ideal, from_truth, truth, clean, comm
                     counts[g, COUNT_RESETS] += 1
             i_f = kn.inverse_tanh(F_f, e[_Z_F], e[_V_F], a0, a1, beta, gamma, c, kk, i_max)
             i_r = kn.inverse_tanh(F_r, e[_Z_R], e[_V_R], a0, a1, beta, gamma, c, kk, i_max)
-        i_f, bad_f = guarded(i_f, i_max, failsafe)
-        i_r, bad_r = guarded(i_r, i_max, failsafe)
+        i_f, bad_f = kn.safe_current(i_f, i_max, failsafe)
+        i_r, bad_r = kn.safe_current(i_r, i_max, failsafe)
         counts[g, COUNT_UNSAFE] += int(bad_f) + int(bad_r)
         if bad_run[g] * C.dt > timeout:            # ControllerRuntime.blind
             i_f = i_r = failsafe

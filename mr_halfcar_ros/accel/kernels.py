@@ -44,7 +44,7 @@ _FORMULAS = (
     (track, ("as_index", "hermite_at", "track_inputs", "track_accelerations")),
     (roads, ("wheel_inputs_one", "wheel_accelerations_one", "wheel_points_one")),
     (halfcar, ("PlantConstants", "half_car_rhs", "rk4_times", "rk4_step", "sample_signals")),
-    (safety, ("readings_plausible",)),
+    (safety, ("readings_plausible", "safe_current")),
     (estimator, ("EstimatorConstants", "estimator_update", "estimates_of")),
     (fxlms, ("state_space_step", "fir_output", "fxlms_update")),
     (laws, ("skyhook_forces", "skyhook2d_forces")),
@@ -278,6 +278,7 @@ def pinned_plant(x, t, dt, substeps, road, currents, polys, P, g):
 
 # ------------------------------------------------------------------------------ controller
 readings_plausible = _leaf(safety.readings_plausible)
+safe_current = _leaf(safety.safe_current)
 estimator_update = _leaf(_rebind(estimator.estimator_update, select=select))
 estimates_of = _leaf(estimator.estimates_of)
 state_space_step = _leaf(fxlms.state_space_step)

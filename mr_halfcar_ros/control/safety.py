@@ -7,10 +7,14 @@
 - `safe_currents(out, i_max, failsafe)`: the last line before a command leaves the controller:
   a non-finite current becomes the fail-safe current, anything else is clipped to [0, i_max].
   Identity (bit for bit) on finite in-range currents, so fault-free runs are unchanged.
+  `safe_current(v, i_max, failsafe)`: the same for one current, compiled for the batch
+  engine's compiled loop (accel/closed_loop.py), with whether it was unsafe.
 - The FxLMS update reports per scenario whether the filter is still sane (finite, every
   |tap| <= fxlms_weight_limit; fxlms.fxlms_update); MixedFxLMS resets the others.
 """
 from __future__ import annotations
+
+import math
 
 import numpy as np
 
@@ -41,3 +45,13 @@ def safe_currents(out: np.ndarray, i_max: float, failsafe: float) -> np.ndarray:
     elif np.all((out >= 0.0) & (out <= i_max)):     # False for NaN: the common case, one test
         return out
     return np.clip(np.where(np.isfinite(out), out, failsafe), 0.0, i_max)
+
+
+def safe_current(v: float, i_max: float, failsafe: float) -> tuple[float, bool]:
+    """safe_currents for one current: (the current that may leave, whether `v` was outside
+    [0, i_max] or not finite)."""
+    if 0.0 <= v <= i_max:                           # False for NaN
+        return v, False
+    if not math.isfinite(v):
+        v = failsafe
+    return min(max(v, 0.0), i_max), True
