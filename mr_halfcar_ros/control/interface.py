@@ -88,10 +88,12 @@ class LawParam:
 class RowLaw(NamedTuple):
     """A law as the batch engine's compiled closed loop runs it on each scenario's row
     (accel/closed_loop.py, Controller.compiled_rows): `law` its formula (laws.LAW_*), `gains`
-    (4,) the gains that formula reads, `filter` the law's FxLMS filter (fxlms.FxLMS, whose
-    arrays the loop adapts in place) or None, `c_avg` the fictitious rear damper of eq. 19."""
+    (4,) the gains that formula reads, `tanh` the tanh model's (alpha0, alpha1, beta, gamma, c,
+    k) for eq. 7, `filter` the law's FxLMS filter (fxlms.FxLMS, whose arrays the loop adapts in
+    place) or None, `c_avg` the fictitious rear damper of eq. 19."""
     law: int
     gains: np.ndarray
+    tanh: tuple[float, ...]
     filter: Any = None
     c_avg: float = 0.0
 

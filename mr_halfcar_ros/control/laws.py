@@ -39,7 +39,7 @@ class Passive(Controller):
         if (type(self).step is not Passive.step or "step" in vars(self)
                 or self.kernels is None):
             return None
-        return _row_law(LAW_PASSIVE, self.cp.passive_current)
+        return _row_law(self, LAW_PASSIVE, self.cp.passive_current)
 
 
 # The linear laws' formulas, on rows of N scenarios here and compiled for one scenario in
@@ -49,12 +49,12 @@ class Passive(Controller):
 LAW_SKYHOOK, LAW_SKYHOOK2D, LAW_PASSIVE, LAW_FXLMS = 0, 1, 2, 3
 
 
-def _row_law(law: int, *gains: float, fxlms: FxLMS | None = None,
+def _row_law(law: Controller, formula: int, *gains: float, fxlms: FxLMS | None = None,
              c_avg: float = 0.0) -> RowLaw:
-    """compiled_rows' RowLaw: the gains padded to four."""
+    """compiled_rows' RowLaw of `law`: its formula, the gains padded to four."""
     g = np.zeros(4)
     g[:len(gains)] = gains
-    return RowLaw(law, g, fxlms, c_avg)
+    return RowLaw(formula, g, law._tanh, fxlms, c_avg)
 _EST_ROW = np.zeros((1, len(Estimates.names())))   # the type of the estimator's rows
 
 
@@ -97,7 +97,7 @@ class Skyhook(Controller):
     def compiled_rows(self) -> RowLaw | None:
         if not self._is_own_formula(Skyhook) or self.kernels is None:
             return None
-        return _row_law(LAW_SKYHOOK, self.cp.g_f, self.cp.g_r)
+        return _row_law(self, LAW_SKYHOOK, self.cp.g_f, self.cp.g_r)
 
 
 class Skyhook2D(Controller):
@@ -127,7 +127,7 @@ class Skyhook2D(Controller):
         if not self._is_own_formula(Skyhook2D) or self.kernels is None:
             return None
         (g_vs_f, g_ws_f), (g_vs_r, g_ws_r) = self.gains
-        return _row_law(LAW_SKYHOOK2D, g_vs_f, g_ws_f, g_vs_r, g_ws_r)
+        return _row_law(self, LAW_SKYHOOK2D, g_vs_f, g_ws_f, g_vs_r, g_ws_r)
 
 
 class Skyhook2DHeave(Skyhook2D):
@@ -202,7 +202,7 @@ class MixedFxLMS(Controller):
         if (not self._is_own_formula(MixedFxLMS) or self.kernels is None
                 or type(f) is not FxLMS or type(f.path) is not StateSpaceFilter):
             return None                      # (a filter of a class of its own: its own output)
-        return _row_law(LAW_FXLMS, self.cp.g_f, fxlms=f, c_avg=self.c_avg)
+        return _row_law(self, LAW_FXLMS, self.cp.g_f, fxlms=f, c_avg=self.c_avg)
 
     def reset(self, mask: np.ndarray | None = None) -> None:
         self.fxlms.reset(mask)

@@ -17,7 +17,8 @@ from mr_halfcar_ros.control.safety import safe_currents
 from mr_halfcar_ros.params import ControllerParams, ModelParams
 from mr_halfcar_ros.signals import Estimates, GroundTruth, SensorReadings
 
-_ESTIMATES_IN_TRUTH = [GroundTruth.names().index(n) for n in Estimates.names()]
+# where each Estimates field is in a GroundTruth row (ideal_sensing reads the true states)
+ESTIMATES_IN_TRUTH = [GroundTruth.names().index(n) for n in Estimates.names()]
 
 
 class ControllerRuntime:
@@ -122,7 +123,7 @@ class ControllerRuntime:
         (GroundTruth field order): the same numbers, without a GroundTruth per sample."""
         if k % self.control_every:
             return None
-        est = np.array(values, dtype=float)[_ESTIMATES_IN_TRUTH, None]     # (10, 1)
+        est = np.array(values, dtype=float)[ESTIMATES_IN_TRUTH, None]     # (10, 1)
         return self.command(Estimates(*est))
 
     def update_estimates(self, readings: SensorReadings | np.ndarray) -> None:

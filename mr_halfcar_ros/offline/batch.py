@@ -17,6 +17,7 @@ from mr_halfcar_ros.model.road import BumpTrain
 from mr_halfcar_ros.model.roadspec import RoadSpec, track_road
 from mr_halfcar_ros.model.track import TrackRoad
 from mr_halfcar_ros.offline.evaluation import PHASES, SIGNALS, transmissibilities_from_sums
+from mr_halfcar_ros.offline.loop_state import LoopState
 from mr_halfcar_ros.offline.streamed import StreamedInputs
 from mr_halfcar_ros.params import ControllerParams, ModelParams
 from mr_halfcar_ros.signals import GroundTruth
@@ -116,6 +117,8 @@ def run_batch(scenarios: Sequence[Scenario], mp: ModelParams, dwell: float = 8.0
         raise ValueError("no scenarios")
     if not 0 < eval_window <= dwell:
         raise ValueError("need 0 < eval_window <= dwell")
+    if loop not in (None, *LOOPS):
+        raise ValueError(f"loop must be one of {', '.join(LOOPS)} or None, not {loop!r}")
     n_samples, k_eval = sample_counts(mp, dwell, eval_window)
     if k_eval >= n_samples:
         raise ValueError(f"dwell {dwell:g} s and eval_window {eval_window:g} s need at least one "
@@ -129,40 +132,38 @@ def run_batch(scenarios: Sequence[Scenario], mp: ModelParams, dwell: float = 8.0
     streamed = None
     if input_stage or (input_stage is None and not mp.ideal_streams):
         streamed = StreamedInputs(mp, [s.seed for s in ordered], groups)
-    if loop not in (None, *LOOPS):
-        raise ValueError(f"loop must be one of {', '.join(LOOPS)} or None, not {loop!r}")
     kn = kernels_for("auto")
     fits = kn is None or len(ordered) <= _pipeline_rows()
     compiled = (kn is not None and plant.model.backend == "numba" and streamed is None
                 and observe is None)
     laws = _row_laws(groups) if compiled and replay is None else None
+    pipelinable = compiled and fits and _noise_free(mp)
     if loop == "compiled" and laws is None:
         raise ValueError("the compiled loop needs the numba kernels, no observe, no input "
                          "stage, no replay and laws with compiled rows")
-    if loop == "pipelined" and not (compiled and fits and _noise_free(mp)):
+    if loop == "pipelined" and not pipelinable:
         raise ValueError("the pipelined loop needs the numba kernels, noise-free sensors, no "
                          "observe and no input stage" + (
                              "" if fits else f", and takes at most {_pipeline_rows()} scenarios"))
     tick = None if bar is None else (lambda k: bar.update(100) if (k + 1) % 100 == 0 else None)
+    done: LoopState | None = None
     if laws is not None and loop in (None, "compiled"):
         from mr_halfcar_ros.offline.compiled_loop import CompiledLoop  # (loads the kernels)
         fused = CompiledLoop(plant, groups, laws, n_samples, k_eval, record, SIGNALS)
         fused.run(tick)
-        if bar is not None:
-            bar.close()
-        return _result(scenarios, inverse, mp,
-                       {name: fused.sums[:, i] for i, name in enumerate(SIGNALS)}, fused.clipped,
-                       {name: fused.traces[i] for i, name in enumerate(record)})
-    if compiled and fits and _noise_free(mp) and loop in (None, "pipelined"):
+        done = fused
+    elif pipelinable and loop in (None, "pipelined"):
         from mr_halfcar_ros.offline.pipeline import PipelinedLoop  # (loads the kernels)
         piped = PipelinedLoop(plant, groups, n_samples, k_eval, record, SIGNALS,
                               pipeline_threads(len(ordered)))
         piped.run(replay, order, tick)
+        done = piped
+    if done is not None:
         if bar is not None:
             bar.close()
         return _result(scenarios, inverse, mp,
-                       {name: piped.sums[:, i] for i, name in enumerate(SIGNALS)}, piped.clipped,
-                       {name: piped.traces[i] for i, name in enumerate(record)})
+                       {name: done.sums[:, i] for i, name in enumerate(SIGNALS)}, done.clipped,
+                       {name: done.traces[i] for i, name in enumerate(record)})
     for k in range(n_samples):
         readings, truth_m = plant.sample_arrays()
         truth = GroundTruth.from_matrix(truth_m)

@@ -17,15 +17,14 @@ import numpy as np
 
 from mr_halfcar_ros.accel import closed_loop, rows
 from mr_halfcar_ros.control.interface import RowLaw
-from mr_halfcar_ros.control.runtime import ControllerRuntime
+from mr_halfcar_ros.control.runtime import ESTIMATES_IN_TRUTH, ControllerRuntime
 from mr_halfcar_ros.model.plant import PlantSimulator
 from mr_halfcar_ros.offline.loop_state import LoopState
-from mr_halfcar_ros.signals import Estimates, GroundTruth
 
 BLOCK = 500              # samples a call: progress and Ctrl-C between calls
 MIN_ROWS = 8             # rows a chunk at least: a smaller group stays on one thread
 
-_FROM_TRUTH = np.array([GroundTruth.names().index(n) for n in Estimates.names()], dtype=np.int64)
+_FROM_TRUTH = np.array(ESTIMATES_IN_TRUTH, dtype=np.int64)
 _NO_FILTER = (np.zeros((1, 1)), np.zeros((1, 1)), np.zeros((1, 1)), np.zeros((1, 1)),
               np.zeros((1, 1)), np.zeros(1), np.zeros(1), 0.0, (0.0, 0.0, 0.0, 0.0, 0.0))
 
@@ -54,12 +53,11 @@ class CompiledLoop(LoopState):
             p = f.path
             flt = (f.h, f.u, f.r, p.x, p.A, p.B, p.C, p.D,
                    (f.mu, f.leakage, f.zeta, f.weight_limit, law.c_avg))
-        controller = runtime.controller
         # the true states' rows (ideal_sensing) in a buffer of their own: the estimator's rows
         # stay as the serial loop leaves them (untouched)
         rows_in = np.zeros_like(est.est) if cp.ideal_sensing else est.est
         args = (runtime.control_every, law.law, cp.ideal_sensing, _FROM_TRUTH, est.state, rows_in,
-                est.C, runtime.bad_run, counts, law.gains, controller._tanh,
+                est.C, runtime.bad_run, counts, law.gains, law.tanh,
                 cp.failsafe_current, cp.sensor_timeout, *flt)
         return args, counts
 
