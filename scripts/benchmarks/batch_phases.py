@@ -23,6 +23,8 @@ against one, the throughput factor two threads get on this machine at this load 
 2.0: two free cores), the ceiling of any two-thread speed-up of this work.
 --pairs N: then the uninstrumented run_batch on one and on two numba threads, alternating, N
 pairs (the wall-time speed-up, with the machine's factor measured beside each pair).
+--noise: the sensors noisy, as in a Monte Carlo study (compare --loop compiled with --loop
+serial).
 --scan (instead of the above): the pipelined loop alone (offline/pipeline.py, without
 run_batch's set-up) on 1/10, 1/5, 1/3, 1/2 and all of the sweep's scenarios (each share has all
 five controllers), on one and two threads, with the controllers and with their commands
@@ -41,7 +43,7 @@ import benchlib
 
 benchlib.reexec_in_venv(__file__)
 
-PARALLEL = ('plant sample kernel', 'plant step kernel')
+PARALLEL = ('plant sample kernel', 'plant advance (step kernel, with the next sample when fused)')
 # --loop: run_batch's loop
 LOOPS = {'compiled': 'compiled', 'pipelined': 'pipelined', 'serial': 'plain'}
 
@@ -55,6 +57,10 @@ def main():
     ap.add_argument('--pairs', type=int, default=0,
                     help='then wall time on one and two numba threads, alternating, this many '
                          'pairs (in-process numba.set_num_threads; uninstrumented)')
+    ap.add_argument('--noise', action='store_true',
+                    help='sensor noise on every channel (accelerometers 0.05 m/s^2, gyro 0.002 '
+                         'rad/s, strokes 0.1 mm), as a Monte Carlo study draws it: the compiled '
+                         'and the plain loop take it, the pipelined one does not')
     ap.add_argument('--scan', action='store_true',
                     help='only the scan of the pipelined loop over batch sizes (docstring)')
     ap.add_argument('--scan-samples', type=int, default=2000, help='samples per scan run')
@@ -66,6 +72,10 @@ def main():
     from mr_halfcar_ros.offline import batch
 
     mp, sc = benchlib.full_sweep()
+    if args.noise:
+        from mr_halfcar_ros.params import load_model_params
+        mp = load_model_params(overrides={'sensors': {
+            'accel_noise_std': 0.05, 'gyro_noise_std': 0.002, 'stroke_noise_std': 1e-4}})
     if args.scan:
         scan(batch, sc, mp, args)
         return
@@ -88,7 +98,7 @@ def main():
     def instrumented(*a, **k):
         order, ordered, plant, groups = prepare(*a, **k)
         if serial:
-            wrap(plant.model, 'step', 'plant step kernel')
+            wrap(plant, 'advance', PARALLEL[1])
             wrap(plant.model, 'sample', 'plant sample kernel')
             wrap(plant.sensors, 'read', 'sensor model')
             wrap(plant, 'apply_currents', 'apply_currents')
@@ -120,7 +130,7 @@ def main():
         print(f'  {k:48s} {v * 1e-9:7.2f} s {v * 1e-3 / n:8.1f} us/sample '
               f'{100e-9 * v / cpu:6.1f} %')
     if serial:
-        par = sum(parts[k] for k in PARALLEL) * 1e-9
+        par = sum(parts.get(k, 0) for k in PARALLEL) * 1e-9
         for t in (2, 4):
             print(f'  bound on the threads speed-up at {t} threads (Amdahl)       '
                   f'{cpu / (cpu - par + par / t):.2f}x')
