@@ -7,6 +7,7 @@ import numpy as np
 from mr_halfcar_ros.params import ModelParams, SensorParams
 
 _CHUNK = 1024          # samples of noise drawn at once per scenario
+NOISE_CHUNK = _CHUNK
 
 
 class SensorModel:
@@ -55,7 +56,16 @@ class SensorModel:
     def noise_rows(self, n: int) -> np.ndarray:
         """The noise of the next n samples, (n, N, 7): the rows n calls of `read` would add,
         drawn from the same streams in the same chunks (the batch engine's compiled loop adds
-        them itself)."""
+        them itself). Rows within one chunk (NOISE_CHUNK samples) are a view of it, read-only
+        and valid until the next call; others a copy."""
+        if self._block is None or self._pos == _CHUNK:
+            self._noise()                              # a new chunk, its first row taken
+            self._pos -= 1
+        if self._pos + n <= _CHUNK:
+            assert self._block is not None
+            view = self._block[self._pos:self._pos + n]
+            self._pos += n
+            return view
         out = np.empty((n, self.n, self._std.size))
         k = 0
         while k < n:

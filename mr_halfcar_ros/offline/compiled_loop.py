@@ -19,9 +19,12 @@ from mr_halfcar_ros.accel import closed_loop, rows
 from mr_halfcar_ros.control.interface import RowLaw
 from mr_halfcar_ros.control.runtime import ESTIMATES_IN_TRUTH, ControllerRuntime
 from mr_halfcar_ros.model.plant import PlantSimulator
+from mr_halfcar_ros.model.sensors import NOISE_CHUNK
 from mr_halfcar_ros.offline.loop_state import LoopState
 
-BLOCK = 500              # samples a call: progress and Ctrl-C between calls
+# samples a call: progress and Ctrl-C between calls; a divisor of the sensor model's noise
+# chunk, so that a block's noise is a view of it (SensorModel.noise_rows), not a copy
+BLOCK = NOISE_CHUNK // 2
 MIN_ROWS = 8             # rows a chunk at least: a smaller group stays on one thread
 
 _FROM_TRUTH = np.array(ESTIMATES_IN_TRUTH, dtype=np.int64)
