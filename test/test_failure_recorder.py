@@ -249,16 +249,18 @@ def test_full_tmpfs_recorder_process_exits_3_and_sets_the_bag_aside(ros_context,
             ex.add_node(node)
             spin_until(ex, lambda: pub.get_subscription_count() > 0, 30.0, "no match", [proc])
             tc = codec.codec("truth")
-            for k in range(12000):               # ~6 MB: far more than 1.2 MB
-                pub.publish(tc.encode(k * 1_000_000, np.zeros(tc.n)))
-                if k % 50 == 0:
-                    ex.spin_once(timeout_sec=0.001)
-            # the recorder stops on the write error and exits by itself (bounded; the exit
-            # status is checked below). No SIGINT while it shuts down: one that lands after its
-            # handlers are gone ends it by the signal (seen under load), not by its status
+            # publish until the recorder stops on the write error and exits by itself (bounded;
+            # the exit status is checked below): a burst of a fixed count is not enough on a busy
+            # machine, where a recorder behind the writer's 1000-message history got 1664 of
+            # 12000 (< 1.2 MB) and never filled the disk. No SIGINT while it shuts down: one that
+            # lands after its handlers are gone ends it by the signal (seen under load)
             end = time.monotonic() + 120.0
+            k = 0
             while proc.poll() is None and time.monotonic() < end:
-                ex.spin_once(timeout_sec=0.05)
+                for _ in range(50):
+                    pub.publish(tc.encode(k * 1_000_000, np.zeros(tc.n)))
+                    k += 1
+                ex.spin_once(timeout_sec=0.001)
             if proc.poll() is None:
                 proc.send_signal(signal.SIGINT)
             output = proc.communicate(timeout=30)[0]
