@@ -236,12 +236,14 @@ def test_currents_of_another_shape_are_refused_with_a_clear_error():
     assert sim.currents.tolist() == [[0.5, MP.bouc_wen.i_max]]
 
 
-def test_advance_samples_in_the_same_call_and_gives_the_two_calls_numbers():
+@pytest.mark.parametrize("reuse", [False, True])
+def test_advance_samples_in_the_same_call_and_gives_the_two_calls_numbers(reuse):
     # one scenario (the nodes'): advance() steps and samples in one compiled call; the sample
     # is what step() then sample() give, bit for bit, and a command set after advance() is
-    # sampled with (the cached sample is not used then)
+    # sampled with (the cached sample is not used then); with reuse_outputs (the plant node's)
+    # into two sets of buffers in turn, the same numbers
     road = BumpTrain([3.0], [False], 0.3)
-    sim = PlantSimulator(MP, road, kernels=kernels_for("numba"))
+    sim = PlantSimulator(MP, road, kernels=kernels_for("numba"), reuse_outputs=reuse)
     model = HalfCarModel(MP, kernels_for("numba"))
     rng = np.random.default_rng(5)
     x, cur = np.zeros((1, N_STATE)), np.zeros((1, 2))
@@ -264,3 +266,10 @@ def test_advance_samples_in_the_same_call_and_gives_the_two_calls_numbers():
     # the first sample, and each one after a command set between advance and sample
     assert misses == [0] + [k + 1 for k in range(600) if k % 7 == 3 and k + 1 < 600]
     assert np.abs(x).max() > 1e-4           # the bumps moved the car
+    states = [sim.x]
+    for _ in range(4):
+        sim.advance()
+        states.append(sim.x)
+    # reuse: the state is written into two arrays in turn (never over the one it starts from)
+    assert len({id(a) for a in states}) == (2 if reuse else 5)
+    assert all(a is not b for a, b in zip(states, states[1:]))

@@ -54,9 +54,10 @@ def backend_name(kernels: ModuleType | None) -> str:
 
 
 def make_plant(params: ModelParams, road: PlantRoad, scenario_ids: np.ndarray | None = None,
-               backend: str = "auto") -> PlantSimulator:
+               backend: str = "auto", reuse_outputs: bool = False) -> PlantSimulator:
     """PlantSimulator on the named backend (kernels_for)."""
-    return PlantSimulator(params, road, scenario_ids, kernels=kernels_for(backend))
+    return PlantSimulator(params, road, scenario_ids, kernels=kernels_for(backend),
+                          reuse_outputs=reuse_outputs)
 
 
 def make_runtime(cp: ControllerParams, mp: ModelParams, n: int,

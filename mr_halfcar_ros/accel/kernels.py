@@ -250,30 +250,37 @@ def sample(x, t, road, currents, P, g):
 
 
 @_jit
-def _step_sample_loop(x, t, dt, substeps, road, currents, polys, P, g, t_next):
-    """_step_loop from t, then _sample_loop of the new state at t_next, the same currents
-    held: -> (x, truth, clean). A plant period and the sample that follows it in one call;
-    t_next is the next sample's time exactly as its caller would pass it to `sample` ((k + 1)
-    dt for PlantSimulator, which need not be the float t + dt)."""
-    out = _step_loop(x, t, dt, substeps, road, currents, polys, P)
-    truth, clean = _sample_loop(out, t_next, road, currents, P, g)
-    return out, truth, clean
+def _step_sample_into(x, t, dt, substeps, road, currents, polys, P, g, t_next, out, truth,
+                      clean):
+    """_step_loop from t into `out`, then _sample_loop of the new state at t_next into `truth`
+    and `clean`, the same currents held: a plant period and the sample that follows it in one
+    call, with the caller's arrays (out must not be x): no arrays to make and hand back to
+    Python (each costs as much as a third of the period's RK4). t_next is the next sample's
+    time exactly as its caller would pass it to `sample` ((k + 1) dt for PlantSimulator,
+    which need not be the float t + dt). The numbers of _step_loop then _sample_loop."""
+    out[:] = x
+    times, w, k = _step_work(t, dt, substeps, x.shape[1])
+    _step_rows(out, 0, x.shape[0], times, dt, substeps, road, currents, polys, P, w, k)
+    _sample_rows(out, 0, x.shape[0], t_next, road, currents, P, g, truth, clean,
+                 np.empty(x.shape[1]))
 
 
 def pinned_plant(x, t, dt, substeps, road, currents, polys, P, g):
     """`step`, `sample` and a step followed by its sample as the compiled entry points
     (entry.py) of their one-chunk loops for the types of these arguments, called as `step(x, t,
     dt, substeps, road, currents, polys, P)`, `sample(x, t, road, currents, P, g)` and
-    `step_sample(x, t, dt, substeps, road, currents, polys, P, g, t_next)` with the times
-    floats: the same machine code without numba's type dispatch. None for a batch that runs in
-    chunks on numba's threads."""
+    `step_sample(x, t, dt, substeps, road, currents, polys, P, g, t_next, out, truth, clean)`
+    (_step_sample_into) with the times floats: the same machine code without numba's type
+    dispatch. None for a batch that runs in chunks on numba's threads."""
     if _n_chunks(x.shape[0]) > 1:
         return None
     t = float(t)
     return (compiled_entry(_step_loop, (x, t, dt, substeps, road, currents, polys, P)),
             compiled_entry(_sample_loop, (x, t, road, currents, P, g)),
-            compiled_entry(_step_sample_loop,
-                           (x, t, dt, substeps, road, currents, polys, P, g, t + dt)))
+            compiled_entry(_step_sample_into,
+                           (x, t, dt, substeps, road, currents, polys, P, g, t + dt, x,
+                            np.empty((x.shape[0], halfcar.N_TRUTH)),
+                            np.empty((x.shape[0], halfcar.N_READINGS)))))
 
 
 # ------------------------------------------------------------------------------ controller

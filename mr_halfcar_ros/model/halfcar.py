@@ -234,10 +234,12 @@ class HalfCarModel:
         """step followed by sample as one compiled call, for a caller that makes every call
         with its own arrays of the kind of x and currents (PlantSimulator): `(f, road_args,
         polys, P, g)`, called as `f(x, t, dt, substeps, road_args, currents, polys, P, g,
-        t_next)` with t, dt and t_next floats and substeps an int, gives (x at t + dt, truth,
-        clean at t_next), the very numbers of step() then sample(). Looked up once per road,
-        so that a plant period pays no checks; None where there is no such call (numpy, a
-        batch in chunks, arrays that are not the entries' kind): then call the two."""
+        t_next, x_out, truth, clean)` with t, dt and t_next floats, substeps an int and the
+        three outputs (N, 12), (N, 24) and (N, 7) C-contiguous float64 arrays of the caller's
+        (x_out not x), writes x at t + dt, the truth and the clean readings at t_next into
+        them: the very numbers of step() then sample(). Looked up once per road, so that a
+        plant period pays no checks; None where there is no such call (numpy, a batch in
+        chunks, arrays that are not the entries' kind): then call the two."""
         if self._kernels is None:
             return None
         road_args = road.kernel_args

@@ -6,7 +6,7 @@ from types import ModuleType
 
 import numpy as np
 
-from mr_halfcar_ros.model.halfcar import N_STATE, HalfCarModel
+from mr_halfcar_ros.model.halfcar import N_READINGS, N_STATE, N_TRUTH, HalfCarModel
 from mr_halfcar_ros.model.roads import PlantRoad
 from mr_halfcar_ros.model.sensors import SensorModel
 from mr_halfcar_ros.params import ModelParams
@@ -18,12 +18,20 @@ class PlantSimulator:
     (t = k dt since the segment started):
     `sample()` gives the sensors' readings and the truth at t, `apply_currents()` sets the
     zero-order-held command, `advance()` integrates to t + dt. `kernels`: as for HalfCarModel
-    (accel.backend.make_plant chooses them by name)."""
+    (accel.backend.make_plant chooses them by name).
+
+    `reuse_outputs`: advance() writes the state and the next sample into two sets of the
+    simulator's own buffers, taking turns, instead of new arrays (where the compiled step and
+    sample apply: one scenario or one chunk), about 1.3 us less a period. Then `x`, the arrays
+    `sample_arrays()` returns and the records of `sample()` are overwritten by the second
+    advance() after: for a caller that uses each sample before the next period (the plant
+    node), not one that keeps them."""
 
     def __init__(self, params: ModelParams, road: PlantRoad,
                  scenario_ids: np.ndarray | None = None,
-                 kernels: ModuleType | None = None) -> None:
+                 kernels: ModuleType | None = None, reuse_outputs: bool = False) -> None:
         self.params = params
+        self.reuse_outputs = reuse_outputs
         self.model = HalfCarModel(params, kernels)
         self.n = road.n
         self.sensors = SensorModel(params, self.n, scenario_ids)
@@ -31,6 +39,7 @@ class PlantSimulator:
         self.substeps = int(params.timing.substeps)
         self.i_max = params.bouc_wen.i_max
         self.clipped = np.zeros(self.n, dtype=np.int64)     # commands outside [0, i_max] or NaN
+        self._out: tuple = ()                   # reuse_outputs: two (x, truth, clean) buffers
         self.reset(road)
 
     def reset(self, road: PlantRoad | None = None) -> None:
@@ -100,14 +109,24 @@ class PlantSimulator:
         if f is None:                # the first period of this road: look the entry up once
             f = self._fused = self.model.step_sample_entry(self.road, self.x,
                                                            self.currents) or ()
+            if f and self.reuse_outputs and not self._out:
+                self._out = (self._new_out(), self._new_out())
         if f:
             # x and the currents are this simulator's own (N, 12) and (N, 2) C-contiguous
-            # float64 arrays: reset, the entry's own output and apply_currents make no others
-            x, truth, clean = f[0](self.x, self.k * self.dt, self.dt, self.substeps, f[1],
-                                   self.currents, f[2], f[3], f[4], k * self.dt)
+            # float64 arrays (reset, the entry's outputs and apply_currents make no others);
+            # the outputs are new arrays, or with reuse_outputs the buffers in turn, so that
+            # this period's state is written next to the last one, not over it
+            x, truth, clean = self._out[k & 1] if self._out else self._new_out()
+            f[0](self.x, self.k * self.dt, self.dt, self.substeps, f[1], self.currents, f[2],
+                 f[3], f[4], k * self.dt, x, truth, clean)
             self.x = x
             self._next = (x, self.currents, k, truth, clean)
         else:
             self.x = self.model.step(self.x, self.t, self.dt, self.substeps, self.road,
                                      self.currents, own=True)
         self.k = k
+
+    def _new_out(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Arrays for advance()'s state, truth and clean readings."""
+        n = self.n
+        return np.empty((n, N_STATE)), np.empty((n, N_TRUTH)), np.empty((n, N_READINGS))

@@ -106,8 +106,11 @@ class PlantNode(Node):
         for reason in road_params.road_problems(p.__getitem__, dict(p), self.wheelbase,
                                                 float(p["dwell"])):
             raise ValueError(reason)
-        # the one plant of the node (compiled and warmed here); each segment resets it to rest
-        self.sim = make_plant(self.mp, BumpTrain([1.0], [False], 0.3), backend=self.backend)
+        # the one plant of the node (compiled and warmed here); each segment resets it to rest.
+        # Each sample is published before the next period, so the simulator's outputs can be
+        # its own buffers (PlantSimulator reuse_outputs)
+        self.sim = make_plant(self.mp, BumpTrain([1.0], [False], 0.3), backend=self.backend,
+                              reuse_outputs=True)
         self.sim.sample()
         self.sim.advance()
         self.qos_watch = qos.QosWatch(self.get_logger(), lambda: self.publish_diagnostics())
