@@ -65,7 +65,7 @@ from mr_halfcar_ros.nodes.plant_status import plant_status
 from mr_halfcar_ros.nodes.program import Segment, make_program, realtime_backend_refusal
 from mr_halfcar_ros.nodes.realtime_scheduler import RealtimeScheduler
 from mr_halfcar_ros.nodes.recorder_progress import decode_report
-from mr_halfcar_ros.nodes.scheduler import Action, Currents, Do, LockstepScheduler, State
+from mr_halfcar_ros.nodes.scheduler import COMMAND, HOLD, Action, Do, LockstepScheduler, State
 from mr_halfcar_ros.nodes.stream_output import sync_ones
 from mr_halfcar_ros.offline.evaluation import SIGNALS
 from mr_halfcar_ros.params import load_model_params
@@ -349,9 +349,9 @@ class PlantNode(Node):
         self._advance(a)
 
     def _advance(self, a: Action) -> None:
-        if a.currents is Currents.COMMAND:
+        if a.currents is COMMAND:
             self.sim.apply_currents(self.currents)
-        elif a.currents is not Currents.HOLD:     # HOLD: the plant keeps the currents it has
+        elif a.currents is not HOLD:              # HOLD: the plant keeps the currents it has
             self.sim.apply_currents(self._fallback_currents())
         self.sim.advance()
 

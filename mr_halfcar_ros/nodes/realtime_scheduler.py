@@ -16,7 +16,20 @@ controller always has the announcement, and resets, before the segment's first s
 """
 from __future__ import annotations
 
-from mr_halfcar_ros.nodes.scheduler import Action, BaseScheduler, Currents, Do, State, info, warn
+from mr_halfcar_ros.nodes.scheduler import (
+    COMMAND,
+    DISCOVERY,
+    FALLBACK,
+    HOLD,
+    RUN,
+    WAIT_ACK,
+    Action,
+    BaseScheduler,
+    Do,
+    State,
+    info,
+    warn,
+)
 
 
 class RealtimeScheduler(BaseScheduler):
@@ -75,31 +88,32 @@ class RealtimeScheduler(BaseScheduler):
     def tick(self, now_ns: int) -> list[Action]:
         """The timer fired at `now_ns` (the node clock of the stamps)."""
         out: list[Action] = []
-        if self.state is State.DISCOVERY:
+        state = self.state
+        if state is DISCOVERY:
             if self._discovery_over(out):
                 self.t0_ns = int(now_ns)         # announced one period before its first sample
                 self._start_segment(out)
             return out
-        if self.state is State.WAIT_ACK and not self._wait_ack(now_ns, out):
+        if state is WAIT_ACK and not self._wait_ack(now_ns, out):
             return out
-        if self.state is not State.RUN:
+        if self.state is not RUN:
             return out
         due = (now_ns - self.t0_ns) // self.dt_ns        # the latest sample that is due
         steps = 0
-        while self.k_global <= due and steps < self.max_catchup and self.state is State.RUN:
+        while self.k_global <= due and steps < self.max_catchup and self.state is RUN:
             if self.fallback_active:
-                currents = Currents.FALLBACK
+                currents = FALLBACK
             elif self.new_command:               # commands come every control period: the
-                currents = Currents.COMMAND      # periods between them hold what the plant has
+                currents = COMMAND               # periods between them hold what the plant has
                 self.new_command = False
             else:
-                currents = Currents.HOLD
+                currents = HOLD
             self._step(out, currents)
             steps += 1
             if self.k >= self.n_samples:
                 self._end_segment(out)
         behind = due - self.k_global + 1
-        if behind > 0 and self.state is State.RUN:
+        if behind > 0 and self.state is RUN:
             slip = -(-behind // self.ce) * self.ce       # whole control periods
             self.t0_ns += slip * self.dt_ns
             self.seg_start_ns += slip * self.dt_ns

@@ -80,6 +80,17 @@ class Action(NamedTuple):
     text: str = ""
 
 
+# The per-period path (command, _run, _sample, _advance, _step, realtime tick) reads these and
+# makes its actions with tuple.__new__ of the six fields: on CPython 3.11 an Enum member read
+# through its class costs ~60 ns against ~20 ns for a global, and a NamedTuple's keyword
+# constructor ~0.5 us against ~0.1 us; a lockstep control period makes three actions.
+RUN, WAIT_CMD, DISCOVERY, WAIT_ACK = State.RUN, State.WAIT_CMD, State.DISCOVERY, State.WAIT_ACK
+PUBLISH, ADVANCE, STEP = Do.PUBLISH, Do.ADVANCE, Do.STEP
+COMMAND, HOLD, FALLBACK = Currents.COMMAND, Currents.HOLD, Currents.FALLBACK
+new_action = tuple.__new__
+assert Action._fields == ("do", "k", "stamp", "currents", "segment", "text")
+
+
 def info(text: str) -> Action:
     return Action(Do.INFO, text=text)
 
@@ -174,20 +185,23 @@ class BaseScheduler:
         return 0
 
     def _sample(self, out: list[Action]) -> int:
-        stamp = self.seg_start_ns + self.k * self.dt_ns
-        out.append(Action(Do.PUBLISH, k=self.k, stamp=stamp))
+        k = self.k
+        stamp = self.seg_start_ns + k * self.dt_ns
+        out.append(new_action(Action, (PUBLISH, k, stamp, None, -1, "")))
         return stamp
 
     def _advance(self, out: list[Action], currents: Currents) -> None:
-        out.append(Action(Do.ADVANCE, k=self.k, currents=currents))
-        self.k += 1
+        k = self.k
+        out.append(new_action(Action, (ADVANCE, k, 0, currents, -1, "")))
+        self.k = k + 1
         self.k_global += 1
 
     def _step(self, out: list[Action], currents: Currents) -> None:
         """_sample then _advance as one action: a period with no wait between the two (every
         real-time period; the lockstep periods between control instants)."""
         k = self.k
-        out.append(Action(Do.STEP, k, self.seg_start_ns + k * self.dt_ns, currents))
+        out.append(new_action(Action, (STEP, k, self.seg_start_ns + k * self.dt_ns, currents, -1,
+                                       "")))
         self.k = k + 1
         self.k_global += 1
 
@@ -301,9 +315,9 @@ class LockstepScheduler(BaseScheduler):
     def command(self, stamp: int) -> list[Action]:
         """A (valid) current command stamped `stamp` arrived."""
         out: list[Action] = []
-        if self.state is State.WAIT_CMD and stamp == self.wait_stamp:
-            self._advance(out, Currents.COMMAND)
-            self.state = State.RUN
+        if self.state is WAIT_CMD and stamp == self.wait_stamp:
+            self._advance(out, COMMAND)
+            self.state = RUN
             self._run(out)
         else:
             self.n_late += 1
@@ -365,11 +379,11 @@ class LockstepScheduler(BaseScheduler):
 
     def _run(self, out: list[Action]) -> None:
         """Publish and advance until the next wait (command, acknowledgement or recorder)."""
-        if self.state is State.DISCOVERY:
+        if self.state is DISCOVERY:
             if self._discovery_over(out):        # else the watchdog polls again
                 self._start_segment(out)
             return
-        while self.state is State.RUN:
+        while self.state is RUN:
             if self.k >= self.n_samples:
                 self._end_segment(out)
                 return
@@ -380,12 +394,12 @@ class LockstepScheduler(BaseScheduler):
                     return
                 if not self.degraded:
                     self.wait_stamp = self._sample(out)
-                    self.state = State.WAIT_CMD
+                    self.state = WAIT_CMD
                     self.wait_since = self.wall()
                     return
-                self._step(out, Currents.FALLBACK)
+                self._step(out, FALLBACK)
             else:
-                self._step(out, Currents.HOLD)
+                self._step(out, HOLD)
             if self.degraded:                    # one step per executor turn: others keep up
                 out.append(Action(Do.KICK))
                 return
