@@ -39,9 +39,10 @@ def test_encode_equals_the_patched_template(key):
 
 def test_row_encoders_give_each_sensor_topics_encode_of_its_part_of_the_row():
     # the plant's path: one readings row (SensorReadings order), the stamp split once, each
-    # topic's message packed from its entries of the row (imu_body_front's two fields lie apart
-    # in the Imu layout: the general path; the others one pack); and a truth vector picked in
-    # reverse from a longer row
+    # topic's message packed from its entries of the row (one or two values spelled out:
+    # imu_body_front's two fields lie apart in the Imu layout, damper_stroke's side by side);
+    # two-value messages and a truth vector (the general path) picked in reverse from a
+    # longer row
     sc = codec.SensorCodec()
     rng = np.random.default_rng(11)
     for stamp in (0, 999_999_999, 1_797_331_809_557_497_456):
@@ -56,3 +57,7 @@ def test_row_encoders_give_each_sensor_topics_encode_of_its_part_of_the_row():
         index = list(range(truth.n + 2, 2, -1))[:truth.n]
         assert (truth.row_encoder(index)(sec, nsec, wide)
                 == truth.encode(stamp, [wide[i] for i in index]))
+        for key in ("imu_body_front", "damper_stroke", "current_cmd"):
+            c = codec.codec(key)
+            assert (c.row_encoder([7, 2])(sec, nsec, wide)
+                    == c.encode(stamp, [wide[7], wide[2]]))

@@ -284,10 +284,23 @@ class TopicCodec:
         """`encode` of the message whose values are row[index[0]], row[index[1]], ... of a
         longer row, called as f(sec, nanosec, row) with the stamp split once: the plant's five
         sensor messages of one readings row share one divmod, and a message of the usual
-        layout is one pack of an itemgetter's values, without a list per message."""
+        layouts is one pack, without a list per message. One or two values (every sensor
+        topic of the contract) are spelled out: ~0.1 us a message, against ~0.17 us through an
+        itemgetter and ~0.5 us through `encode`."""
+        pack, head, pieces, tail = self._pack, self._head, tuple(self._pieces), self._tail
+        rows = tuple(index[j] for j in self._order)          # the row's values in offset order
+        if len(rows) == 1 and pieces[0] is not None:
+            (p0,), (i0,) = pieces, rows
+            return lambda sec, nsec, row: pack(head, sec, nsec, p0, row[i0], tail)
+        if len(rows) == 2 and pieces[0] is not None:
+            (p0, p1), (i0, i1) = pieces, rows
+            if p1 is None:                                   # adjacent (a JointState's)
+                return lambda sec, nsec, row: pack(head, sec, nsec, p0, row[i0], row[i1], tail)
+            # template bytes before each (an Imu's gyro and accelerometer axes)
+            return lambda sec, nsec, row: pack(head, sec, nsec, p0, row[i0], p1, row[i1], tail)
         pick = itemgetter(*index) if len(index) > 1 else (lambda row: (row[index[0]],))
-        if self.contiguous and self._in_order and self._pieces[0] is not None:
-            pack, head, piece, tail = self._pack, self._head, self._pieces[0], self._tail
+        if self.contiguous and self._in_order and pieces[0] is not None:
+            piece = pieces[0]
             return lambda sec, nsec, row: pack(head, sec, nsec, piece, *pick(row), tail)
         return lambda sec, nsec, row: self.encode(sec * 1_000_000_000 + nsec, list(pick(row)))
 
