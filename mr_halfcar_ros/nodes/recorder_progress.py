@@ -23,6 +23,7 @@ import struct
 from collections import deque
 from collections.abc import Callable, Iterable
 from dataclasses import replace
+from operator import lt
 
 from rclpy.serialization import deserialize_message, serialize_message
 from sensor_msgs.msg import JointState
@@ -36,6 +37,7 @@ PACED = ("sensor_sync", "truth")     # the per-sample topics that drive the repo
 REPORT_EVERY = 100                   # per-sample messages taken between two reports
 MAX_DUE = 10_000                     # samples synced, not yet complete, a recorder keeps
 MAX_COUNT = 1000                     # messages a sync may count on one topic for one sample
+_ONES = (1.0,) * len(STREAM_ORDER)   # the sync of an ideal stream's sample (stream_output)
 # the flush timer's period: a remainder of fewer than REPORT_EVERY is reported within two of
 # them once the messages pause. A lockstep program ends when the recorder has its last samples
 # (a 0.1 s flush cost a 10 s program at 8,000 steps/s 5 % of its wall)
@@ -90,12 +92,16 @@ class ProgressReport:
         """A sync: its sample is taken whole once the sensor messages it counts are."""
         if self.sensors:
             counts = self._sync.decode(data)[1]
-            if len(counts) != len(STREAM_ORDER) or not all(
-                    0 <= c <= MAX_COUNT and c == int(c) for c in counts):
-                raise InvalidMessage(f"sensor_sync: counts {counts!r}")
             exp = self._expected
-            for j, i in enumerate(self._index):
-                exp[j] += int(counts[i])
+            if counts == _ONES:                # ideal streams: one message on every topic
+                for j in range(len(exp)):
+                    exp[j] += 1
+            else:
+                if len(counts) != len(STREAM_ORDER) or not all(
+                        0 <= c <= MAX_COUNT and c == int(c) for c in counts):
+                    raise InvalidMessage(f"sensor_sync: counts {counts!r}")
+                for j, i in enumerate(self._index):
+                    exp[j] += int(counts[i])
             # a sync past MAX_DUE waiting ones is not kept (messages most likely gone for good:
             # the report stays behind), but its counts are: a later sync's sample, once its
             # messages are in, has this one's too
@@ -117,7 +123,7 @@ class ProgressReport:
         of the next one's; True if one was taken."""
         got, due, done = self._got, self._due, None
         while due:
-            short = sum(g < e for g, e in zip(got, due[0][1]))
+            short = sum(map(lt, got, due[0][1]))
             if short:
                 self._short = short
                 break
