@@ -106,9 +106,8 @@ class PlantNode(Node):
         for reason in road_params.road_problems(p.__getitem__, dict(p), self.wheelbase,
                                                 float(p["dwell"])):
             raise ValueError(reason)
-        # the one plant of the node (compiled and warmed here); each segment resets it to rest.
-        # Each sample is published before the next period, so the simulator's outputs can be
-        # its own buffers (PlantSimulator reuse_outputs)
+        # the one plant of the node (compiled and warmed here); each segment resets it to rest;
+        # a sample is published before the next period: its outputs can be buffers of its own
         self.sim = make_plant(self.mp, BumpTrain([1.0], [False], 0.3), backend=self.backend,
                               reuse_outputs=True)
         self.sim.sample()
