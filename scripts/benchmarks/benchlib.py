@@ -4,15 +4,19 @@
 - machine(): the figures' context line (cores, CPU model, load average).
 - ProcWatch: CPU time and RSS of a child process from /proc.
 - stamp_ns(): header stamp of a serialized (raw=True) stamped message, without deserializing.
+- ros_in_process(): the rclpy context of an in-process benchmark (plant_step, controller_step,
+  recorder_step).
 - full_sweep(), two_thread_throughput(): the paper's 910-scenario sweep in process, and what two
   threads of its plant periods get from this machine now (the ceiling of a threads speed-up).
 """
+import contextlib
 import os
 import re
 import statistics
 import struct
 import subprocess
 import sys
+import tempfile
 import threading
 import time
 
@@ -67,6 +71,26 @@ def set_ros_env(domain_id: int) -> None:
 def private_domain() -> int:
     """A domain id unlikely to collide with the test suite's (pid based) or another bench run."""
     return 150 + os.getpid() % 60
+
+
+@contextlib.contextmanager
+def ros_in_process(name: str):
+    """An in-process benchmark's rclpy context (plant_step, controller_step, recorder_step): a
+    private ROS_DOMAIN_ID, ROS_LOG_DIR in a temporary directory unless set, warn-level logs;
+    prints the machine and the package benchmarked; shut down on the way out."""
+    set_ros_env(private_domain())
+    os.environ.setdefault("ROS_LOG_DIR", tempfile.mkdtemp(prefix=f"{name}_log_"))
+    import rclpy
+
+    import mr_halfcar_ros
+    ctx = rclpy.Context()
+    rclpy.init(context=ctx, args=["--ros-args", "--log-level", "warn"])
+    try:
+        print(machine())
+        print(f"package: {os.path.dirname(mr_halfcar_ros.__file__)}")
+        yield ctx
+    finally:
+        rclpy.shutdown(context=ctx)
 
 
 def console(name: str, module: str) -> list:

@@ -26,9 +26,7 @@ mm), so the estimator and the law do their ordinary work and the currents are no
 import argparse
 import hashlib
 import math
-import os
 import sys
-import tempfile
 import time
 
 import benchlib
@@ -222,15 +220,7 @@ def main() -> int:
         print("controller_step: --samples >= 10, --repeat >= 1, 0 <= --paced <= --samples",
               file=sys.stderr)
         return 2
-    benchlib.set_ros_env(benchlib.private_domain())
-    os.environ.setdefault("ROS_LOG_DIR", tempfile.mkdtemp(prefix="controller_step_log_"))
-    import rclpy
-    ctx = rclpy.Context()
-    rclpy.init(context=ctx, args=["--ros-args", "--log-level", "warn"])
-    try:
-        import mr_halfcar_ros
-        print(benchlib.machine())
-        print(f"package: {os.path.dirname(mr_halfcar_ros.__file__)}")
+    with benchlib.ros_in_process("controller_step") as ctx:
         print(f"law {args.law}, {'ideal sensing' if args.ideal else 'sensor-based'}, "
               f"use_sim_time {not args.no_sim_time}, {args.samples} samples x {args.repeat}")
         record: list[bytes] = []
@@ -245,8 +235,6 @@ def main() -> int:
             cold, hot = paced(ctx, args)
             print(f"CPU per sample, one per wall ms: {cold:7.2f} us; back to back: {hot:7.2f} "
                   f"us ({cold / hot:.2f}x; {args.paced} samples each, one thread_time per sample)")
-    finally:
-        rclpy.shutdown(context=ctx)
     return 0
 
 

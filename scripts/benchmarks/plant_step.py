@@ -17,9 +17,7 @@ run it from two trees (each tree's own copy) to compare them.
 """
 
 import argparse
-import os
 import sys
-import tempfile
 import time
 
 import benchlib
@@ -99,32 +97,22 @@ def main() -> int:
     if args.steps < 10 or args.repeat < 1:
         print("plant_step: --steps >= 10, --repeat >= 1", file=sys.stderr)
         return 2
-    benchlib.set_ros_env(benchlib.private_domain())
-    os.environ.setdefault("ROS_LOG_DIR", tempfile.mkdtemp(prefix="plant_step_log_"))
-    import rclpy
-    from rclpy.parameter import Parameter
+    with benchlib.ros_in_process("plant_step") as ctx:
+        from rclpy.parameter import Parameter
 
-    import mr_halfcar_ros
-    from mr_halfcar_ros.nodes.plant_node import PlantNode
-    ctx = rclpy.Context()
-    rclpy.init(context=ctx, args=["--ros-args", "--log-level", "warn"])
-    node = None
-    try:
-        print(benchlib.machine())
-        print(f"package: {os.path.dirname(mr_halfcar_ros.__file__)}")
+        from mr_halfcar_ros.nodes.plant_node import PlantNode
         mode = "realtime" if args.realtime else "lockstep"
         node = PlantNode(context=ctx, parameter_overrides=[
             Parameter("mode", value=mode), Parameter("wait_for_controller", value=0.0),
             Parameter("command_timeout", value=600.0)])
-        run = run_realtime if args.realtime else run_once
-        run(node, min(args.steps, 2000))               # warm up
-        times = [run(node, args.steps) for _ in range(args.repeat)]
-        print(f"plant node per step ({mode}): {min(times):7.2f} us (best; median "
-              f"{benchlib.median(times):.2f}; {args.steps} steps x {args.repeat})")
-    finally:
-        if node is not None:
+        try:
+            run = run_realtime if args.realtime else run_once
+            run(node, min(args.steps, 2000))               # warm up
+            times = [run(node, args.steps) for _ in range(args.repeat)]
+            print(f"plant node per step ({mode}): {min(times):7.2f} us (best; median "
+                  f"{benchlib.median(times):.2f}; {args.steps} steps x {args.repeat})")
+        finally:
             node.destroy_node()
-        rclpy.shutdown(context=ctx)
     return 0
 
 

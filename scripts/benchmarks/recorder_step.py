@@ -120,18 +120,9 @@ def main() -> int:
     if args.steps < 10 or args.repeat < 1:
         print("recorder_step: --steps >= 10, --repeat >= 1", file=sys.stderr)
         return 2
-    benchlib.set_ros_env(benchlib.private_domain())
-    os.environ.setdefault("ROS_LOG_DIR", tempfile.mkdtemp(prefix="recorder_step_log_"))
-    import rclpy
-
-    import mr_halfcar_ros
-    from mr_halfcar_ros.params import load_model_params
-    ce = load_model_params().timing.control_every
-    ctx = rclpy.Context()
-    rclpy.init(context=ctx, args=["--ros-args", "--log-level", "warn"])
-    try:
-        print(benchlib.machine())
-        print(f"package: {os.path.dirname(mr_halfcar_ros.__file__)}")
+    with benchlib.ros_in_process("recorder_step") as ctx:
+        from mr_halfcar_ros.params import load_model_params
+        ce = load_model_params().timing.control_every
         with tempfile.TemporaryDirectory() as tmp:
             run_once(ctx, min(args.steps, 2000), ce, os.path.join(tmp, "warm"))
             runs = [run_once(ctx, args.steps, ce, os.path.join(tmp, f"run{i}"))
@@ -144,8 +135,6 @@ def main() -> int:
               f"{per_step:.1f} messages a step)")
         print(f"  of which the mcap writer alone: {min(lib):7.2f} us (best; median "
               f"{benchlib.median(lib):.2f})")
-    finally:
-        rclpy.shutdown(context=ctx)
     return 0
 
 
