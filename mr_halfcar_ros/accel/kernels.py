@@ -255,7 +255,7 @@ def _step_sample_into(x, t, dt, substeps, road, currents, polys, P, g, t_next, o
     """_step_loop from t into `out`, then _sample_loop of the new state at t_next into `truth`
     and `clean`, the same currents held: a plant period and the sample that follows it in one
     call, with the caller's arrays (out must not be x): no arrays to make and hand back to
-    Python (each costs as much as a third of the period's RK4). t_next is the next sample's
+    Python (boxing the three cost about a third of the period's RK4). t_next is the next sample's
     time exactly as its caller would pass it to `sample` ((k + 1) dt for PlantSimulator,
     which need not be the float t + dt). The numbers of _step_loop then _sample_loop."""
     out[:] = x
