@@ -6,8 +6,7 @@ import numpy as np
 
 from mr_halfcar_ros.params import ModelParams, SensorParams
 
-_CHUNK = 1024          # samples of noise drawn at once per scenario
-NOISE_CHUNK = _CHUNK
+NOISE_CHUNK = 1024     # samples of noise drawn at once per scenario
 
 
 class SensorModel:
@@ -31,16 +30,21 @@ class SensorModel:
     def reset(self) -> None:
         """Restart every scenario's noise stream (a new segment starts from the same seed)."""
         self._rngs = [np.random.default_rng([self.cfg.seed, int(j)]) for j in self._ids]
-        self._pos = _CHUNK
+        self._pos = NOISE_CHUNK
         self._block: np.ndarray | None = None
 
-    def _noise(self) -> np.ndarray:
-        if self._block is None or self._pos == _CHUNK:
+    def _chunk(self) -> np.ndarray:
+        """The noise chunk the next sample reads from, (NOISE_CHUNK, N, 7): a new one drawn
+        once the last is used up."""
+        if self._block is None or self._pos == NOISE_CHUNK:
             self._block = np.stack(
-                [r.standard_normal((_CHUNK, self._std.size)) for r in self._rngs], axis=1
+                [r.standard_normal((NOISE_CHUNK, self._std.size)) for r in self._rngs], axis=1
             ) * self._std
             self._pos = 0
-        out = self._block[self._pos]
+        return self._block
+
+    def _noise(self) -> np.ndarray:
+        out = self._chunk()[self._pos]
         self._pos += 1
         return out
 
@@ -58,24 +62,17 @@ class SensorModel:
         drawn from the same streams in the same chunks (the batch engine's compiled loop adds
         them itself). Rows within one chunk (NOISE_CHUNK samples) are a view of it, read-only
         and valid until the next call; others a copy."""
-        if self._block is None or self._pos == _CHUNK:
-            self._noise()                              # a new chunk, its first row taken
-            self._pos -= 1
-        if self._pos + n <= _CHUNK:
-            assert self._block is not None
-            view = self._block[self._pos:self._pos + n]
-            self._pos += n
-            return view
+        block, pos = self._chunk(), self._pos
+        if pos + n <= NOISE_CHUNK:
+            self._pos = pos + n
+            return block[pos:pos + n]
         out = np.empty((n, self.n, self._std.size))
         k = 0
         while k < n:
-            if self._block is None or self._pos == _CHUNK:
-                self._noise()                          # a new chunk, its first row taken
-                self._pos -= 1
-            take = min(n - k, _CHUNK - self._pos)
-            assert self._block is not None
-            out[k:k + take] = self._block[self._pos:self._pos + take]
-            self._pos += take
+            block, pos = self._chunk(), self._pos
+            take = min(n - k, NOISE_CHUNK - pos)
+            out[k:k + take] = block[pos:pos + take]
+            self._pos = pos + take
             k += take
         return out
 
