@@ -75,6 +75,7 @@ class CompiledLoop(LoopState):
         sensors = p.sensors
         bias = sensors.bias
         no_noise = np.zeros((1, 1, clean.shape[1]))
+        bias_row = np.zeros(clean.shape[1]) if bias is None else bias
         rows.record_all(truth, 0, self.k_eval <= 0, self.sums, self.sig, self.traces, self.rec)
         plant_args = (self.x, p.dt, p.substeps, self.n_samples, self.k_eval, p.road.kernel_args,
                       self.commands, self.held, self.clipped, p.i_max, self.polys, p.model.P,
@@ -88,8 +89,7 @@ class CompiledLoop(LoopState):
         for k0 in range(0, self.n_samples, BLOCK):
             k1 = min(k0 + BLOCK, self.n_samples)
             noise = sensors.noise_rows(k1 - k0) if sensors.noisy else no_noise
-            sensed = (sensors.noisy, noise, bias is not None,
-                      np.zeros(clean.shape[1]) if bias is None else bias)
+            sensed = (sensors.noisy, noise, bias is not None, bias_row)
             for n_chunks, lo, hi, args, _ in jobs:
                 closed_loop.run_group(n_chunks, lo, hi, k0, k1, *args, *sensed, *plant_args)
             if tick is not None:
