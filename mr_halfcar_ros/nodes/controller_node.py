@@ -79,7 +79,7 @@ from mr_halfcar_ros.nodes import (
 from mr_halfcar_ros.nodes.codec import SensorCodec, codec, truth_from_row
 from mr_halfcar_ros.nodes.controller_status import controller_status
 from mr_halfcar_ros.nodes.diagnostics import PeriodStats, Stats, diagnostic_array
-from mr_halfcar_ros.nodes.endpoints import publisher, ros_name, subscription
+from mr_halfcar_ros.nodes.endpoints import publisher, raw_publish, ros_name, subscription
 from mr_halfcar_ros.nodes.guard import InvalidInput
 from mr_halfcar_ros.nodes.lifecycle_node import ManagedController
 from mr_halfcar_ros.nodes.stream_input import attach as attach_streams
@@ -143,7 +143,7 @@ class ControllerNode(ManagedController, LifecycleNode):
         self.sensor_codec = SensorCodec()
         self.truth_codec, self.cmd_codec = codec("truth"), codec("current_cmd")
         self.seg_codec, self.ack_codec = codec("segment"), codec("segment_ack")
-        self.pub_cmd = self.pub_ack = None        # made on configure (_make_endpoints)
+        self.pub_cmd = self.pub_ack = self.send_cmd = None   # made on configure (_make_endpoints)
         self.pub_params = publisher(self, "run_params")
         self.pub_diag = publisher(self, "diagnostics")
         # sample synchronisation and segment state
@@ -215,6 +215,7 @@ class ControllerNode(ManagedController, LifecycleNode):
         depth = 1000 if self.use_sim else 0
         self.pub_cmd = publisher(self, "current_cmd", min_depth=depth,
                                  event_callbacks=self.qos_watch.publisher(ros_name("current_cmd")))
+        self.send_cmd = raw_publish(self.pub_cmd)          # the per-period send (bytes)
         self.pub_ack = publisher(self, "segment_ack")
         # runs while announcements are to be acknowledged (controller_segments.ack_pending
         # cancels it, an announcement resets it): no 100 Hz wake-up during a segment
@@ -334,7 +335,7 @@ class ControllerNode(ManagedController, LifecycleNode):
     def _publish_cmd(self, stamp: int, out: np.ndarray, arrived: int) -> None:
         # inactive: fail-safe; as floats from here on
         cur = self.lifecycle.gate(out[0], self.cp.failsafe_current).tolist()
-        self.pub_cmd.publish(self.cmd_codec.encode(stamp, cur))
+        self.send_cmd(self.cmd_codec.encode(stamp, cur))
         now_wall = time.monotonic_ns()
         self.n_cmds += 1
         self.cmd_stats.tick(now_wall)

@@ -71,6 +71,19 @@ def publisher(node: Node, key: str, *, reliability: str | None = None, min_depth
                                  event_callbacks=event_callbacks)
 
 
+def raw_publish(pub: Publisher) -> Callable[[bytes], None]:
+    """`pub`'s serialized-message send, for the per-sample writers (the plant's sensors, clock,
+    sync and truth, the controller's command): the C++ publisher's `publish_raw`, reached
+    through the publisher's public `handle`. `Publisher.publish` runs the same call behind a
+    use guard of the handle (`with self.handle`) and two `isinstance` checks: ~0.5 us of Python
+    a message on the machine of BENCHMARKS.md, 1.1 us against 0.56 us, at six messages a
+    millisecond. The guard only holds off the handle's destruction while another thread
+    publishes; the nodes publish from the thread of their executor, which also destroys
+    them, and a send after the publisher is destroyed raises rcl's error (RCLError), as
+    test/test_endpoints.py checks. Takes CDR bytes (nodes/codec.py) only."""
+    return pub.handle.publish_raw
+
+
 def subscription(node: Node, key: str, callback: Callable[[Any], None], *, raw: bool = True,
                  reliability: str | None = None, min_depth: int = 0,
                  contract: Contract | None = None,

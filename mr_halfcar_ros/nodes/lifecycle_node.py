@@ -114,7 +114,7 @@ class ManagedController:
             {"Subscription": self.destroy_subscription, "Timer": self.destroy_timer,
              "Publisher": self.destroy_publisher}[kind](e)
         self._endpoints, self.inputs = [], []
-        self.pub_cmd = self.pub_ack = None
+        self.pub_cmd = self.pub_ack = self.send_cmd = None
 
     def _publish_failsafe(self: Any) -> None:
         """One fail-safe command now (a damper driver holds the last command it got)."""

@@ -13,7 +13,7 @@ from typing import Any
 from mr_halfcar_ros.contract import SENSOR_TOPICS
 from mr_halfcar_ros.nodes import qos
 from mr_halfcar_ros.nodes.codec import SensorCodec, codec
-from mr_halfcar_ros.nodes.endpoints import publisher, ros_name, subscription
+from mr_halfcar_ros.nodes.endpoints import publisher, raw_publish, ros_name, subscription
 from mr_halfcar_ros.nodes.guard import InvalidInput
 from mr_halfcar_ros.nodes.readers import MatchedReaders
 from mr_halfcar_ros.nodes.recorder_pacing import UNNAMED
@@ -30,7 +30,8 @@ def make_endpoints(node: Any, sensor_qos: str) -> None:
     node.pub_sensors = [(k, publisher(node, k, reliability=sensor_rel, min_depth=depth,
                                       event_callbacks=node.qos_watch.publisher(ros_name(k))))
                         for k in SENSOR_TOPICS]
-    node._sensor_out = [(pub, sc.codecs[k].row_encoder(sc.index[k]))
+    # per topic: its send (bytes) and the encoder of its share of a readings row
+    node._sensor_out = [(raw_publish(pub), sc.codecs[k].row_encoder(sc.index[k]))
                         for k, pub in node.pub_sensors]
     # lockstep: a sensor_sync after each sample's sensor messages (docs/streams.md)
     node.pub_sync = publisher(node, "sensor_sync", min_depth=depth) if node.lockstep else None
@@ -47,6 +48,10 @@ def make_endpoints(node: Any, sensor_qos: str) -> None:
     node.pub_params = publisher(node, "run_params")
     node.pub_diag = publisher(node, "diagnostics")
     node.pub_clock = publisher(node, "clock") if node.lockstep else None
+    # the per-sample sends (bytes) of the clock, the sync and the truth
+    node.send_clock = raw_publish(node.pub_clock) if node.pub_clock is not None else None
+    node.send_sync = raw_publish(node.pub_sync) if node.pub_sync is not None else None
+    node.send_truth = raw_publish(node.pub_truth)
     node.invalid_input = InvalidInput(node.get_logger().warning)
     node.sub_cmd = subscription(node, "current_cmd",
                                 node.invalid_input.wrap("current_cmd", node._on_cmd))

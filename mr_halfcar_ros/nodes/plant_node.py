@@ -310,26 +310,26 @@ class PlantNode(Node):
     def _publish_sample(self, a: Action) -> None:
         readings, truth = self.sim.sample_arrays()       # (1, 7), (1, 24) in the records' order
         stamp = a.stamp
-        if self.pub_clock is not None:
-            self.pub_clock.publish(clock_cdr(stamp))
+        if self.send_clock is not None:
+            self.send_clock(clock_cdr(stamp))
             self.published["clock"] += 1
         if self.stream_out is not None:
             self.stream_out.publish(a.k, stamp, readings)
         else:
             row = readings[0].tolist()
             sec, nsec = divmod(stamp, 1_000_000_000)
-            for pub, encode in self._sensor_out:
-                pub.publish(encode(sec, nsec, row))
+            for send, encode in self._sensor_out:
+                send(encode(sec, nsec, row))
             # the ideal stream's sync only to a reader (a streams-input controller, a
             # recorder): the exact-stamp controller needs none, volatile as the truth (below)
             if self.sync_readers is not None and self.sync_readers.any():
-                self.pub_sync.publish(sync_ones(stamp))
+                self.send_sync(sync_ones(stamp))
         self.published["sensors"] += 1
         # the truth only when someone subscribes (a recorder, an ideal-sensing controller): a
         # volatile writer's message reaches only the readers matched at that moment anyway, and
         # the encode + DDS write is the costliest publication (24 values, reliable)
         if self.truth_readers.any():
-            self.pub_truth.publish(self.truth_codec.encode(stamp, truth[0]))
+            self.send_truth(self.truth_codec.encode(stamp, truth[0]))
             self.published["truth"] += 1
         if a.k >= self.k_eval:         # the evaluation window: sums of squares, SIGNALS order
             # Python floats: v * v then + is numpy's square then add, the same IEEE operations

@@ -9,6 +9,7 @@ from typing import Any
 
 from mr_halfcar_ros.model.streams import STREAM_CHANNELS, SensorStreams
 from mr_halfcar_ros.nodes.codec import SensorCodec, codec
+from mr_halfcar_ros.nodes.endpoints import raw_publish
 from mr_halfcar_ros.params import STREAM_NAMES
 
 
@@ -16,10 +17,10 @@ class StreamOutput:
     def __init__(self, node: Any, pubs: dict[str, Any], pub_sync: Any | None) -> None:
         self.streams = SensorStreams(node.mp, 1)
         sc = SensorCodec()
-        self.out = [(pubs[k], sc.codecs[k]) for k in STREAM_NAMES]
+        self.out = [(raw_publish(pubs[k]), sc.codecs[k]) for k in STREAM_NAMES]
         self.dt_ns = node.dt_ns
         self.sync_codec = codec("sensor_sync")
-        self.pub_sync = pub_sync
+        self.send_sync = raw_publish(pub_sync) if pub_sync is not None else None
         assert all(tuple(sc.index[k]) == STREAM_CHANNELS[k] for k in STREAM_NAMES)
 
     def publish(self, k: int, stamp: int, readings) -> None:
@@ -30,11 +31,11 @@ class StreamOutput:
         counts = [0.0] * len(STREAM_NAMES)
         for m in self.streams.step(k, readings):
             if m.delivered[0]:
-                pub, c = self.out[m.stream]
-                pub.publish(c.encode(seg_start + int(m.stamps[0]), m.values[0].tolist()))
+                send, c = self.out[m.stream]
+                send(c.encode(seg_start + int(m.stamps[0]), m.values[0].tolist()))
                 counts[m.stream] += 1.0
-        if self.pub_sync is not None:
-            self.pub_sync.publish(self.sync_codec.encode(stamp, counts))
+        if self.send_sync is not None:
+            self.send_sync(self.sync_codec.encode(stamp, counts))
 
 
 def sync_ones(stamp: int) -> bytes:
