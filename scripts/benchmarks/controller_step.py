@@ -101,7 +101,14 @@ def run_once(ctx, args, record=None):
     """us per sample of one fresh node fed every sample once."""
     node = make_node(ctx, args)
     try:
-        if record is not None:
+        if record is not None and getattr(node, "send_cmd", None) is not None:
+            send = node.send_cmd                   # the node's per-period send (bytes)
+
+            def recording(msg):
+                record.append(bytes(msg))
+                send(msg)
+            node.send_cmd = recording
+        elif record is not None:                   # a tree from before send_cmd
             pub = node.pub_cmd
             real = type(pub).publish
 
@@ -193,10 +200,10 @@ def pieces(ctx, args):
                 values = [(k, r[0].tolist()) for k, r in rows]
                 res["ControllerRuntime.on_values (7 floats)"] = _per_call(
                     lambda kv: rt.on_values(*kv), values)
-        pub, cc = node.pub_cmd, node.cmd_codec
+        send, cc = getattr(node, "send_cmd", None) or node.pub_cmd.publish, node.cmd_codec
         cur = np.array([0.3, 0.4])
         res["command encode + publish (per command)"] = _per_call(
-            lambda k: pub.publish(cc.encode(k, cur)), range(n))
+            lambda k: send(cc.encode(k, cur)), range(n))
         clock = node.get_clock()
         res["clock.now().nanoseconds"] = _per_call(lambda _: clock.now().nanoseconds, range(n))
         if hasattr(node, "now_ns"):
@@ -225,6 +232,8 @@ def main() -> int:
               f"use_sim_time {not args.no_sim_time}, {args.samples} samples x {args.repeat}")
         record: list[bytes] = []
         _, n_cmds = run_once(ctx, args, record)
+        if len(record) != n_cmds:                  # a send the wrapper did not see
+            raise SystemExit(f"controller_step: {len(record)} of {n_cmds} commands recorded")
         print(f"commands sha1 {hashlib.sha1(b''.join(record)).hexdigest()} ({n_cmds} commands)")
         times = [run_once(ctx, args)[0] for _ in range(args.repeat)]
         print(f"node per sample: {min(times):7.2f} us (best; median "
