@@ -24,7 +24,9 @@ The observer itself costs CPU on the same 2 cores (~10-20 % of a core).
 --load N starts N CPU-bound processes (`while True: pass`, normal priority) beside each run,
 graph and bare-bones alike, and stops them after it: the nodes' own rates (plant step_rate_hz,
 controller command_rate_hz from /diagnostics) should then stay within 1 % of 1000 / 500 Hz.
-The last column is graph / bare-bones.
+The last column is graph / bare-bones: the median over the runs of each run's ratio to the
+bare-bones pair measured right after it (as lockstep.py's overheads), so that the VM's speed,
+which drifts from minute to minute, cancels within each pair; the runs' own ratios follow it.
 """
 
 import argparse
@@ -351,8 +353,11 @@ def main():
         bv = benchlib.median([float(b[k]) for b in bares if k in b]) if bares else float('nan')
         if vals:
             gv = benchlib.median(vals)
-            ratio = f'{gv / bv:6.2f}' if bv > 0 and k in RATIOS else ''
-            print(f'{label:58s} {gv:10.4g}   {bv:10.4g}   {ratio:>6s}   {target}')
+            pairs = [float(r[k]) / float(b[k]) for r, b in zip(runs, bares)
+                     if k in r and k in b and float(b[k]) > 0] if k in RATIOS else []
+            ratio = f'{benchlib.median(pairs):6.2f}' if pairs else ''
+            each = f'  (runs {", ".join(f"{x:.2f}" for x in pairs)})' if len(pairs) > 1 else ''
+            print(f'{label:58s} {gv:10.4g}   {bv:10.4g}   {ratio:>6s}   {target}{each}')
     return 0
 
 
