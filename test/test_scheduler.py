@@ -1,14 +1,15 @@
-"""The plant's schedulers without DDS (nodes/scheduler.py, nodes/realtime_scheduler.py): events
-in, actions out, a fake wall clock. Lockstep: a segment starts after its acknowledgement, the
-plant advances past a control instant only with the command stamped for it, falls back after
+"""The plant's schedulers without DDS (nodes/lockstep_scheduler.py and realtime_scheduler.py):
+events in, actions out, a fake wall clock. Lockstep: a segment starts after its acknowledgement,
+the plant advances past a control instant only with the command stamped for it, falls back after
 command_timeout and waits again once commands return; paced on a recorder, it stays within
 recorder_lead of its reports. Real time: late ticks catch up to max_catchup, then slip whole
 control periods; segments follow one another on one time line."""
 import pytest
 
+from mr_halfcar_ros.nodes.lockstep_scheduler import LockstepScheduler
 from mr_halfcar_ros.nodes.realtime_scheduler import RealtimeScheduler
 from mr_halfcar_ros.nodes.recorder_pacing import LOOKUP_NS
-from mr_halfcar_ros.nodes.scheduler import Currents, Do, LockstepScheduler, State
+from mr_halfcar_ros.nodes.scheduler import Currents, Do, State
 
 DT = 1_000_000          # 1 kHz
 CE = 2                  # control every second sample

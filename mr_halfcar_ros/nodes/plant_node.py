@@ -7,7 +7,8 @@ that road at `speed` instead. A segment is announced on the segment topic, stamp
 start on the global ROS time line (which keeps running across segments); segment-local time
 k*dt drives the road.
 
-Modes (`mode`, read-only; the scheduling itself is `nodes.scheduler`, this node wires it to rclpy)
+Modes (`mode`, read-only; nodes/lockstep_scheduler.py and realtime_scheduler.py schedule, this
+node wires them to rclpy)
 - `lockstep` (deterministic, faster than real time): the plant is the clock. It publishes /clock
   and sample k; at a control instant it advances only once the command stamped with sample k has
   arrived (callback chaining: the command callback advances the plant and publishes the next
@@ -61,11 +62,12 @@ from mr_halfcar_ros.nodes import (
 from mr_halfcar_ros.nodes.codec import clock_cdr
 from mr_halfcar_ros.nodes.diagnostics import PeriodStats, Stats, diagnostic_array
 from mr_halfcar_ros.nodes.guard import InvalidMessage, finite
+from mr_halfcar_ros.nodes.lockstep_scheduler import LockstepScheduler
 from mr_halfcar_ros.nodes.plant_status import plant_status
 from mr_halfcar_ros.nodes.program import Segment, make_program, realtime_backend_refusal
 from mr_halfcar_ros.nodes.realtime_scheduler import RealtimeScheduler
 from mr_halfcar_ros.nodes.recorder_progress import decode_report
-from mr_halfcar_ros.nodes.scheduler import COMMAND, HOLD, Action, Do, LockstepScheduler, State
+from mr_halfcar_ros.nodes.scheduler import COMMAND, HOLD, Action, Do, State
 from mr_halfcar_ros.nodes.stream_output import sync_ones
 from mr_halfcar_ros.offline.evaluation import SIGNALS
 from mr_halfcar_ros.params import load_model_params

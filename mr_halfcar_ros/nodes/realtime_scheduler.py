@@ -1,6 +1,6 @@
 """The real-time plant's scheduler (the wall clock), a plain state machine like the lockstep one
-of nodes/scheduler.py, whose time line, actions and discovery it shares. No rclpy here
-(test/test_scheduler.py drives it without DDS).
+of nodes/lockstep_scheduler.py, whose time line, actions and discovery (nodes/scheduler.py) it
+shares. No rclpy here (test/test_scheduler.py drives it without DDS).
 
 Each `tick` publishes and advances every sample that is due, at most `max_catchup` per tick;
 what is still behind then is slipped in whole control periods (counted as missed periods), so

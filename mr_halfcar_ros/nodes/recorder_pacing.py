@@ -1,5 +1,5 @@
-"""What a lockstep plant knows of the recorders it paces on (nodes/scheduler.py, WAIT_REC): a
-plain class, no rclpy.
+"""What a lockstep plant knows of the recorders it paces on (nodes/lockstep_scheduler.py,
+WAIT_REC): a plain class, no rclpy.
 
 Each recorder reports, under its own name (nodes/recorder_progress.py: its node's fully
 qualified name and a token of its own, "/recorder#3fa2c1d9", so that two recorders of one node

@@ -1,5 +1,5 @@
 """The recorder's progress report on /halfcar/recorder_progress, on which a lockstep plant paces
-itself (its `recorder_lead`; nodes/scheduler.py, WAIT_REC).
+itself (its `recorder_lead`; nodes/lockstep_scheduler.py, WAIT_REC).
 
 A recorder in its own process can fall behind a lockstep plant, which runs as fast as its
 controller answers; a reliable writer keeps only the last 1000 samples of each topic for a
