@@ -375,6 +375,27 @@ def test_realtime_catches_up_late_ticks_then_slips_whole_control_periods():
     assert (13 - 7) % CE == 0
 
 
+def test_realtime_ticks_jittering_about_the_time_line_run_one_sample_each():
+    """The time line starts at the tick that ended discovery, as late as that tick happened to
+    be (here 0.3 ms); later ticks come less late (0.05 ms) or later (0.45 ms), as a timer's do:
+    each still publishes exactly its period's sample, stamped on the grid, none skipped and none
+    doubled, and nothing slips. (Floored, every tick less late than the first found nothing
+    due and the next ran two.)"""
+    s = _realtime(Wall(), max_catchup=10)
+    s.begin([(0, 1000)], wait_s=0.0)
+    late0 = 300_000
+    t0 = 7 * DT + late0
+    assert [a.do for a in s.tick(t0)] == [Do.ANNOUNCE]
+    published = []
+    for n in range(200):
+        jitter = 450_000 if n % 7 == 3 else 50_000
+        out = s.tick(7 * DT + n * DT + jitter)
+        assert _kinds(out) == [Do.STEP], (n, out)
+        published += _published(out)
+    assert published == [(k, t0 + k * DT) for k in range(200)]
+    assert s.n_missed == 0
+
+
 def test_realtime_fallback_after_command_timeout_until_commands_resume():
     wall = Wall()
     s = _realtime(wall)

@@ -2,16 +2,17 @@
 of nodes/lockstep_scheduler.py, whose time line, actions and discovery (nodes/scheduler.py) it
 shares. No rclpy here (test/test_scheduler.py drives it without DDS).
 
-Each `tick` publishes and advances every sample that is due, at most `max_catchup` per tick;
-what is still behind then is slipped in whole control periods (counted as missed periods), so
-that stamps stay on the control grid. A period applies the latest command (COMMAND) only when a
-new one has come, or at a segment's first period; the others HOLD what the plant has. No
-command for `command_timeout_ns` -> warning and fallback until commands resume. With
-`lead_periods` (the plant node: 10) each segment is announced that many control periods before
-its first sample, which waits for the controller's acknowledgement (WAIT_ACK), so the
-controller always has the announcement, and resets, before the segment's first sample (issue
-14): an acknowledgement later than the lead holds the start back by whole control periods
-(`n_late_starts`; the segment then starts after its announced stamp), none within
+Each `tick` publishes and advances every sample that is due (to the nearest period, so that the
+ticks' jitter about the time line counts neither as a missed nor as a doubled period), at most
+`max_catchup` per tick; what is still behind then is slipped in whole control periods (counted
+as missed periods), so that stamps stay on the control grid. A period applies the latest
+command (COMMAND) only when a new one has come, or at a segment's first period; the others HOLD
+what the plant has. No command for `command_timeout_ns` -> warning and fallback until commands
+resume. With `lead_periods` (the plant node: 10) each segment is announced that many control
+periods before its first sample, which waits for the controller's acknowledgement (WAIT_ACK),
+so the controller always has the announcement, and resets, before the segment's first sample
+(issue 14): an acknowledgement later than the lead holds the start back by whole control
+periods (`n_late_starts`; the segment then starts after its announced stamp), none within
 `command_timeout_ns` starts it anyway with a warning.
 """
 from __future__ import annotations
@@ -98,7 +99,11 @@ class RealtimeScheduler(BaseScheduler):
             return out
         if self.state is not RUN:
             return out
-        due = (now_ns - self.t0_ns) // self.dt_ns        # the latest sample that is due
+        # the latest sample that is due, to the nearest period: t0 is the time of the tick that
+        # ended discovery, late by that tick's own jitter, and a later tick that is less late
+        # is still its period's (floored, it found nothing due, and the next tick ran two
+        # samples: in some runs 3-4 % of the periods, a period p99 of 2 ms)
+        due = (now_ns - self.t0_ns + self.dt_ns // 2) // self.dt_ns
         steps = 0
         while self.k_global <= due and steps < self.max_catchup and self.state is RUN:
             if self.fallback_active:
