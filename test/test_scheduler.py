@@ -7,7 +7,7 @@ control periods; segments follow one another on one time line."""
 import pytest
 
 from mr_halfcar_ros.nodes.lockstep_scheduler import LockstepScheduler
-from mr_halfcar_ros.nodes.realtime_scheduler import RealtimeScheduler
+from mr_halfcar_ros.nodes.realtime_scheduler import RealtimeScheduler, timer_lateness
 from mr_halfcar_ros.nodes.recorder_pacing import LOOKUP_NS
 from mr_halfcar_ros.nodes.scheduler import Currents, Do, State
 
@@ -375,25 +375,38 @@ def test_realtime_catches_up_late_ticks_then_slips_whole_control_periods():
     assert (13 - 7) % CE == 0
 
 
-def test_realtime_ticks_jittering_about_the_time_line_run_one_sample_each():
-    """The time line starts at the tick that ended discovery, as late as that tick happened to
-    be (here 0.3 ms); later ticks come less late (0.05 ms) or later (0.45 ms), as a timer's do:
-    each still publishes exactly its period's sample, stamped on the grid, none skipped and none
-    doubled, and nothing slips. (Floored, every tick less late than the first found nothing
-    due and the next ran two.)"""
-    s = _realtime(Wall(), max_catchup=10)
+def test_realtime_time_line_starts_at_the_nominal_time_of_the_tick_that_ends_discovery():
+    """A timer's ticks run some time after their nominal times (its start + n periods): here the
+    one that ends discovery 0.3 ms late, the later ones 0.05, 0.45 or 0.95 ms late. The time line
+    starts at that tick's nominal time (`lateness`), so each later tick finds its own period's
+    sample due: one each from the segment's first (after the lead of 10 control periods, as the
+    plant node has it), stamped on the grid, none skipped, none doubled, nothing slipped.
+    Anchored where the tick ran, every tick less late than 0.3 ms found nothing due and the next
+    ran two."""
+    s = RealtimeScheduler(DT, CE, command_timeout_ns=TIMEOUT, fallback="hold", wall=Wall(),
+                          max_catchup=10, lead_periods=10, controller_present=lambda: True,
+                          lateness=lambda: 300_000)
     s.begin([(0, 1000)], wait_s=0.0)
-    late0 = 300_000
-    t0 = 7 * DT + late0
-    assert [a.do for a in s.tick(t0)] == [Do.ANNOUNCE]
+    nominal0 = 7 * DT
+    assert [a.do for a in s.tick(nominal0 + 300_000)] == [Do.ANNOUNCE]
+    lead = 10 * CE
+    assert s.seg_start_ns == nominal0 + lead * DT
+    s.ack(s.announced_ns, s.index)
     published = []
-    for n in range(200):
-        jitter = 450_000 if n % 7 == 3 else 50_000
-        out = s.tick(7 * DT + n * DT + jitter)
-        assert _kinds(out) == [Do.STEP], (n, out)
+    for n in range(1, lead + 200):
+        out = s.tick(nominal0 + n * DT + (50_000, 450_000, 950_000)[n % 3])
+        assert _kinds(out) == ([Do.STEP] if n >= lead else []), (n, out)
         published += _published(out)
-    assert published == [(k, t0 + k * DT) for k in range(200)]
-    assert s.n_missed == 0
+    assert published == [(k, nominal0 + (lead + k) * DT) for k in range(200)]
+    assert s.n_missed == 0 and s.n_late_starts == 0
+
+
+def test_timer_lateness_is_the_tick_s_delay_on_its_timer_s_grid():
+    # rcl keeps a timer's next call on its grid (start + n periods), skipping the missed ones
+    assert timer_lateness(700_000, DT) == 300_000           # 0.3 ms late
+    assert timer_lateness(DT, DT) == 0                      # on time
+    assert timer_lateness(200_000, DT) == 800_000           # 2.8 periods late: 0.8 on the grid
+    assert timer_lateness(None, DT) == 0                    # a canceled timer: no answer
 
 
 def test_realtime_fallback_after_command_timeout_until_commands_resume():

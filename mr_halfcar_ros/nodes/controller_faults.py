@@ -35,7 +35,7 @@ def sensor_watchdog(node: Any) -> None:
     if not node.watch.blind:
         return
     i = float(node.cp.failsafe_current)
-    node.pub_cmd.publish(node.cmd_codec.encode(node.now_ns(), [i, i]))
+    node.send_cmd(node.cmd_codec.encode(node.now_ns(), [i, i]))
     if node.program_ended:       # idle after the program: not a fault (failsafe_commands is)
         node.n_idle_cmds += 1
     else:

@@ -118,10 +118,10 @@ class ManagedController:
 
     def _publish_failsafe(self: Any) -> None:
         """One fail-safe command now (a damper driver holds the last command it got)."""
-        if self.pub_cmd is None:
+        if self.send_cmd is None:
             return
         i = float(self.cp.failsafe_current)
-        self.pub_cmd.publish(self.cmd_codec.encode(self.now_ns(), [i, i]))
+        self.send_cmd(self.cmd_codec.encode(self.now_ns(), [i, i]))
         self.n_failsafe_cmds += 1
 
     # ------------------------------------------------------------------ faults

@@ -65,7 +65,7 @@ from mr_halfcar_ros.nodes.guard import InvalidMessage, finite
 from mr_halfcar_ros.nodes.lockstep_scheduler import LockstepScheduler
 from mr_halfcar_ros.nodes.plant_status import plant_status
 from mr_halfcar_ros.nodes.program import Segment, make_program, realtime_backend_refusal
-from mr_halfcar_ros.nodes.realtime_scheduler import RealtimeScheduler
+from mr_halfcar_ros.nodes.realtime_scheduler import RealtimeScheduler, timer_lateness
 from mr_halfcar_ros.nodes.recorder_progress import decode_report
 from mr_halfcar_ros.nodes.scheduler import COMMAND, HOLD, Action, Do, State
 from mr_halfcar_ros.nodes.stream_output import sync_ones
@@ -128,7 +128,7 @@ class PlantNode(Node):
             recorders=lambda: plant_endpoints.recorders(self), **kw)
                       if self.lockstep else
                       RealtimeScheduler(self.dt_ns, self.ce, max_catchup=p["max_catchup"],
-                                        lead_periods=10, **kw))
+                                        lead_periods=10, lateness=self._rt_lateness, **kw))
         self._handlers = {Do.STEP: self._step, Do.PUBLISH: self._publish_sample,
                           Do.ADVANCE: self._advance,
                           Do.ANNOUNCE: lambda a: plant_segments.announce(self, a),
@@ -266,6 +266,13 @@ class PlantNode(Node):
 
     def _rt_tick(self) -> None:
         self._do(self.sched.tick(self._clock_now().nanoseconds))   # rcl's time, no rclpy Time
+
+    def _rt_lateness(self) -> int:
+        """How late the running tick is on its timer's grid (read after the clock: if anything,
+        a little more than it is, so the time line starts no later than that grid)."""
+        timer = self._rt_timer
+        return timer_lateness(timer.time_until_next_call() if timer is not None else None,
+                              self.dt_ns)
 
     def _watchdog(self) -> None:
         self._do(self.sched.poll())

@@ -1,7 +1,8 @@
 """The plant's DiagnosticStatus: its key/values and its level (REP-107: 0 OK, 1 WARN,
-2 ERROR), from its scheduler's counters (nodes/scheduler.py), its step statistics, its QoS watch
-and its health thresholds (nodes/health.py). A function of the node, as
-nodes/controller_status.py is for the controller, so that plant_node.py stays about the plant."""
+2 ERROR), from its scheduler's counters (nodes/lockstep_scheduler.py, realtime_scheduler.py),
+its step statistics, its QoS watch and its health thresholds (nodes/health.py). A function of
+the node, as nodes/controller_status.py is for the controller, so that plant_node.py stays
+about the plant."""
 from __future__ import annotations
 
 from typing import Any

@@ -2,20 +2,23 @@
 of nodes/lockstep_scheduler.py, whose time line, actions and discovery (nodes/scheduler.py) it
 shares. No rclpy here (test/test_scheduler.py drives it without DDS).
 
-Each `tick` publishes and advances every sample that is due (to the nearest period, so that the
-ticks' jitter about the time line counts neither as a missed nor as a doubled period), at most
-`max_catchup` per tick; what is still behind then is slipped in whole control periods (counted
-as missed periods), so that stamps stay on the control grid. A period applies the latest
-command (COMMAND) only when a new one has come, or at a segment's first period; the others HOLD
-what the plant has. No command for `command_timeout_ns` -> warning and fallback until commands
-resume. With `lead_periods` (the plant node: 10) each segment is announced that many control
-periods before its first sample, which waits for the controller's acknowledgement (WAIT_ACK),
-so the controller always has the announcement, and resets, before the segment's first sample
-(issue 14): an acknowledgement later than the lead holds the start back by whole control
-periods (`n_late_starts`; the segment then starts after its announced stamp), none within
-`command_timeout_ns` starts it anyway with a warning.
+Each `tick` publishes and advances every sample that is due, at most `max_catchup` per tick;
+what is still behind then is slipped in whole control periods (counted as missed periods), so
+that stamps stay on the control grid. The time line starts at the nominal time of the tick that
+ends discovery (`lateness`: how long after it that tick ran, `timer_lateness`), so that the
+timer's jitter about its own grid is neither a missed nor a doubled period. A period applies
+the latest command (COMMAND) only when a new one has come, or at a segment's first period; the
+others HOLD what the plant has. No command for `command_timeout_ns` -> warning and fallback
+until commands resume. With `lead_periods` (the plant node: 10) each segment is announced that
+many control periods before its first sample, which waits for the controller's acknowledgement
+(WAIT_ACK), so the controller always has the announcement, and resets, before the segment's
+first sample (issue 14): an acknowledgement later than the lead holds the start back by whole
+control periods (`n_late_starts`; the segment then starts after its announced stamp), none
+within `command_timeout_ns` starts it anyway with a warning.
 """
 from __future__ import annotations
+
+from collections.abc import Callable
 
 from mr_halfcar_ros.nodes.scheduler import (
     COMMAND,
@@ -33,11 +36,23 @@ from mr_halfcar_ros.nodes.scheduler import (
 )
 
 
+def timer_lateness(until_next_ns: int | None, period_ns: int) -> int:
+    """How long after its nominal time a periodic timer's callback runs, from the timer's time
+    until its next call read in that callback (rcl keeps the next call on the timer's grid,
+    start + n periods, skipping the missed ones): in [0, period); 0 without an answer (a
+    canceled timer)."""
+    if until_next_ns is None:
+        return 0
+    return (period_ns - int(until_next_ns)) % period_ns
+
+
 class RealtimeScheduler(BaseScheduler):
     """The wall clock: a timer ticks once a plant period; late ticks catch up or slip."""
 
-    def __init__(self, *args, max_catchup: int = 10, lead_periods: int = 0, **kw) -> None:
+    def __init__(self, *args, max_catchup: int = 10, lead_periods: int = 0,
+                 lateness: Callable[[], int] = lambda: 0, **kw) -> None:
         super().__init__(*args, **kw)
+        self.lateness = lateness                 # ns this tick runs after its nominal time
         self.max_catchup = int(max_catchup)
         self.lead_periods = int(lead_periods)
         self.announced_ns = 0
@@ -92,18 +107,17 @@ class RealtimeScheduler(BaseScheduler):
         state = self.state
         if state is DISCOVERY:
             if self._discovery_over(out):
-                self.t0_ns = int(now_ns)         # announced one period before its first sample
+                # the time line starts at this tick's nominal time on its timer's grid, not
+                # when it ran: a later tick less late than this one then still finds its
+                # sample due (announced one period before its first sample)
+                self.t0_ns = int(now_ns) - int(self.lateness())
                 self._start_segment(out)
             return out
         if state is WAIT_ACK and not self._wait_ack(now_ns, out):
             return out
         if self.state is not RUN:
             return out
-        # the latest sample that is due, to the nearest period: t0 is the time of the tick that
-        # ended discovery, late by that tick's own jitter, and a later tick that is less late
-        # is still its period's (floored, it found nothing due, and the next tick ran two
-        # samples: in some runs 3-4 % of the periods, a period p99 of 2 ms)
-        due = (now_ns - self.t0_ns + self.dt_ns // 2) // self.dt_ns
+        due = (now_ns - self.t0_ns) // self.dt_ns        # the latest sample that is due
         steps = 0
         while self.k_global <= due and steps < self.max_catchup and self.state is RUN:
             if self.fallback_active:

@@ -15,8 +15,8 @@ the rest goes. `--paced N`: then N samples fed one per wall millisecond, as in r
 the same N back to back, each sample's CPU time (time.thread_time_ns) taken alone in both: what
 the same Python costs when caches and branch predictors have gone cold between samples (the
 real-time node's case) against the hot loop of an in-process micro-benchmark.
-`commands sha1`: the hash of every command message published in a separate run (the command
-publisher's publish wrapped), to check that a change moved no number: compare it
+`commands sha1`: the hash of every command message published in a separate run (the node's
+command send wrapped, fail-safe ones included), to check that a change moved no number: compare it
 between two trees (PYTHONPATH=<tree> scripts/benchmarks/controller_step.py).
 
 The readings are synthetic but plausible (2 Hz body motion, 12 Hz wheel hop, strokes of a few
@@ -232,7 +232,7 @@ def main() -> int:
               f"use_sim_time {not args.no_sim_time}, {args.samples} samples x {args.repeat}")
         record: list[bytes] = []
         _, n_cmds = run_once(ctx, args, record)
-        if len(record) != n_cmds:                  # a send the wrapper did not see
+        if len(record) < n_cmds:                   # a send the wrapper did not see
             raise SystemExit(f"controller_step: {len(record)} of {n_cmds} commands recorded")
         print(f"commands sha1 {hashlib.sha1(b''.join(record)).hexdigest()} ({n_cmds} commands)")
         times = [run_once(ctx, args)[0] for _ in range(args.repeat)]
