@@ -270,9 +270,7 @@ class PlantNode(Node):
     def _rt_lateness(self) -> int:
         """How late the running tick is on its timer's grid (read after the clock: if anything,
         a little more than it is, so the time line starts no later than that grid)."""
-        timer = self._rt_timer
-        return timer_lateness(timer.time_until_next_call() if timer is not None else None,
-                              self.dt_ns)
+        return timer_lateness(self._rt_timer.time_until_next_call(), self.dt_ns)
 
     def _watchdog(self) -> None:
         self._do(self.sched.poll())
