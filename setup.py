@@ -16,7 +16,8 @@ setup(
     data_files=[
         ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
         ('share/' + package_name, ['package.xml']),
-        ('share/' + package_name + '/msg_configs', sorted(glob('msg_configs/*.yaml'))),
+        ('share/' + package_name + '/msg_configs',
+         sorted(glob('msg_configs/*.yaml') + glob('msg_configs/*.xml'))),
         ('share/' + package_name + '/launch', sorted(glob('launch/*.launch.py'))),
     ],
     install_requires=[],

@@ -4,7 +4,9 @@ Runs at import time, i.e. before any test module (and so rclpy) is imported:
 - ROS_LOG_DIR -> a fresh temp dir unless already set (no logs under ~/.ros/log);
 - ROS_DOMAIN_ID -> a domain id this process holds a lock on (below), so parallel xdist workers
   and concurrent test runs on one machine never cross-talk.
-  ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST alone does NOT isolate (docs/ros_platform.md).
+  ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST alone does NOT isolate (docs/ros_platform.md);
+- FASTRTPS_DEFAULT_PROFILES_FILE -> the package's discovery profile unless one is chosen, as
+  the node executables do (nodes/process.py, discovery_profile_default).
 """
 import os
 import re
@@ -54,6 +56,11 @@ if os.environ.get('MR_HALFCAR_TEST_DOMAIN_BASE'):
         int(os.environ['MR_HALFCAR_TEST_DOMAIN_BASE']) + _xdist_worker_index())
 else:
     os.environ['ROS_DOMAIN_ID'] = str(_claim_domain())
+
+# the node executables' Fast DDS profile (nodes/process.py) for this process's own participants
+from mr_halfcar_ros.nodes.process import discovery_profile_default  # noqa: E402
+
+discovery_profile_default()
 
 
 @pytest.fixture

@@ -1,5 +1,6 @@
 """Process control of a node executable: flag-based SIGINT/SIGTERM handling, discovery kept on
-this machine, rclpy init and the spin loop of a node's main() with its exit statuses."""
+this machine and quick (the package's Fast DDS profile), rclpy init and the spin loop of a
+node's main() with its exit statuses."""
 from __future__ import annotations
 
 # a signal this soon after the first is the same stop: `ros2 launch` relays a terminal's Ctrl-C
@@ -62,8 +63,9 @@ def isolation_defaults(env=None, *, private_domain: bool = False) -> dict[str, s
     """Keep discovery on this machine unless the user chose otherwise:
     ROS_AUTOMATIC_DISCOVERY_RANGE defaults to LOCALHOST (Jazzy's own default is SUBNET) and,
     with `private_domain` (a one-process graph that nothing else needs to find), ROS_DOMAIN_ID
-    to one of 82..101 that no other run on this machine holds (nodes/domain.py). Values already
-    set are kept. Returns what is in effect.
+    to one of 82..101 that no other run on this machine holds (nodes/domain.py); and Fast DDS's
+    participants announce themselves every 0.5 s (discovery_profile_default). Values already
+    set are kept. Returns the domain id and discovery range in effect.
     LOCALHOST alone does not isolate two graphs on one machine (docs/ros_platform.md): that is
     what the domain id is for."""
     import os
@@ -72,7 +74,37 @@ def isolation_defaults(env=None, *, private_domain: bool = False) -> dict[str, s
     if private_domain and not env.get("ROS_DOMAIN_ID"):
         from mr_halfcar_ros.nodes.domain import claim_domain
         env["ROS_DOMAIN_ID"] = str(claim_domain())      # one no other run here holds
+    discovery_profile_default(env)
     return {k: env.get(k, "") for k in ("ROS_DOMAIN_ID", "ROS_AUTOMATIC_DISCOVERY_RANGE")}
+
+
+# Fast DDS reads its default profile from the first of these that is set, else from this file in
+# the working directory (2.x; 3.x reads the FASTDDS_ names)
+PROFILE_VARS = ("FASTRTPS_DEFAULT_PROFILES_FILE", "FASTDDS_DEFAULT_PROFILES_FILE")
+PROFILE_FILES = ("DEFAULT_FASTRTPS_PROFILES.xml", "DEFAULT_FASTDDS_PROFILES.xml")
+FAST_DDS_RMWS = ("", "rmw_fastrtps_cpp", "rmw_fastrtps_dynamic_cpp")
+
+
+def discovery_profile_default(env=None, cwd: str | None = None) -> str | None:
+    """Point Fast DDS at msg_configs/fastdds_discovery.xml (a participant announces itself every
+    0.5 s instead of every 3 s, so a node that joins a running graph finds it within half a
+    second; the file says why) unless the user chose a profile of their own (one of
+    PROFILE_VARS set, or a PROFILE_FILES file in `cwd`, default the working directory) or
+    another RMW. Returns the profile now in effect from this choice, or None where it was left
+    to the user. Must run before the process's first DDS participant (rclpy.init)."""
+    import os
+    env = os.environ if env is None else env
+    if env.get("RMW_IMPLEMENTATION", "") not in FAST_DDS_RMWS:
+        return None
+    if any(env.get(v) for v in PROFILE_VARS):
+        return None
+    here = os.getcwd() if cwd is None else cwd
+    if any(os.path.isfile(os.path.join(here, f)) for f in PROFILE_FILES):
+        return None
+    from mr_halfcar_ros.config import config_path
+    path = str(config_path("fastdds_discovery.xml"))
+    env[PROFILE_VARS[0]] = path
+    return path
 
 
 def release_default_context(ctx) -> None:
