@@ -55,10 +55,15 @@ def median(xs):
 
 
 def ros_env(domain_id: int) -> dict:
-    """Environment for ROS child processes: private domain, localhost discovery, temp log dir."""
+    """Environment for ROS child processes: private domain, localhost discovery, temp log dir,
+    and the package's Fast DDS profile (nodes/process.py) unless one is chosen, so that the
+    observers and bare-bones nodes here announce themselves as the package's nodes do."""
+    from mr_halfcar_ros.nodes.process import discovery_profile_default
+
     env = dict(os.environ)
     env['ROS_DOMAIN_ID'] = str(domain_id)
     env['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
+    discovery_profile_default(env)
     env.setdefault('ROS_LOG_DIR', os.path.join('/tmp', f'mr_halfcar_bench_roslog_{os.getuid()}'))
     env['PYTHONPATH'] = os.pathsep.join([ROOT, env.get('PYTHONPATH', '')]).rstrip(os.pathsep)
     return env
