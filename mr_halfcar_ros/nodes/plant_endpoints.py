@@ -1,17 +1,19 @@
 """The plant node's endpoints (nodes/plant_node.py): its publishers, with the encoder of each
-sensor topic's share of a readings row, its subscriptions, and who reads what it publishes
-(the truth and the lockstep sensor_sync go out only to a reader; the recorders present pace
-a lockstep plant). Functions of the node, as nodes/plant_segments.py.
+sensor topic's share of a readings row, its subscriptions with the message callbacks of
+nodes/plant_inputs.py bound to the node, and who reads what it publishes (the truth and the
+lockstep sensor_sync go out only to a reader; the recorders present pace a lockstep plant).
+Functions of the node, as nodes/plant_segments.py.
 
 QoS comes from the contract (nodes/endpoints.py, nodes/qos.py). In lockstep the per-sample
 writers keep 1000 samples for a reader that has not acknowledged them: room for a recorder in
 another process to lag, which the plant's `recorder_lead` keeps within that history."""
 from __future__ import annotations
 
+from functools import partial
 from typing import Any
 
 from mr_halfcar_ros.contract import SENSOR_TOPICS
-from mr_halfcar_ros.nodes import qos
+from mr_halfcar_ros.nodes import plant_inputs, qos
 from mr_halfcar_ros.nodes.codec import SensorCodec, codec
 from mr_halfcar_ros.nodes.endpoints import publisher, raw_publish, ros_name, subscription
 from mr_halfcar_ros.nodes.guard import InvalidInput
@@ -53,6 +55,10 @@ def make_endpoints(node: Any, sensor_qos: str) -> None:
     node.send_sync = raw_publish(node.pub_sync) if node.pub_sync is not None else None
     node.send_truth = raw_publish(node.pub_truth)
     node.invalid_input = InvalidInput(node.get_logger().warning)
+    # the message callbacks (nodes/plant_inputs.py), bound to the node
+    node._on_cmd = partial(plant_inputs.on_cmd, node)
+    node._on_ack = partial(plant_inputs.on_ack, node)
+    node._on_progress = partial(plant_inputs.on_progress, node)
     node.sub_cmd = subscription(node, "current_cmd",
                                 node.invalid_input.wrap("current_cmd", node._on_cmd))
     subscription(node, "segment_ack", node.invalid_input.wrap("segment_ack", node._on_ack))

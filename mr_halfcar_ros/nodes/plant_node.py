@@ -31,9 +31,9 @@ node wires them to rclpy)
 
 Stamps: every message of sample k carries header.stamp = segment start + k*dt (lockstep: exactly
 the sim time; realtime: the wall-clock schedule).
-This module: the endpoints, the scheduler's events and the samples; functions of the node in
-nodes/: plant_endpoints (publishers, subscriptions, readers), plant_params (parameters,
-program), plant_segments (start, result), plant_status.
+This module: the scheduler's events and the samples; functions of the node in nodes/:
+plant_endpoints (publishers, subscriptions, readers), plant_inputs (the message callbacks),
+plant_params (parameters, program), plant_segments (start, result), plant_status.
 """
 from __future__ import annotations
 
@@ -61,12 +61,10 @@ from mr_halfcar_ros.nodes import (
 )
 from mr_halfcar_ros.nodes.codec import clock_cdr
 from mr_halfcar_ros.nodes.diagnostics import PeriodStats, Stats, diagnostic_array
-from mr_halfcar_ros.nodes.guard import InvalidMessage, finite
 from mr_halfcar_ros.nodes.lockstep_scheduler import LockstepScheduler
 from mr_halfcar_ros.nodes.plant_status import plant_status
 from mr_halfcar_ros.nodes.program import Segment, make_program, realtime_backend_refusal
 from mr_halfcar_ros.nodes.realtime_scheduler import RealtimeScheduler, timer_lateness
-from mr_halfcar_ros.nodes.recorder_progress import decode_report
 from mr_halfcar_ros.nodes.scheduler import COMMAND, HOLD, Action, Do, State
 from mr_halfcar_ros.nodes.stream_output import sync_ones
 from mr_halfcar_ros.offline.evaluation import SIGNALS
@@ -274,44 +272,6 @@ class PlantNode(Node):
 
     def _watchdog(self) -> None:
         self._do(self.sched.poll())
-
-    def _on_ack(self, data: bytes) -> None:
-        try:
-            stamp, values = self.ack_codec.decode(data)
-            finite(values, "segment_ack")
-            if len(values) != 1 or values[0] != int(values[0]):
-                raise InvalidMessage(f"segment_ack: index {values!r} is not one whole number")
-        except Exception as exc:          # a foreign publisher's junk: ignored, counted
-            self.invalid_input.count("segment_ack", exc)
-            return
-        self._do(self.sched.ack(stamp, int(values[0])))
-
-    def _on_progress(self, data: bytes) -> None:
-        sched = self.sched
-        try:
-            stamp, who = decode_report(data, sched.seg_start_ns + sched.k * self.dt_ns)
-        except Exception as exc:          # a foreign publisher's junk: ignored, counted
-            self.invalid_input.count("recorder_progress", exc)
-            return
-        self._do(self.sched.recorded(stamp, who))
-
-    def _on_cmd(self, data: bytes) -> None:
-        try:
-            stamp, values = self.cmd_codec.decode(data)   # NaN/inf: held, counted (clipped)
-            if len(values) != 2:
-                raise InvalidMessage(f"current_cmd: {len(values)} currents, expected 2")
-        except Exception as exc:          # a foreign publisher's junk: ignored, counted
-            self.n_invalid_cmds += 1
-            self.invalid_input.count("current_cmd", exc)
-            return
-        now = wall_ns()
-        self.n_cmds += 1
-        sent = self.control_pub_wall.pop(stamp, None)
-        if sent is not None:
-            self.cmd_latency.add(now - sent)
-            self.cmd_latency_run.add(now - sent)
-        self.currents = np.array([values], dtype=float)
-        self._do(self.sched.command(stamp) if self.lockstep else self.sched.command())
 
     # ------------------------------------------------------------------ actions
     def _publish_sample(self, a: Action) -> None:
