@@ -1,11 +1,11 @@
 <?xml version="1.0" encoding="UTF-8"?>
 <!--
   The Fast DDS participant defaults of mr_halfcar_ros's processes (nodes/process.py,
-  discovery_profile_default; docs/ros_platform.md "Discovery"): applied only when the user has
-  not chosen a Fast DDS profile of their own (FASTRTPS_DEFAULT_PROFILES_FILE /
-  FASTDDS_DEFAULT_PROFILES_FILE unset, no DEFAULT_FASTRTPS_PROFILES.xml in the working
-  directory) and the RMW is Fast DDS. Everything not named here keeps Fast DDS's default, and
-  ROS_AUTOMATIC_DISCOVERY_RANGE still applies on top of it.
+  discovery_profile_default; docs/ros_platform.md "Discovery"): applied only when no profile
+  file is named already (FASTRTPS_DEFAULT_PROFILES_FILE / FASTDDS_DEFAULT_PROFILES_FILE unset)
+  and the RMW is Fast DDS. A DEFAULT_FASTRTPS_PROFILES.xml in the working directory is still
+  read after this file, and its default participant profile wins. Everything not named here
+  keeps Fast DDS's default, and ROS_AUTOMATIC_DISCOVERY_RANGE still applies on top of it.
 
   leaseAnnouncement: the period of a participant's own announcement (SPDP DATA(p)), Fast DDS's
   default 3 s. A participant that joins a running graph here often misses the running

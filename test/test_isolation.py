@@ -9,6 +9,7 @@ import sys
 import xml.etree.ElementTree as ET
 from pathlib import Path
 
+from mr_halfcar_ros.config import config_path
 from mr_halfcar_ros.nodes import graph as run_graph
 from mr_halfcar_ros.nodes import process
 from mr_halfcar_ros.offline.cli import UsageError
@@ -16,11 +17,10 @@ from mr_halfcar_ros.offline.cli import UsageError
 ROOT = Path(__file__).resolve().parents[1]
 
 
-PROFILE = str(ROOT / "msg_configs" / "fastdds_discovery.xml")
+PROFILE = str(config_path("fastdds_discovery.xml"))      # (MR_HALFCAR_CONFIG_DIR honoured)
 
 
-def test_isolation_defaults_and_user_values_kept(monkeypatch, tmp_path):
-    monkeypatch.chdir(tmp_path)
+def test_isolation_defaults_and_user_values_kept():
     env = {}
     process.isolation_defaults(env)
     assert env == {"ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST",
@@ -36,27 +36,29 @@ def test_isolation_defaults_and_user_values_kept(monkeypatch, tmp_path):
                    "FASTRTPS_DEFAULT_PROFILES_FILE": "/mine.xml"}
 
 
-def test_discovery_profile_only_where_the_user_chose_none(tmp_path):
-    empty = str(tmp_path)
+def test_discovery_profile_only_where_the_user_chose_none(monkeypatch, tmp_path):
     for rmw in ("", "rmw_fastrtps_cpp", "rmw_fastrtps_dynamic_cpp"):
         env = {"RMW_IMPLEMENTATION": rmw} if rmw else {}
-        assert process.discovery_profile_default(env, cwd=empty) == PROFILE
+        assert process.discovery_profile_default(env) == PROFILE
         assert env["FASTRTPS_DEFAULT_PROFILES_FILE"] == PROFILE
-    # the user's choices: another RMW, a profile file named in either variable, Fast DDS's
-    # default file in the working directory (which setting the variable would hide)
+        assert process.discovery_profile_default(env) is None      # named already: kept
+        assert env["FASTRTPS_DEFAULT_PROFILES_FILE"] == PROFILE
+    # an empty variable names nothing: Fast DDS would only log realpath("") failing
+    env = {"FASTRTPS_DEFAULT_PROFILES_FILE": ""}
+    assert process.discovery_profile_default(env) == PROFILE
+    # the user's choices: another RMW, a profile file named in either variable
     for env in ({"RMW_IMPLEMENTATION": "rmw_cyclonedds_cpp"},
                 {"FASTRTPS_DEFAULT_PROFILES_FILE": "/mine.xml"},
                 {"FASTDDS_DEFAULT_PROFILES_FILE": "/mine.xml"}):
         before = dict(env)
-        assert process.discovery_profile_default(env, cwd=empty) is None
+        assert process.discovery_profile_default(env) is None
         assert env == before
-    for name in ("DEFAULT_FASTRTPS_PROFILES.xml", "DEFAULT_FASTDDS_PROFILES.xml"):
-        d = tmp_path / name.split(".")[0]
-        d.mkdir()
-        (d / name).write_text("<dds/>")
-        env = {}
-        assert process.discovery_profile_default(env, cwd=str(d)) is None
-        assert env == {}
+    # a config directory without the file (an older copy): nothing named, no error at start
+    (tmp_path / "model.yaml").write_text("")
+    monkeypatch.setenv("MR_HALFCAR_CONFIG_DIR", str(tmp_path))
+    env = {}
+    assert process.discovery_profile_default(env) is None
+    assert env == {}
 
 
 def test_discovery_profile_is_a_default_participant_profile_of_half_a_second():
@@ -72,7 +74,8 @@ def test_discovery_profile_is_a_default_participant_profile_of_half_a_second():
 
 def _fast_dds_output(profile: str, tmp_path) -> str:
     """stderr + stdout of a process that makes a participant and a node with `profile`."""
-    env = dict(os.environ, FASTRTPS_DEFAULT_PROFILES_FILE=profile, ROS_LOG_DIR=str(tmp_path))
+    env = dict(os.environ, FASTRTPS_DEFAULT_PROFILES_FILE=profile, ROS_LOG_DIR=str(tmp_path),
+               RMW_IMPLEMENTATION="rmw_fastrtps_cpp")
     code = ("import rclpy; rclpy.init(); n = rclpy.create_node('profile_probe'); "
             "print('node up'); n.destroy_node(); rclpy.shutdown()")
     r = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True,

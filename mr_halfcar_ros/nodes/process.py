@@ -78,33 +78,36 @@ def isolation_defaults(env=None, *, private_domain: bool = False) -> dict[str, s
     return {k: env.get(k, "") for k in ("ROS_DOMAIN_ID", "ROS_AUTOMATIC_DISCOVERY_RANGE")}
 
 
-# Fast DDS reads its default profile from the first of these that is set, else from this file in
-# the working directory (2.x; 3.x reads the FASTDDS_ names)
+# Fast DDS 2.x (Jazzy's 2.14) reads the profile file FASTRTPS_DEFAULT_PROFILES_FILE names, and
+# then also DEFAULT_FASTRTPS_PROFILES.xml in the working directory if there is one (whose default
+# participant profile, loaded last, wins); 3.x reads FASTDDS_DEFAULT_PROFILES_FILE instead
 PROFILE_VARS = ("FASTRTPS_DEFAULT_PROFILES_FILE", "FASTDDS_DEFAULT_PROFILES_FILE")
-PROFILE_FILES = ("DEFAULT_FASTRTPS_PROFILES.xml", "DEFAULT_FASTDDS_PROFILES.xml")
 FAST_DDS_RMWS = ("", "rmw_fastrtps_cpp", "rmw_fastrtps_dynamic_cpp")
 
 
-def discovery_profile_default(env=None, cwd: str | None = None) -> str | None:
+def discovery_profile_default(env=None) -> str | None:
     """Point Fast DDS at msg_configs/fastdds_discovery.xml (a participant announces itself every
     0.5 s instead of every 3 s, so a node that joins a running graph finds it within half a
-    second; the file says why) unless the user chose a profile of their own (one of
-    PROFILE_VARS set, or a PROFILE_FILES file in `cwd`, default the working directory) or
-    another RMW. Returns the profile now in effect from this choice, or None where it was left
-    to the user. Must run before the process's first DDS participant (rclpy.init)."""
+    second; the file says why) unless a profile file is named already (one of PROFILE_VARS
+    set: the user's choice, or an earlier call) or the RMW is not Fast DDS. Returns the file
+    set, or None if nothing was set (also when the file is missing, e.g. an old
+    MR_HALFCAR_CONFIG_DIR: Fast DDS would log an error at every start). Must run before the
+    process's first DDS participant (rclpy.init)."""
     import os
     env = os.environ if env is None else env
     if env.get("RMW_IMPLEMENTATION", "") not in FAST_DDS_RMWS:
         return None
     if any(env.get(v) for v in PROFILE_VARS):
         return None
-    here = os.getcwd() if cwd is None else cwd
-    if any(os.path.isfile(os.path.join(here, f)) for f in PROFILE_FILES):
-        return None
     from mr_halfcar_ros.config import config_path
-    path = str(config_path("fastdds_discovery.xml"))
-    env[PROFILE_VARS[0]] = path
-    return path
+    try:
+        path = config_path("fastdds_discovery.xml")
+    except FileNotFoundError:      # no msg_configs/: the node's own start says so, clearly
+        return None
+    if not path.is_file():
+        return None
+    env[PROFILE_VARS[0]] = str(path)
+    return str(path)
 
 
 def release_default_context(ctx) -> None:
