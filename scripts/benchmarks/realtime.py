@@ -2,7 +2,7 @@
 """Benchmark: the real-time graph, plant and controller as two OS processes on the wall clock.
 
     scripts/benchmarks/realtime.py [--duration 60] [--repeat 3] [--algorithm mixed_fxlms]
-                                   [--load N]
+                                   [--load N] [--cross]
 
 Starts `mr-halfcar-plant --ros-args -p mode:=realtime` (one segment of --duration s) and
 `mr-halfcar-controller` (sensor-based, trigger 'sample') on a private ROS_DOMAIN_ID with
@@ -21,6 +21,12 @@ Figures (per run; the summary line is the median over runs):
 - CPU % of one core per node: /proc utime+stime over the measured window; RSS at the end.
 The observer itself costs CPU on the same 2 cores (~10-20 % of a core).
 
+--cross adds, after each pair, two more runs: our plant with the bare-bones controller (C)
+and the bare-bones plant with our controller (D). A node's CPU here depends on its partner
+(BENCHMARKS.md, sixteenth round), so the pair ratio above is not each node's own cost alone:
+C and D give each of our nodes against its bare-bones counterpart beside the same partner
+(controller A/C and D/B, plant A/D and C/B).
+
 --load N starts N CPU-bound processes (`while True: pass`, normal priority) beside each run,
 graph and bare-bones alike, and stops them after it: the nodes' own rates (plant step_rate_hz,
 controller command_rate_hz from /diagnostics) should then stay within 1 % of 1000 / 500 Hz.
@@ -30,9 +36,11 @@ which drifts from minute to minute, cancels within each pair; the runs' own rati
 """
 
 import argparse
+import os
 import signal
 import subprocess
 import sys
+import tempfile
 import time
 
 import benchlib
@@ -51,15 +59,57 @@ def stop_load(procs):
         p.wait()
 
 
-def run_once(args, domain, bare=False):
+def run_once(args, domain, bare=False, plant=None, controller=None):
+    """One run: our nodes, or with `bare` the bare-bones pair; `plant` / `controller`
+    ('ours' or 'bare') choose each node on its own (the --cross pairings)."""
+    kind = 'bare' if bare else 'ours'
     load = start_load(args.load)
     try:
-        return _run_once(args, domain, bare)
+        return _run_once(args, domain, plant or kind, controller or kind)
     finally:
         stop_load(load)
 
 
-def _run_once(args, domain, bare=False):
+def start_controller(args, kind, kw, stop_file):
+    """Our `mr-halfcar-controller`, or the bare-bones one of benchmarks/lockstep.py (same topics,
+    types, QoS, rates; no model), which ends when `stop_file` appears."""
+    if kind == 'ours':
+        return subprocess.Popen(
+            benchlib.console('mr-halfcar-controller', 'mr_halfcar_ros.nodes.controller_node')
+            + ['--ros-args', '-p', f'algorithm:={args.algorithm}'],
+            **kw,
+        )
+    return subprocess.Popen(
+        _bare_cmd() + ['controller', '--realtime', '--dwell', _long(args), '--stop-file',
+                           stop_file],
+        **kw,
+    )
+
+
+def start_plant(args, kind, kw):
+    """Our real-time `mr-halfcar-plant` (one segment, longer than the window: slipped periods do
+    not use up samples), or the bare-bones one."""
+    if kind == 'ours':
+        return subprocess.Popen(
+            benchlib.console('mr-halfcar-plant', 'mr_halfcar_ros.nodes.plant_node')
+            + ['--ros-args', '-p', 'mode:=realtime', '-p', 'frequencies:=[2.0]',
+               '-p', f'dwell:={_long(args)}', '-p', 'eval_window:=1.0'],
+            **kw,
+        )
+    return subprocess.Popen(_bare_cmd() + ['rtplant', '--realtime', '--dwell', _long(args)],
+                            **kw)
+
+
+def _bare_cmd():
+    here = os.path.dirname(os.path.abspath(__file__))
+    return [sys.executable, os.path.join(here, 'lockstep.py'), '--bare']
+
+
+def _long(args):
+    return repr(float(args.duration) * 2 + 120)
+
+
+def _run_once(args, domain, plant_kind, ctrl_kind):
     import rclpy
     from rclpy.experimental import EventsExecutor
     from rclpy.node import Node
@@ -109,48 +159,11 @@ def _run_once(args, domain, bare=False):
     ex.add_node(node)
 
     kw = dict(env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
-    if (
-        bare
-    ):  # the bare-bones pair of benchmarks/lockstep.py: same topics, types, QoS, rates; no model
-        import os
-        import tempfile
-
-        me = [
-            sys.executable,
-            os.path.join(os.path.dirname(os.path.abspath(__file__)), 'lockstep.py'),
-        ]
-        stop_file = os.path.join(tempfile.gettempdir(), f'mr_halfcar_bench_rt_stop_{os.getpid()}')
-        if os.path.exists(stop_file):
-            os.remove(stop_file)
-        long = repr(float(args.duration) * 2 + 120)
-        ctrl = subprocess.Popen(
-            me + ['--bare', 'controller', '--realtime', '--dwell', long, '--stop-file', stop_file],
-            **kw,
-        )
-        plant = subprocess.Popen(me + ['--bare', 'rtplant', '--realtime', '--dwell', long], **kw)
-    else:
-        stop_file = None
-        ctrl = subprocess.Popen(
-            benchlib.console('mr-halfcar-controller', 'mr_halfcar_ros.nodes.controller_node')
-            + ['--ros-args', '-p', f'algorithm:={args.algorithm}'],
-            **kw,
-        )
-        plant = subprocess.Popen(
-            benchlib.console('mr-halfcar-plant', 'mr_halfcar_ros.nodes.plant_node')
-            + [
-                '--ros-args',
-                '-p',
-                'mode:=realtime',
-                '-p',
-                'frequencies:=[2.0]',
-                # longer than the window: slipped periods do not use up samples
-                '-p',
-                f'dwell:={float(args.duration) * 2 + 120}',
-                '-p',
-                'eval_window:=1.0',
-            ],
-            **kw,
-        )
+    stop_file = os.path.join(tempfile.gettempdir(), f'mr_halfcar_bench_rt_stop_{os.getpid()}')
+    if os.path.exists(stop_file):
+        os.remove(stop_file)
+    ctrl = start_controller(args, ctrl_kind, kw, stop_file)
+    plant = start_plant(args, plant_kind, kw)
     watch = {'plant': benchlib.ProcWatch(plant.pid), 'controller': benchlib.ProcWatch(ctrl.pid)}
     cpu0 = rss0 = cpu1 = rss1 = None
     t_start = None
@@ -178,7 +191,7 @@ def _run_once(args, domain, bare=False):
                     pass
     finally:
         plant_out = ''
-        if stop_file:
+        if ctrl_kind == 'bare':
             open(stop_file, 'w').close()
         for p in (plant, ctrl):
             if p.poll() is None:
@@ -194,7 +207,7 @@ def _run_once(args, domain, bare=False):
         ex.shutdown()
         node.destroy_node()
         rclpy.shutdown(context=ctx)
-    if plant.returncode not in (0, -signal.SIGINT) and not bare:
+    if plant.returncode not in (0, -signal.SIGINT) and plant_kind == 'ours':
         print(plant_out[-2000:], file=sys.stderr)
     return analyse(args, samples, cmds, diag, cpu0, cpu1, rss0, rss1)
 
@@ -315,19 +328,32 @@ def main():
         metavar='N',
         help='CPU-bound processes started beside each run (default 0)',
     )
+    ap.add_argument(
+        '--cross',
+        action='store_true',
+        help='after each pair, our plant with the bare-bones controller and the bare-bones '
+        'plant with ours: each node against its bare-bones counterpart beside the same partner',
+    )
     args = ap.parse_args()
+    if args.cross and args.no_bare:
+        ap.error('--cross needs the bare-bones pair (no --no-bare)')
     print(
         f'# bench_realtime: {args.repeat} x {args.duration:g} s, algorithm {args.algorithm}, '
         f'{args.load} CPU-bound process(es) beside it; {benchlib.machine()}',
         flush=True,
     )
-    runs, bares = [], []
+    runs, bares, crossed = [], [], []
     for i in range(args.repeat):
         r = run_once(args, benchlib.private_domain())
         runs.append(r)
         if not args.no_bare:
             b = run_once(args, benchlib.private_domain() + 1, bare=True)
             bares.append(b)
+        if args.cross:
+            c = run_once(args, benchlib.private_domain() + 2, plant='ours', controller='bare')
+            d = run_once(args, benchlib.private_domain() + 3, plant='bare', controller='ours')
+            crossed.append((c, d))
+        if not args.no_bare:
             print(
                 f'bare {i + 1}: '
                 + '  '.join(
@@ -346,6 +372,8 @@ def main():
             ),
             flush=True,
         )
+        if args.cross:
+            print(f'cross {i + 1}: ' + cross_line(r, b, *crossed[-1]), flush=True)
     print(f'# median over {len(runs)} runs; {benchlib.machine()}')
     print(f'{"":58s} {"graph":>10s}   {"bare-bones" if bares else "":>10s}   {"ratio":>6s}')
     for k, label, target in KEYS:
@@ -358,7 +386,47 @@ def main():
             ratio = f'{benchlib.median(pairs):6.2f}' if pairs else ''
             each = f'  (runs {", ".join(f"{x:.2f}" for x in pairs)})' if len(pairs) > 1 else ''
             print(f'{label:58s} {gv:10.4g}   {bv:10.4g}   {ratio:>6s}   {target}{each}')
+    if crossed:
+        print_cross(runs, bares, crossed)
     return 0
+
+
+CROSS = (  # (label, node, (numerator, denominator) among A ours+ours, B bare+bare, C, D)
+    ('controller beside our plant: ours / bare-bones (A/C)', 'controller', ('A', 'C')),
+    ('controller beside the bare-bones plant (D/B)', 'controller', ('D', 'B')),
+    ('plant beside our controller: ours / bare-bones (A/D)', 'plant', ('A', 'D')),
+    ('plant beside the bare-bones controller (C/B)', 'plant', ('C', 'B')),
+)
+
+
+def _cross_ratios(r, b, c, d):
+    runs = {'A': r, 'B': b, 'C': c, 'D': d}
+    out = []
+    for _, node, (num, den) in CROSS:
+        x, y = runs[num].get(f'cpu_{node}_pct'), runs[den].get(f'cpu_{node}_pct')
+        out.append(x / y if x and y else float('nan'))
+    return out
+
+
+def cross_line(r, b, c, d):
+    """One round of --cross: CPU % of a core (plant / controller) of the four pairings, A our
+    pair, B the bare-bones pair, C our plant with the bare-bones controller, D the bare-bones
+    plant with our controller, and the same-partner ratios."""
+    cpu = lambda x: f"{x.get('cpu_plant_pct', float('nan')):.2f} / " \
+                    f"{x.get('cpu_controller_pct', float('nan')):.2f}"
+    ratios = ', '.join(f'{v:.2f}' for v in _cross_ratios(r, b, c, d))
+    return (f'A {cpu(r)}  B {cpu(b)}  C {cpu(c)}  D {cpu(d)} %;  A/C, D/B (controller), '
+            f'A/D, C/B (plant): {ratios}')
+
+
+def print_cross(runs, bares, crossed):
+    print('# --cross: CPU of each node against its bare-bones counterpart beside the same '
+          'partner (median of the rounds; the rounds follow)')
+    per = [_cross_ratios(r, b, c, d) for r, b, (c, d) in zip(runs, bares, crossed)]
+    for j, (label, _, _) in enumerate(CROSS):
+        vals = [p[j] for p in per]
+        each = ', '.join(f'{v:.2f}' for v in vals)
+        print(f'{label:58s} {benchlib.median(vals):6.2f}   (rounds {each})')
 
 
 if __name__ == '__main__':
