@@ -8,6 +8,8 @@ import sys
 from collections.abc import Callable
 from typing import NoReturn
 
+from mr_halfcar_ros.offline import interrupts
+
 MAX_POINTS = 100_000
 
 
@@ -72,10 +74,15 @@ def run_command(prog: str, body: Callable[[], int],
     """Run a command's body: its return value is the exit status; `--help` exits 0; a
     CommandError or one of `errors` prints one `error: ...` line and gives 2 (a ResultError
     3); Ctrl-C prints
-    `prog: interrupted` and gives 130. Anything else is a bug and keeps its traceback."""
+    `prog: interrupted` and gives 130, also one that Python swallowed (offline/interrupts.py:
+    the results are not moved into place then either). Anything else is a bug and keeps its
+    traceback."""
     reported: tuple[type[BaseException], ...] = (CommandError, *errors)
     try:
-        return body()
+        with interrupts.watching():           # a Ctrl-C that Python swallowed still counts
+            status = body()
+            interrupts.check()
+        return status
     except SystemExit as exc:                 # argparse's --help (its errors raise UsageError)
         return int(exc.code or 0) if not isinstance(exc.code, str) else 2
     except reported as exc:

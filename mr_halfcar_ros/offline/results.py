@@ -39,6 +39,7 @@ from pathlib import Path
 import numpy as np
 
 from mr_halfcar_ros.control.registry import passive_label
+from mr_halfcar_ros.offline import interrupts
 from mr_halfcar_ros.offline.evaluation import INDICES, PHASES, TRANSMISSIBILITIES, quality_index
 
 PHASE_TITLES = {"in": "in phase (heave)", "anti": "antiphase (pitch)"}
@@ -158,6 +159,7 @@ def publish_dir(out: Path, write: Callable[[Path], list[Path]], own: Sequence[st
     try:
         os.chmod(tmp, 0o777 & ~_umask())              # mkdtemp's 0700 -> what mkdir gives
         names = [f.name for f in write(tmp)]
+        interrupts.check()                            # Ctrl-C, even a swallowed one: nothing
         if not out.exists():
             os.rename(tmp, out)
         else:
@@ -189,6 +191,7 @@ def _atomic_write_text(path: str | Path, text: str) -> Path:
             fh.write(text)
             fh.flush()
             os.fsync(fh.fileno())
+        interrupts.check()
         os.replace(tmp, path)
     except BaseException:
         try:

@@ -11,6 +11,7 @@ import tempfile
 from collections.abc import Callable
 from pathlib import Path
 
+from mr_halfcar_ros.offline import interrupts
 from mr_halfcar_ros.offline.reproduce import laws
 from mr_halfcar_ros.offline.reproduce.claims import FLAT_REL
 from mr_halfcar_ros.offline.reproduce.plans import CONTROLLED, MODE_TITLES, MODES, Plan
@@ -43,6 +44,7 @@ def _atomic_write(path: Path, text: str) -> Path:
     try:
         with os.fdopen(fd, "w") as fh:
             fh.write(text)
+        interrupts.check()                       # Ctrl-C, even a swallowed one (cli.py)
         os.replace(tmp, path)
     except BaseException:
         if os.path.exists(tmp):
